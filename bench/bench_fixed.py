@@ -23,9 +23,9 @@ from fbagen.config import load_config
 from fbagen.design.synthesis import design_controller, make_loop
 from fbagen.fixed.pipeline import fixed_design
 from fbagen.fixed.loop import run_fixed_loop
-from fbagen.sim.closed_loop import Engine, simulate
-from fbagen.sim.stimuli import stimulus
-from fbagen.sim.truth import truth_plant
+from fbagen.design.closed_loop import Engine, simulate
+from fbagen.design.stimuli import stimulus
+from fbagen.model.truth import truth_plant
 
 HARDWARE = Path(__file__).resolve().parents[1] / "examples" / "hardware.toml"
 COMMAND = "python bench/bench_fixed.py"

@@ -32,7 +32,7 @@ from fbagen.fixed.pipeline import fixed_design, run_fixed_scenario
 from fbagen.hdl.core import ControllerCore
 from fbagen.hdl.pipeline import matched_hdl
 from fbagen.hdl.schedule import schedule
-from fbagen.hdl.spec import Architecture
+from fbagen.config import Architecture
 
 HARDWARE = Path(__file__).resolve().parents[1] / "examples" / "hardware.toml"
 COMMAND = "python bench/bench_hdl.py"

@@ -2,7 +2,7 @@
 
 Per controller mode (full state, Kalman) and per engine: ``Engine.EVENT``
 (sample by sample, the baseline) and ``Engine.LTI`` (lifted blocks). The time
-is one :func:`fbagen.sim.closed_loop.simulate` call, matrices included; the
+is one :func:`fbagen.design.closed_loop.simulate` call, matrices included; the
 design and the stimulus are built outside the timing. Prints markdown rows:
 command | what | median | samples/s | ratio vs baseline (speed-up).
 
@@ -24,8 +24,8 @@ from timing import fmt, median_time  # bench/timing.py
 from fbagen.config import Scenario, load_config
 from fbagen.design.observer import ObserverMode
 from fbagen.design.synthesis import design_controller, make_loop
-from fbagen.sim.closed_loop import Engine, simulate
-from fbagen.sim.stimuli import stimulus
+from fbagen.design.closed_loop import Engine, simulate
+from fbagen.design.stimuli import stimulus
 
 PAPER = Path(__file__).resolve().parents[1] / "examples" / "paper.toml"
 COMMAND = "python bench/bench_sim.py"

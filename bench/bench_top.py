@@ -32,7 +32,7 @@ from fbagen.design.synthesis import design_controller
 from fbagen.export.top import top_verilog
 from fbagen.fixed.pipeline import fixed_design, run_fixed_scenario
 from fbagen.hdl.pipeline import build_top, matched_hdl
-from fbagen.hdl.spec import Architecture
+from fbagen.config import Architecture
 
 ROOT = Path(__file__).resolve().parents[1]
 HARDWARE = ROOT / "examples" / "hardware.toml"

@@ -31,11 +31,11 @@ from timing import fmt, median_time  # bench/timing.py
 from fbagen.config import load_config
 from fbagen.cosim.env import ClosedLoop
 from fbagen.cosim.front import Backend, cosimulate, scenario_inputs
-from fbagen.cosim.verilator_backend import VerilatorBackend
+from fbagen.cosim.backends.verilator import VerilatorBackend
 from fbagen.design.synthesis import design_controller
 from fbagen.fixed.pipeline import fixed_design, run_fixed_scenario
 from fbagen.hdl.pipeline import build_core, matched_hdl
-from fbagen.hdl.spec import Architecture
+from fbagen.config import Architecture
 
 HARDWARE = Path(__file__).resolve().parents[1] / "examples" / "hardware.toml"
 COMMAND = "python bench/bench_verilator.py"

@@ -28,8 +28,8 @@ from timing import fmt, median_time  # bench/timing.py
 from fbagen.config import load_config
 from fbagen.cosim.env import ClosedLoop
 from fbagen.cosim.front import Backend, cosimulate_top, scenario_inputs
-from fbagen.cosim.verilator_backend import VerilatorBackend
-from fbagen.cosim.verilator_top import build_top as build_harness_top
+from fbagen.cosim.backends.verilator import VerilatorBackend
+from fbagen.cosim.backends.verilator_top import build_top as build_harness_top
 from fbagen.design.synthesis import design_controller
 from fbagen.fixed.pipeline import fixed_design
 from fbagen.hdl.pipeline import build_top

@@ -162,7 +162,7 @@ def _aligned(u: np.ndarray, ell: int) -> np.ndarray:
 
 def paper_stage(cfg: DesignConfig, design) -> tuple[PaperRun, ...]:
     """The paper's squares (Figs. 4-5) and sines (Fig. 6) through the design's own loop."""
-    from .sim.run import run_scenario
+    from .design.run import run_scenario
     unit = cfg.plant.input_unit
     ell = design.delay_samples
     scs = [Scenario(f"square {a:g} {unit}", "square", 0.2, amplitude=a, frequency_hz=10.0)
@@ -269,7 +269,7 @@ def architecture_stage(cfg: DesignConfig, fd, device: str, synth: bool,
     from .hdl.core import ControllerCore
     from .hdl.pipeline import interfaces, matched_hdl
     from .hdl.schedule import schedule
-    from .hdl.spec import Architecture
+    from .config import Architecture
     rows, futs = [], []
     for arch, lanes in ARCHITECTURES:
         a = Architecture(arch)

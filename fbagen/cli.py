@@ -80,7 +80,7 @@ def cmd_design(args) -> int:
 
 
 def cmd_simulate(args) -> int:
-    from .sim.run import run_scenario, scenario_summary
+    from .design.run import run_scenario, scenario_summary
     cfg, design = _load(args.config)
     run = run_scenario(cfg, design, cfg.scenario(args.scenario), quantized=not args.ideal)
     summary = scenario_summary(cfg, run)

@@ -32,7 +32,7 @@ from fbagen.design.gains import GainMethod  # noqa: E402
 from fbagen.design.observer import ObserverMode  # noqa: E402
 from fbagen.design.synthesis import design_controller, make_loop  # noqa: E402
 from fbagen.model import Hold  # noqa: E402
-from fbagen.sim.closed_loop import Loop  # noqa: E402
+from fbagen.design.closed_loop import Loop  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER_TOML = ROOT / "examples" / "paper.toml"

@@ -19,7 +19,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 
-_WHERE = ("import fbagen.boards as b, fbagen.cosim.harness as h; "
+_WHERE = ("import fbagen.boards as b, fbagen.cosim.backends.verilator_harness as h; "
           "print(b.data_dir('boards')); print(h.data_dir('hdl_templates')); "
           "print(h.data_dir('sim'))")
 

@@ -13,10 +13,11 @@ import dataclasses
 
 from ..config import DesignConfig
 from ..fixed.pipeline import budget_scenario
+from ..hdl.top import TOP_MODULE
+from .backends.icarus_core import TB_MODULE, bittrue_loop, make_bench
+from .backends.icarus_top import TOP_TB_MODULE, make_top_bench
 from .env import ClosedLoop
 from .front import scenario_inputs
-from .icarus_backend import TB_MODULE, bittrue_loop, make_bench
-from .icarus_top import TOP_TB_MODULE, make_top_bench
 
 __all__ = ["testbench_bundle", "bundle_for", "CORE_SAMPLES", "TOP_SAMPLES"]
 
@@ -81,8 +82,6 @@ def testbench_bundle(cfg: DesignConfig, top, budget, *, core_text: str, top_text
 
 def bundle_for(cfg: DesignConfig):
     """The ``extra`` callback of :func:`fbagen.export.top.generate_board` for ``cfg``."""
-    from ..hdl.top import TOP_MODULE
-
     def extra(top, budget, core_text: str, top_text: str) -> dict[str, str]:
         return testbench_bundle(cfg, top, budget, core_text=core_text, top_text=top_text,
                                 top_module=TOP_MODULE)

@@ -5,7 +5,7 @@ at the clock cycle the ADC samples (it returns the code the core reads with
 ``adc_valid``), then :meth:`Environment.settle` with the DAC code the core
 raised ``dac_valid`` with. :class:`ClosedLoop` is the sensor:
 
-* the truth plant (exact ZOH sampling, :mod:`fbagen.sim.truth`);
+* the truth plant (exact ZOH sampling, :mod:`fbagen.model.truth`);
 * the ADC model: ``X(t_k)`` plus the scenario's noise, quantised and clipped
   by :func:`fbagen.fixed.loop.adc_code`;
 * the DAC model: the code times the DAC LSB, held; it reaches the plant at
@@ -29,7 +29,7 @@ from typing import Protocol
 import numpy as np
 
 from ..fixed.loop import adc_code
-from ..sim.truth import TruthPlant, plant_step, truth_plant
+from ..model.truth import TruthPlant, plant_step, truth_plant
 
 __all__ = ["Environment", "ClosedLoop", "Replay"]
 

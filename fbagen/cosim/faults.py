@@ -105,6 +105,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..design.analysis import step_metrics
+from ..design.synthesis import make_loop
 from ..errors import DesignError
 
 __all__ = ["FaultKind", "Fault", "Control", "NO_CONTROL", "FaultyEnvironment", "check_faults",
@@ -445,8 +447,6 @@ def settling_samples(cfg, fixed_design) -> int:
     of a ``analysis.step_amplitude`` step, :func:`fbagen.design.analysis.step_metrics`,
     ideal converters) of the design behind ``fixed_design``, rounded up.
     """
-    from ..design.analysis import step_metrics
-    from ..design.synthesis import make_loop
     m = step_metrics(make_loop(cfg, fixed_design.design, quantized=False),
                      cfg.analysis.step_amplitude)
     return max(1, math.ceil(m.settling_time_s / cfg.t0 - 1e-9))

@@ -16,53 +16,22 @@ for the top level, ``run_top(top, env, clock_hz)``.
 
 from __future__ import annotations
 
-import enum
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from ..config import DesignConfig, Scenario
 from ..errors import DesignError
-from ..sim.stimuli import adc_noise, n_samples, stimulus
+from ..design.stimuli import adc_noise, n_samples, stimulus
 from .check import Comparison, Vectors, bittrue_vectors, compare
+from ..hdl.pipeline import build_core, build_top, check_delay
 from .env import ClosedLoop, Environment, Replay
+from .faults import apply_shocks, check_faults, controls_of, expected_cycles, with_faults
+from .registry import Backend, get_backend, registered_backends
+from .trace import CoreTrace
 
 __all__ = ["Backend", "CoreTrace", "CosimResult", "get_backend", "run_core", "check_trace",
            "cosimulate", "replay"]
-
-
-class Backend(enum.Enum):
-    """Where the core runs."""
-
-    AMARANTH = "amaranth"    #: Amaranth's built-in simulator (pysim)
-    VERILATOR = "verilator"  #: the emitted Verilog in Verilator, a generated C++ harness
-    ICARUS = "icarus"        #: the emitted Verilog in Icarus Verilog, a generated testbench
-
-
-@dataclass(frozen=True, eq=False)
-class CoreTrace:
-    """What a backend saw: the words per sample, the valid cycles and the wall time."""
-
-    vectors: Vectors
-    dac_cycle: np.ndarray      # cycle of dac_valid after adc_valid; -1 never, -2 twice
-    accel_cycle: np.ndarray
-    wall_s: float
-    #: Backend-specific figures merged into the summary (the top level's telemetry check).
-    extra: dict = field(default_factory=dict)
-
-    @classmethod
-    def from_status(cls, core, cols: dict, wall_s: float) -> "CoreTrace":
-        """Split the raw status words into flags and counter."""
-        nf = len(core.flag_names)
-        st = [int(w) for w in cols["status"]]
-        vec = Vectors.of(cols["adc"], cols["dac"], cols["accel"],
-                         [w & ((1 << nf) - 1) for w in st], [w >> nf for w in st])
-        return cls(vec, cols["dac_cycle"], cols["accel_cycle"], wall_s)
-
-    @property
-    def samples_per_s(self) -> float:
-        """Simulated samples per second of wall time."""
-        return len(self.vectors) / self.wall_s if self.wall_s > 0 else float("inf")
 
 
 @dataclass(frozen=True, eq=False)
@@ -99,28 +68,6 @@ class CosimResult:
                 "saturation_events": int(self.expected.count[-1]) if c.samples else 0,
                 "level": self.level, "latency_ns": self.latency_cycles / self.clock_hz * 1e9,
                 **tr.extra}
-
-
-def get_backend(backend: Backend):
-    """The runner of a backend (an object with ``run(core, env, period_cycles, clock_hz)``).
-
-    Raises
-    ------
-    TypeError
-        If ``backend`` is not a :class:`Backend`.
-    """
-    if not isinstance(backend, Backend):
-        raise TypeError(f"backend must be a Backend, not {backend!r}")
-    if backend is Backend.AMARANTH:
-        from .amaranth_backend import AmaranthBackend
-        return AmaranthBackend()
-    if backend is Backend.VERILATOR:
-        from .verilator_backend import VerilatorBackend
-        return VerilatorBackend()
-    if backend is Backend.ICARUS:
-        from .icarus_backend import IcarusBackend
-        return IcarusBackend()
-    raise AssertionError(f"internal: no runner for {backend!r}")
 
 
 def run_core(core, env: Environment, *, backend: Backend = Backend.AMARANTH,
@@ -191,7 +138,6 @@ def cosimulate(cfg: DesignConfig, fixed_design, scenario: Scenario, *,
         If the delay budget does not add up, the backend is not available,
         or a fault cannot apply (beyond the run, not a Fault).
     """
-    from ..hdl.pipeline import build_core, check_delay
     get_backend(backend)                      # refuse an unavailable backend before building
     if period_cycles is not None and (isinstance(period_cycles, bool)
                                       or not isinstance(period_cycles, int)):
@@ -213,7 +159,6 @@ def cosimulate(cfg: DesignConfig, fixed_design, scenario: Scenario, *,
         expected = bittrue_vectors(fixed_design.datapath, trace.vectors.adc)
         return CosimResult(backend, trace, expected, check_trace(core, trace, expected),
                            core.latency, period_cycles or core.interval, env.x)
-    from .faults import apply_shocks, check_faults, controls_of, expected_cycles, with_faults
     faults = check_faults(faults, f0.shape[0], cfg.adc.bits)
     f0, f1 = apply_shocks(faults, f0, f1)
     loop = ClosedLoop.for_hardware(cfg, budget.total_delay_s, f0, f1, v)
@@ -251,12 +196,11 @@ def cosimulate_top(cfg: DesignConfig, fixed_design, scenario: Scenario, *,
     ProtocolError
         If the pins break a converter's datasheet timing.
     """
-    from ..hdl.pipeline import build_top, check_delay
     runner = get_backend(backend)
     if not hasattr(runner, "run_top"):
         raise DesignError(f"backend {backend.value!r} runs the core only, not the top level "
                           f"(leave out --top, or use "
-                          f"{' or '.join(repr(b.value) for b in _TOP_BACKENDS)})")
+                          f"{' or '.join(repr(b.value) for b in _top_backends())})")
     if top is None:
         top, budget = build_top(cfg, fixed_design)
     else:
@@ -272,5 +216,6 @@ def cosimulate_top(cfg: DesignConfig, fixed_design, scenario: Scenario, *,
                        level="top", clock_hz=cfg.hdl.clock_hz)
 
 
-#: Backends that run the top level.
-_TOP_BACKENDS = (Backend.AMARANTH, Backend.VERILATOR, Backend.ICARUS)
+def _top_backends() -> tuple[Backend, ...]:
+    """The registered backends whose runner runs the top level."""
+    return registered_backends(method="run_top")

@@ -2,7 +2,7 @@
 
 Frequency responses are computed analytically from the loop's LTI matrices:
 for ``F(t) = exp(j w t)`` the plant drive over a period is exact
-(:func:`fbagen.sim.truth.sine_input_vector`), so ``mu1/F`` at the samples is
+(:func:`fbagen.model.truth.sine_input_vector`), so ``mu1/F`` at the samples is
 ``C (zI - A)^-1 b(w) + d(w)`` with ``z = exp(j w T0)``.
 """
 
@@ -13,8 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.optimize
 
-from ..sim.closed_loop import OUTPUTS, Loop, lti_matrices
-from ..sim.truth import sine_input_vector
+from .closed_loop import OUTPUTS, Loop, lti_matrices
+from ..model.truth import sine_input_vector
 
 __all__ = ["closed_loop_poles", "spectral_radius", "frequency_response", "controller_poles",
            "StepMetrics", "step_metrics", "delay_robustness",
@@ -155,7 +155,7 @@ def step_metrics(loop: Loop, amplitude: float, duration_s: float = 0.05) -> Step
 
     Settling is when the reading error ``|F - U(k - l)|`` stays within 2 % of the step.
     """
-    from ..sim.closed_loop import Engine, simulate
+    from .closed_loop import Engine, simulate
     n = loop.n_axes
     k = int(round(duration_s / loop.design.t0))
     f = np.zeros((k, n))

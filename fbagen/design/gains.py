@@ -15,21 +15,13 @@ rounding.
 
 from __future__ import annotations
 
-import enum
-
 import numpy as np
 import scipy.linalg
 
+from ..config.schema import GainMethod
+
 __all__ = ["GainMethod", "weight_root", "batch_gain", "riccati_gain", "dare_gain",
            "mpc_gain"]
-
-
-class GainMethod(enum.Enum):
-    """How the MPC gain is computed."""
-
-    BATCH = "batch"
-    RICCATI = "riccati"
-    DARE = "dare"
 
 
 def weight_root(w: np.ndarray) -> np.ndarray:

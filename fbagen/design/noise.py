@@ -11,7 +11,7 @@ treated the same way (``LSB^2 / 12``).
 Both go through the linear loop: ``U/v`` and ``F_hat/v`` are the responses of
 :func:`fbagen.design.analysis.noise_response` (evaluated here in one batched
 solve); the DAC rounding is an extra input probed from
-:func:`fbagen.sim.closed_loop.loop_step` itself. Output spectra are in
+:func:`fbagen.design.closed_loop.loop_step` itself. Output spectra are in
 input units/sqrt(Hz) and in micro-g/sqrt(Hz).
 
 Two facts the sweep shows, and that follow from the loop:
@@ -42,7 +42,7 @@ import numpy as np
 import scipy.signal
 
 from ..config import AdcConfig, DacConfig, DesignConfig, ObserverConfig
-from ..sim.closed_loop import DacModel, Engine, Loop, lti_matrices, loop_state_size, loop_step, \
+from .closed_loop import DacModel, Engine, Loop, lti_matrices, loop_state_size, loop_step, \
     simulate
 from .analysis import bandwidth_hz, frequency_response, spectral_radius, step_metrics
 from .controller import ControllerDesign

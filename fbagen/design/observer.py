@@ -12,24 +12,15 @@ prediction before the control of sample ``k`` is computed,
 
 from __future__ import annotations
 
-import enum
-
 import numpy as np
 import scipy.linalg
 import scipy.signal
 
+from ..config.schema import ObserverMode
 from ..errors import DesignError
 
 __all__ = ["ObserverMode", "measurement_matrix", "kalman_gain", "pole_placement_gain",
            "check_observable"]
-
-
-class ObserverMode(enum.Enum):
-    """Where the controller gets ``alpha2`` from."""
-
-    FULL_STATE = "full_state"   #: the paper's idealisation: X, X' and mu1 are known
-    KALMAN = "kalman"           #: steady-state Kalman filter
-    POLES = "poles"             #: pole placement
 
 
 def measurement_matrix(n: int) -> np.ndarray:

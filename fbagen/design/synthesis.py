@@ -9,8 +9,8 @@ import numpy as np
 from ..config import DesignConfig
 from ..errors import DesignError
 from ..model import augment, discretise, split_delay
-from ..sim.closed_loop import AdcModel, DacModel, Loop
-from ..sim.truth import truth_plant
+from .closed_loop import AdcModel, DacModel, Loop
+from ..model.truth import truth_plant
 from .controller import ControllerDesign
 from .gains import mpc_gain
 from .observer import ObserverMode, kalman_gain, measurement_matrix, pole_placement_gain

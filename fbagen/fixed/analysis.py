@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.optimize
 
-from ..sim.truth import sine_input_vector
+from ..model.truth import sine_input_vector
 from .linear import LinearLoop
 
 __all__ = ["reading_error", "bandwidth_of"]
@@ -15,7 +15,7 @@ def reading_error(loop: LinearLoop, freq_hz: np.ndarray) -> np.ndarray:
     """``(F - U(k - l))/F`` for ``F = exp(j w t)``, with ``U`` the DAC output.
 
     The acceleration drives the plant exactly over each period
-    (:func:`~fbagen.sim.truth.sine_input_vector`), as in the float analysis, so
+    (:func:`~fbagen.model.truth.sine_input_vector`), as in the float analysis, so
     a float-coefficient loop gives the float design's figures.
     """
     a, _, c, _ = loop.matrices

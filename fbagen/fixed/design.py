@@ -17,12 +17,12 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from ..config.schema import FixedSpec
 from ..design.controller import ControllerDesign
 from ..errors import DesignError
-from ..sim.truth import TruthPlant
+from ..model.truth import TruthPlant
 from .datapath import Datapath, Dot, NodeRole
 from .linear import LinearLoop, LoopInput
-from .qformat import Rounding
 from .quantize import GROUPS, WordLengths, build_datapath, group_of
 from .ranges import (InputBounds, PeakGains, accumulator_bound, fits, int_bits_for,
                      node_bounds, peak_gains)
@@ -36,24 +36,6 @@ __all__ = ["FixedSpec", "ProofRow", "FixedDesign", "quantize_design", "noise_rat
 DSP_DATA_BITS = 25
 DSP_COEF_BITS = 18
 DSP_ACC_BITS = 48
-
-
-@dataclass(frozen=True)
-class FixedSpec:
-    """What the fixed-point controller must achieve (the ``[fixed]`` design-file table)."""
-
-    input_full_scale: float = 2.5      # |F| <= this (input units) for the proof
-    adc_noise_sigmas: float = 6.0      # ADC noise bounded by this many sigma in the proof
-    rounding: Rounding = Rounding.CONVERGENT
-    coef_bits: int = 18
-    frac_bits: dict | None = None      # None: chosen automatically
-    noise_ratio_db: float = -20.0      # datapath rounding noise vs ADC quantisation noise
-    rms_error_budget_lsb: float = 0.5  # one-step error, DAC LSB
-    bandwidth_tol_pct: float = 1.0
-    pole_tol: float = 0.01             # largest relative move of a dominant closed-loop pole
-    max_frac_bits: int = 24
-    max_coef_bits: int = 32
-    headroom_bits: int = 4             # integer bits beyond the proof, for over-range recovery
 
 
 @dataclass(frozen=True)

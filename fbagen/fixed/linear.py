@@ -12,7 +12,7 @@ import enum
 
 import numpy as np
 
-from ..sim.truth import TruthPlant, plant_step
+from ..model.truth import TruthPlant, plant_step
 from .datapath import Datapath, Dot, Integrate, Requant
 
 __all__ = ["LoopInput", "coefficient_values", "linear_step", "LinearLoop", "linear_loop"]

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..sim.truth import TruthPlant, plant_step
+from ..model.truth import TruthPlant, plant_step
 from .bittrue import BitTrue
 from .datapath import Datapath
 

@@ -9,8 +9,8 @@ import numpy as np
 from ..config import DesignConfig, Scenario
 from ..design.controller import ControllerDesign
 from ..errors import DesignError
-from ..sim.stimuli import adc_noise, stimulus
-from ..sim.truth import truth_plant
+from ..design.stimuli import adc_noise, stimulus
+from ..model.truth import truth_plant
 from .compare import OneStepError, one_step_error
 from .datapath import NodeRole
 from .design import FixedDesign, FixedSpec, quantize_design

@@ -18,15 +18,9 @@ from fractions import Fraction
 
 import numpy as np
 
+from ..config.schema import Rounding
+
 __all__ = ["Rounding", "Overflow", "QFormat", "shift_round", "overflow", "requantize"]
-
-
-class Rounding(enum.Enum):
-    """How low bits are dropped by a right shift."""
-
-    FLOOR = "floor"            #: truncate towards minus infinity (drop the bits)
-    HALF_UP = "half_up"        #: round to nearest, ties towards plus infinity
-    CONVERGENT = "convergent"  #: round to nearest, ties to even
 
 
 class Overflow(enum.Enum):

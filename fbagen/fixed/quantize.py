@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, replace
 
+from ..config.schema import FRAC_GROUPS
 from .datapath import Datapath, Dot, Integrate, Node, NodeKind, NodeRole, Requant
 from .qformat import Overflow, QFormat, Rounding
 from .realise import Realisation
@@ -20,8 +21,8 @@ from .realise import Realisation
 __all__ = ["WordLengths", "GROUPS", "group_of", "build_datapath", "quantize_coef",
            "PROVISIONAL_INT_BITS"]
 
-#: Fraction groups: every node takes the fraction bits of its group.
-GROUPS = ("xhat", "vhat", "muhat", "u")
+#: Fraction groups: every node takes the fraction bits of its group (the schema's list).
+GROUPS = FRAC_GROUPS
 #: Integer bits used before the range analysis has run (wide enough never to bind).
 PROVISIONAL_INT_BITS = 48
 

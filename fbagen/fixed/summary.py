@@ -10,9 +10,9 @@ import scipy.signal
 from ..config import DesignConfig, Scenario
 from ..design.noise import ug_per_unit
 from ..design.synthesis import make_loop
-from ..sim.closed_loop import simulate
-from ..sim.run import run_scenario
-from ..sim.truth import truth_plant
+from ..design.closed_loop import simulate
+from ..design.run import run_scenario
+from ..model.truth import truth_plant
 from .analysis import bandwidth_of, reading_error
 from .compare import OneStepError, limit_cycle_amplitude, one_step_error, shock_recovery
 from .datapath import Dot

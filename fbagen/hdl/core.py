@@ -22,13 +22,13 @@ from amaranth.hdl import Cat, Module, Mux, Signal, unsigned
 from amaranth.lib import wiring
 from amaranth.lib.wiring import In, Out
 
+from ..config import Architecture
 from ..fixed.bittrue import COUNTER_BITS
 from ..fixed.datapath import Datapath, Dot, Integrate, Requant
 from ..fixed.qformat import Overflow
 from . import arith
 from .arith import Bounded
 from .schedule import Schedule, node_ranges, schedule
-from .spec import Architecture
 
 __all__ = ["ControllerCore"]
 

@@ -20,7 +20,7 @@ from ..errors import DesignError
 from .core import ControllerCore
 from .parts import AD4003, AD5791, AdcTiming, DacTiming
 from .schedule import Schedule, schedule
-from .spec import Architecture, HdlConfig
+from ..config import Architecture, HdlConfig
 
 __all__ = ["DelayBudget", "Interfaces", "interfaces", "delay_budget", "check_delay",
            "build_core", "build_top", "matched_hdl"]

@@ -35,9 +35,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from ..config import Architecture
 from ..fixed.datapath import Datapath, Dot, Integrate, NodeKind, Requant
 from ..fixed.qformat import Overflow, shift_round
-from .spec import Architecture
 
 __all__ = ["Term", "OpTiming", "Slot", "Schedule", "schedule", "dot_terms", "op_sources",
            "op_results", "node_ranges", "op_ranges", "dot_sum_range",

@@ -11,7 +11,7 @@ from ..design.analysis import frequency_response
 from ..design.controller import ControllerDesign
 from ..design.summary import full_state_variant, observer_variant
 from ..design.synthesis import make_loop
-from ..sim.run import run_scenario
+from ..design.run import run_scenario
 from .plots import bode_plot, displacement_plot, overlay_plot
 
 __all__ = ["paper_figures", "PAPER_SQUARES", "PAPER_SINES"]

@@ -15,7 +15,7 @@ from fbagen.cosim.front import Backend, cosimulate
 from fbagen.errors import DesignError
 from fbagen.hdl.pipeline import build_core, check_delay
 from fbagen.hdl.schedule import schedule
-from fbagen.hdl.spec import Architecture
+from fbagen.config import Architecture
 
 SCENARIOS = ["square_2g5", "sine_500hz"]
 

@@ -18,7 +18,7 @@ import pytest
 from fbagen.cosim.check import bittrue_vectors
 from fbagen.cosim.env import Replay
 from fbagen.cosim.front import Backend, check_trace, cosimulate, get_backend, replay
-from fbagen.cosim.icarus_backend import (
+from fbagen.cosim.backends.icarus_core import (
     KEEP_ENV,
     RESULTS_FILE,
     TB_MODULE,
@@ -35,7 +35,7 @@ from fbagen.errors import DesignError
 from fbagen.export.lint import verilator_command
 from fbagen.hdl.core import ControllerCore
 from fbagen.hdl.pipeline import build_core
-from fbagen.hdl.spec import Architecture
+from fbagen.config import Architecture
 
 needs_iverilog = pytest.mark.skipif(not os.environ.get("CI") and shutil.which("iverilog") is None,
                                     reason="iverilog is not installed (apt-get install iverilog)")

@@ -21,8 +21,8 @@ import pytest
 from fbagen.cosim.bfm import ProtocolError
 from fbagen.cosim.check import bittrue_vectors, compare
 from fbagen.cosim.front import Backend, cosimulate_top
-from fbagen.cosim.icarus_backend import KEEP_ENV, RESULTS_FILE, VECTORS_FILE, trace_of
-from fbagen.cosim.icarus_top import (
+from fbagen.cosim.backends.icarus_core import KEEP_ENV, RESULTS_FILE, VECTORS_FILE, trace_of
+from fbagen.cosim.backends.icarus_top import (
     TOP_TB_MODULE,
     UART_FILE,
     compile_top_bench,

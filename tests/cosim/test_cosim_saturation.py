@@ -7,7 +7,7 @@ from fbagen.cosim.check import bittrue_vectors
 from fbagen.cosim.front import cosimulate, replay
 from fbagen.fixed.bittrue import COUNTER_BITS
 from fbagen.hdl.core import ControllerCore
-from fbagen.hdl.spec import Architecture
+from fbagen.config import Architecture
 
 
 @pytest.mark.parametrize("arch", [(Architecture.PARALLEL, 1), (Architecture.SERIAL, 2)],

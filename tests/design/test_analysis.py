@@ -25,8 +25,8 @@ from fbagen.design.analysis import (bandwidth_hz, closed_loop_poles, controller_
 from fbagen.design.observer import ObserverMode
 from fbagen.design.synthesis import make_loop
 from fbagen.model import DelaySplit, Hold, discretise
-from fbagen.sim.closed_loop import Engine, simulate
-from fbagen.sim.stimuli import stimulus
+from fbagen.design.closed_loop import Engine, simulate
+from fbagen.design.stimuli import stimulus
 
 FULL, KALMAN = ObserverMode.FULL_STATE, ObserverMode.KALMAN
 

@@ -24,8 +24,8 @@ from fbagen.design.analysis import bandwidth_hz, frequency_response, noise_respo
 from fbagen.design.observer import ObserverMode
 from fbagen.design.synthesis import design_controller, make_loop
 from fbagen.model import Hold
-from fbagen.sim.closed_loop import Engine, simulate
-from fbagen.sim.run import run_scenario, scenario_summary
+from fbagen.design.closed_loop import Engine, simulate
+from fbagen.design.run import run_scenario, scenario_summary
 
 ROOT = Path(__file__).resolve().parents[2]
 HARDWARE_TOML = ROOT / "examples" / "hardware.toml"

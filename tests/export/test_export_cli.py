@@ -140,7 +140,7 @@ def test_hdl_table_errors(tmp_path, old, new, message):
 
 def test_hdl_table_defaults():
     from fbagen.config import load_config
-    from fbagen.hdl.spec import Architecture, HdlConfig
+    from fbagen.config import Architecture, HdlConfig
     paper = load_config(ROOT / "examples" / "paper.toml")
     assert paper.hdl == HdlConfig()
     hw = load_config(HARDWARE).hdl

@@ -8,7 +8,7 @@ from fbagen.export.verilog import core_verilog, multiplier_count
 from fbagen.fixed.datapath import Datapath, Dot, Node, NodeKind
 from fbagen.fixed.qformat import Overflow, QFormat, Rounding
 from fbagen.hdl.core import ControllerCore
-from fbagen.hdl.spec import Architecture
+from fbagen.config import Architecture
 
 needs_yosys = pytest.mark.skipif(
     not yosys_available() and not os.environ.get("CI"),

@@ -9,7 +9,7 @@ import pytest
 from fbagen.config import load_config
 from fbagen.design.synthesis import design_controller
 from fbagen.fixed.pipeline import fixed_design
-from fbagen.sim.truth import truth_plant
+from fbagen.model.truth import truth_plant
 
 HARDWARE_TOML = Path(__file__).resolve().parents[2] / "examples" / "hardware.toml"
 

@@ -19,7 +19,7 @@ from fbagen.fixed.datapath import Datapath, Node, NodeKind, Requant
 from fbagen.fixed.pipeline import fixed_design, run_fixed_scenario
 from fbagen.fixed.qformat import Overflow, QFormat, Rounding
 from fbagen.hdl.pipeline import matched_hdl
-from fbagen.hdl.spec import Architecture
+from fbagen.config import Architecture
 
 ROOT = Path(__file__).resolve().parents[2]
 HARDWARE_TOML = ROOT / "examples" / "hardware.toml"

@@ -11,7 +11,7 @@ from fbagen.cosim.check import Vectors, bittrue_vectors
 from fbagen.cosim.front import replay
 from fbagen.fixed.bittrue import COUNTER_BITS, BitTrue
 from fbagen.hdl.core import ControllerCore
-from fbagen.hdl.spec import Architecture
+from fbagen.config import Architecture
 
 
 @pytest.mark.parametrize("kwargs,exc,message", [

@@ -24,9 +24,9 @@ from fbagen.fixed.loop import run_fixed_loop
 from fbagen.fixed.qformat import Overflow, Rounding
 from fbagen.hdl.core import ControllerCore
 from fbagen.hdl.pipeline import matched_hdl
-from fbagen.hdl.spec import Architecture
-from fbagen.sim.stimuli import adc_noise, stimulus
-from fbagen.sim.truth import truth_plant
+from fbagen.config import Architecture
+from fbagen.design.stimuli import adc_noise, stimulus
+from fbagen.model.truth import truth_plant
 
 # No shrinking: an example takes ~0.5 s, and the draws of a failure are printed anyway.
 SETTINGS = dict(derandomize=True, database=None, deadline=None, print_blob=True,

@@ -9,7 +9,7 @@ from fbagen.fixed.datapath import Datapath, Dot, NodeKind, Requant
 from fbagen.fixed.qformat import Overflow, Rounding
 from fbagen.hdl.schedule import (MAC_DEPTH, check_datapath, dot_terms, node_ranges,
                                  op_results, op_sources, schedule)
-from fbagen.hdl.spec import Architecture
+from fbagen.config import Architecture
 
 PAR, SER = Architecture.PARALLEL, Architecture.SERIAL
 

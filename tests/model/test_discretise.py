@@ -7,7 +7,7 @@ from scipy.linalg import expm
 
 from fbagen.model import (DelaySplit, Hold, augment, discretise, expm_integral,
                           first_augmentation, plant_from_tf, split_delay)
-from fbagen.sim.truth import truth_plant
+from fbagen.model.truth import truth_plant
 
 T0 = 1e-5
 PLANT = plant_from_tf(5.917e8, (1.0, 1700.0, 2.495e6))   # paper eq. (24)

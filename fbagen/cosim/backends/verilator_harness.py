@@ -1,6 +1,6 @@
 """Generated C++ Verilator harnesses: render, build (cached), run, and their files.
 
-Generic over the design under test; :mod:`~fbagen.cosim.verilator_backend`
+Generic over the design under test; :mod:`~fbagen.cosim.backends.verilator_core`
 uses it for the controller core, and a top-level harness (SPI bus-functional
 models in C++) can use it unchanged:
 
@@ -45,12 +45,14 @@ import subprocess
 import tempfile
 import time
 from dataclasses import dataclass
+from importlib.metadata import version
 from pathlib import Path
 
 import numpy as np
 
-from ..errors import DesignError
-from ..export.lint import verilator_command, waiver_config
+from ...errors import DesignError
+from ...export.lint import verilator_command, waiver_config
+from ..env import ClosedLoop
 
 __all__ = ["data_dir", "render_template", "cache_dir", "BuildFlags", "HarnessBuild",
            "build_harness", "HarnessRun", "run_harness", "write_plant_file",
@@ -117,7 +119,6 @@ def _verilator_version(prefix: tuple[str, ...]) -> str:
     found = verilator_command()
     env = found[1] if found else None
     try:
-        from importlib.metadata import version
         pkg = version("verilator")
     except Exception:       # not the PyPI wheel
         pkg = "?"
@@ -362,7 +363,6 @@ def trace_columns(trace: "Trace", env) -> dict:
     DesignError
         If the harness ran another number of samples than ``env`` has.
     """
-    from .env import ClosedLoop
     if trace.samples != env.samples:
         raise DesignError(f"the Verilator harness ran {trace.samples} samples, not "
                           f"{env.samples}")

@@ -18,10 +18,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..design.controller import (ControllerDesign, controller_step, initial_controller_state,
+from ..model.truth import TruthPlant, force_in_effect, plant_step
+from .controller import (ControllerDesign, controller_step, initial_controller_state,
                                  reference_weights)
-from ..design.observer import ObserverMode
-from .truth import TruthPlant, force_in_effect, plant_step
+from .observer import ObserverMode
 
 __all__ = ["AdcModel", "DacModel", "Loop", "Engine", "SimResult", "loop_step",
            "loop_state_size", "plant_drive", "lti_matrices", "simulate", "lifted_lsim", "OUTPUTS"]

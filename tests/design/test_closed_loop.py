@@ -12,9 +12,9 @@ from fbagen.design.gains import batch_gain, riccati_gain
 from fbagen.design.observer import ObserverMode
 from fbagen.design.synthesis import design_controller, make_loop, weights
 from fbagen.model import Hold
-from fbagen.sim.closed_loop import (OUTPUTS, DacModel, Engine, Loop, lifted_lsim,
+from fbagen.design.closed_loop import (OUTPUTS, DacModel, Engine, Loop, lifted_lsim,
                                     simulate)
-from fbagen.sim.stimuli import stimulus
+from fbagen.design.stimuli import stimulus
 
 FULL, KALMAN = ObserverMode.FULL_STATE, ObserverMode.KALMAN
 FIELDS = ("x", "dx", "u", "mu1", "f_hat", "y")

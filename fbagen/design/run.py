@@ -7,10 +7,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..config import DesignConfig, Scenario
-from ..design.controller import ControllerDesign
-from ..design.synthesis import make_loop
-from .closed_loop import Engine, Loop, SimResult, simulate
 from .stimuli import adc_noise, stimulus
+from .closed_loop import Engine, Loop, SimResult, simulate
+from .controller import ControllerDesign
+from .synthesis import make_loop
 
 __all__ = ["ScenarioRun", "run_scenario", "scenario_summary"]
 

@@ -21,8 +21,10 @@ import time
 
 import numpy as np
 
-from ..hdl.parts import AD4003, AD5791
-from .bfm import Ad4003Model, Ad5791Model, UartRxModel, decode_telemetry
+from amaranth.sim import Simulator
+
+from ...hdl.parts import AD4003, AD5791
+from ..bfm import Ad4003Model, Ad5791Model, UartRxModel, decode_telemetry
 
 __all__ = ["TopRecorder", "run_top_amaranth"]
 
@@ -138,8 +140,6 @@ def run_top_amaranth(top, env, clock_hz: float, *, max_cycles: int | None = None
         If the samples are not through after ``max_cycles`` (default: two periods
         per sample, and two more).
     """
-    from amaranth.sim import Simulator
-
     rec = TopRecorder(top, env, clock_hz)
     limit = max_cycles or (env.samples + 2) * top.period * 2
     pins = [(name, getattr(top, name)) for name in _PINS]

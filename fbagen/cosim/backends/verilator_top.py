@@ -1,10 +1,10 @@
 """The whole pipeline in Verilator at its pins: C++ bus-functional models, per-cycle plant.
 
-:meth:`VerilatorBackend.run_top <fbagen.cosim.verilator_backend.VerilatorBackend.run_top>`
+:meth:`VerilatorBackend.run_top <fbagen.cosim.backends.verilator.VerilatorBackend.run_top>`
 delegates here. The verified Verilog of the :class:`~fbagen.hdl.top.Top`
 (:func:`fbagen.export.top.top_verilog`) is compiled with a generated C++ main
 (``hdl_templates/verilator_top.cpp.j2``) that steps, every clock cycle and
-exactly as :class:`~fbagen.cosim.amaranth_top.TopRecorder` does, the C++ ports
+exactly as :class:`~fbagen.cosim.backends.amaranth_top.TopRecorder` does, the C++ ports
 of :mod:`fbagen.cosim.bfm` (``sim/fbagen_bfm.h``: AD4003, AD5791, UART
 receiver, same checks and messages) and the truth plant advanced one clock
 cycle at a time (``sim/fbagen_cycle_plant.h``), so the plant feels each DAC
@@ -12,7 +12,7 @@ update at the very cycle the AD5791 model reports its LDAC falling edge, plus
 the analog delay rounded to whole cycles. No Python runs per cycle.
 
 The per-cycle plant is the continuous plant of the environment's
-:class:`~fbagen.sim.truth.TruthPlant` discretised exactly for one clock period
+:class:`~fbagen.model.truth.TruthPlant` discretised exactly for one clock period
 ``h = 1 / clock_hz`` (:func:`cycle_matrices`); the acceleration is linear within
 every sample period, from ``f0[k]`` at the k-th CNV rising edge to ``f1[k]`` one
 period later. A :class:`~fbagen.cosim.env.ClosedLoop` keeps only the force term
@@ -27,9 +27,9 @@ Input file ``FBAGENC1`` (little-endian; see ``sim/fbagen_cycle_plant.h``): int64
 double ``dphi[nx*nx]`` (``expm(A h) - I``, row-major), ``gam[nx]``, ``psi0[nx]``,
 ``psi1[nx]``, ``f0[samples]``, ``f1[samples]``, ``noise[samples]``. A
 :class:`~fbagen.cosim.env.Replay` uses the ``FBAGENR1`` codes file
-(:func:`fbagen.cosim.harness.write_codes_file`).
+(:func:`fbagen.cosim.backends.verilator_harness.write_codes_file`).
 
-Output: the text trace of :mod:`fbagen.cosim.harness` (columns ``adc dac accel
+Output: the text trace of :mod:`fbagen.cosim.backends.verilator_harness` (columns ``adc dac accel
 status dac_cycle accel_cycle x``) and one stdout line ``uart frames=<n>
 mismatches=<m> first=none|<frame>,<sample>,<expected seq, accel, status>,<got
 ...>``. A datasheet violation ends the harness with exit code 3 and the model's
@@ -48,14 +48,16 @@ from amaranth.hdl import Shape
 from amaranth.lib import wiring
 from scipy.linalg import expm
 
-from ..errors import DesignError
-from ..export.lint import waiver_config
-from ..hdl.parts import AD4003, AD5791, cycles
-from .bfm import ProtocolError
-from .env import ClosedLoop, Replay
-from .front import CoreTrace
-from .harness import (SIM_HEADERS, build_harness, read_trace, render_template, run_harness,
-                      trace_columns, write_codes_file)
+from ...errors import DesignError
+from ...export.lint import waiver_config
+from ...export.top import top_verilog
+from ...hdl.parts import AD4003, AD5791, cycles
+from ..bfm import ProtocolError
+from ..env import ClosedLoop, Replay
+from ..trace import CoreTrace
+from .verilator_core import RunInfo
+from .verilator_harness import (SIM_HEADERS, build_harness, read_trace, render_template, run_harness,
+                                trace_columns, write_codes_file)
 
 __all__ = ["DUT", "MODULE", "TEMPLATE", "sim_wrapper", "HEADERS", "harness_source", "cycle_matrices",
            "analog_cycles", "write_cycle_plant_file", "build_top", "run_top"]
@@ -78,7 +80,6 @@ _verilog_cache: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 
 def _verilog(top) -> str:
     """The verified Verilog of ``top`` (module :data:`DUT`), memoised per top."""
-    from ..export.top import top_verilog
     try:
         text = _verilog_cache.get(top)
     except TypeError:
@@ -189,7 +190,7 @@ def cycle_matrices(a: np.ndarray, b: np.ndarray, h: float):
     cancellation of subtracting I), ``gam = int_0^h e^{As} B ds``, and the
     first-order-hold weights: ``w`` linear from ``w0`` to ``w1`` over the period
     adds ``psi0 w0 + psi1 w1`` (the block exponential of
-    :func:`fbagen.sim.truth.truth_plant`).
+    :func:`fbagen.model.truth.truth_plant`).
     """
     a, b = np.asarray(a, float), np.asarray(b, float)
     nx, m = b.shape
@@ -277,7 +278,7 @@ def _uart(stdout: str, decimation: int) -> dict:
 def run_top(backend, top, env, clock_hz: float) -> CoreTrace:
     """Run ``top`` against ``env`` (a fresh :class:`ClosedLoop` or a :class:`Replay`).
 
-    Sets ``backend.last`` (a :class:`~fbagen.cosim.verilator_backend.RunInfo`)
+    Sets ``backend.last`` (a :class:`~fbagen.cosim.backends.verilator_core.RunInfo`)
     and, for a ``ClosedLoop``, fills its ``adc`` and ``x`` arrays.
 
     Raises
@@ -288,7 +289,6 @@ def run_top(backend, top, env, clock_hz: float) -> CoreTrace:
     RuntimeError
         If the samples are not through after two periods per sample and two more.
     """
-    from .verilator_backend import RunInfo
     if not isinstance(env, (ClosedLoop, Replay)):
         raise DesignError(f"the Verilator backend runs a ClosedLoop or a Replay, not "
                           f"{type(env).__name__}")

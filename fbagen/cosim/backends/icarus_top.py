@@ -15,9 +15,9 @@ a violation prints ``PROTOCOL <message>`` with the text of the Python model's
 :class:`~fbagen.cosim.bfm.ProtocolError`, and :func:`run_top_icarus` raises
 that error.
 
-As at the core level (:mod:`fbagen.cosim.icarus_backend`), a testbench cannot
+As at the core level (:mod:`fbagen.cosim.backends.icarus_core`), a testbench cannot
 call Python, so the environment is run first with the bit-true model as the
-controller (:func:`~fbagen.cosim.icarus_backend.bittrue_loop`) and its ADC
+controller (:func:`~fbagen.cosim.backends.icarus_core.bittrue_loop`) and its ADC
 codes are replayed, one per CNV rising edge. The vector file carries, per
 sample, that code and what the bit-true model expects: the DAC code at the
 sample's LDAC falling edge (:attr:`Top.latency` cycles after its CNV rising
@@ -26,7 +26,7 @@ edge) and the AXI4-Stream word's accel and status (``tlm_tvalid``
 prints the first mismatch, and writes what it saw to a results file, from
 which the :class:`~fbagen.cosim.front.CoreTrace` is made; the UART bytes it
 received are decoded here and checked against the AXI4-Stream words, as
-:class:`~fbagen.cosim.amaranth_top.TopRecorder` does.
+:class:`~fbagen.cosim.backends.amaranth_top.TopRecorder` does.
 
 Files (``FBAGEN_KEEP_SIM=<dir>`` keeps them): ``fbagen_top.v``,
 ``fbagen_top_tb.v``, ``vectors.hex``, ``results.hex``, ``uart.hex``,
@@ -44,25 +44,27 @@ from pathlib import Path
 import jinja2
 from amaranth.hdl import Shape
 
-from ..errors import DesignError
-from ..hdl.parts import AD4003, AD5791, cycles
-from ..hdl.top import TOP_MODULE
-from .bfm import ProtocolError, decode_telemetry
-from .check import Vectors
-from .front import CoreTrace
-from .icarus_backend import (
+from ...errors import DesignError
+from ...export.lint import lint_sources
+from ...export.top import top_verilog
+from ...hdl.parts import AD4003, AD5791, cycles
+from ...hdl.top import TOP_MODULE
+from ..bfm import ProtocolError, decode_telemetry
+from ..check import Vectors
+from ..trace import CoreTrace
+from .icarus_core import (
     LINT_ARGS,
     template_columns,
     RESULTS_FILE,
     VECTORS_FILE,
-    _tool,
+    require_tool,
     bittrue_loop,
     build_dir,
     status_words,
     template_dir,
     trace_of,
 )
-from .vectors import Column, Layout, format_vectors, parse_vectors
+from ..vectors import Column, Layout, format_vectors, parse_vectors
 
 __all__ = ["TOP_TB_MODULE", "TOP_TEMPLATE", "UART_FILE", "TopBench", "TopRun",
            "compile_top_bench", "lint_top_bench", "make_top_bench", "render_top_testbench",
@@ -174,9 +176,8 @@ def make_top_bench(top, expected: Vectors, *, clock_hz: float, module: str = TOP
 
     ``expected.adc`` is what the ADC model converts, one code per CNV rising
     edge; the rest is what the pins must show. ``max_cycles`` defaults to two
-    periods per sample, and two more (as :func:`~fbagen.cosim.amaranth_top.run_top_amaranth`).
+    periods per sample, and two more (as :func:`~fbagen.cosim.backends.amaranth_top.run_top_amaranth`).
     """
-    from ..export.top import top_verilog
     n = len(expected)
     if n < 1:
         raise ValueError("expected must have at least one sample")
@@ -208,7 +209,7 @@ def make_top_bench(top, expected: Vectors, *, clock_hz: float, module: str = TOP
 
 def compile_top_bench(bench: TopBench, directory: Path) -> float:
     """Write the files and build ``sim.vvp`` with ``iverilog -g2005``; return the seconds."""
-    exe = _tool("iverilog")
+    exe = require_tool("iverilog")
     bench.write(directory)
     cmd = [exe, "-g2005", "-o", "sim.vvp", "-s", TOP_TB_MODULE, bench.tb_file, bench.top_file]
     t = time.perf_counter()
@@ -253,7 +254,7 @@ def simulate_top_bench(bench: TopBench, directory: Path) -> TopRun:
     DesignError
         If ``vvp`` is missing or fails, or the results file is incomplete.
     """
-    exe = _tool("vvp")
+    exe = require_tool("vvp")
     t = time.perf_counter()
     p = subprocess.run([exe, "-n", "sim.vvp"], cwd=directory, check=False,
                        capture_output=True, text=True, timeout=3600)
@@ -322,7 +323,6 @@ def lint_top_bench(bench: TopBench):
     ToolMissing
         If Verilator is not installed.
     """
-    from ..export.lint import lint_sources
     files = {bench.tb_file: bench.files[bench.tb_file],
              bench.top_file: bench.files[bench.top_file]}
     return lint_sources(files, TOP_TB_MODULE, waived=bench.top_file, extra_args=LINT_ARGS)
@@ -337,8 +337,8 @@ def run_top_icarus(top, env, clock_hz: float, *, module: str = TOP_MODULE,
     ``compile`` (iverilog) and ``sim`` (vvp). The trace's ``extra`` is the UART
     check (``uart_frames``, ``uart_mismatches``, ...), as the Amaranth top's.
     """
-    _tool("iverilog")
-    _tool("vvp")
+    require_tool("iverilog")
+    require_tool("vvp")
     t0 = time.perf_counter()
     expected = bittrue_loop(top.core, env)
     t1 = time.perf_counter()

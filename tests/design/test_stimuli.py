@@ -6,7 +6,7 @@ import scipy.signal
 
 from fbagen.config import Scenario
 from fbagen.errors import ConfigError
-from fbagen.sim.stimuli import adc_noise, n_samples, stimulus
+from fbagen.design.stimuli import adc_noise, n_samples, stimulus
 
 T0 = 1e-5
 FS = 1 / T0

@@ -14,7 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import expm
 
-from ..model import DelaySplit, Plant, expm_integral, split_delay
+from .discretise import DelaySplit, expm_integral, split_delay
+from .plant import Plant
 
 __all__ = ["TruthPlant", "truth_plant", "sine_input_vector", "plant_step", "force_in_effect"]
 

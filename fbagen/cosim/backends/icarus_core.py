@@ -7,7 +7,7 @@ plain Verilog-2005 testbench rendered from ``hdl_templates/vector_tb.v.j2``
 words the bit-true model expects (DAC code, accel word, status word, and the
 ``dac_valid`` and ``accel_valid`` cycles, ``core.latency`` and
 ``core.accel_latency``). It drives and watches the core cycle by cycle
-exactly as :class:`~fbagen.cosim.amaranth_backend.AmaranthBackend` does,
+exactly as :class:`~fbagen.cosim.backends.amaranth.AmaranthBackend` does,
 compares word for word, prints the first mismatch and writes what it saw to
 a results file, which :meth:`IcarusBackend.run` turns into the
 :class:`~fbagen.cosim.front.CoreTrace` the front compares again.
@@ -44,13 +44,15 @@ import jinja2
 import numpy as np
 from amaranth.hdl import Shape
 
-from ..errors import DesignError
-from ..fixed.bittrue import BitTrue
-from .check import Vectors
-from .front import CoreTrace
-from .vectors import Column, Layout, format_vectors, parse_vectors
+from ...errors import DesignError
+from ...export.lint import lint_sources
+from ...export.verilog import core_verilog
+from ...fixed.bittrue import BitTrue
+from ..check import Vectors
+from ..trace import CoreTrace
+from ..vectors import Column, Layout, format_vectors, parse_vectors
 
-__all__ = ["IcarusBackend", "Bench", "SimRun", "KEEP_ENV", "TB_MODULE", "make_bench",
+__all__ = ["Bench", "SimRun", "KEEP_ENV", "TB_MODULE", "make_bench",
            "compile_bench", "simulate_bench", "lint_bench", "render_testbench",
            "bench_layout", "bittrue_loop", "trace_of"]
 
@@ -143,7 +145,6 @@ def make_bench(core, expected: Vectors, *, period_cycles: int, clock_hz: float,
     ``expected.adc`` is driven; the rest is what the core must output.
     ``verilog`` is the core's text if already emitted (as ``module``).
     """
-    from ..export.verilog import core_verilog
     n = len(expected)
     if n < 1:
         raise ValueError("expected must have at least one sample")
@@ -168,7 +169,7 @@ def make_bench(core, expected: Vectors, *, period_cycles: int, clock_hz: float,
     return Bench(module, layout, n, files)
 
 
-def _tool(name: str) -> str:
+def require_tool(name: str) -> str:
     exe = shutil.which(name)
     if exe is None:
         raise DesignError(f"icarus backend needs {name} on PATH (Debian: apt-get install "
@@ -178,7 +179,7 @@ def _tool(name: str) -> str:
 
 def compile_bench(bench: Bench, directory: Path) -> float:
     """Write the files and build ``sim.vvp`` with ``iverilog -g2005``; return the seconds."""
-    exe = _tool("iverilog")
+    exe = require_tool("iverilog")
     bench.write(directory)
     cmd = [exe, "-g2005", "-o", "sim.vvp", "-s", TB_MODULE, bench.tb_file, bench.core_file]
     t = time.perf_counter()
@@ -211,7 +212,7 @@ def simulate_bench(bench: Bench, directory: Path) -> SimRun:
         If ``vvp`` is missing or fails, or the results file is incomplete
         (for example X or Z on an output).
     """
-    exe = _tool("vvp")
+    exe = require_tool("vvp")
     t = time.perf_counter()
     p = subprocess.run([exe, "-n", "sim.vvp"], cwd=directory, check=False,
                        capture_output=True, text=True, timeout=3600)
@@ -259,7 +260,6 @@ def lint_bench(bench: Bench):
     ToolMissing
         If Verilator is not installed.
     """
-    from ..export.lint import lint_sources
     files = {bench.tb_file: bench.files[bench.tb_file],
              bench.core_file: bench.files[bench.core_file]}
     return lint_sources(files, TB_MODULE, waived=bench.core_file, extra_args=LINT_ARGS)
@@ -290,76 +290,3 @@ def trace_of(core, sim: SimRun) -> CoreTrace:
             for k in ("adc", "dac", "accel", "dac_cycle", "accel_cycle")}
     cols["status"] = np.array(g["status"], dtype=object)  # wider than 64 bits for many flags
     return CoreTrace.from_status(core, cols, sim.wall_s)
-
-
-class IcarusBackend:
-    """Runs a :class:`~fbagen.hdl.core.ControllerCore`'s Verilog in Icarus Verilog.
-
-    Parameters
-    ----------
-    module : str
-        Verilog module name of the core.
-
-    Attributes
-    ----------
-    timings : dict
-        Of the last :meth:`run`, in seconds: ``bittrue`` (the Python loop),
-        ``emit`` (Verilog and vectors), ``compile`` (iverilog), ``sim`` (vvp).
-    last : SimRun or None
-        The last run's testbench verdict.
-    last_top : TopRun or None
-        The last :meth:`run_top`'s (:mod:`fbagen.cosim.icarus_top`).
-    """
-
-    name = "icarus"
-
-    def __init__(self, module: str = "fbagen_core"):
-        self.module = module
-        self.timings: dict = {}
-        self.last: SimRun | None = None
-        self.last_top = None
-
-    def run(self, core, env, period_cycles: int, clock_hz: float) -> CoreTrace:
-        """Drive ``env.samples`` samples, one every ``period_cycles`` cycles.
-
-        ``wall_s`` of the trace is the ``vvp`` run alone (see :attr:`timings`).
-        ADC faults (:class:`~fbagen.cosim.faults.FaultyEnvironment`'s rewritten
-        codes) are replayed like any codes; control faults (a reset, a dropped
-        sample) are not implemented in the vector testbench.
-
-        Raises
-        ------
-        DesignError
-            If ``env`` asks for a reset or a dropped sample.
-        """
-        from .faults import NO_CONTROL, controls_of
-        bad = next((k for k, c in enumerate(controls_of(env)) if c != NO_CONTROL), None)
-        if bad is not None:
-            raise DesignError(f"the icarus backend cannot reset the core or drop a sample "
-                              f"(sample {bad}); use the amaranth or verilator backend")
-        _tool("iverilog")
-        _tool("vvp")
-        t0 = time.perf_counter()
-        expected = bittrue_loop(core, env)
-        t1 = time.perf_counter()
-        bench = make_bench(core, expected, period_cycles=period_cycles, clock_hz=clock_hz,
-                           module=self.module)
-        t2 = time.perf_counter()
-        with build_dir() as d:
-            compile_s = compile_bench(bench, d)
-            sim = simulate_bench(bench, d)
-        self.last = sim
-        self.timings = {"bittrue": t1 - t0, "emit": t2 - t1, "compile": compile_s,
-                        "sim": sim.wall_s}
-        return trace_of(core, sim)
-
-    def run_top(self, top, env, clock_hz: float) -> CoreTrace:
-        """The whole pipeline at its pins (:mod:`fbagen.cosim.icarus_top`).
-
-        ``wall_s`` of the trace is the ``vvp`` run alone (see :attr:`timings`);
-        :attr:`last_top` is the run's :class:`~fbagen.cosim.icarus_top.TopRun`.
-        """
-        from .icarus_top import run_top_icarus
-        trace, run, self.timings = run_top_icarus(top, env, clock_hz)
-        self.last_top = run
-        return trace

@@ -16,7 +16,11 @@ import numpy as np
 from amaranth.hdl import Elaboratable, Module, ResetInserter, Signal
 from amaranth.sim import Simulator
 
-from .front import CoreTrace
+from ..check import Vectors
+from ..faults import controls_of
+from ..registry import Backend, register_backend
+from ..trace import CoreTrace
+from .amaranth_top import run_top_amaranth
 
 __all__ = ["AmaranthBackend"]
 
@@ -34,6 +38,7 @@ class _WithReset(Elaboratable):
         return m
 
 
+@register_backend(Backend.AMARANTH)
 class AmaranthBackend:
     """Runs a :class:`~fbagen.hdl.core.ControllerCore` in :class:`amaranth.sim.Simulator`."""
 
@@ -50,7 +55,6 @@ class AmaranthBackend:
         watched all the same; it records the DAC code and acceleration word
         last delivered).
         """
-        from .faults import controls_of
         n = env.samples
         cols = {k: np.zeros(n, dtype=np.int64) for k in
                 ("adc", "dac", "accel", "dac_cycle", "accel_cycle")}
@@ -102,8 +106,6 @@ class AmaranthBackend:
 
     def run_top(self, top, env, clock_hz: float) -> CoreTrace:
         """The whole pipeline at its pins, with the converters' bus-functional models."""
-        from .amaranth_top import run_top_amaranth
-        from .check import Vectors
         rec, wall = run_top_amaranth(top, env, clock_hz)
         c = rec.columns()
         vec = Vectors.of(c["adc"], c["dac"], c["accel"], c["flags"], c["count"])

@@ -1,0 +1,15 @@
+"""The design file: its schema (:mod:`.schema`), the TOML reader (:mod:`.table`) and the loader (:mod:`.loader`).
+
+The schema is the ground floor of the pipeline: every table, key and enum of
+a design file lives there, and it imports nothing above the plant model.
+"""
+
+from .loader import load_config, parse_config
+from .schema import (AdcConfig, AnalysisConfig, Architecture, DacConfig, DesignConfig, FixedSpec,
+                     GainMethod, HdlConfig, MpcConfig, ObserverConfig, ObserverMode, Rounding,
+                     Scenario, ScenarioKind)
+
+__all__ = ["DesignConfig", "MpcConfig", "ObserverConfig", "AdcConfig", "DacConfig",
+           "Scenario", "ScenarioKind", "AnalysisConfig", "FixedSpec", "HdlConfig",
+           "GainMethod", "ObserverMode", "Rounding", "Architecture", "load_config",
+           "parse_config"]

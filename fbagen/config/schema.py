@@ -1,0 +1,257 @@
+"""The design-file schema: every table, key and enum of a design file, as frozen data.
+
+The ground floor of the pipeline: it imports nothing above the plant model
+(:mod:`fbagen.model`). The loader (:mod:`fbagen.config.loader`) fills these
+from TOML; every later stage reads them.
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import ConfigError
+from ..model import Hold, Plant
+from .table import show
+
+__all__ = ["GainMethod", "ObserverMode", "Rounding", "Architecture", "ScenarioKind",
+           "MpcConfig", "ObserverConfig", "AdcConfig", "DacConfig", "Scenario",
+           "AnalysisConfig", "FixedSpec", "HdlConfig", "DesignConfig", "FRAC_GROUPS",
+           "INPUT_UNITS", "DISPLACEMENT_UNITS", "MAX_DELAY_SAMPLES", "MAX_HORIZON",
+           "BATCH_BUDGET_BYTES", "MAX_SCENARIO_SAMPLES", "MAX_LANES"]
+
+INPUT_UNITS = ("g", "m/s^2")
+DISPLACEMENT_UNITS = ("um", "nm", "mm", "m")
+
+#: Fraction groups of the fixed-point datapath: every node takes the fraction bits of its group.
+FRAC_GROUPS = ("xhat", "vhat", "muhat", "u")
+
+
+class GainMethod(enum.Enum):
+    """How the MPC gain is computed."""
+
+    BATCH = "batch"
+    RICCATI = "riccati"
+    DARE = "dare"
+
+
+class ObserverMode(enum.Enum):
+    """Where the controller gets ``alpha2`` from."""
+
+    FULL_STATE = "full_state"   #: the paper's idealisation: X, X' and mu1 are known
+    KALMAN = "kalman"           #: steady-state Kalman filter
+    POLES = "poles"             #: pole placement
+
+
+class Rounding(enum.Enum):
+    """How low bits are dropped by a right shift (the semantics: :mod:`fbagen.fixed.qformat`)."""
+
+    FLOOR = "floor"            #: truncate towards minus infinity (drop the bits)
+    HALF_UP = "half_up"        #: round to nearest, ties towards plus infinity
+    CONVERGENT = "convergent"  #: round to nearest, ties to even
+
+
+class Architecture(enum.Enum):
+    """How the controller core computes its dot products."""
+
+    #: One multiplier per (non power-of-two) coefficient; pipelined adder trees.
+    PARALLEL = "parallel"
+    #: ``lanes`` time-shared multiply-accumulate lanes; ``lanes = 1`` is the smallest core.
+    SERIAL = "serial"
+
+
+@dataclass(frozen=True, eq=False)
+class MpcConfig:
+    """MPC weights: ``Q = diag(q_state, q_buffer...)``, ``R``, ``QF`` and ``N``."""
+
+    horizon: int | None          # None: infinite (DARE)
+    method: GainMethod
+    q_state: np.ndarray          # (3n,) weights on X, X', mu1
+    q_buffer: np.ndarray         # (n,) weight of each delay-buffer entry
+    r: np.ndarray                # (n, n), positive definite
+    qf_state: np.ndarray
+    qf_buffer: np.ndarray
+
+
+@dataclass(frozen=True)
+class ObserverConfig:
+    """Observer mode and tuning."""
+
+    mode: ObserverMode
+    mu_step_std: float = 1e-3            # std of the per-sample mu1 increment, input units
+    velocity_std: float = 0.0            # std of the per-sample velocity disturbance
+    measurement_std: float | None = None  # default: from the ADC (quantisation + noise)
+    poles: tuple[float, ...] = ()
+
+
+@dataclass(frozen=True)
+class AdcConfig:
+    """The displacement ADC (bipolar, ``+-full_scale`` displacement units)."""
+
+    bits: int = 18
+    full_scale: float = 200.0
+    noise_rms_lsb: float = 0.0
+    quantize: bool = True
+
+    @property
+    def lsb(self) -> float:
+        """Displacement per code."""
+        return self.full_scale / 2 ** (self.bits - 1)
+
+
+@dataclass(frozen=True)
+class DacConfig:
+    """The coil DAC (bipolar, ``+-full_scale`` input units)."""
+
+    bits: int = 20
+    full_scale: float = 10.0
+    anti_windup: bool = True
+
+    @property
+    def lsb(self) -> float:
+        """Input units per code."""
+        return self.full_scale / 2 ** (self.bits - 1)
+
+
+class ScenarioKind(str, enum.Enum):
+    """The stimulus kinds (see :mod:`fbagen.design.stimuli`)."""
+
+    STEP = "step"
+    SQUARE = "square"
+    SINE = "sine"
+    CHIRP = "chirp"
+    NOISE = "noise"
+    CSV = "csv"
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One stimulus: ``kind`` and its parameters (all in SI / input units)."""
+
+    name: str
+    kind: ScenarioKind
+    duration_s: float
+    amplitude: float = 0.0
+    frequency_hz: float = 0.0
+    start_s: float = 0.0
+    f0_hz: float = 0.0
+    f1_hz: float = 0.0
+    asd: float = 0.0             # noise: amplitude spectral density, input units/sqrt(Hz)
+    seed: int = 0
+    path: str = ""
+    column: int = 0
+    sample_rate_hz: float = 0.0  # csv: rate of the file's samples (default: the loop rate)
+    axis: int = 0
+
+
+@dataclass(frozen=True)
+class AnalysisConfig:
+    """Figures the design report computes."""
+
+    step_amplitude: float = 2.5
+    bandwidth_level_db: float = -10.0
+    delay_mismatch_samples: int = 3
+    noise_band_hz: tuple[float, float] = (1.0, 100.0)
+
+
+@dataclass(frozen=True)
+class FixedSpec:
+    """What the fixed-point controller must achieve (the ``[fixed]`` design-file table)."""
+
+    input_full_scale: float = 2.5      # |F| <= this (input units) for the proof
+    adc_noise_sigmas: float = 6.0      # ADC noise bounded by this many sigma in the proof
+    rounding: Rounding = Rounding.CONVERGENT
+    coef_bits: int = 18
+    frac_bits: dict | None = None      # None: chosen automatically
+    noise_ratio_db: float = -20.0      # datapath rounding noise vs ADC quantisation noise
+    rms_error_budget_lsb: float = 0.5  # one-step error, DAC LSB
+    bandwidth_tol_pct: float = 1.0
+    pole_tol: float = 0.01             # largest relative move of a dominant closed-loop pole
+    max_frac_bits: int = 24
+    max_coef_bits: int = 32
+    headroom_bits: int = 4             # integer bits beyond the proof, for over-range recovery
+
+
+@dataclass(frozen=True)
+class HdlConfig:
+    """The hardware parameters of a design (the ``[hdl]`` design-file table).
+
+    Attributes
+    ----------
+    architecture : Architecture
+    lanes : int
+        MAC lanes of the serial architecture (ignored by the parallel one).
+    clock_hz : float
+        Core clock; an integer multiple of the sample rate.
+    analog_delay_s : float or None
+        The part of the loop delay outside the core (converters, front end,
+        coil). ``plant.delay_s`` must equal it plus the core's latency within
+        one clock cycle; ``None`` (no key) fails that check with the value to set.
+    module : str
+        Name of the emitted Verilog module of the core.
+    adc_sck_hz : float
+        Most SCK frequency of the ADC reader (rounded down to ``clock_hz / (2 n)``).
+    dac_sclk_hz : float
+        Most SCLK frequency of the DAC writer (rounded down to ``clock_hz / (2 n)``).
+    telemetry_baud : float
+        UART baud rate of the telemetry; ``clock_hz / telemetry_baud`` must be an integer.
+    """
+
+    architecture: Architecture = Architecture.PARALLEL
+    lanes: int = 1
+    clock_hz: float = 100e6
+    analog_delay_s: float | None = None
+    module: str = "fbagen_core"
+    adc_sck_hz: float = 25e6
+    dac_sclk_hz: float = 25e6
+    telemetry_baud: float = 4e6
+
+
+@dataclass(frozen=True, eq=False)
+class DesignConfig:
+    """A validated design file."""
+
+    name: str
+    plant: Plant
+    rate_hz: float
+    delay_s: float
+    hold: Hold
+    mpc: MpcConfig
+    observer: ObserverConfig
+    adc: AdcConfig
+    dac: DacConfig
+    scenarios: tuple[Scenario, ...]
+    analysis: AnalysisConfig
+    fixed: FixedSpec = FixedSpec()
+    base_dir: Path = Path(".")
+    hdl: HdlConfig = HdlConfig()
+
+    @property
+    def t0(self) -> float:
+        """Sample period in seconds."""
+        return 1.0 / self.rate_hz
+
+    def scenario(self, name: str) -> Scenario:
+        """The scenario called ``name``; :class:`ConfigError` if there is none."""
+        for s in self.scenarios:
+            if s.name == name:
+                return s
+        known = ", ".join(s.name for s in self.scenarios)
+        allowed = f"one of {known}" if known else "a [[scenario]] name, but the file has none"
+        raise ConfigError(f"scenario {show(name)} is not in the design file: the name must "
+                          f"be {allowed}")
+
+
+#: Largest delay buffer (``l`` samples); the augmented state has ``3n + l n`` entries.
+MAX_DELAY_SAMPLES = 1000
+#: Longest finite horizon (the Riccati recursion runs ``N`` steps).
+MAX_HORIZON = 100_000
+#: Memory budget of the batch prediction matrix ``H``: ``8 (N+1) nz N n`` bytes.
+BATCH_BUDGET_BYTES = 2 ** 29
+#: Longest scenario, in samples.
+MAX_SCENARIO_SAMPLES = 10_000_000
+#: Most MAC lanes of the serial architecture.
+MAX_LANES = 256

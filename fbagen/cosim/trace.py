@@ -1,0 +1,37 @@
+"""What a co-simulation backend returns: the words it saw, per sample, and when."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .check import Vectors
+
+__all__ = ["CoreTrace"]
+
+
+@dataclass(frozen=True, eq=False)
+class CoreTrace:
+    """What a backend saw: the words per sample, the valid cycles and the wall time."""
+
+    vectors: Vectors
+    dac_cycle: np.ndarray      # cycle of dac_valid after adc_valid; -1 never, -2 twice
+    accel_cycle: np.ndarray
+    wall_s: float
+    #: Backend-specific figures merged into the summary (the top level's telemetry check).
+    extra: dict = field(default_factory=dict)
+
+    @classmethod
+    def from_status(cls, core, cols: dict, wall_s: float) -> "CoreTrace":
+        """Split the raw status words into flags and counter."""
+        nf = len(core.flag_names)
+        st = [int(w) for w in cols["status"]]
+        vec = Vectors.of(cols["adc"], cols["dac"], cols["accel"],
+                         [w & ((1 << nf) - 1) for w in st], [w >> nf for w in st])
+        return cls(vec, cols["dac_cycle"], cols["accel_cycle"], wall_s)
+
+    @property
+    def samples_per_s(self) -> float:
+        """Simulated samples per second of wall time."""
+        return len(self.vectors) / self.wall_s if self.wall_s > 0 else float("inf")

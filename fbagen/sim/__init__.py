@@ -1,1 +1,0 @@
-"""sim stage of the fbagen pipeline."""
