@@ -25,6 +25,9 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+from amaranth.build import Pins
+from amaranth.vendor import XilinxPlatform
+
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover
@@ -327,7 +330,6 @@ def _platform(r: _Reader) -> tuple[str, type]:
     except (ImportError, AttributeError) as exc:
         raise r.fail("platform", f'= {_show(spec)} cannot be imported: '
                                  f'{_printable(str(exc))}') from None
-    from amaranth.vendor import XilinxPlatform
     if not (isinstance(platform_cls, type) and issubclass(platform_cls, XilinxPlatform)):
         raise r.error("platform", "a Xilinx platform class (amaranth.vendor.XilinxPlatform)",
                       spec)
@@ -461,7 +463,6 @@ def _pins_of(platform_cls: type, pin: PlatformPin):
     if pin.subsignal is not None:
         node = next(s for s in res.ios if getattr(s, "name", None) == pin.subsignal)
     ios = [x for x in node.ios if not hasattr(x, "ios")]
-    from amaranth.build import Pins
     return ios[0] if len(ios) == 1 and isinstance(ios[0], Pins) else None
 
 

@@ -8,12 +8,33 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
+import time
+import warnings
 from pathlib import Path
 
 import numpy as np
 
-from .errors import FbagenError
+from .boards import load_board
+from .build import DEFAULT_BOARD, BuildOptions, build
+from .config import load_config
+from .cosim.bundle import bundle_for
+from .cosim.front import Backend, cosimulate, cosimulate_top, get_backend
+from .design.noise import (ChoiceRule, choose_point, default_grid, evaluate_point,
+                           measured_bandwidth_hz, sweep)
+from .design.run import run_scenario, scenario_summary
+from .design.summary import design_summary
+from .design.synthesis import design_controller, make_loop
+from .errors import ConfigError, FbagenError, ToolMissing
+from .export.top import generate_board
+from .export.verilog import generate_core
+from .fixed.pipeline import budget_scenario, fixed_design
+from .fixed.summary import compare_summary, quantize_summary
+from .report.compare import compare_plot
+from .report.figures import paper_figures
+from .report.plots import scenario_plot
+from .report.sweep import point_lines, sweep_table, tradeoff_plot
 
 __all__ = ["main"]
 
@@ -34,21 +55,17 @@ def _jsonable(v):
 
 def _png(path: str) -> Path:
     """A ``--plot`` path; plots are PNG files."""
-    from .errors import ConfigError
     if not path.lower().endswith(".png"):
         raise ConfigError(f"--plot must be a path ending in .png, not {path!r}")
     return Path(path)
 
 
 def _load(path: str):
-    from .config import load_config
-    from .design.synthesis import design_controller
     cfg = load_config(path)
     return cfg, design_controller(cfg)
 
 
 def cmd_design(args) -> int:
-    from .design.summary import design_summary
     cfg, design = _load(args.config)
     s = design_summary(cfg, design)
     for w in s["warnings"]:
@@ -80,12 +97,10 @@ def cmd_design(args) -> int:
 
 
 def cmd_simulate(args) -> int:
-    from .design.run import run_scenario, scenario_summary
     cfg, design = _load(args.config)
     run = run_scenario(cfg, design, cfg.scenario(args.scenario), quantized=not args.ideal)
     summary = scenario_summary(cfg, run)
     if args.plot:
-        from .report.plots import scenario_plot
         scenario_plot(run.result.t, run.result.f[:, 0], _aligned(run), run.result.x[:, 0],
                       _png(args.plot), f"{cfg.name}: {args.scenario}",
                       cfg.plant.input_unit, cfg.plant.displacement_unit)
@@ -109,7 +124,6 @@ def _aligned(run):
 
 
 def cmd_figures(args) -> int:
-    from .report.figures import paper_figures
     cfg, design = _load(args.config)
     out = Path(args.output)
     paths = paper_figures(cfg, design, out)
@@ -119,11 +133,6 @@ def cmd_figures(args) -> int:
 
 
 def cmd_noise(args) -> int:
-    from .design.noise import ChoiceRule, choose_point, default_grid, evaluate_point, \
-        measured_bandwidth_hz, sweep
-    from .design.synthesis import make_loop
-    from .errors import ConfigError
-    from .report.sweep import point_lines, sweep_table, tradeoff_plot
 
     def positive_list(text: str, flag: str) -> tuple[float, ...]:
         try:
@@ -194,8 +203,6 @@ def cmd_noise(args) -> int:
 
 
 def cmd_quantize(args) -> int:
-    from .fixed.pipeline import fixed_design
-    from .fixed.summary import quantize_summary
     cfg, design = _load(args.config)
     fd, err = fixed_design(cfg, design)
     q = quantize_summary(cfg, fd, err)
@@ -228,14 +235,11 @@ def cmd_quantize(args) -> int:
 
 
 def cmd_compare(args) -> int:
-    from .fixed.pipeline import budget_scenario, fixed_design
-    from .fixed.summary import compare_summary
     cfg, design = _load(args.config)
     fd, _ = fixed_design(cfg, design)
     sc = cfg.scenario(args.scenario) if args.scenario else budget_scenario(cfg)
     summary, data = compare_summary(cfg, fd, sc)
     if args.plot:
-        from .report.compare import compare_plot
         compare_plot(data, _png(args.plot), cfg.plant.input_unit)
         summary["plot"] = args.plot
     if args.json:
@@ -253,15 +257,11 @@ def cmd_compare(args) -> int:
 
 
 def _fixed(cfg):
-    from .design.synthesis import design_controller
-    from .fixed.pipeline import fixed_design
     fd, _ = fixed_design(cfg, design_controller(cfg))
     return fd
 
 
 def cmd_generate(args) -> int:
-    from .config import load_config
-    from .errors import FbagenError, ToolMissing
     cfg = load_config(args.config)            # a bad design file is reported first
     if args.core_only == (args.board is not None):
         raise FbagenError("generate: pass either --board NAME (the pipeline for a board) or "
@@ -269,7 +269,6 @@ def cmd_generate(args) -> int:
     if args.output is None:
         raise FbagenError("generate: the output directory is missing (pass -o DIR)")
     if args.board is not None:
-        from .boards import load_board
         load_board(args.board)                # an unknown board is reported before the work
     fd = _fixed(cfg)
     if not args.no_synth:
@@ -277,12 +276,9 @@ def cmd_generate(args) -> int:
               "machine takes about a minute)", file=sys.stderr, flush=True)
     try:
         if args.core_only:
-            from .export.verilog import generate_core
             g = generate_core(cfg, fd, Path(args.output), synth=not args.no_synth,
                               lint=args.lint)
         else:
-            from .cosim.bundle import bundle_for
-            from .export.top import generate_board
             g = generate_board(cfg, fd, args.board, Path(args.output),
                                synth=not args.no_synth, lint=args.lint, extra=bundle_for(cfg))
     except ToolMissing as exc:
@@ -336,10 +332,6 @@ def _print_top(d: dict) -> None:
 
 
 def cmd_cosim(args) -> int:
-    from .config import load_config
-    from .errors import FbagenError
-    from .cosim.front import Backend, cosimulate, get_backend
-    from .fixed.pipeline import budget_scenario
     cfg = load_config(args.config)
     sc = cfg.scenario(args.scenario) if args.scenario else budget_scenario(cfg)
     backend = Backend(args.backend)
@@ -349,7 +341,6 @@ def cmd_cosim(args) -> int:
                           "its real sample period")
     fd = _fixed(cfg)
     if args.top:
-        from .cosim.front import cosimulate_top
         res = cosimulate_top(cfg, fd, sc, samples=args.samples, backend=backend)
     else:
         res = cosimulate(cfg, fd, sc, samples=args.samples, backend=backend,
@@ -374,10 +365,6 @@ def cmd_cosim(args) -> int:
 
 def cmd_build(args) -> int:
     """``fbagen build``: every stage into one directory, with a report (see fbagen/build.py)."""
-    import time
-    from .build import BuildOptions, DEFAULT_BOARD, build
-    from .cosim.front import Backend
-    from .errors import FbagenError
     try:
         backend = Backend(args.backend)
     except ValueError:
@@ -543,8 +530,6 @@ def main(argv: list[str] | None = None) -> int:
     else is a bug: one ``fbagen: internal error: ...`` line and 1, or the
     traceback if ``FBAGEN_TRACEBACK`` is set.
     """
-    import os
-    import warnings
 
     debug = bool(os.environ.get("FBAGEN_TRACEBACK"))
     args = build_parser().parse_args(argv)

@@ -17,15 +17,10 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
-from ..hdl.parts import (
-    AD4003,
-    AD5791,
-    AD5791_POWER_ON_CONTROL,
-    Ad5791Control,
-    Ad5791Register,
-    cycles,
-    ns,
-)
+from amaranth.sim import Simulator
+
+from ..hdl.parts import (AD4003, AD5791, AD5791_POWER_ON_CONTROL, Ad5791Control, Ad5791Register,
+                         cycles, ns)
 
 __all__ = [
     "Ad4003Model",
@@ -499,7 +494,6 @@ def simulate(dut, n_cycles: int, per_cycle: Callable, *, clock_hz: float = 100e6
     inputs for this cycle with ``ctx.set``. Cycle 0 is the first cycle after
     reset.
     """
-    from amaranth.sim import Simulator
 
     async def testbench(ctx):
         for c in range(n_cycles):

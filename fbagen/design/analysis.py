@@ -8,13 +8,15 @@ for ``F(t) = exp(j w t)`` the plant drive over a period is exact
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.optimize
 
-from .closed_loop import OUTPUTS, Loop, lti_matrices
 from ..model.truth import sine_input_vector
+from .closed_loop import OUTPUTS, Engine, Loop, lti_matrices, simulate
+from .controller import controller_step, initial_controller_state
 
 __all__ = ["closed_loop_poles", "spectral_radius", "frequency_response", "controller_poles",
            "StepMetrics", "step_metrics", "delay_robustness",
@@ -129,9 +131,7 @@ def controller_poles(design) -> np.ndarray:
     With a Kalman observer these reach outside the unit circle: the controller
     is open-loop unstable and only the plant stabilises it.
     """
-    import dataclasses
 
-    from .controller import controller_step, initial_controller_state
     lin = dataclasses.replace(design, u_limit=np.inf)
     n = design.n_axes
     c0 = initial_controller_state(lin)
@@ -155,7 +155,6 @@ def step_metrics(loop: Loop, amplitude: float, duration_s: float = 0.05) -> Step
 
     Settling is when the reading error ``|F - U(k - l)|`` stays within 2 % of the step.
     """
-    from .closed_loop import Engine, simulate
     n = loop.n_axes
     k = int(round(duration_s / loop.design.t0))
     f = np.zeros((k, n))

@@ -15,6 +15,7 @@ import shutil
 import tempfile
 from pathlib import Path
 
+from .. import __version__
 from ..errors import FbagenError
 
 __all__ = ["MANIFEST", "write_tree", "manifest_of"]
@@ -25,7 +26,6 @@ MANIFEST = "manifest.json"
 
 def manifest_of(files: dict[str, bytes]) -> bytes:
     """The manifest of ``{name: content}``: generator and SHA-256 per file, sorted."""
-    from .. import __version__
     body = {"generator": f"fbagen {__version__}",
             "files": {n: hashlib.sha256(files[n]).hexdigest() for n in sorted(files)}}
     return (json.dumps(body, indent=2, sort_keys=True) + "\n").encode()

@@ -38,15 +38,9 @@ from amaranth.hdl import ClockSignal, Elaboratable, Instance, Module, ResetSigna
 from amaranth.lib import io
 from amaranth.vendor import XilinxPlatform
 
-from ..boards import (
-    ADC_SIGNALS,
-    DAC_SIGNALS,
-    INPUT_SIGNALS,
-    Board,
-    PlatformPin,
-    check_clock,
-    data_dir,
-)
+from .. import __version__
+from ..boards import (ADC_SIGNALS, DAC_SIGNALS, INPUT_SIGNALS, Board, PlatformPin, check_clock,
+                      data_dir)
 from ..errors import FbagenError
 from .atomic import MANIFEST, write_tree
 
@@ -268,7 +262,6 @@ def _env() -> jinja2.Environment:
 
 
 def _generator() -> str:
-    from .. import __version__
     return f"fbagen {__version__}"
 
 

@@ -16,16 +16,18 @@ import math
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+from scipy.optimize import linear_sum_assignment
 
 from ..config.schema import FixedSpec
 from ..design.controller import ControllerDesign
 from ..errors import DesignError
 from ..model.truth import TruthPlant
+from .analysis import bandwidth_of
 from .datapath import Datapath, Dot, NodeRole
 from .linear import LinearLoop, LoopInput
 from .quantize import GROUPS, WordLengths, build_datapath, group_of
-from .ranges import (InputBounds, PeakGains, accumulator_bound, fits, int_bits_for,
-                     node_bounds, peak_gains)
+from .ranges import (InputBounds, PeakGains, accumulator_bound, fits, int_bits_for, node_bounds,
+                     peak_gains)
 from .realise import Realisation, realise
 
 __all__ = ["FixedSpec", "ProofRow", "FixedDesign", "quantize_design", "noise_ratio_db",
@@ -149,7 +151,6 @@ def pole_shift(quant: LinearLoop, exact: LinearLoop, floor: float = 0.5
     move them by 0.03 with no visible effect on the response, which the
     bandwidth check covers instead.
     """
-    from scipy.optimize import linear_sum_assignment
     p = np.linalg.eigvals(quant.matrices[0])
     q = np.linalg.eigvals(exact.matrices[0])
     qs = q[np.abs(q) >= floor]
@@ -241,7 +242,6 @@ def quantize_design(design: ControllerDesign, truth: TruthPlant, *, adc_lsb: flo
 
 
 def _choose_coef_bits(real, wl, truth, adc_lsb, dac_lsb, adc_bits, dac_bits, spec):
-    from .analysis import bandwidth_of
     bits = wl.coef_bits
     while True:
         w = replace(wl, coef_bits=bits)

@@ -28,7 +28,9 @@ from ..fixed.datapath import Datapath, Dot, Integrate, Requant
 from ..fixed.qformat import Overflow
 from . import arith
 from .arith import Bounded
+from .parallel import build_parallel_dots
 from .schedule import Schedule, node_ranges, schedule
+from .serial import build_serial_dots
 
 __all__ = ["ControllerCore"]
 
@@ -168,8 +170,6 @@ class ControllerCore(wiring.Component):
 
     # ------------------------------------------------------------ elaboration
     def elaborate(self, platform) -> Module:
-        from .parallel import build_parallel_dots
-        from .serial import build_serial_dots
 
         m = Module()
         dp, sch = self._dp, self._schedule

@@ -15,12 +15,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
-from ..config import DesignConfig
+from ..config import Architecture, DesignConfig, HdlConfig
 from ..errors import DesignError
 from .core import ControllerCore
 from .parts import AD4003, AD5791, AdcTiming, DacTiming
 from .schedule import Schedule, schedule
-from ..config import Architecture, HdlConfig
+from .spi_adc import read_cycles
+from .spi_dac import write_cycles
+from .top import Top
 
 __all__ = ["DelayBudget", "Interfaces", "interfaces", "delay_budget", "check_delay",
            "build_core", "build_top", "matched_hdl"]
@@ -59,8 +61,6 @@ def interfaces(cfg: DesignConfig) -> Interfaces:
     DesignError
         If an SPI clock is above what the part accepts (the key and the limit named).
     """
-    from .spi_adc import read_cycles
-    from .spi_dac import write_cycles
     hdl = cfg.hdl
     try:
         adc = AdcTiming.for_clock(AD4003(), hdl.clock_hz, hdl.adc_sck_hz)
@@ -192,7 +192,6 @@ def build_top(cfg: DesignConfig, fixed_design):
     (Top, DelayBudget)
         ``top.latency`` equals ``budget.latency_cycles``.
     """
-    from .top import Top
     core, budget = build_core(cfg, fixed_design)
     io = interfaces(cfg)
     top = Top(core=core, period=io.period, adc_timing=io.adc, dac_timing=io.dac,

@@ -11,6 +11,10 @@ from __future__ import annotations
 
 import base64
 
+import jinja2
+
+from ..boards import data_dir
+
 __all__ = ["render_report", "data_uri", "SECTIONS"]
 
 #: ``id`` and heading of every section of the page, in order.
@@ -238,9 +242,7 @@ def render_report(summary: dict, plots: dict[str, bytes]) -> str:
         ``bode``, ``squares``, ``sines`` and (when the design was quantised)
         ``error``: PNG bytes.
     """
-    import jinja2
 
-    from ..boards import data_dir
     env = jinja2.Environment(loader=jinja2.FileSystemLoader(str(data_dir("hdl_templates"))),
                              undefined=jinja2.StrictUndefined, autoescape=True,
                              keep_trailing_newline=True, trim_blocks=True, lstrip_blocks=True)

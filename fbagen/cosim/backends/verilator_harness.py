@@ -48,6 +48,7 @@ from dataclasses import dataclass
 from importlib.metadata import version
 from pathlib import Path
 
+import jinja2
 import numpy as np
 
 from ...errors import DesignError
@@ -81,7 +82,6 @@ def data_dir(name: str) -> Path:
 
 def render_template(name: str, **context) -> str:
     """``hdl_templates/<name>`` rendered with ``context`` (an undefined name is an error)."""
-    import jinja2
     env = jinja2.Environment(loader=jinja2.FileSystemLoader(str(data_dir("hdl_templates"))),
                              undefined=jinja2.StrictUndefined, keep_trailing_newline=True)
     return env.get_template(name).render(**context)
