@@ -93,7 +93,7 @@ def main() -> None:
         def emit():
             core = ControllerCore(datapath=fd.datapath, architecture=arch, lanes=lanes)
             text["v"] = core_verilog(core, "fbagen_core")
-            text["mults"] = multiplier_count(core)
+            text["mults"] = multiplier_count(core.datapath, core.architecture, core.lanes)
 
         t_emit = median_time(emit, repeat)
         t_base = t_base or t_emit

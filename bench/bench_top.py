@@ -31,7 +31,8 @@ from fbagen.cosim.front import Backend, cosimulate, cosimulate_top
 from fbagen.design.synthesis import design_controller
 from fbagen.export.top import top_verilog
 from fbagen.fixed.pipeline import fixed_design, run_fixed_scenario
-from fbagen.hdl.pipeline import build_top, matched_hdl
+from fbagen.hdl.pipeline import matched_hdl
+from fbagen.hdl.hardware import build_top
 from fbagen.config import Architecture
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -34,7 +34,8 @@ from fbagen.cosim.front import Backend, cosimulate, scenario_inputs
 from fbagen.cosim.backends.verilator import VerilatorBackend
 from fbagen.design.synthesis import design_controller
 from fbagen.fixed.pipeline import fixed_design, run_fixed_scenario
-from fbagen.hdl.pipeline import build_core, matched_hdl
+from fbagen.hdl.pipeline import matched_hdl
+from fbagen.hdl.hardware import build_core
 from fbagen.config import Architecture
 
 HARDWARE = Path(__file__).resolve().parents[1] / "examples" / "hardware.toml"

@@ -32,7 +32,7 @@ from fbagen.cosim.backends.verilator import VerilatorBackend
 from fbagen.cosim.backends.verilator_top import build_top as build_harness_top
 from fbagen.design.synthesis import design_controller
 from fbagen.fixed.pipeline import fixed_design
-from fbagen.hdl.pipeline import build_top
+from fbagen.hdl.hardware import build_top
 
 HARDWARE = Path(__file__).resolve().parents[1] / "examples" / "hardware.toml"
 COMMAND = "python bench/bench_verilator_top.py"

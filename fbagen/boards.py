@@ -34,9 +34,10 @@ else:  # pragma: no cover
     import tomli as tomllib  # type: ignore[no-redef]
 
 from .errors import ConfigError, DesignError
+from .resources import data_dir
 
 __all__ = ["IoStandard", "Slew", "Part", "PlatformPin", "ConnectorWiring", "IoStyle", "Board",
-           "ADC_SIGNALS", "DAC_SIGNALS", "data_dir", "boards_dir", "available_boards",
+           "ADC_SIGNALS", "DAC_SIGNALS", "boards_dir", "available_boards",
            "load_board", "check_clock"]
 
 #: AD4003 pins the FPGA drives or reads (3-wire CS mode: SDI is tied high on the
@@ -171,23 +172,6 @@ class Board:
 
 
 # -- finding board files --------------------------------------------------------------------
-
-def data_dir(name: str) -> Path:
-    """A data directory of fbagen (``boards``, ``hdl_templates``, ...).
-
-    In a wheel it is ``fbagen/_data/<name>`` (pyproject.toml force-includes
-    it); in a source checkout it is ``<repository>/<name>``.
-    """
-    pkg = Path(__file__).resolve().parent
-    wheel = pkg / "_data" / name
-    if wheel.is_dir():
-        return wheel
-    repo = pkg.parent
-    if (repo / "pyproject.toml").is_file() and (repo / name).is_dir():
-        return repo / name
-    raise FileNotFoundError(f"fbagen data directory {name!r} not found (looked in {wheel} "
-                            f"and {repo / name}); the installation is incomplete")
-
 
 def boards_dir() -> Path:
     """The directory of the shipped board files."""

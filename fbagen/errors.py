@@ -6,7 +6,7 @@ line of text; the CLI prints it without a traceback and exits with code 2.
 
 from __future__ import annotations
 
-__all__ = ["FbagenError", "ConfigError", "DesignError", "ToolMissing"]
+__all__ = ["FbagenError", "ConfigError", "DesignError", "InstallError", "ToolMissing"]
 
 
 class FbagenError(Exception):
@@ -19,6 +19,10 @@ class ConfigError(FbagenError):
 
 class DesignError(FbagenError):
     """A well-formed design that cannot be realised (unstable, uncontrollable, ...)."""
+
+
+class InstallError(FbagenError):
+    """fbagen's own installation is incomplete (a data folder is missing)."""
 
 
 class ToolMissing(FileNotFoundError):

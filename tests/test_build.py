@@ -191,7 +191,7 @@ def cached_stages():
 
 
 def _reuse(monkeypatch, cached_stages, tmp_path):
-    from fbagen import build as B
+    from fbagen.build import orchestrate as B
     fs, runs, fixed = cached_stages
     monkeypatch.setattr(B, "float_stage", lambda cfg: fs)
     monkeypatch.setattr(B, "paper_stage", lambda cfg, design: runs)
@@ -204,7 +204,7 @@ def _reuse(monkeypatch, cached_stages, tmp_path):
 
 @pytest.mark.parametrize("exc", [RuntimeError("injected"), KeyboardInterrupt()])
 def test_failure_in_cosim_leaves_nothing(monkeypatch, cached_stages, tmp_path, exc):
-    from fbagen import build as B
+    from fbagen.build import orchestrate as B
     systmp = _reuse(monkeypatch, cached_stages, tmp_path)
     calls = []
 
@@ -222,7 +222,7 @@ def test_failure_in_cosim_leaves_nothing(monkeypatch, cached_stages, tmp_path, e
 
 def test_ctrl_c_in_cli_exits_130_and_keeps_the_old_dir(monkeypatch, cached_stages, tmp_path,
                                                        capsys):
-    from fbagen import build as B
+    from fbagen.build import orchestrate as B
     from fbagen.cli import main
     from fbagen.export.atomic import write_tree
     systmp = _reuse(monkeypatch, cached_stages, tmp_path)
@@ -240,16 +240,16 @@ def test_ctrl_c_in_cli_exits_130_and_keeps_the_old_dir(monkeypatch, cached_stage
     assert list(systmp.iterdir()) == []
 
 
-def test_failure_while_generating_leaves_no_scratch_dir(monkeypatch, cached_stages, tmp_path):
-    from fbagen import build as B
+def test_failure_while_generating_leaves_nothing(monkeypatch, cached_stages, tmp_path):
+    from fbagen.build import orchestrate as B
+    from fbagen.build import stages
     systmp = _reuse(monkeypatch, cached_stages, tmp_path)
-    import fbagen.export.top as top
-    real = top.generate_board
+    real = stages.generate_board
 
-    def half(cfg, fd, board, out_dir, **kw):
-        real(cfg, fd, board, out_dir, **kw)          # the scratch copy exists now
+    def half(cfg, hw, board, **kw):
+        assert real(cfg, hw, board, **kw).files       # the files are made, in memory only
         raise KeyboardInterrupt
-    monkeypatch.setattr(top, "generate_board", half)
+    monkeypatch.setattr(stages, "generate_board", half)
     with pytest.raises(KeyboardInterrupt):
         B.build(HARDWARE, tmp_path / "out", B.BuildOptions(synth=False))
     assert sorted(p.name for p in tmp_path.iterdir()) == ["systmp"]

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from fbagen.cli import build_parser
+from fbagen.cli.parser import build_parser
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "examples" / "paper.toml"
@@ -148,13 +148,13 @@ def test_unwritable_output_gives_one_line(tmp_path):
 
 def test_plot_into_missing_directory_in_process(monkeypatch, capsys, tmp_path):
     # The same handler for --plot, without paying for a simulation.
-    import fbagen.cli as cli
+    import fbagen.cli.app as cli
     target = tmp_path / "no" / "run.png"
 
     def cannot_write(args):
         open(target, "wb")
 
-    monkeypatch.setattr(cli, "cmd_simulate", cannot_write)
+    monkeypatch.setattr(cli.commands, "cmd_simulate", cannot_write)
     assert cli.main(["simulate", str(PAPER), "--scenario", "x", "--plot", str(target)]) == 2
     out, err = capsys.readouterr()
     assert out == ""
@@ -163,12 +163,12 @@ def test_plot_into_missing_directory_in_process(monkeypatch, capsys, tmp_path):
 
 def test_internal_error_is_one_line_in_process(monkeypatch, capsys):
     # A bug (not a user error) is one "internal error" line and exit code 1...
-    import fbagen.cli as cli
+    import fbagen.cli.app as cli
 
     def boom(args):
         raise ZeroDivisionError("boom")
 
-    monkeypatch.setattr(cli, "cmd_design", boom)
+    monkeypatch.setattr(cli.commands, "cmd_design", boom)
     monkeypatch.delenv("FBAGEN_TRACEBACK", raising=False)
     assert cli.main(["design", str(PAPER)]) == 1
     out, err = capsys.readouterr()
@@ -182,7 +182,7 @@ def test_internal_error_is_one_line_in_process(monkeypatch, capsys):
 
 
 def test_user_error_in_process(capsys, tmp_path):
-    import fbagen.cli as cli
+    import fbagen.cli.app as cli
     assert cli.main(["design", str(tmp_path / "x.toml")]) == 2
     out, err = capsys.readouterr()
     assert out == "" and err == (f"fbagen: error: cannot read design file "

@@ -19,9 +19,9 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 
-_WHERE = ("import fbagen.boards as b, fbagen.cosim.backends.verilator_harness as h; "
-          "print(b.data_dir('boards')); print(h.data_dir('hdl_templates')); "
-          "print(h.data_dir('sim'))")
+_WHERE = ("from fbagen.resources import data_dir; "
+          "print(data_dir('boards')); print(data_dir('hdl_templates')); "
+          "print(data_dir('sim'))")
 
 
 def _isolated(args, cwd: Path, timeout: float = 600) -> subprocess.CompletedProcess:

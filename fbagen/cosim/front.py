@@ -24,7 +24,8 @@ from ..config import DesignConfig, Scenario
 from ..errors import DesignError
 from ..design.stimuli import adc_noise, n_samples, stimulus
 from .check import Comparison, Vectors, bittrue_vectors, compare
-from ..hdl.pipeline import build_core, build_top, check_delay
+from ..hdl.hardware import Hardware, build_hardware
+from ..hdl.pipeline import check_delay
 from .env import ClosedLoop, Environment, Replay
 from .faults import apply_shocks, check_faults, controls_of, expected_cycles, with_faults
 from .registry import Backend, get_backend, registered_backends
@@ -116,11 +117,12 @@ def scenario_inputs(cfg: DesignConfig, sc: Scenario, samples: int | None):
 
 def cosimulate(cfg: DesignConfig, fixed_design, scenario: Scenario, *,
                samples: int | None = None, backend: Backend = Backend.AMARANTH,
-               core=None, period_cycles: int | None = None,
-               faults=()) -> CosimResult:
+               hardware: Hardware | None = None, core=None,
+               period_cycles: int | None = None, faults=()) -> CosimResult:
     """The closed loop with the core in it, checked word for word against the bit-true model.
 
-    The core (default: ``cfg.hdl``'s) must pass the delay check; the truth
+    The core (``hardware.core``, or ``core``, or by default ``cfg.hdl``'s, built
+    here) must pass the delay check; the truth
     plant then has the hardware's delay, ``hdl.analog_delay_s`` plus the
     latency. The bit-true model is run on the very ADC codes the loop
     produced, from reset.
@@ -142,8 +144,11 @@ def cosimulate(cfg: DesignConfig, fixed_design, scenario: Scenario, *,
     if period_cycles is not None and (isinstance(period_cycles, bool)
                                       or not isinstance(period_cycles, int)):
         raise DesignError(f"period_cycles must be an integer, not {period_cycles!r}")
-    if core is None:
-        core, budget = build_core(cfg, fixed_design)
+    if hardware is not None:
+        core, budget = hardware.core, hardware.budget
+    elif core is None:
+        hw = build_hardware(cfg, fixed_design, top=False)
+        core, budget = hw.core, hw.budget
     else:
         budget = check_delay(cfg, core.schedule)
     f0, f1, v = scenario_inputs(cfg, scenario, samples)
@@ -177,7 +182,7 @@ def cosimulate(cfg: DesignConfig, fixed_design, scenario: Scenario, *,
 
 def cosimulate_top(cfg: DesignConfig, fixed_design, scenario: Scenario, *,
                    samples: int | None = None, backend: Backend = Backend.AMARANTH,
-                   top=None) -> CosimResult:
+                   hardware: Hardware | None = None, top=None) -> CosimResult:
     """The closed loop with the whole pipeline in it, at its pins, at the real sample period.
 
     The ADC model samples the plant at each CNV rising edge; the DAC model
@@ -201,8 +206,11 @@ def cosimulate_top(cfg: DesignConfig, fixed_design, scenario: Scenario, *,
         raise DesignError(f"backend {backend.value!r} runs the core only, not the top level "
                           f"(leave out --top, or use "
                           f"{' or '.join(repr(b.value) for b in _top_backends())})")
-    if top is None:
-        top, budget = build_top(cfg, fixed_design)
+    if hardware is not None and hardware.top is not None:
+        top, budget = hardware.top, hardware.budget
+    elif top is None:
+        hw = build_hardware(cfg, fixed_design)
+        top, budget = hw.top, hw.budget
     else:
         budget = check_delay(cfg, top.core.schedule)
     f0, f1, v = scenario_inputs(cfg, scenario, samples)

@@ -32,16 +32,15 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
-import jinja2
 from amaranth.build import Attrs, Pins, Resource, Subsignal
 from amaranth.hdl import ClockSignal, Elaboratable, Instance, Module, ResetSignal
 from amaranth.lib import io
 from amaranth.vendor import XilinxPlatform
 
 from .. import __version__
-from ..boards import (ADC_SIGNALS, DAC_SIGNALS, INPUT_SIGNALS, Board, PlatformPin, check_clock,
-                      data_dir)
+from ..boards import ADC_SIGNALS, DAC_SIGNALS, INPUT_SIGNALS, Board, PlatformPin, check_clock
 from ..errors import FbagenError
+from ..resources import render
 from .atomic import MANIFEST, write_tree
 
 __all__ = ["DESIGN_NAME", "TOP_PORTS", "PinRow", "BoardWrapper", "board_platform",
@@ -255,12 +254,6 @@ def board_plan(board: Board, top_verilog: str, top_module: str = "fbagen_top"):
 
 # -- our templates --------------------------------------------------------------------------
 
-def _env() -> jinja2.Environment:
-    return jinja2.Environment(loader=jinja2.FileSystemLoader(str(data_dir("hdl_templates"))),
-                              undefined=jinja2.StrictUndefined, keep_trailing_newline=True,
-                              trim_blocks=True, lstrip_blocks=True, autoescape=False)
-
-
 def _generator() -> str:
     return f"fbagen {__version__}"
 
@@ -271,7 +264,7 @@ def core_tcl(*, files: tuple[str, ...], top_module: str, part: str, clock_hz: fl
     for f in files:
         if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*\.v", f):
             raise ValueError(f"core file names must be Verilog identifiers + .v, not {f!r}")
-    return _env().get_template("vivado_core.tcl.j2").render(
+    return render("vivado_core.tcl.j2",
         generator=_generator(), files=files, top_module=top_module, part=part,
         period_ns=f"{1e9 / clock_hz:.3f}", clock_mhz=f"{clock_hz / 1e6:g}")
 
@@ -280,7 +273,7 @@ def _readme(board: Board, rows: tuple[PinRow, ...], files: list[str], top_module
             core_module: str | None, description: dict | None, testbenches: bool) -> str:
     d = description or {}
     latency = d.get("latency") or {}
-    return _env().get_template("board_readme.md.j2").render(
+    return render("board_readme.md.j2",
         generator=_generator(), board=board, part=board.part.name, rows=rows,
         files=sorted(files), top_module=top_module, core_module=core_module,
         design=DESIGN_NAME, clock_mhz=f"{board.clock_hz / 1e6:g}", unconnected=UNCONNECTED,

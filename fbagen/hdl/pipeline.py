@@ -17,15 +17,13 @@ from dataclasses import dataclass, replace
 
 from ..config import Architecture, DesignConfig, HdlConfig
 from ..errors import DesignError
-from .core import ControllerCore
 from .parts import AD4003, AD5791, AdcTiming, DacTiming
 from .schedule import Schedule, schedule
 from .spi_adc import read_cycles
 from .spi_dac import write_cycles
-from .top import Top
 
 __all__ = ["DelayBudget", "Interfaces", "interfaces", "delay_budget", "check_delay",
-           "build_core", "build_top", "matched_hdl"]
+           "matched_hdl"]
 
 
 @dataclass(frozen=True)
@@ -116,8 +114,11 @@ def _parts(b: DelayBudget, arch: str) -> str:
             f"= {b.latency_cycles} cycles, {_ns(b.digital_delay_s)}")
 
 
-def delay_budget(cfg: DesignConfig, core_cycles: int) -> DelayBudget:
+def delay_budget(cfg: DesignConfig, core_cycles: int,
+                 io: Interfaces | None = None) -> DelayBudget:
     """The budget of ``cfg`` for a core of the given latency (not checked).
+
+    ``io`` is ``interfaces(cfg)``, computed when not given.
 
     Raises
     ------
@@ -126,7 +127,7 @@ def delay_budget(cfg: DesignConfig, core_cycles: int) -> DelayBudget:
         or an SPI clock is too fast for its part.
     """
     hdl: HdlConfig = cfg.hdl
-    io = interfaces(cfg)
+    io = interfaces(cfg) if io is None else io
     total = io.adc_cycles + core_cycles + io.dac_cycles
     digital = total / hdl.clock_hz
     if hdl.analog_delay_s is None:
@@ -139,13 +140,15 @@ def delay_budget(cfg: DesignConfig, core_cycles: int) -> DelayBudget:
                        core_cycles, io.adc_cycles, io.dac_cycles)
 
 
-def check_delay(cfg: DesignConfig, sch: Schedule) -> DelayBudget:
+def check_delay(cfg: DesignConfig, sch: Schedule, io: Interfaces | None = None) -> DelayBudget:
     """Check that analog + digital delay is ``plant.delay_s`` and the pipeline keeps up.
 
     Parameters
     ----------
     sch : Schedule
         The core's schedule (:attr:`ControllerCore.schedule`).
+    io : Interfaces, optional
+        ``interfaces(cfg)``, computed when not given.
 
     Raises
     ------
@@ -154,7 +157,7 @@ def check_delay(cfg: DesignConfig, sch: Schedule) -> DelayBudget:
         ``plant.delay_s`` by more than one clock cycle, or the ADC read and the
         core need more cycles per sample than ``hdl.clock_hz / sampling.rate_hz``.
     """
-    b = delay_budget(cfg, sch.latency)
+    b = delay_budget(cfg, sch.latency, io)
     serial = sch.architecture is Architecture.SERIAL
     arch = sch.architecture.value + (f", {sch.lanes} lane{'s' if sch.lanes > 1 else ''}"
                                      if serial else "")
@@ -175,51 +178,20 @@ def check_delay(cfg: DesignConfig, sch: Schedule) -> DelayBudget:
     return b
 
 
-def build_core(cfg: DesignConfig, fixed_design) -> tuple[ControllerCore, DelayBudget]:
-    """The core of ``cfg.hdl`` for ``fixed_design``, with its delay checked first."""
-    hdl = cfg.hdl
-    lanes = hdl.lanes if hdl.architecture is Architecture.SERIAL else 1
-    budget = check_delay(cfg, schedule(fixed_design.datapath, hdl.architecture, lanes))
-    core = ControllerCore.from_design(fixed_design, architecture=hdl.architecture, lanes=lanes)
-    return core, budget
-
-
-def build_top(cfg: DesignConfig, fixed_design):
-    """The whole pipeline (:class:`~fbagen.hdl.top.Top`) of ``cfg``, with its delay checked.
-
-    Returns
-    -------
-    (Top, DelayBudget)
-        ``top.latency`` equals ``budget.latency_cycles``.
-    """
-    core, budget = build_core(cfg, fixed_design)
-    io = interfaces(cfg)
-    top = Top(core=core, period=io.period, adc_timing=io.adc, dac_timing=io.dac,
-              telemetry_divisor=io.telemetry_divisor)
-    if top.first_code_cycle < top.dac.init_cycles:
-        top.discard()
-        raise DesignError(f"the first DAC code (cycle {top.first_code_cycle} after reset) "
-                          f"comes before the AD5791's control frame is written "
-                          f"({top.dac.init_cycles} cycles): raise hdl.dac_sclk_hz so that a "
-                          f"frame is shorter than the ADC read")
-    if top.latency != budget.latency_cycles:
-        raise AssertionError(f"internal: the top's latency {top.latency} is not the budget's "
-                             f"{budget.latency_cycles} cycles")
-    return top, budget
-
-
 def matched_hdl(cfg: DesignConfig, datapath, *, architecture: Architecture | None = None,
-                lanes: int | None = None) -> HdlConfig:
+                lanes: int | None = None, io: Interfaces | None = None) -> HdlConfig:
     """``cfg.hdl`` with another architecture or lane count, and the analog delay that fits.
 
     ``hdl.analog_delay_s`` becomes ``plant.delay_s - latency / hdl.clock_hz``
     for the new pipeline, so its delay budget adds up exactly (for example to
-    compare architectures on one design file).
+    compare architectures on one design file). ``io`` is ``interfaces(cfg)``
+    (computed when not given): the converters' timing does not depend on the
+    core's architecture.
     """
+    io = interfaces(cfg) if io is None else io
     arch = cfg.hdl.architecture if architecture is None else architecture
     n = cfg.hdl.lanes if lanes is None else lanes
-    hdl = replace(cfg.hdl, architecture=arch, lanes=n)
     core = schedule(datapath, arch, n if arch is Architecture.SERIAL else 1).latency
-    io = interfaces(replace(cfg, hdl=hdl))
     latency = io.adc_cycles + core + io.dac_cycles
-    return replace(hdl, analog_delay_s=cfg.delay_s - latency / cfg.hdl.clock_hz)
+    return replace(cfg.hdl, architecture=arch, lanes=n,
+                   analog_delay_s=cfg.delay_s - latency / cfg.hdl.clock_hz)

@@ -11,9 +11,8 @@ from __future__ import annotations
 
 import base64
 
-import jinja2
 
-from ..boards import data_dir
+from ..resources import render
 
 __all__ = ["render_report", "data_uri", "SECTIONS"]
 
@@ -243,12 +242,9 @@ def render_report(summary: dict, plots: dict[str, bytes]) -> str:
         ``error``: PNG bytes.
     """
 
-    env = jinja2.Environment(loader=jinja2.FileSystemLoader(str(data_dir("hdl_templates"))),
-                             undefined=jinja2.StrictUndefined, autoescape=True,
-                             keep_trailing_newline=True, trim_blocks=True, lstrip_blocks=True)
     s = summary
     images = {k: data_uri(v) for k, v in sorted(plots.items())}
-    return env.get_template("report.html.j2").render(
+    return render("report.html.j2",
         s=s,
         sections=SECTIONS,
         badges=_badges(s),

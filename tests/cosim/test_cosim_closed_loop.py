@@ -13,7 +13,8 @@ import pytest
 
 from fbagen.cosim.front import Backend, cosimulate
 from fbagen.errors import DesignError
-from fbagen.hdl.pipeline import build_core, check_delay
+from fbagen.hdl.pipeline import check_delay
+from fbagen.hdl.hardware import build_core
 from fbagen.hdl.schedule import schedule
 from fbagen.config import Architecture
 

@@ -34,7 +34,7 @@ from fbagen.cosim.faults import (NO_CONTROL, Control, Fault, FaultKind, FaultyEn
 from fbagen.cosim.front import Backend, cosimulate
 from fbagen.errors import DesignError
 from fbagen.export.lint import verilator_command
-from fbagen.hdl.pipeline import build_core
+from fbagen.hdl.hardware import build_core
 
 AMA, VLT = Backend.AMARANTH, Backend.VERILATOR
 CI = bool(os.environ.get("CI"))

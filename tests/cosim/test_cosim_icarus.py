@@ -34,7 +34,7 @@ from fbagen.cosim.vectors import Layout, read_vectors, write_vectors
 from fbagen.errors import DesignError
 from fbagen.export.lint import verilator_command
 from fbagen.hdl.core import ControllerCore
-from fbagen.hdl.pipeline import build_core
+from fbagen.hdl.hardware import build_core
 from fbagen.config import Architecture
 
 needs_iverilog = pytest.mark.skipif(not os.environ.get("CI") and shutil.which("iverilog") is None,

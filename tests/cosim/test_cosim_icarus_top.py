@@ -34,7 +34,8 @@ from fbagen.cosim.backends.icarus_top import (
 from fbagen.export.lint import verilator_command
 from fbagen.export.top import top_verilog
 from fbagen.hdl.core import ControllerCore
-from fbagen.hdl.pipeline import build_top, interfaces
+from fbagen.hdl.pipeline import interfaces
+from fbagen.hdl.hardware import build_top
 from fbagen.hdl.top import Top
 
 needs_iverilog = pytest.mark.skipif(not os.environ.get("CI") and shutil.which("iverilog") is None,

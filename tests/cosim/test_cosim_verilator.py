@@ -16,12 +16,13 @@ import pytest
 from fbagen.cosim.check import bittrue_vectors
 from fbagen.cosim.env import ClosedLoop, Replay
 from fbagen.cosim.front import Backend, cosimulate, replay, scenario_inputs
-from fbagen.cosim.backends.verilator_harness import (build_harness, cache_dir, read_trace, render_template,
+from fbagen.cosim.backends.verilator_harness import (build_harness, cache_dir, read_trace, 
                                   run_harness)
 from fbagen.errors import DesignError
 from fbagen.export.lint import verilator_command
 from fbagen.hdl.core import ControllerCore
-from fbagen.hdl.pipeline import build_core
+from fbagen.hdl.hardware import build_core
+from fbagen.resources import render
 from fbagen.config import Architecture
 
 pytestmark = pytest.mark.skipif(not os.environ.get("CI") and verilator_command() is None,
@@ -195,8 +196,8 @@ def test_harness_and_trace_errors(hardware, backend, tmp_path):
 
 def test_the_template_is_strict():
     with pytest.raises(jinja2.UndefinedError):
-        render_template("verilator_core.cpp.j2", module="m", period=10)
-    text = render_template("verilator_core.cpp.j2", module="m", period=10, adc_bits=18,
+        render("verilator_core.cpp.j2", module="m", period=10)
+    text = render("verilator_core.cpp.j2", module="m", period=10, adc_bits=18,
                            dac_bits=20, accel_bits=26, adc_mask="0x3ffff", status_words=0)
     assert '#include "Vm.h"' in text and "constexpr int kPeriod = 10;" in text
 

@@ -17,13 +17,14 @@ from scipy.linalg import expm
 from fbagen.cosim.bfm import ProtocolError
 from fbagen.cosim.env import ClosedLoop, Replay
 from fbagen.cosim.front import Backend, cosimulate_top, scenario_inputs
-from fbagen.cosim.backends.verilator_harness import render_template
 from fbagen.cosim.backends.verilator_top import cycle_matrices
 from fbagen.export.lint import verilator_command
 from fbagen.hdl.core import ControllerCore
-from fbagen.hdl.pipeline import build_top, interfaces
+from fbagen.hdl.pipeline import interfaces
+from fbagen.hdl.hardware import build_top
 from fbagen.config import Architecture
 from fbagen.hdl.top import Top
+from fbagen.resources import render
 from fbagen.model.truth import truth_plant
 
 pytestmark = pytest.mark.skipif(not os.environ.get("CI") and verilator_command() is None,
@@ -150,7 +151,7 @@ def test_the_cycle_matrices_compose_to_the_sample_period(hardware):
 
 def test_the_top_template_is_strict():
     with pytest.raises(jinja2.UndefinedError):
-        render_template("verilator_top.cpp.j2", module="m")
+        render("verilator_top.cpp.j2", module="m")
 
 
 def test_the_forces_are_recovered_from_the_force_term(hardware):

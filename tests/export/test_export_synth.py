@@ -41,7 +41,7 @@ def test_count_cells_sums_the_primitives():
 def test_dsp_count_per_architecture(architecture, dsp):
     """One DSP48E1 per non power-of-two coefficient in parallel, one per lane in serial."""
     core = ControllerCore(datapath=_small(), architecture=architecture)
-    assert multiplier_count(core) == dsp
+    assert multiplier_count(core.datapath, core.architecture, core.lanes) == dsp
     res = synth_estimate(core_verilog(core, "small_core"), "small_core")
     assert res.dsp48e1 == dsp
     assert res.lut > 0 and res.ff > 0 and res.carry4 > 0

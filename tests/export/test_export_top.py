@@ -13,7 +13,7 @@ from fbagen.export.board import DESIGN_NAME, board_files
 from fbagen.export.lint import lint_verilog, line_waivers, verilator_command
 from fbagen.export.synth import capacity, for_yosys, overflows, synth_estimate, yosys_available
 from fbagen.export.top import top_verilog
-from fbagen.hdl.pipeline import build_top
+from fbagen.hdl.hardware import build_top
 
 from test_export_cli import HARDWARE, _one_error, fbagen
 

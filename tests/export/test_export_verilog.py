@@ -15,6 +15,7 @@ from fbagen.export.atomic import MANIFEST, write_tree
 from fbagen.export.lint import WAIVERS, lint_verilog, verilator_command, waiver_config
 from fbagen.export.verilog import core_verilog, generate_core
 from fbagen.hdl.core import ControllerCore
+from fbagen.hdl.hardware import build_hardware
 
 needs_verilator = pytest.mark.skipif(
     verilator_command() is None and not os.environ.get("CI"),
@@ -25,12 +26,13 @@ needs_verilator = pytest.mark.skipif(
 def generated(hardware, tmp_path_factory):
     cfg, fd = hardware
     out = tmp_path_factory.mktemp("gen") / "core"
-    return generate_core(cfg, fd, out, synth=False)
+    g = generate_core(cfg, build_hardware(cfg, fd, top=False), synth=False)
+    return write_tree(out, g.files), g
 
 
 def test_generate_writes_the_module_the_json_and_a_manifest(generated, hardware):
     cfg, _ = hardware
-    out = generated.out_dir
+    out, _ = generated
     assert sorted(p.name for p in out.iterdir()) == sorted([MANIFEST, "fbagen_core.json",
                                                             "fbagen_core.v"])
     text = (out / "fbagen_core.v").read_text()
@@ -47,7 +49,7 @@ def test_generate_writes_the_module_the_json_and_a_manifest(generated, hardware)
 
 def test_the_json_gives_ports_scaling_and_latency(generated, hardware):
     cfg, fd = hardware
-    d = json.loads((generated.out_dir / "fbagen_core.json").read_text())
+    d = json.loads((generated[0] / "fbagen_core.json").read_text())
     assert d["latency_cycles"] == 9 and d["latency_s"] == pytest.approx(90e-9)
     assert d["delay"]["total_delay_s"] == pytest.approx(cfg.delay_s, abs=1e-15)
     sc = d["scaling"]
@@ -67,19 +69,20 @@ def test_the_json_gives_ports_scaling_and_latency(generated, hardware):
 
 def test_emission_is_byte_identical(generated, hardware, tmp_path):
     cfg, fd = hardware
-    again = generate_core(cfg, fd, tmp_path / "again", synth=False)
-    assert MANIFEST in generated.files
-    for name in generated.files:
-        assert (again.out_dir / name).read_bytes() == (generated.out_dir / name).read_bytes()
+    out, g = generated
+    again = generate_core(cfg, build_hardware(cfg, fd, top=False), synth=False)
+    assert sorted(again.files) == ["fbagen_core.json", "fbagen_core.v"]
+    assert again.files == g.files
+    for name, data in again.files.items():
+        assert (out / name).read_bytes() == data
 
 
-def test_a_failing_generate_leaves_no_directory(hardware, support, tmp_path):
+def test_a_delay_that_does_not_add_up_is_refused_before_any_emission(hardware, support):
     import dataclasses
     cfg, fd = hardware
     bad = dataclasses.replace(cfg, hdl=dataclasses.replace(cfg.hdl, analog_delay_s=5e-5))
-    with pytest.raises(DesignError):
-        generate_core(bad, fd, tmp_path / "out", synth=False)
-    assert list(tmp_path.iterdir()) == []
+    with pytest.raises(DesignError, match="plant.delay_s = .* must equal hdl.analog_delay_s"):
+        build_hardware(bad, fd, top=False)
 
 
 def test_write_tree_replaces_its_own_output_only(tmp_path):

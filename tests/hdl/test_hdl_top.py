@@ -12,7 +12,8 @@ from fbagen.cosim.bfm import ProtocolError
 from fbagen.cosim.front import Backend, cosimulate_top
 from fbagen.hdl.core import ControllerCore
 from fbagen.hdl.parts import AD4003, AD5791, AdcTiming, DacTiming
-from fbagen.hdl.pipeline import build_top, interfaces
+from fbagen.hdl.pipeline import interfaces
+from fbagen.hdl.hardware import build_top
 from fbagen.config import Architecture
 from fbagen.hdl.top import Top
 

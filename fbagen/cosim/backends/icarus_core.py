@@ -40,7 +40,6 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import jinja2
 import numpy as np
 from amaranth.hdl import Shape
 
@@ -48,6 +47,7 @@ from ...errors import DesignError
 from ...export.lint import lint_sources
 from ...export.verilog import core_verilog
 from ...fixed.bittrue import BitTrue
+from ...resources import render
 from ..check import Vectors
 from ..trace import CoreTrace
 from ..vectors import Column, Layout, format_vectors, parse_vectors
@@ -68,21 +68,9 @@ _CYCLE_BITS = 32           # the testbench's `integer` cycle counters
 _VERDICT = re.compile(r"^(PASS|FAIL) samples=(\d+) mismatches=(\d+)$")
 
 
-def template_dir() -> Path:
-    """``hdl_templates`` of the source tree, or of the installed wheel (``fbagen/_data``)."""
-    pkg = Path(__file__).resolve().parents[1]
-    for d in (pkg / "_data" / "hdl_templates", pkg.parent / "hdl_templates"):
-        if (d / TEMPLATE).is_file():
-            return d
-    raise DesignError(f"the testbench template {TEMPLATE} is missing from the installation")
-
-
 def render_testbench(**variables) -> str:
     """The testbench text; a missing variable raises :class:`jinja2.UndefinedError`."""
-    env = jinja2.Environment(loader=jinja2.FileSystemLoader(template_dir()),
-                             undefined=jinja2.StrictUndefined, keep_trailing_newline=True,
-                             autoescape=False)
-    return env.get_template(TEMPLATE).render(**variables)
+    return render(TEMPLATE, **variables)
 
 
 def bench_layout(core) -> Layout:

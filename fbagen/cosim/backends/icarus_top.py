@@ -41,7 +41,6 @@ import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-import jinja2
 from amaranth.hdl import Shape
 
 from ...errors import DesignError
@@ -49,6 +48,7 @@ from ...export.lint import lint_sources
 from ...export.top import top_verilog
 from ...hdl.parts import AD4003, AD5791, cycles
 from ...hdl.top import TOP_MODULE
+from ...resources import render
 from ..bfm import ProtocolError, decode_telemetry
 from ..check import Vectors
 from ..trace import CoreTrace
@@ -61,7 +61,6 @@ from .icarus_core import (
     bittrue_loop,
     build_dir,
     status_words,
-    template_dir,
     trace_of,
 )
 from ..vectors import Column, Layout, format_vectors, parse_vectors
@@ -140,10 +139,7 @@ def _real_literal(x: float) -> str:
 
 def render_top_testbench(**variables) -> str:
     """The testbench text; a missing variable raises :class:`jinja2.UndefinedError`."""
-    env = jinja2.Environment(loader=jinja2.FileSystemLoader(template_dir()),
-                             undefined=jinja2.StrictUndefined, keep_trailing_newline=True,
-                             autoescape=False)
-    return env.get_template(TOP_TEMPLATE).render(**variables)
+    return render(TOP_TEMPLATE, **variables)
 
 
 @dataclass(frozen=True)

@@ -23,8 +23,9 @@ from pathlib import Path
 
 from ...errors import DesignError
 from ...export.verilog import core_verilog
+from ...resources import render
 from ..env import Replay
-from .verilator_harness import HarnessBuild, render_template, write_codes_file, write_plant_file
+from .verilator_harness import HarnessBuild,  write_codes_file, write_plant_file
 
 __all__ = ["RunInfo", "MODULE", "TEMPLATE", "harness_source", "verilog_of", "write_input"]
 
@@ -71,7 +72,7 @@ def harness_source(core, period_cycles: int) -> str:
             raise DesignError(f"the Verilator backend handles {port} up to 64 bits, not "
                               f"{widths[port]}")
     status = widths["status"]
-    return render_template(TEMPLATE, module=MODULE, period=period_cycles,
+    return render(TEMPLATE, module=MODULE, period=period_cycles,
                            adc_bits=widths["adc_data"], dac_bits=widths["dac_data"],
                            accel_bits=widths["accel"],
                            adc_mask=hex((1 << widths["adc_data"]) - 1),

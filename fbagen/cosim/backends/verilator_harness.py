@@ -4,7 +4,7 @@ Generic over the design under test; :mod:`~fbagen.cosim.backends.verilator_core`
 uses it for the controller core, and a top-level harness (SPI bus-functional
 models in C++) can use it unchanged:
 
-* :func:`render_template` renders ``hdl_templates/<name>`` (Jinja2,
+* :func:`fbagen.resources.render` renders ``hdl_templates/<name>`` (Jinja2,
   ``StrictUndefined``); :func:`data_dir` finds ``hdl_templates/`` and
   ``sim/`` in the repository or, in a wheel, under ``fbagen/_data/``.
 * :func:`build_harness` compiles Verilog + a C++ main (which includes the
@@ -48,44 +48,19 @@ from dataclasses import dataclass
 from importlib.metadata import version
 from pathlib import Path
 
-import jinja2
 import numpy as np
 
 from ...errors import DesignError
 from ...export.lint import verilator_command, waiver_config
+from ...resources import data_dir
 from ..env import ClosedLoop
 
-__all__ = ["data_dir", "render_template", "cache_dir", "BuildFlags", "HarnessBuild",
+__all__ = ["cache_dir", "BuildFlags", "HarnessBuild",
            "build_harness", "HarnessRun", "run_harness", "write_plant_file",
            "write_codes_file", "write_controls_file", "Trace", "read_trace", "SIM_HEADERS"]
 
 #: The static C++ headers of ``sim/`` copied into every harness build.
 SIM_HEADERS = ("fbagen_io.h", "fbagen_plant.h")
-
-_PKG = Path(__file__).resolve().parents[1]          # fbagen/
-
-
-def data_dir(name: str) -> Path:
-    """``hdl_templates``, ``sim``, ...: the repository's folder, or the wheel's ``fbagen/_data``.
-
-    Raises
-    ------
-    DesignError
-        If neither exists (a broken install).
-    """
-    for d in (_PKG / "_data" / name, _PKG.parent / name):
-        if d.is_dir():
-            return d
-    raise DesignError(f"fbagen's {name}/ folder is missing (looked in {_PKG / '_data'} and "
-                      f"{_PKG.parent}); reinstall fbagen")
-
-
-def render_template(name: str, **context) -> str:
-    """``hdl_templates/<name>`` rendered with ``context`` (an undefined name is an error)."""
-    env = jinja2.Environment(loader=jinja2.FileSystemLoader(str(data_dir("hdl_templates"))),
-                             undefined=jinja2.StrictUndefined, keep_trailing_newline=True)
-    return env.get_template(name).render(**context)
-
 
 def cache_dir() -> Path:
     """The harness build cache: ``$FBAGEN_CACHE/verilator``, else ``~/.cache/fbagen/verilator``."""

@@ -54,9 +54,10 @@ from ...export.top import top_verilog
 from ...hdl.parts import AD4003, AD5791, cycles
 from ..bfm import ProtocolError
 from ..env import ClosedLoop, Replay
+from ...resources import render
 from ..trace import CoreTrace
 from .verilator_core import RunInfo
-from .verilator_harness import (SIM_HEADERS, build_harness, read_trace, render_template, run_harness,
+from .verilator_harness import (SIM_HEADERS, build_harness, read_trace,  run_harness,
                                 trace_columns, write_codes_file)
 
 __all__ = ["DUT", "MODULE", "TEMPLATE", "sim_wrapper", "HEADERS", "harness_source", "cycle_matrices",
@@ -149,7 +150,7 @@ def harness_source(top, clock_hz: float, *, direct_eval: bool = True) -> str:
         raise DesignError(f"the Verilator top-level backend handles tlm_tdata up to 64 bits, "
                           f"not {tdata} (accel {aw} + status {sw} bits)")
     tlm = top.telemetry
-    return render_template(TEMPLATE, module=MODULE, dut=DUT, direct_eval=direct_eval,
+    return render(TEMPLATE, module=MODULE, dut=DUT, direct_eval=direct_eval,
                            clock_hz=_cpp_double(clock_hz),
                            period=top.period, divisor=tlm.divisor, decimation=tlm.decimation,
                            frame_bytes=tlm.frame_bytes, accel_width=aw, status_width=sw,

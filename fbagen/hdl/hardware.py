@@ -1,0 +1,103 @@
+"""One design's hardware, built once: the interfaces, the core, the top level and the delay budget.
+
+:func:`build_hardware` checks the delay budget first, then builds the
+:class:`~fbagen.hdl.core.ControllerCore` and (unless asked not to) the whole
+pipeline :class:`~fbagen.hdl.top.Top` around it. The :class:`Hardware` it
+returns is what export, co-simulation and the report are given, so none of
+them derives the hardware again.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ..config import Architecture, DesignConfig
+from ..errors import DesignError
+from .core import ControllerCore
+from .pipeline import DelayBudget, Interfaces, check_delay, interfaces
+from .schedule import schedule
+from .top import Top
+
+__all__ = ["Hardware", "build_hardware", "build_core", "build_top"]
+
+
+@dataclass(frozen=True, eq=False)
+class Hardware:
+    """The hardware of one design.
+
+    Attributes
+    ----------
+    interfaces : Interfaces
+        The converter and telemetry timing of ``cfg.hdl``, in clock cycles.
+    core : ControllerCore
+        The controller core of ``cfg.hdl``'s architecture.
+    budget : DelayBudget
+        The loop delay, analog and digital; checked against ``plant.delay_s``.
+    top : Top or None
+        The whole pipeline at its pins; ``None`` when built for the core alone.
+    """
+
+    interfaces: Interfaces
+    core: ControllerCore
+    budget: DelayBudget
+    top: Top | None = None
+
+    @property
+    def latency_cycles(self) -> int:
+        """The pipeline's latency, CNV rising edge to LDAC falling edge, in cycles."""
+        return self.budget.latency_cycles
+
+    @property
+    def period_cycles(self) -> int:
+        """Clock cycles per sample."""
+        return self.interfaces.period
+
+
+def build_hardware(cfg: DesignConfig, fixed_design, *, top: bool = True) -> Hardware:
+    """The hardware of ``cfg.hdl`` for ``fixed_design``, with its delay budget checked first.
+
+    Parameters
+    ----------
+    top : bool
+        Also build the whole pipeline (:class:`~fbagen.hdl.top.Top`); ``False``
+        for the core alone (``fbagen generate --core-only``).
+
+    Raises
+    ------
+    DesignError
+        If the delay budget does not add up, an SPI clock is too fast for its
+        part, or the first DAC code would come before the AD5791's control
+        frame is written.
+    """
+    hdl = cfg.hdl
+    lanes = hdl.lanes if hdl.architecture is Architecture.SERIAL else 1
+    io = interfaces(cfg)
+    budget = check_delay(cfg, schedule(fixed_design.datapath, hdl.architecture, lanes), io)
+    core = ControllerCore.from_design(fixed_design, architecture=hdl.architecture, lanes=lanes)
+    if not top:
+        return Hardware(io, core, budget)
+    pipeline = Top(core=core, period=io.period, adc_timing=io.adc, dac_timing=io.dac,
+                   telemetry_divisor=io.telemetry_divisor)
+    if pipeline.first_code_cycle < pipeline.dac.init_cycles:
+        pipeline.discard()
+        raise DesignError(f"the first DAC code (cycle {pipeline.first_code_cycle} after reset) "
+                          f"comes before the AD5791's control frame is written "
+                          f"({pipeline.dac.init_cycles} cycles): raise hdl.dac_sclk_hz so that a "
+                          f"frame is shorter than the ADC read")
+    if pipeline.latency != budget.latency_cycles:
+        raise AssertionError(f"internal: the top's latency {pipeline.latency} is not the "
+                             f"budget's {budget.latency_cycles} cycles")
+    return Hardware(io, core, budget, pipeline)
+
+
+def build_core(cfg: DesignConfig, fixed_design) -> tuple[ControllerCore, DelayBudget]:
+    """The core of ``cfg.hdl`` for ``fixed_design`` and its checked delay budget."""
+    hw = build_hardware(cfg, fixed_design, top=False)
+    return hw.core, hw.budget
+
+
+def build_top(cfg: DesignConfig, fixed_design) -> tuple[Top, DelayBudget]:
+    """The whole pipeline of ``cfg`` and its checked delay budget (``top.latency`` equals
+    ``budget.latency_cycles``)."""
+    hw = build_hardware(cfg, fixed_design)
+    return hw.top, hw.budget
