@@ -103,7 +103,7 @@ def test_hardware_build_files_and_summary(hw_builds):
     s = json.loads((a / "summary.json").read_text())
     assert set(s) == SUMMARY_KEYS
     v = s["verdict"]
-    assert v["complete"] and s["refused"] == []
+    assert v["complete"] and s["refused"] == [] and v["float_only"] is False
     assert v["float_stable"] and v["overflow_proved"] and v["bit_exact"] is True
     assert isinstance(v["fits_board"], bool)
     assert s["settings"] == {"backend": "amaranth", "core_samples": 2000, "top_samples": 20,
@@ -166,6 +166,8 @@ def test_paper_build_refuses_the_hardware_stages(paper_builds):
     s = json.loads((a / "summary.json").read_text())
     assert set(s) == SUMMARY_KEYS
     assert s["verdict"]["complete"] is False and s["verdict"]["float_stable"]
+    assert s["verdict"]["float_only"] is True                  # so the exit code is 0
+    assert "float-only design" in proc.stdout
     assert [r["stage"] for r in s["refused"]] == ["quantise"]
     assert "full_state" in s["refused"][0]["reason"]
     assert s["quantize"] is s["generate"] is s["cosim"] is s["architectures"] is None
@@ -254,6 +256,42 @@ def test_failure_while_generating_leaves_nothing(monkeypatch, cached_stages, tmp
         B.build(HARDWARE, tmp_path / "out", B.BuildOptions(synth=False))
     assert sorted(p.name for p in tmp_path.iterdir()) == ["systmp"]
     assert list(systmp.iterdir()) == []
+
+
+def test_a_refused_hardware_stage_fails_the_build(monkeypatch, cached_stages, tmp_path, capsys):
+    # A design that asks for hardware (a Kalman observer) but whose hardware is refused: the
+    # directory is written with the refusal, and the exit code is 3, so a user's CI turns red.
+    from fbagen.build import orchestrate as B
+    from fbagen.cli import main
+    from fbagen.errors import DesignError
+    _reuse(monkeypatch, cached_stages, tmp_path)
+
+    def refuse(cfg, fd):
+        raise DesignError("hdl.analog_delay_s is missing: injected")
+    monkeypatch.setattr(B, "hardware_stage", refuse)
+    out = tmp_path / "out"
+    assert main(["build", str(HARDWARE), "-o", str(out), "--no-synth"]) == 3
+    s = json.loads((out / "summary.json").read_text())
+    assert s["verdict"]["complete"] is False and s["verdict"]["float_only"] is False
+    assert [r["stage"] for r in s["refused"]] == ["generate"]
+    err = capsys.readouterr().err
+    assert "fbagen: warning: generate refused (architectures, cosim not built): hdl.analog" \
+        "_delay_s is missing: injected" in err
+    assert err.rstrip().endswith("fbagen: error: the build is incomplete: a stage the design "
+                                 "asked for was refused (see above and "
+                                 "summary.json[\"refused\"])")
+
+
+@pytest.mark.parametrize("verdict, code", [
+    ({"bit_exact": True, "complete": True, "float_only": False}, 0),
+    ({"bit_exact": None, "complete": False, "float_only": True}, 0),
+    ({"bit_exact": None, "complete": False, "float_only": False}, 3),
+    ({"bit_exact": False, "complete": True, "float_only": False}, 1),
+    ({"bit_exact": False, "complete": False, "float_only": False}, 1),
+])
+def test_build_exit_codes(verdict, code):
+    from fbagen.build import BuildResult
+    assert BuildResult(None, (), {"verdict": verdict}).exit_code == code
 
 
 # --------------------------------------------------------------------- CLI errors

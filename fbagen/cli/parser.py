@@ -89,8 +89,12 @@ def build_parser() -> argparse.ArgumentParser:
     cs.add_argument("config", help="design file (TOML)")
     cs.add_argument("--backend", default="amaranth", choices=["amaranth", "verilator", "icarus"],
                     help="simulator: amaranth (built in, the default), verilator or icarus")
-    cs.add_argument("--samples", type=int, default=2000, metavar="N",
-                    help="samples to run (default 2000)")
+    length = cs.add_mutually_exclusive_group()
+    length.add_argument("--samples", type=int, metavar="N",
+                        help="samples to run (default: the scenario's, at most 2000); a step, "
+                        "square, sine or noise scenario runs on past its duration_s")
+    length.add_argument("--duration", type=float, metavar="SECONDS",
+                        help="seconds of the scenario to run, instead of --samples")
     cs.add_argument("--scenario", help="name of a [[scenario]] (default: a square at "
                     "fixed.input_full_scale)")
     cs.add_argument("--top", action="store_true",

@@ -9,20 +9,53 @@ sample instants (rounded to the nearest sample).
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
 import scipy.signal
 
 from ..config import Scenario, ScenarioKind
+from ..config.schema import MAX_SCENARIO_SAMPLES
 from ..errors import ConfigError
 
-__all__ = ["stimulus", "adc_noise", "n_samples"]
+__all__ = ["stimulus", "adc_noise", "n_samples", "lengthen", "EXTENSIBLE"]
 
 
 def n_samples(sc: Scenario, t0: float) -> int:
     """Number of samples in a scenario (at least one)."""
     return max(1, int(round(sc.duration_s / t0)))
+
+
+#: Scenario kinds that go on past their ``duration_s`` unchanged: a step holds, a square
+#: and a sine repeat, noise is drawn further from the same seed.
+EXTENSIBLE = (ScenarioKind.STEP, ScenarioKind.SQUARE, ScenarioKind.SINE, ScenarioKind.NOISE)
+
+
+def lengthen(sc: Scenario, samples: int, t0: float) -> Scenario:
+    """``sc`` long enough for ``samples`` samples (itself when it already is).
+
+    Raises
+    ------
+    ConfigError
+        If ``samples`` is not a positive integer, is beyond
+        :data:`~fbagen.config.schema.MAX_SCENARIO_SAMPLES`, or the scenario is longer
+        only by changing what it is (a chirp sweeps once, a CSV file ends).
+    """
+    if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
+        raise ConfigError(f"the number of samples must be a positive integer, not {samples!r}")
+    if samples > MAX_SCENARIO_SAMPLES:
+        raise ConfigError(f"the number of samples must be at most {MAX_SCENARIO_SAMPLES}, not "
+                          f"{samples}")
+    have = n_samples(sc, t0)
+    if samples <= have:
+        return sc
+    if sc.kind not in EXTENSIBLE:
+        raise ConfigError(f"scenario {sc.name!r} ({sc.kind.value}) has {have} samples "
+                          f"({sc.duration_s:g} s), fewer than the {samples} asked for; a "
+                          f"{sc.kind.value} cannot run longer than its scenario.duration_s: "
+                          f"ask for at most {have} samples, or lengthen the scenario")
+    return dataclasses.replace(sc, duration_s=samples * t0 * (1 + 1e-9))
 
 
 def _smooth(fn, n_samp: int, t0: float) -> tuple[np.ndarray, np.ndarray]:

@@ -18,7 +18,7 @@ from pathlib import Path
 from .. import __version__
 from ..errors import FbagenError
 
-__all__ = ["MANIFEST", "write_tree", "manifest_of"]
+__all__ = ["MANIFEST", "check_output_dir", "write_tree", "manifest_of"]
 
 #: Name of the manifest file in every directory fbagen writes.
 MANIFEST = "manifest.json"
@@ -36,6 +36,33 @@ def _replaceable(path: Path) -> bool:
     return path.is_dir() and (not any(path.iterdir()) or (path / MANIFEST).is_file())
 
 
+def check_output_dir(out_dir: Path) -> None:
+    """Refuse, before any work, an output directory :func:`write_tree` could not write.
+
+    Raises
+    ------
+    FbagenError
+        If ``out_dir`` is a file, exists and was not written by fbagen, or its
+        nearest existing parent is not a directory fbagen may write in.
+    """
+    out_dir = Path(out_dir)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise FbagenError(f"output directory {str(out_dir)!r} is a file; remove it or choose "
+                          f"another")
+    if out_dir.exists() and not _replaceable(out_dir):
+        raise FbagenError(f"output directory {str(out_dir)!r} exists and was not written by "
+                          f"fbagen (no {MANIFEST}); remove it or choose another")
+    parent = out_dir.absolute().parent
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise FbagenError(f"output directory {str(out_dir)!r} cannot be made: {str(parent)!r} "
+                          f"is a file")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise FbagenError(f"output directory {str(out_dir)!r} cannot be made: no permission to "
+                          f"write in {str(parent)!r}")
+
+
 def write_tree(out_dir: Path, files: dict[str, bytes | str]) -> Path:
     """Write ``files`` (and the manifest) as directory ``out_dir``, atomically.
 
@@ -48,14 +75,16 @@ def write_tree(out_dir: Path, files: dict[str, bytes | str]) -> Path:
         If ``out_dir`` exists and is not replaceable.
     """
     out_dir = Path(out_dir)
-    if out_dir.exists() and not _replaceable(out_dir):
-        raise FbagenError(f"output directory {str(out_dir)!r} exists and was not written by "
-                          f"fbagen (no {MANIFEST}); remove it or choose another")
+    check_output_dir(out_dir)
     data = {n: (c.encode() if isinstance(c, str) else c) for n, c in files.items()}
     data[MANIFEST] = manifest_of(data)
     parent = out_dir.absolute().parent
-    parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.tmp-", dir=parent))
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.tmp-", dir=parent))
+    except OSError as exc:
+        raise FbagenError(f"cannot write output directory {str(out_dir)!r}: "
+                          f"{exc.strerror or exc}") from None
     old = None
     try:
         for name, content in data.items():
@@ -69,10 +98,13 @@ def write_tree(out_dir: Path, files: dict[str, bytes | str]) -> Path:
             old = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.old-", dir=parent))
             os.rename(out_dir, old / "x")
         os.rename(tmp, out_dir)
-    except BaseException:
+    except BaseException as exc:
         shutil.rmtree(tmp, ignore_errors=True)
         if old is not None and (old / "x").exists() and not out_dir.exists():
             os.rename(old / "x", out_dir)
+        if isinstance(exc, OSError):    # name the directory asked for, not the scratch one
+            raise FbagenError(f"cannot write output directory {str(out_dir)!r}: "
+                              f"{exc.strerror or exc}") from None
         raise
     finally:
         if old is not None:

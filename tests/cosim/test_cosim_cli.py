@@ -6,6 +6,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[2]
 HARDWARE = ROOT / "examples" / "hardware.toml"
 
@@ -37,12 +39,38 @@ def test_cosim_text_default_scenario():
     assert lines["mismatches"] == "0"
 
 
-def test_cosim_too_many_samples_is_one_line():
-    proc = fbagen("cosim", HARDWARE, "--samples", "999999", "--scenario", "sine_500hz")
+def test_cosim_past_a_chirp_is_one_line_before_any_work():
+    # A chirp sweeps once: it cannot run longer than its duration_s. The refusal names the
+    # scenario and comes before the quantisation (no progress line of any stage).
+    proc = fbagen("cosim", HARDWARE, "--samples", "20001", "--scenario", "chirp")
     assert proc.returncode == 2
     assert proc.stderr.splitlines() == [
-        "fbagen: error: samples must be from 1 to the 2000 samples of scenario 'sine_500hz', "
-        "not 999999"]
+        "fbagen: error: scenario 'chirp' (chirp) has 20000 samples (0.2 s), fewer than the "
+        "20001 asked for; a chirp cannot run longer than its scenario.duration_s: ask for at "
+        "most 20000 samples, or lengthen the scenario"]
+
+
+@pytest.mark.parametrize("args, message", [
+    (("--samples", "0"), "--samples must be a positive integer, not 0"),
+    (("--duration", "-1"), "--duration must be a positive number of seconds, not -1"),
+    (("--samples", "20000000"), "the number of samples must be at most 10000000, not 20000000"),
+])
+def test_cosim_bad_lengths_are_one_line(args, message):
+    proc = fbagen("cosim", HARDWARE, *args)
+    assert proc.returncode == 2
+    assert proc.stderr.splitlines() == [f"fbagen: error: {message}"]
+
+
+def test_cosim_runs_a_sine_past_its_duration_with_progress():
+    # sine_500hz lasts 0.02 s (2000 samples); --duration 0.025 runs 2500, bit-exact, and each
+    # stage says what it does on stderr.
+    proc = fbagen("cosim", HARDWARE, "--scenario", "sine_500hz", "--duration", "0.025")
+    assert proc.returncode == 0, proc.stderr
+    lines = dict(ln.split(": ", 1) for ln in proc.stdout.splitlines())
+    assert lines["samples"] == "2500" and lines["bit_exact"] == "True"
+    err = proc.stderr.splitlines()
+    assert err[0] == "fbagen: quantise ..." and err[1].startswith("fbagen: quantise: done (")
+    assert "fbagen: co-simulation of the core, 2500 samples, amaranth ..." in err
 
 
 def _needs(tool: str):
