@@ -30,11 +30,12 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib  # type: ignore[no-redef]
 
+from .board_clock import MMCM_LIMITS, MmcmParams, mmcm_for, nearest_clocks
 from .errors import ConfigError, DesignError
 
-__all__ = ["IoStandard", "Slew", "Part", "PlatformPin", "ConnectorWiring", "IoStyle", "Board",
+__all__ = ["IoStandard", "Slew", "Part", "PlatformPin", "ConnectorWiring", "IoStyle", "Analog", "Board",
            "ADC_SIGNALS", "DAC_SIGNALS", "data_dir", "boards_dir", "available_boards",
-           "load_board", "check_clock"]
+           "load_board", "check_clock", "board_mmcm"]
 
 #: AD4003 pins the FPGA drives or reads (3-wire CS mode: SDI is tied high on the
 #: converter board, so it is not wired to the FPGA). AD4003 data sheet Rev. B, Fig. 2.
@@ -115,6 +116,15 @@ class IoStyle:
 
 
 @dataclass(frozen=True)
+class Analog:
+    """What the board file assumes around the converters (quoted in the board README)."""
+
+    adc_reference: str
+    dac_reference: str
+    coil_driver: str
+
+
+@dataclass(frozen=True)
 class Board:
     """One validated board file.
 
@@ -136,6 +146,10 @@ class Board:
     io : IoStyle
     adc, dac : ConnectorWiring
     uart_tx, led_sat, led_run : PlatformPin
+    trace_delay_ns : float
+        ``[timing] trace_delay_ns``: one-way delay allowance of a converter signal
+        between the FPGA pin and the converter pin (board traces, connector, cable).
+    analog : Analog
     """
 
     name: str
@@ -152,6 +166,8 @@ class Board:
     uart_tx: PlatformPin
     led_sat: PlatformPin
     led_run: PlatformPin
+    trace_delay_ns: float
+    analog: Analog
 
     def platform_class(self) -> type:
         """The amaranth-boards platform class (imported)."""
@@ -466,7 +482,9 @@ def _pins_of(platform_cls: type, pin: PlatformPin):
 
 
 _TOP_KEYS = ("description", "platform", "part", "clock", "reset", "io", "adc", "dac", "uart",
-             "leds")
+             "leds", "timing", "analog")
+#: Largest ``[timing] trace_delay_ns`` accepted (a 1 m cable is about 5 ns).
+MAX_TRACE_DELAY_NS = 10.0
 
 
 def _parse(path: Path) -> Board:
@@ -502,8 +520,17 @@ def _parse(path: Path) -> Board:
     led_run = _output_pin(leds, "led_run", platform_cls, io)
     if led_sat == led_run:
         raise leds.fail("led_run", f"= {led_run} is the same LED as leds.led_sat")
+    tt = r.table("timing", ("trace_delay_ns",))
+    trace = tt.get("trace_delay_ns")
+    if isinstance(trace, bool) or not isinstance(trace, (int, float)) \
+            or not 0 <= trace <= MAX_TRACE_DELAY_NS:
+        raise tt.error("trace_delay_ns", f"a number of ns from 0 to {MAX_TRACE_DELAY_NS:g}",
+                       trace)
+    at = r.table("analog", ("adc_reference", "dac_reference", "coil_driver"))
+    analog = Analog(at.string("adc_reference"), at.string("dac_reference"),
+                    at.string("coil_driver"))
     return Board(path.stem, path, description, spec, part, clock, clock_hz, reset, io, adc, dac,
-                 uart_tx, led_sat, led_run)
+                 uart_tx, led_sat, led_run, float(trace), analog)
 
 
 def load_board(name_or_path: str | Path) -> Board:
@@ -529,13 +556,31 @@ def load_board(name_or_path: str | Path) -> Board:
     return _parse(path)
 
 
+def board_mmcm(board: Board, clock_hz: float) -> MmcmParams | None:
+    """The MMCME2 that makes ``clock_hz`` from the board oscillator; None if ``clock_hz`` is
+    the oscillator itself (no MMCM) or if no MMCME2 setting makes it."""
+    if clock_hz == board.clock_hz:
+        return None
+    return mmcm_for(board.clock_hz, clock_hz)
+
+
 def check_clock(board: Board, clock_hz: float) -> None:
-    """``hdl.clock_hz`` must be the board's oscillator (no clock generator is built).
+    """``hdl.clock_hz`` must be the board oscillator or a frequency an MMCME2 makes from it.
+
+    Cheap (no HDL): call it as soon as the board and the design file are loaded.
 
     Raises
     ------
     DesignError
+        One line naming the nearest whole-MHz frequencies the MMCME2 can make.
     """
-    if clock_hz != board.clock_hz:
-        raise DesignError(f"hdl.clock_hz = {clock_hz:g} must equal the board's clock "
-                          f"{board.clock_hz:g} Hz (board {board.name})")
+    if clock_hz == board.clock_hz or board_mmcm(board, clock_hz) is not None:
+        return
+    lim = MMCM_LIMITS
+    below, above = nearest_clocks(board.clock_hz, clock_hz)
+    near = " or ".join(f"{f / 1e6:g} MHz" for f in (below, above) if f is not None)
+    raise DesignError(f"hdl.clock_hz = {clock_hz:g} cannot be made from the "
+                      f"{board.clock_hz / 1e6:g} MHz oscillator of board {board.name} by an "
+                      f"MMCME2 (f x M / (D x O), integers, VCO {lim.vco_min_hz / 1e6:g}-"
+                      f"{lim.vco_max_hz / 1e6:g} MHz, output up to {lim.out_max_hz / 1e6:g} "
+                      f"MHz); the nearest it makes: {near}")

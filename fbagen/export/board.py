@@ -38,21 +38,27 @@ from amaranth.hdl import ClockSignal, Elaboratable, Instance, Module, ResetSigna
 from amaranth.lib import io
 from amaranth.vendor import XilinxPlatform
 
+from ..board_clock import MmcmParams
 from ..boards import (
     ADC_SIGNALS,
     DAC_SIGNALS,
     INPUT_SIGNALS,
     Board,
     PlatformPin,
+    board_mmcm,
     check_clock,
     data_dir,
 )
 from ..errors import FbagenError
+from ..hdl.parts import AD4003, AD5791, AdcTiming, DacTiming
+from ..hdl.spec import HdlConfig
 from .atomic import MANIFEST, write_tree
+from .clocking import MMCM_CELL, MmcmClockDomain
+from .io_timing import SpiIoTiming, io_constraints, spi_io_timing
 
 __all__ = ["DESIGN_NAME", "TOP_PORTS", "PinRow", "BoardWrapper", "board_platform",
            "pin_table", "board_plan", "core_tcl", "board_files", "write_board_files",
-           "timing_gate_tcl"]
+           "timing_gate_tcl", "program_tcl", "PROGRAM_SCRIPT", "SYS_CLOCK", "DROPPED"]
 
 #: The name of the platform design (``fbagen_board.tcl``, ``fbagen_board.bit``, ...).
 DESIGN_NAME = "fbagen_board"
@@ -65,6 +71,13 @@ TOP_PORTS: dict[str, str] = {
     "uart_tx": "output", "tlm_tdata": "output", "tlm_tvalid": "output",
     "led_sat": "output", "led_run": "output",
 }
+#: The programming script (``vivado -mode batch -source program_fbagen_board.tcl``).
+PROGRAM_SCRIPT = f"program_{DESIGN_NAME}.tcl"
+#: The name the XDC gives the MMCM's output clock (when there is an MMCM).
+SYS_CLOCK = "fbagen_sys"
+#: Files of Amaranth's plan fbagen does not ship: the debug Verilog is a placeholder
+#: (Amaranth's Xilinx platform renders it for simulation of the wrapper; nothing reads it).
+DROPPED = (f"{DESIGN_NAME}.debug.v",)
 #: Ports left unconnected on a board (for integration into a larger design).
 UNCONNECTED = ("tlm_tdata", "tlm_tvalid")
 #: The one-pin platform outputs: top port -> (Board attribute, resource name).
@@ -115,11 +128,25 @@ class _FbagenChecks(XilinxPlatform):
     ``script_before_bitstream``; passing it as a keyword would clash).
     """
 
+    #: Set by :func:`board_platform`: the MMCM of the ``sync`` domain (None: the oscillator).
+    fbagen_mmcm: MmcmParams | None = None
+    #: Set by :func:`board_platform`: fbagen's XDC lines (``add_constraints``).
+    fbagen_xdc: str = ""
+
     def toolchain_prepare(self, fragment, name, **kwargs):
         theirs = kwargs.get("script_before_bitstream")
         ours = timing_gate_tcl(name)
         kwargs["script_before_bitstream"] = ours if theirs is None else f"{ours}\n{theirs}"
+        theirs = kwargs.get("add_constraints")
+        if self.fbagen_xdc:
+            kwargs["add_constraints"] = (self.fbagen_xdc if theirs is None
+                                         else f"{theirs.strip()}\n{self.fbagen_xdc}")
         return super().toolchain_prepare(fragment, name, **kwargs)
+
+    def create_missing_domain(self, name):
+        if name == "sync" and self.fbagen_mmcm is not None:
+            return MmcmClockDomain(params=self.fbagen_mmcm)
+        return super().create_missing_domain(name)
 
 
 def _fpga_pin(platform, pin: PlatformPin) -> tuple[Pins, dict]:
@@ -159,14 +186,58 @@ def _resources(board: Board, platform) -> list[Resource]:
     return res
 
 
-def board_platform(board: Board):
+def _spi_timing(board: Board, clock_hz: float, adc: AdcTiming | None,
+                dac: DacTiming | None) -> tuple[AdcTiming, DacTiming]:
+    """The readers' cycle timing: as given, or the defaults of :class:`HdlConfig`."""
+    d = HdlConfig()
+    return (adc or AdcTiming.for_clock(AD4003(), clock_hz, d.adc_sck_hz),
+            dac or DacTiming.for_clock(AD5791(), clock_hz, d.dac_sclk_hz))
+
+
+def sys_clock(board: Board, mmcm: MmcmParams | None) -> tuple[str, str, str]:
+    """``(XDC lines that name it, TCL expression, description)`` of the system clock."""
+    if mmcm is None:
+        name = f"{board.clock.resource}_0__io"
+        return "", f"[get_clocks {name}]", (f"{name} (the {board.clock_hz / 1e6:g} MHz "
+                                             f"oscillator, {board.clock})")
+    head = "\n".join([
+        f"# fbagen: the system clock, {mmcm.f_out_hz / 1e6:g} MHz = "
+        f"{mmcm.f_in_hz / 1e6:g} MHz x {mmcm.mult} / ({mmcm.divclk} x {mmcm.outdiv}) "
+        f"(MMCME2 VCO {mmcm.vco_hz / 1e6:g} MHz);",
+        "# Vivado derives it from the oscillator's create_clock; this names it.",
+        f"create_generated_clock -name {SYS_CLOCK} [get_pins {MMCM_CELL}/CLKOUT0]",
+    ])
+    return head, f"[get_clocks {SYS_CLOCK}]", (f"{SYS_CLOCK} (MMCME2 output, "
+                                               f"{mmcm.f_out_hz / 1e6:g} MHz)")
+
+
+def board_platform(board: Board, clock_hz: float | None = None, *,
+                   adc_timing: AdcTiming | None = None, dac_timing: DacTiming | None = None):
     """The board's platform with fbagen's resources added, its default clock and reset set.
 
-    The platform class gets :class:`_FbagenChecks` mixed in (the timing gate).
+    The platform class gets :class:`_FbagenChecks` mixed in (the timing gate, the
+    MMCM when ``clock_hz`` is not the board oscillator, the SPI pin constraints of
+    :mod:`fbagen.export.io_timing` for ``adc_timing``/``dac_timing``, by default
+    those of :class:`HdlConfig`'s SPI clocks).
+
+    Raises
+    ------
+    DesignError
+        If no MMCME2 makes ``clock_hz``, or the SDO read cannot fit.
     """
+    clock_hz = board.clock_hz if clock_hz is None else clock_hz
+    check_clock(board, clock_hz)
+    mmcm = board_mmcm(board, clock_hz)
+    adc, dac = _spi_timing(board, clock_hz, adc_timing, dac_timing)
+    timing = spi_io_timing(board, clock_hz, adc, dac)
+    head, clock, note = sys_clock(board, mmcm)
     base = board.platform_class()
     cls = type(f"Fbagen{base.__name__}", (base, _FbagenChecks), {})
     platform = cls(toolchain="Vivado")
+    platform.fbagen_mmcm = mmcm
+    platform.fbagen_timing = timing
+    platform.fbagen_xdc = "\n".join(x for x in (head, io_constraints(board, timing, clock, adc,
+                                                                     note)) if x)
     platform.default_clk = board.clock.resource
     platform.default_rst = board.reset.resource
     platform.add_resources(_resources(board, platform))
@@ -250,10 +321,13 @@ def _check_ports(top_verilog: str, top_module: str) -> None:
                           f"unexpected: {', '.join(extra) or 'none'}")
 
 
-def board_plan(board: Board, top_verilog: str, top_module: str = "fbagen_top"):
-    """Amaranth's Vivado build plan (``do_build=False``) of ``top_module`` on ``board``."""
+def board_plan(board: Board, top_verilog: str, top_module: str = "fbagen_top", *,
+               clock_hz: float | None = None, adc_timing: AdcTiming | None = None,
+               dac_timing: DacTiming | None = None):
+    """Amaranth's Vivado build plan (``do_build=False``) of ``top_module`` on ``board``
+    (arguments as :func:`board_platform`)."""
     _check_ports(top_verilog, top_module)
-    platform = board_platform(board)
+    platform = board_platform(board, clock_hz, adc_timing=adc_timing, dac_timing=dac_timing)
     platform.add_file(f"{top_module}.v", top_verilog)
     return platform, platform.prepare(BoardWrapper(top_module=top_module), name=DESIGN_NAME,
                                       emit_src=False)
@@ -283,14 +357,47 @@ def core_tcl(*, files: tuple[str, ...], top_module: str, part: str, clock_hz: fl
         period_ns=f"{1e9 / clock_hz:.3f}", clock_mhz=f"{clock_hz / 1e6:g}")
 
 
+def program_tcl(board: Board) -> str:
+    """``program_fbagen_board.tcl``: load ``fbagen_board.bit`` into the board over JTAG."""
+    device = board.part.device
+    # The JTAG device name has no temperature grade: an xc7a35ti reads as xc7a35t.
+    jtag = device[:-1] if device.endswith("ti") else device
+    return _env().get_template("program_board.tcl.j2").render(
+        generator=_generator(), design=DESIGN_NAME, jtag_device=jtag, board=board)
+
+
+def _wiring(board: Board, rows: tuple[PinRow, ...]) -> list[dict]:
+    """The README's wiring table: converter pin, Pmod pin, FPGA ball, direction, level."""
+    names = {"cnv": "CNV", "sck": "SCK", "sdo": "SDO", "sync_n": "SYNC (active low)",
+             "sclk": "SCLK", "sdin": "SDIN", "ldac_n": "LDAC (active low)",
+             "clr_n": "CLR (active low)", "reset_n": "RESET (active low)"}
+    by_port = {r.port: r for r in rows}
+    out = []
+    for prefix, part, wiring in (("adc", "AD4003", board.adc), ("dac", "AD5791", board.dac)):
+        name, num = wiring.connector
+        for sig, pin in wiring.pins:
+            r = by_port[f"{prefix}_{sig}"]
+            out.append({"part": part, "pin": names[sig], "connector": f"{name}#{num}",
+                        "conn_pin": pin, "fpga_pin": r.fpga_pin,
+                        "direction": "to FPGA" if r.direction == "in" else "from FPGA",
+                        "level": r.iostandard})
+    return out
+
+
 def _readme(board: Board, rows: tuple[PinRow, ...], files: list[str], top_module: str,
-            core_module: str | None, description: dict | None, testbenches: bool) -> str:
+            core_module: str | None, description: dict | None, testbenches: bool,
+            platform=None) -> str:
     d = description or {}
     latency = d.get("latency") or {}
+    mmcm, timing = platform.fbagen_mmcm, platform.fbagen_timing
+    f_sys = board.clock_hz if mmcm is None else mmcm.f_out_hz
     return _env().get_template("board_readme.md.j2").render(
         generator=_generator(), board=board, part=board.part.name, rows=rows,
         files=sorted(files), top_module=top_module, core_module=core_module,
         design=DESIGN_NAME, clock_mhz=f"{board.clock_hz / 1e6:g}", unconnected=UNCONNECTED,
+        sys_mhz=f"{f_sys / 1e6:g}", mmcm=mmcm, timing=timing, wiring=_wiring(board, rows),
+        volts={"LVCMOS33": "3.3", "LVCMOS25": "2.5", "LVCMOS18": "1.8"}[
+            board.io.standard.value], program=PROGRAM_SCRIPT, sys_clock=SYS_CLOCK,
         drive_ma=board.io.drive_ma, slew=board.io.slew.value,
         latency_cycles=latency.get("cycles"), latency_ns=latency.get("ns"),
         resources=d.get("resources"), testbenches=testbenches)
@@ -298,7 +405,9 @@ def _readme(board: Board, rows: tuple[PinRow, ...], files: list[str], top_module
 
 def board_files(board: Board, top_verilog: str, top_module: str = "fbagen_top", *,
                 core_module: str | None = None, description: dict | None = None,
-                also: tuple[str, ...] = ()) -> dict[str, str | bytes]:
+                also: tuple[str, ...] = (), clock_hz: float | None = None,
+                adc_timing: AdcTiming | None = None,
+                dac_timing: DacTiming | None = None) -> dict[str, str | bytes]:
     """Every board file of the output directory (without the manifest).
 
     Parameters
@@ -316,19 +425,29 @@ def board_files(board: Board, top_verilog: str, top_module: str = "fbagen_top", 
     also : tuple of str
         Other files the caller writes into the directory (listed in the README;
         ``sim/...`` testbenches get a section on how to run them).
+    clock_hz : float, optional
+        ``hdl.clock_hz`` (default the board oscillator; otherwise an MMCM makes it).
+    adc_timing, dac_timing : optional
+        The top's SPI cycle timing (``Top.adc.timing``, ``Top.dac.timing``), for
+        the XDC's I/O constraints; by default those of :class:`HdlConfig`.
 
     Raises
     ------
+    DesignError
+        If no MMCM makes ``clock_hz``, or the SDO read cannot fit.
     FbagenError
         If ``top_verilog`` does not define ``top_module`` with the ports of
         :data:`TOP_PORTS`.
     """
-    platform, plan = board_plan(board, top_verilog, top_module)
-    files: dict[str, str | bytes] = dict(plan.files)
+    platform, plan = board_plan(board, top_verilog, top_module, clock_hz=clock_hz,
+                                adc_timing=adc_timing, dac_timing=dac_timing)
+    files: dict[str, str | bytes] = {k: v for k, v in plan.files.items() if k not in DROPPED}
     assert files[f"{top_module}.v"] == top_verilog
     module = core_module or top_module
+    f_sys = board.clock_hz if clock_hz is None else clock_hz
     files["vivado_core.tcl"] = core_tcl(files=(f"{module}.v",), top_module=module,
-                                        part=board.part.name, clock_hz=board.clock_hz)
+                                        part=board.part.name, clock_hz=f_sys)
+    files[PROGRAM_SCRIPT] = program_tcl(board)
     names = [*files, "README.md", MANIFEST]
     if core_module is not None:
         names.append(f"{core_module}.v")
@@ -337,7 +456,7 @@ def board_files(board: Board, top_verilog: str, top_module: str = "fbagen_top", 
     names.extend(also)
     files["README.md"] = _readme(board, pin_table(board, platform), sorted(set(names)),
                                  top_module, core_module, description,
-                                 any(n.startswith("sim/") for n in also))
+                                 any(n.startswith("sim/") for n in also), platform)
     return files
 
 
@@ -349,11 +468,11 @@ def write_board_files(board: Board, top_verilog: str, out_dir: Path, *, clock_hz
     Raises
     ------
     DesignError
-        If ``clock_hz`` (``hdl.clock_hz``) is not the board's clock.
+        If no MMCM makes ``clock_hz`` (``hdl.clock_hz``) from the board's clock.
     FbagenError
         If the Verilog lacks the top module's ports, or ``out_dir`` is not replaceable.
     """
     check_clock(board, clock_hz)
-    files = board_files(board, top_verilog, top_module)
+    files = board_files(board, top_verilog, top_module, clock_hz=clock_hz)
     write_tree(Path(out_dir), files)
     return tuple(sorted([*files, MANIFEST]))

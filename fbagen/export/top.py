@@ -96,6 +96,8 @@ def generate_board(cfg: DesignConfig, fixed_design, board_name: str, out_dir: Pa
     board = load_board(board_name)
     board.check_clock(cfg.hdl.clock_hz)
     top, budget = build_top(cfg, fixed_design)
+    spi = {"clock_hz": cfg.hdl.clock_hz, "adc_timing": top.adc.timing,
+           "dac_timing": top.dac.timing}
     t = time.perf_counter()
     text = top_verilog(top)
     core_text = core_verilog(top.core, cfg.hdl.module)
@@ -112,7 +114,8 @@ def generate_board(cfg: DesignConfig, fixed_design, board_name: str, out_dir: Pa
     if synth:
         # The board design as Vivado reads it: the platform's wrapper (pins, buffers, clock,
         # reset synchroniser) around the verified module, so the instance must match it.
-        wrapper = board_files(board, text, top_module=TOP_MODULE)[f"{DESIGN_NAME}.v"]
+        wrapper = board_files(board, text, top_module=TOP_MODULE,
+                              **spi)[f"{DESIGN_NAME}.v"]
         t = time.perf_counter()
         res = synth_estimate(for_yosys(wrapper) + text, DESIGN_NAME)
         synth_s = time.perf_counter() - t
@@ -132,7 +135,7 @@ def generate_board(cfg: DesignConfig, fixed_design, board_name: str, out_dir: Pa
     more = extra(top, budget, core_text, text) if extra is not None else {}
     files.update(more)
     files.update(board_files(board, text, top_module=TOP_MODULE, core_module=cfg.hdl.module,
-                             description=desc, also=tuple(more)))
+                             description=desc, also=tuple(more), **spi))
     write_tree(Path(out_dir), files)
     return Generated(Path(out_dir), tuple(sorted([*files, MANIFEST])), desc, emit_s,
                           synth_s, lint_s)

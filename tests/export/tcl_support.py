@@ -43,6 +43,10 @@ VIVADO_COMMANDS: tuple[str, ...] = (
     "set_property", "get_property", "set_false_path", "set_max_delay", "create_clock",
     "get_cells", "get_pins", "get_pin", "get_nets", "get_ports", "get_clocks", "get_iobanks",
     "get_timing_paths", "all_fanin", "send_msg_id", "quit",
+    "set_input_delay", "set_output_delay", "set_multicycle_path", "create_generated_clock",
+    "open_hw_manager", "connect_hw_server", "open_hw_target", "get_hw_devices",
+    "current_hw_device", "refresh_hw_device", "program_hw_devices", "close_hw_target",
+    "disconnect_hw_server", "close_hw_manager",
 )
 
 _PRELUDE = r"""

@@ -15,6 +15,7 @@ from pathlib import Path
 import pytest
 from tcl_support import needs_tclsh, run_tcl, vivado_returns
 
+from fbagen.board_clock import MMCM_LIMITS, MmcmParams, mmcm_for
 from fbagen.boards import (
     ADC_SIGNALS,
     DAC_SIGNALS,
@@ -24,11 +25,14 @@ from fbagen.boards import (
     load_board,
 )
 from fbagen.errors import ConfigError, DesignError, FbagenError
+from fbagen.export.io_timing import SDO_PAD_NS, spi_io_timing
+from fbagen.hdl.parts import AD4003, AD5791, AdcTiming, DacTiming
 from fbagen.export.atomic import MANIFEST
 from fbagen.export.board import (
     DESIGN_NAME,
     TOP_PORTS,
     board_files,
+    PROGRAM_SCRIPT,
     core_tcl,
     pin_table,
     timing_gate_tcl,
@@ -57,8 +61,8 @@ endmodule
 """
 
 PLATFORM_FILES = {f"build_{DESIGN_NAME}.sh", f"build_{DESIGN_NAME}.bat",
-                  f"build_{DESIGN_NAME}.json", f"{DESIGN_NAME}.v", f"{DESIGN_NAME}.debug.v",
-                  f"{DESIGN_NAME}.tcl", f"{DESIGN_NAME}.xdc"}
+                  f"build_{DESIGN_NAME}.json", f"{DESIGN_NAME}.v",
+                  f"{DESIGN_NAME}.tcl", f"{DESIGN_NAME}.xdc"}     # no fbagen_board.debug.v
 
 
 @dataclass(frozen=True)
@@ -102,7 +106,8 @@ def test_the_output_directory(generated):
     _, g = generated
     names = {p.name for p in g.out_dir.iterdir()}
     assert names == set(g.files) == PLATFORM_FILES | {"fbagen_top.v", "vivado_core.tcl",
-                                                     "README.md", MANIFEST}
+                                                     PROGRAM_SCRIPT, "README.md", MANIFEST}
+    assert f"{DESIGN_NAME}.debug.v" not in (g.out_dir / "README.md").read_text()
     assert (g.out_dir / "fbagen_top.v").read_bytes() == STUB_TOP.encode()   # unchanged
     wrapper = (g.out_dir / f"{DESIGN_NAME}.v").read_text()
     assert re.search(r"^\s*fbagen_top top \(", wrapper, re.M)             # instantiated ...
@@ -295,18 +300,25 @@ def test_unknown_board_lists_the_available_ones():
     assert str(exc.value) == "board file 'missing.toml' does not exist"
 
 
-def test_the_clock_must_be_the_boards():
-    board = load_board("arty_a7_35")
-    check_clock(board, 100e6)
+@pytest.mark.parametrize("name", BOARDS)
+def test_the_clock_must_be_one_an_mmcm_makes(name):
+    board = load_board(name)
+    for hz in (100e6, 50e6, 125e6, 122e6, 200e6):
+        check_clock(board, hz)
     with pytest.raises(DesignError) as exc:
-        board.check_clock(50e6)
-    assert str(exc.value) == ("hdl.clock_hz = 5e+07 must equal the board's clock 1e+08 Hz "
-                              "(board arty_a7_35)")
+        board.check_clock(123e6)
+    assert str(exc.value) == (
+        f"hdl.clock_hz = 1.23e+08 cannot be made from the 100 MHz oscillator of board {name} "
+        "by an MMCME2 (f x M / (D x O), integers, VCO 600-1200 MHz, output up to 464 MHz); "
+        "the nearest it makes: 122 MHz or 124 MHz")
+    with pytest.raises(DesignError) as exc:
+        board.check_clock(500e6)
+    assert str(exc.value).endswith("the nearest it makes: 460 MHz")
 
 
 def test_a_clock_mismatch_writes_nothing(tmp_path):
     with pytest.raises(DesignError):
-        write_board_files(load_board("arty_a7_35"), STUB_TOP, tmp_path / "out", clock_hz=125e6)
+        write_board_files(load_board("arty_a7_35"), STUB_TOP, tmp_path / "out", clock_hz=123e6)
     assert list(tmp_path.iterdir()) == []
 
 
@@ -392,8 +404,17 @@ ARTY = ROOT / "boards" / "arty_a7_35.toml"
      'platform must be a Xilinx platform class (amaranth.vendor.XilinxPlatform), not '
      '"amaranth_boards.icebreaker:ICEBreakerPlatform"'),
     ("[leds]", "colour = 1\n[leds]", "uart.colour is not a known key (allowed here: tx)"),
-    ("\n[uart]\n", "\n[serial]\n", "serial is not a known key (allowed here: adc, clock, dac, "
-     "description, io, leds, part, platform, reset, uart)"),
+    ("\n[uart]\n", "\n[serial]\n", "serial is not a known key (allowed here: adc, analog, "
+     "clock, dac, description, io, leds, part, platform, reset, timing, uart)"),
+    ("trace_delay_ns = 1.5", "trace_delay_ns = -1",
+     "timing.trace_delay_ns must be a number of ns from 0 to 10, not -1"),
+    ("trace_delay_ns = 1.5", 'trace_delay_ns = "1.5"',
+     'timing.trace_delay_ns must be a number of ns from 0 to 10, not "1.5"'),
+    ("trace_delay_ns = 1.5", "", "timing.trace_delay_ns is missing"),
+    ("coil_driver = ", "coil = ", "analog.coil is not a known key (allowed here: "
+     "adc_reference, coil_driver, dac_reference)"),
+    ('adc_reference = "AD4003 REF', 'adc_reference = 5 # "AD4003 REF',
+     "analog.adc_reference must be a non-empty string, not 5"),
     ("[io]", "[io", "not valid TOML: "),
 ])
 def test_bad_board_files(tmp_path, old, new, message):
@@ -437,3 +458,85 @@ def test_with_the_core_the_integration_tcl_adds_the_core(tmp_path):
     run = run_tcl(tmp_path / "vivado_core.tcl", returns=vivado_returns(board.part.name))
     assert run.finished, run.stderr
     assert run.called("add_files")[0].args[-1] == str((tmp_path / "fbagen_core.v").resolve())
+
+
+# -- SPI pin timing, IOB packing ------------------------------------------------------------
+
+SPI_OUTPUTS = ("fbagen_adc_0__cnv__io fbagen_adc_0__sck__io fbagen_dac_0__sync_n__io "
+               "fbagen_dac_0__sclk__io fbagen_dac_0__sdin__io fbagen_dac_0__ldac_n__io "
+               "fbagen_dac_0__clr_n__io fbagen_dac_0__reset_n__io")
+
+
+def test_the_xdc_constrains_the_spi_pins(generated):
+    """100 MHz, 25 MHz SCK (sck_low = sck_high = 2, en = 2), 1.5 ns of trace each way: the
+    MSB (tEN 13 ns, captured 3 cycles after CNV falls) is the tighter read:
+    30 - 13 - 3 - 1 = 13 ns for the outputs, so -max 10 - 13 = -3; SDO 13 + 3 + 13 = 29."""
+    board, g = generated
+    xdc = (g.out_dir / f"{DESIGN_NAME}.xdc").read_text()
+    clk = "[get_clocks clk100_0__io]"
+    sdo = "[get_ports {fbagen_adc_0__sdo__io}]"
+    for line in (f"set_output_delay -clock {clk} -max -3.000 [get_ports {{{SPI_OUTPUTS}}}]",
+                 f"set_output_delay -clock {clk} -min 0.000 [get_ports {{{SPI_OUTPUTS}}}]",
+                 f"set_input_delay -clock {clk} -max 29.000 {sdo}",
+                 f"set_input_delay -clock {clk} -min 1.500 {sdo}",
+                 f"set_multicycle_path -setup -from {sdo} 3",
+                 f"set_multicycle_path -hold -from {sdo} 3",
+                 f"set_property IOB TRUE [get_ports {{{SPI_OUTPUTS}}}]",
+                 f"# trace_delay_ns = 1.5 ns one way ({board.name}.toml [timing]).",
+                 "#   30.000 - 13.000 - 2 x 1.5 (trace) - 1 (pad to register) = 13.000 ns for "
+                 "the"):
+        assert line in xdc.splitlines(), line
+    assert "IOB TRUE [get_ports {fbagen_adc_0__sdo__io" not in xdc
+    assert "create_generated_clock" not in xdc                # no MMCM at 100 MHz
+
+
+def test_the_sdo_read_arithmetic():
+    """tDSDO decides when the MSB's tEN has more cycles; the budget follows the trace key."""
+    board = load_board("arty_a7_35")
+    adc = AdcTiming(conv=32, en=3, sck_high=2, sck_low=2, quiet=6, cycle=50)
+    t = spi_io_timing(board, 100e6, adc, DacTiming.for_clock(AD5791(), 100e6, 25e6))
+    assert (t.data_path, t.t_data_ns, t.capture_cycles, t.hold_cycles) == ("tDSDO", 10.5, 3, 3)
+    assert t.out_ns == 30 - 10.5 - 2 * 1.5 - SDO_PAD_NS == 15.5
+    assert (t.output_max_ns, t.input_max_ns, t.input_min_ns) == (-5.5, 29.0, 1.5)
+    slow = AdcTiming(conv=32, en=1, sck_high=1, sck_low=1, quiet=6, cycle=50)
+    with pytest.raises(DesignError) as exc:
+        spi_io_timing(board, 200e6, slow, DacTiming.for_clock(AD5791(), 200e6, 25e6))
+    assert str(exc.value) == (
+        "the AD4003 SDO read does not fit at hdl.clock_hz = 2e+08: 2 cycles (10 ns) from the "
+        "SCK edge to the capture must cover tEN 13 ns + 2 x trace_delay_ns 1.5 ns + 1 ns at "
+        "the pad, leaving -7 ns for the FPGA's outputs (board arty_a7_35)")
+
+
+@needs_tclsh
+def test_the_spi_constraints_run_in_the_recorder(generated):
+    board, g = generated
+    run = run_tcl(g.out_dir / f"{DESIGN_NAME}.xdc", returns=vivado_returns(board.part.name))
+    assert run.finished, run.stderr
+    assert [c.option("-max") or c.option("-min") for c in run.called("set_output_delay")] == \
+        ["-3.000", "0.000"]
+    assert [c.args[-1] for c in run.called("set_multicycle_path")] == ["3", "3"]
+    assert [c.args[0] for c in run.called("set_property")].count("IOB") == 1
+
+
+def test_the_spi_outputs_are_registers_that_drive_only_their_pins(hardware):
+    """IOB packing needs each output port driven straight by a flip-flop with no other load;
+    SDO goes to two flip-flops (so it is not packed)."""
+    from fbagen.export.top import build_top, top_verilog
+    cfg, fd = hardware
+    top, _ = build_top(cfg, fd)
+    text = top_verilog(top)
+    top.discard()
+    for prefix, sigs in (("adc", ("cnv", "sck")),
+                         ("dac", ("sync_n", "sclk", "sdin", "ldac_n", "clr_n", "reset_n"))):
+        for sig in sigs:
+            port = f"{prefix}_{sig}"
+            drv = re.findall(rf"^\s*assign {port} = (.+);$", text, re.M)
+            assert len(drv) == 1, port
+            src = drv[0].strip()
+            # the source is a registered output of the reader/writer submodule ...
+            inst = re.search(rf"\.{re.escape(sig)}\(([^)]*)\)", text[text.index(
+                f"{prefix} ("):]) if f"{prefix} (" in text else None
+            assert inst is not None and inst.group(1).strip() == src, port
+            # ... which feeds nothing else in fbagen_top
+            uses = re.findall(rf"(?<![\w$\\.]){re.escape(src)}(?![\w$])", text)
+            assert len(uses) == 3, (port, uses)        # wire declaration, assign, port map

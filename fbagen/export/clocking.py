@@ -1,0 +1,72 @@
+"""The board's system clock: the oscillator itself, or an MMCME2 that makes ``hdl.clock_hz``.
+
+The verified top runs at ``hdl.clock_hz``. When that is the board oscillator,
+the board wrapper uses Amaranth's own clock domain (IBUF, a BUFGCTRL gated by
+STARTUPE2 EOS). Otherwise :func:`mmcm_for` finds integer MMCME2 settings,
+``f_out = f_in * M / (D * O)``, within the 7-series limits of the slowest
+speed grade fbagen targets (Artix-7 -1 and -1L, DS181 "MMCM Switching
+Characteristics"), and :class:`MmcmClockDomain` builds the ``sync`` domain
+from it: IBUF, MMCME2_BASE with its feedback through a BUFG (the insertion
+delay compensated), the output through a BUFGCTRL gated by EOS, and the reset
+held until the MMCM locks.
+"""
+
+from __future__ import annotations
+
+from amaranth.hdl import C, ClockDomain, ClockSignal, Elaboratable, Instance, Module, Signal
+from amaranth.lib import io
+from amaranth.lib.cdc import ResetSynchronizer
+
+from ..board_clock import MmcmParams
+
+__all__ = ["MmcmClockDomain", "MMCM_CELL"]
+
+#: Hierarchical name of the MMCM in the board wrapper (Amaranth names the domain's
+#: module ``cd_sync``); the XDC names its output clock through it.
+MMCM_CELL = "cd_sync/mmcm"
+
+
+class MmcmClockDomain(Elaboratable):
+    """The ``sync`` domain at ``params.f_out_hz`` from the platform's default clock.
+
+    ``rst`` of the domain is the platform's reset button or a not-locked MMCM,
+    through a reset synchroniser (asynchronous assertion, synchronous release).
+    """
+
+    def __init__(self, *, params: MmcmParams):
+        self.params = params
+
+    def elaborate(self, platform) -> Module:
+        m = Module()
+        p = self.params
+        clk_io = platform.request(platform.default_clk, dir="-")
+        m.submodules.clk_buf = clk_buf = io.Buffer("i", clk_io)
+        feedback, fb_buf = Signal(name="mmcm_clkfbout"), Signal(name="mmcm_clkfbin")
+        clk_out, locked = Signal(name="mmcm_clkout0"), Signal(name="mmcm_locked")
+        m.submodules.mmcm = Instance(
+            "MMCME2_BASE",
+            p_BANDWIDTH="OPTIMIZED", p_STARTUP_WAIT="FALSE",
+            p_CLKIN1_PERIOD=round(1e9 / p.f_in_hz, 3), p_REF_JITTER1=0.010,
+            p_DIVCLK_DIVIDE=p.divclk, p_CLKFBOUT_MULT_F=float(p.mult),
+            p_CLKFBOUT_PHASE=0.0, p_CLKOUT0_DIVIDE_F=float(p.outdiv),
+            p_CLKOUT0_PHASE=0.0, p_CLKOUT0_DUTY_CYCLE=0.5,
+            i_CLKIN1=clk_buf.i, i_CLKFBIN=fb_buf, o_CLKFBOUT=feedback,
+            o_CLKOUT0=clk_out, o_LOCKED=locked, i_RST=C(0, 1), i_PWRDWN=C(0, 1))
+        m.submodules.fb_bufg = Instance("BUFG", i_I=feedback, o_O=fb_buf)
+        ready = Signal(name="startup_eos")
+        m.submodules.startup = Instance("STARTUPE2", o_EOS=ready)
+        m.domains.sync = ClockDomain("sync")
+        # As Amaranth's own domain: a BUFGCTRL used as BUFGCE, enabled at the end of
+        # configuration (GWE release; Xilinx AR 44174).
+        m.submodules.bufg = Instance(
+            "BUFGCTRL", p_SIM_DEVICE="7SERIES",
+            i_I0=clk_out, i_S0=C(1, 1), i_CE0=ready, i_IGNORE0=C(0, 1),
+            i_I1=C(1, 1), i_S1=C(0, 1), i_CE1=C(0, 1), i_IGNORE1=C(1, 1),
+            o_O=ClockSignal("sync"))
+        rst = ~locked
+        if platform.default_rst is not None:
+            rst_io = platform.request(platform.default_rst, dir="-")
+            m.submodules.rst_buf = rst_buf = io.Buffer("i", rst_io)
+            rst = rst | rst_buf.i
+        m.submodules.reset_sync = ResetSynchronizer(rst, domain="sync")
+        return m
