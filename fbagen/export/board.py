@@ -20,8 +20,11 @@ bitstream) if the worst setup or hold slack is negative.
 
 The files of ``DIR`` (:func:`board_files`): ``fbagen_top.v``, the platform's
 ``fbagen_board.{v,tcl,xdc}``, ``build_fbagen_board.{sh,bat,json}``,
-``fbagen_board.debug.v``, ``vivado_core.tcl`` (adds ``fbagen_top`` to an
-existing Vivado project) and ``README.md``. :func:`write_board_files` writes
+``program_fbagen_board.tcl`` (JTAG), ``vivado_core.tcl`` (adds ``fbagen_top`` to an
+existing Vivado project) and ``README.md`` (not Amaranth's placeholder
+``fbagen_board.debug.v``). The XDC adds the SPI pin constraints of
+:mod:`fbagen.export.io_timing`; a ``hdl.clock_hz`` other than the oscillator gets
+an MMCM (:mod:`fbagen.export.clocking`). :func:`write_board_files` writes
 them alone (atomically, with a manifest); :func:`fbagen.export.top.generate_board`
 writes them with the pipeline's Verilog and JSON.
 """

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 import shutil
+import time
 
 import pytest
 
@@ -73,16 +74,21 @@ def test_unknown_board_is_one_line_and_writes_nothing(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
-def test_a_clock_the_board_does_not_have_is_refused(tmp_path):
-    text = HARDWARE.read_text().replace("clock_hz = 100.0e6", "clock_hz = 50.0e6")
-    text = text.replace("telemetry_baud = 4.0e6", "telemetry_baud = 5.0e6")
-    text = text.replace("analog_delay_s = 9.789e-05", "analog_delay_s = 9.5782e-05")
-    p = tmp_path / "slow.toml"
+def test_a_clock_no_mmcm_makes_is_refused_before_the_work(tmp_path):
+    """The check runs right after the design file loads (no design, no HDL: well under the
+    27 s the pipeline takes before it)."""
+    text = HARDWARE.read_text().replace("clock_hz = 100.0e6", "clock_hz = 123.0e6")
+    text = text.replace("telemetry_baud = 4.0e6", "telemetry_baud = 3.0e6")
+    p = tmp_path / "odd.toml"
     p.write_text(text)
+    t = time.perf_counter()
     _one_error(fbagen("generate", p, "--board", "arty_a7_35", "-o", tmp_path / "x",
                       "--no-synth"),
-               "hdl.clock_hz = 5e+07 must equal the board's clock 1e+08 Hz (board arty_a7_35)")
-    assert sorted(x.name for x in tmp_path.iterdir()) == ["slow.toml"]
+               "hdl.clock_hz = 1.23e+08 cannot be made from the 100 MHz oscillator of board "
+               "arty_a7_35 by an MMCME2 (f x M / (D x O), integers, VCO 600-1200 MHz, output "
+               "up to 464 MHz); the nearest it makes: 122 MHz or 124 MHz")
+    assert time.perf_counter() - t < 15
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["odd.toml"]
 
 
 @needs_verilator
