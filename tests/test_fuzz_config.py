@@ -613,7 +613,8 @@ def test_fuzz_board_files():
 
 PAPER_TEXT = (ROOT / "examples" / "paper.toml").read_text(encoding="utf-8")
 TOP_KEYS = "adc, analysis, dac, fixed, hdl, model, mpc, observer, plant, sampling, scenario, units"
-BOARD_KEYS = "adc, clock, dac, description, io, leds, part, platform, reset, uart"
+BOARD_KEYS = ("adc, analog, clock, dac, description, io, leds, part, platform, reset, timing, "
+              "uart")
 
 
 @pytest.mark.parametrize("old, new, message", [
