@@ -53,7 +53,7 @@ from ..boards import (
     data_dir,
 )
 from ..errors import FbagenError
-from ..hdl.parts import AD4003, AD5791, AdcTiming, DacTiming
+from ..hdl.parts import AD4003, AdcTiming
 from ..hdl.spec import HdlConfig
 from .atomic import MANIFEST, write_tree
 from .clocking import MMCM_CELL, MmcmClockDomain
@@ -135,6 +135,8 @@ class _FbagenChecks(XilinxPlatform):
     fbagen_mmcm: MmcmParams | None = None
     #: Set by :func:`board_platform`: fbagen's XDC lines (``add_constraints``).
     fbagen_xdc: str = ""
+    #: Set by :func:`board_platform`: the numbers of those lines.
+    fbagen_timing: SpiIoTiming | None = None
 
     def toolchain_prepare(self, fragment, name, **kwargs):
         theirs = kwargs.get("script_before_bitstream")
@@ -189,12 +191,9 @@ def _resources(board: Board, platform) -> list[Resource]:
     return res
 
 
-def _spi_timing(board: Board, clock_hz: float, adc: AdcTiming | None,
-                dac: DacTiming | None) -> tuple[AdcTiming, DacTiming]:
-    """The readers' cycle timing: as given, or the defaults of :class:`HdlConfig`."""
-    d = HdlConfig()
-    return (adc or AdcTiming.for_clock(AD4003(), clock_hz, d.adc_sck_hz),
-            dac or DacTiming.for_clock(AD5791(), clock_hz, d.dac_sclk_hz))
+def _adc_timing(clock_hz: float, adc: AdcTiming | None) -> AdcTiming:
+    """The ADC reader's cycle timing: as given, or that of :class:`HdlConfig`'s SCK."""
+    return adc or AdcTiming.for_clock(AD4003(), clock_hz, HdlConfig().adc_sck_hz)
 
 
 def sys_clock(board: Board, mmcm: MmcmParams | None) -> tuple[str, str, str]:
@@ -215,13 +214,13 @@ def sys_clock(board: Board, mmcm: MmcmParams | None) -> tuple[str, str, str]:
 
 
 def board_platform(board: Board, clock_hz: float | None = None, *,
-                   adc_timing: AdcTiming | None = None, dac_timing: DacTiming | None = None):
+                   adc_timing: AdcTiming | None = None):
     """The board's platform with fbagen's resources added, its default clock and reset set.
 
     The platform class gets :class:`_FbagenChecks` mixed in (the timing gate, the
     MMCM when ``clock_hz`` is not the board oscillator, the SPI pin constraints of
-    :mod:`fbagen.export.io_timing` for ``adc_timing``/``dac_timing``, by default
-    those of :class:`HdlConfig`'s SPI clocks).
+    :mod:`fbagen.export.io_timing` for ``adc_timing``, by default that of
+    :class:`HdlConfig`'s SCK).
 
     Raises
     ------
@@ -231,8 +230,8 @@ def board_platform(board: Board, clock_hz: float | None = None, *,
     clock_hz = board.clock_hz if clock_hz is None else clock_hz
     check_clock(board, clock_hz)
     mmcm = board_mmcm(board, clock_hz)
-    adc, dac = _spi_timing(board, clock_hz, adc_timing, dac_timing)
-    timing = spi_io_timing(board, clock_hz, adc, dac)
+    adc = _adc_timing(clock_hz, adc_timing)
+    timing = spi_io_timing(board, clock_hz, adc)
     head, clock, note = sys_clock(board, mmcm)
     base = board.platform_class()
     cls = type(f"Fbagen{base.__name__}", (base, _FbagenChecks), {})
@@ -325,12 +324,11 @@ def _check_ports(top_verilog: str, top_module: str) -> None:
 
 
 def board_plan(board: Board, top_verilog: str, top_module: str = "fbagen_top", *,
-               clock_hz: float | None = None, adc_timing: AdcTiming | None = None,
-               dac_timing: DacTiming | None = None):
+               clock_hz: float | None = None, adc_timing: AdcTiming | None = None):
     """Amaranth's Vivado build plan (``do_build=False``) of ``top_module`` on ``board``
     (arguments as :func:`board_platform`)."""
     _check_ports(top_verilog, top_module)
-    platform = board_platform(board, clock_hz, adc_timing=adc_timing, dac_timing=dac_timing)
+    platform = board_platform(board, clock_hz, adc_timing=adc_timing)
     platform.add_file(f"{top_module}.v", top_verilog)
     return platform, platform.prepare(BoardWrapper(top_module=top_module), name=DESIGN_NAME,
                                       emit_src=False)
@@ -409,8 +407,7 @@ def _readme(board: Board, rows: tuple[PinRow, ...], files: list[str], top_module
 def board_files(board: Board, top_verilog: str, top_module: str = "fbagen_top", *,
                 core_module: str | None = None, description: dict | None = None,
                 also: tuple[str, ...] = (), clock_hz: float | None = None,
-                adc_timing: AdcTiming | None = None,
-                dac_timing: DacTiming | None = None) -> dict[str, str | bytes]:
+                adc_timing: AdcTiming | None = None) -> dict[str, str | bytes]:
     """Every board file of the output directory (without the manifest).
 
     Parameters
@@ -430,9 +427,9 @@ def board_files(board: Board, top_verilog: str, top_module: str = "fbagen_top", 
         ``sim/...`` testbenches get a section on how to run them).
     clock_hz : float, optional
         ``hdl.clock_hz`` (default the board oscillator; otherwise an MMCM makes it).
-    adc_timing, dac_timing : optional
-        The top's SPI cycle timing (``Top.adc.timing``, ``Top.dac.timing``), for
-        the XDC's I/O constraints; by default those of :class:`HdlConfig`.
+    adc_timing : AdcTiming, optional
+        The top's ADC cycle timing (``Top.adc.timing``), for the XDC's I/O
+        constraints; by default that of :class:`HdlConfig`'s SCK.
 
     Raises
     ------
@@ -443,7 +440,7 @@ def board_files(board: Board, top_verilog: str, top_module: str = "fbagen_top", 
         :data:`TOP_PORTS`.
     """
     platform, plan = board_plan(board, top_verilog, top_module, clock_hz=clock_hz,
-                                adc_timing=adc_timing, dac_timing=dac_timing)
+                                adc_timing=adc_timing)
     files: dict[str, str | bytes] = {k: v for k, v in plan.files.items() if k not in DROPPED}
     assert files[f"{top_module}.v"] == top_verilog
     module = core_module or top_module

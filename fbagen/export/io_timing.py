@@ -37,7 +37,7 @@ from dataclasses import dataclass
 
 from ..boards import Board
 from ..errors import DesignError
-from ..hdl.parts import AD4003, AD5791, AdcTiming, DacTiming
+from ..hdl.parts import AD4003, AdcTiming
 
 __all__ = ["SDO_PAD_NS", "SpiIoTiming", "spi_io_timing", "io_constraints"]
 
@@ -92,16 +92,18 @@ class SpiIoTiming:
     output_min_ns: float
 
 
-def spi_io_timing(board: Board, clock_hz: float, adc: AdcTiming, dac: DacTiming,
-                  adc_part: AD4003 = AD4003(), dac_part: AD5791 = AD5791()) -> SpiIoTiming:
-    """The SPI constraints of ``board`` at ``clock_hz`` for the readers' cycle timing.
+def spi_io_timing(board: Board, clock_hz: float, adc: AdcTiming,
+                  adc_part: AD4003 = AD4003()) -> SpiIoTiming:
+    """The SPI constraints of ``board`` at ``clock_hz`` for the ADC reader's cycle timing.
+
+    The DAC needs no number of its own: its datasheet limits are met in whole cycles
+    (:meth:`~fbagen.hdl.parts.DacTiming.check`) and its pins share the output budget.
 
     Raises
     ------
     DesignError
         If the SDO round trip leaves no time for the FPGA's outputs (``out_ns <= 0``).
     """
-    del dac, dac_part   # the DAC's limits are met in whole cycles (DacTiming.check)
     period = 1e9 / clock_hz
     tr = board.trace_delay_ns
     m = adc.sck_low + 1

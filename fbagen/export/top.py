@@ -96,8 +96,7 @@ def generate_board(cfg: DesignConfig, fixed_design, board_name: str, out_dir: Pa
     board = load_board(board_name)
     board.check_clock(cfg.hdl.clock_hz)
     top, budget = build_top(cfg, fixed_design)
-    spi = {"clock_hz": cfg.hdl.clock_hz, "adc_timing": top.adc.timing,
-           "dac_timing": top.dac.timing}
+    spi = {"clock_hz": cfg.hdl.clock_hz, "adc_timing": top.adc.timing}
     t = time.perf_counter()
     text = top_verilog(top)
     core_text = core_verilog(top.core, cfg.hdl.module)

@@ -28,7 +28,7 @@ from fbagen.boards import (
 from fbagen.errors import ConfigError, DesignError, FbagenError
 from fbagen.export.io_timing import SDO_PAD_NS, spi_io_timing
 from fbagen.export.synth import for_yosys, synth_estimate, yosys_available
-from fbagen.hdl.parts import AD4003, AD5791, AdcTiming, DacTiming
+from fbagen.hdl.parts import AdcTiming
 from fbagen.export.atomic import MANIFEST
 from fbagen.export.board import (
     DESIGN_NAME,
@@ -496,13 +496,13 @@ def test_the_sdo_read_arithmetic():
     """tDSDO decides when the MSB's tEN has more cycles; the budget follows the trace key."""
     board = load_board("arty_a7_35")
     adc = AdcTiming(conv=32, en=3, sck_high=2, sck_low=2, quiet=6, cycle=50)
-    t = spi_io_timing(board, 100e6, adc, DacTiming.for_clock(AD5791(), 100e6, 25e6))
+    t = spi_io_timing(board, 100e6, adc)
     assert (t.data_path, t.t_data_ns, t.capture_cycles, t.hold_cycles) == ("tDSDO", 10.5, 3, 3)
     assert t.out_ns == 30 - 10.5 - 2 * 1.5 - SDO_PAD_NS == 15.5
     assert (t.output_max_ns, t.input_max_ns, t.input_min_ns) == (-5.5, 29.0, 1.5)
     slow = AdcTiming(conv=32, en=1, sck_high=1, sck_low=1, quiet=6, cycle=50)
     with pytest.raises(DesignError) as exc:
-        spi_io_timing(board, 200e6, slow, DacTiming.for_clock(AD5791(), 200e6, 25e6))
+        spi_io_timing(board, 200e6, slow)
     assert str(exc.value) == (
         "the AD4003 SDO read does not fit at hdl.clock_hz = 2e+08: 2 cycles (10 ns) from the "
         "SCK edge to the capture must cover tEN 13 ns + 2 x trace_delay_ns 1.5 ns + 1 ns at "
