@@ -48,7 +48,9 @@ SDO_PAD_NS = 1.0
 
 #: The SPI output ports of the wrapper (``fbagen_board.xdc`` names), by converter signal.
 ADC_OUTPUTS = ("cnv", "sck")
-DAC_OUTPUTS = ("sync_n", "sclk", "sdin", "ldac_n", "clr_n", "reset_n")
+DAC_OUTPUTS = ("sync_n", "sclk", "sdin", "ldac_n")
+#: DAC pins that are constant high after reset (a constant in synthesis: nothing to time).
+DAC_STATIC = ("clr_n", "reset_n")
 
 
 def _port(prefix: str, sig: str) -> str:
@@ -165,9 +167,10 @@ def io_constraints(board: Board, t: SpiIoTiming, clock: str, adc: AdcTiming,
         f"set_input_delay -clock {clock} -min {f(t.input_min_ns)} {_ports([sdo])}",
         f"set_multicycle_path -setup -from {_ports([sdo])} {t.capture_cycles}",
         f"set_multicycle_path -hold -from {_ports([sdo])} {t.hold_cycles}",
-        "# The SPI outputs leave fbagen_top from registers that drive nothing else: pack them",
-        "# into the IOB (equal clock-to-pad delays). SDO is not packed: its bit goes to two",
-        "# registers (the shift register and the last bit of the word).",
+        "# The SPI outputs leave fbagen_top from registers: pack them into the IOB (equal",
+        "# clock-to-pad delays). SDO is not packed: its bit goes to two registers (the shift",
+        "# register and the last bit of the word). CLR and RESET are constant high after",
+        "# reset (no register after synthesis): they get no delay and no IOB.",
         f"set_property IOB TRUE {_ports(outs)}",
     ]
     return "\n".join(lines)
