@@ -580,6 +580,12 @@ def test_another_clock_gets_an_mmcm(name, tmp_path):
     assert "set_output_delay -clock [get_clocks fbagen_sys] -max 1.000" in xdc
     assert ("set_input_delay -clock [get_clocks fbagen_sys] -max 31.000 "
             "[get_ports {fbagen_adc_0__sdo__io}]") in xdc
+    if shutil.which("tclsh"):
+        run = run_tcl(out / f"{DESIGN_NAME}.xdc", returns=vivado_returns(board.part.name))
+        assert run.finished, run.stderr
+        assert [c.args for c in run.called("create_generated_clock")] == \
+            [("-name", "fbagen_sys", "fake_cell/PRE")]           # the recorder's get_pins
+        assert ("cd_sync/mmcm/CLKOUT0",) in [c.args for c in run.called("get_pins")]
     readme = (out / "README.md").read_text()
     assert "the design runs\nat 125 MHz" in readme
     assert "CLKFBOUT_MULT_F 10 / (DIVCLK_DIVIDE 1 x CLKOUT0_DIVIDE_F\n8), VCO 1000 MHz" in readme
