@@ -33,8 +33,8 @@ else:  # pragma: no cover
 from .board_clock import MMCM_LIMITS, MmcmParams, mmcm_for, nearest_clocks
 from .errors import ConfigError, DesignError
 
-__all__ = ["IoStandard", "Slew", "Part", "PlatformPin", "ConnectorWiring", "IoStyle", "Analog", "Board",
-           "ADC_SIGNALS", "DAC_SIGNALS", "data_dir", "boards_dir", "available_boards",
+__all__ = ["IoStandard", "Slew", "Part", "PlatformPin", "ConnectorWiring", "IoStyle", "Analog",
+           "Board", "ADC_SIGNALS", "DAC_SIGNALS", "data_dir", "boards_dir", "available_boards",
            "load_board", "check_clock", "board_mmcm"]
 
 #: AD4003 pins the FPGA drives or reads (3-wire CS mode: SDI is tied high on the

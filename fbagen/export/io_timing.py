@@ -149,8 +149,8 @@ def io_constraints(board: Board, t: SpiIoTiming, clock: str, adc: AdcTiming,
         f"# trace_delay_ns = {t.trace_ns:g} ns one way ({board.name}.toml [timing]).",
         f"# AD4003 SDO: captured sck_low + 1 = {t.capture_cycles} cycles "
         f"({f(t.capture_cycles * t.period_ns)} ns) after the edge that",
-        f"#   makes SCK fall; tDSDO {p.t_dsdo_max_ns:g} ns max (SDO valid after SCK falls), the MSB "
-        f"tEN {p.t_en_max_ns:g} ns after CNV",
+        f"#   makes SCK fall; tDSDO {p.t_dsdo_max_ns:g} ns max (SDO valid after SCK falls), "
+        f"the MSB tEN {p.t_en_max_ns:g} ns after CNV",
         f"#   falls, en = {adc.en} cycles before its SCK rise: referred to the same edge "
         f"{f(p.t_en_max_ns - (adc.en - adc.sck_low) * t.period_ns)} ns; the later, "
         f"{t.data_path}, counts ({f(t.t_data_ns)} ns).",
