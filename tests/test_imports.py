@@ -23,7 +23,7 @@ STAGES: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("design", ("fbagen.design",)),
     ("fixed point", ("fbagen.fixed",)),
     ("HDL", ("fbagen.hdl",)),
-    ("boards", ("fbagen.boards",)),
+    ("boards", ("fbagen.boards", "fbagen.board_clock")),
     ("export", ("fbagen.export",)),
     ("co-simulation", ("fbagen.cosim",)),
     ("report", ("fbagen.report",)),

@@ -97,6 +97,7 @@ def generate_board(cfg: DesignConfig, hardware: Hardware, board_name: str, *,
     board = load_board(board_name)
     board.check_clock(cfg.hdl.clock_hz)
     top, budget = hardware.top, hardware.budget
+    spi = {"clock_hz": cfg.hdl.clock_hz, "adc_timing": top.adc.timing}
     t = time.perf_counter()
     text = top_verilog(top)
     core_text = core_verilog(top.core, cfg.hdl.module)
@@ -113,7 +114,8 @@ def generate_board(cfg: DesignConfig, hardware: Hardware, board_name: str, *,
     if synth:
         # The board design as Vivado reads it: the platform's wrapper (pins, buffers, clock,
         # reset synchroniser) around the verified module, so the instance must match it.
-        wrapper = board_files(board, text, top_module=TOP_MODULE)[f"{DESIGN_NAME}.v"]
+        wrapper = board_files(board, text, top_module=TOP_MODULE,
+                              **spi)[f"{DESIGN_NAME}.v"]
         t = time.perf_counter()
         res = synth_estimate(for_yosys(wrapper) + text, DESIGN_NAME)
         synth_s = time.perf_counter() - t
@@ -133,6 +135,6 @@ def generate_board(cfg: DesignConfig, hardware: Hardware, board_name: str, *,
     more = extra(top, budget, core_text, text) if extra is not None else {}
     files.update(more)
     files.update(board_files(board, text, top_module=TOP_MODULE, core_module=cfg.hdl.module,
-                             description=desc, also=tuple(more)))
+                             description=desc, also=tuple(more), **spi))
     data = {n: (t.encode() if isinstance(t, str) else t) for n, t in files.items()}
     return Generated(data, desc, emit_s, synth_s, lint_s)
