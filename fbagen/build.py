@@ -392,12 +392,12 @@ def paper_table(cfg: DesignConfig, fs: FloatStage, runs: tuple[PaperRun, ...]) -
     followed = all(r.stats["steady_state_error_db"] < -10 for r in sines) and \
         s["stable"] and step.get("settling_time_s") is not None
     return [
-        {"figure": "Fig. 3: -10 dB bandwidth of |mu1/F| (full state)",
+        {"figure": "Fig. 3: -10 dB bandwidth of |e/F|, e(k) = F(k) - U(k-l) (full state)",
          "paper": "about 1000 Hz", "paper_value": PAPER_CLAIMS["bandwidth_hz"],
          "fbagen": None if bw is None else f"{bw:.1f} Hz", "fbagen_value": bw,
          "agrees": _agrees(bw, PAPER_CLAIMS["bandwidth_hz"], 0.1),
          "rule": "within 10 %"},
-        {"figure": "Fig. 3: phase of mu1/F flat up to 383.1 Hz",
+        {"figure": "Fig. 3: phase of e/F flat up to 383.1 Hz",
          "paper": "383.1 Hz", "paper_value": PAPER_CLAIMS["phase_flat_to_hz"],
          "fbagen": None if fs.phase_at_claim_deg is None
          else f"{fs.phase_at_claim_deg:.0f} deg at 383.1 Hz (the phase drifts slowly)",
@@ -602,11 +602,13 @@ def _plots(cfg, fs: FloatStage, runs, compare) -> dict:
                            cfg.analysis.bandwidth_level_db)
     plots = {"bode": bode,
              "squares": bp.scenarios_png([r for r in runs if r.kind == "square"], iu, du,
-                                         "The paper's rectangular inputs (Figs. 4, 5)"),
+                                         "The paper's rectangular inputs (Figs. 4, 5)",
+                                         fs.design.delay_samples),
              "sines": bp.scenarios_png([r for r in runs if r.kind == "sine"], iu, du,
-                                       "The paper's sines (Fig. 6)")}
+                                       "The paper's sines (Fig. 6)", fs.design.delay_samples)}
     if compare is not None:
-        plots["error"] = bp.error_png(compare.data, cfg.rate_hz)
+        plots["error"] = bp.error_png(compare.data, iu, cfg.analysis.noise_band_hz,
+                                      compare.summary["measurement_error_rms"])
     return plots
 
 

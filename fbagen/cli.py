@@ -14,6 +14,8 @@ from pathlib import Path
 import numpy as np
 
 from .errors import FbagenError
+from .report.names import ERROR_DEF_ASCII, bandwidth_name
+from .report.text import compare_text, simulate_text
 
 __all__ = ["main"]
 
@@ -65,13 +67,14 @@ def cmd_design(args) -> int:
         print(f"  {lab:>14s}  {g: .6e}")
     print(f"spectral radius: {s['spectral_radius']:.6f} "
           f"({'stable' if s['stable'] else 'UNSTABLE'})")
-    print(f"{s['bandwidth_level_db']:g} dB bandwidth of |mu1/F|: full state {fmt(bw['full_state'])}, "
-          f"observer {fmt(bw['observer'])}; F_hat {fmt(s['bandwidth_f_hat_hz'])}")
+    print(f"{bandwidth_name(s['bandwidth_level_db'], ascii=True)}, {ERROR_DEF_ASCII}: full state "
+          f"{fmt(bw['full_state'])}, observer {fmt(bw['observer'])}; F_hat "
+          f"{fmt(s['bandwidth_f_hat_hz'])}")
     if s["step"]:
         st = s["step"]
         print(f"{st['amplitude']:g} {s['units']['input']} step: max displacement "
               f"{st['max_displacement']:.3f} {s['units']['displacement']}, U peak "
-              f"{st['max_u']:.3f} ({st['u_overshoot_ratio']:.2f}x), settles in "
+              f"{st['max_u']:.3f} {s['units']['input']} ({st['u_overshoot_ratio']:.2f}x), settles in "
               f"{st['settling_time_s'] * 1e3:.2f} ms")
     rob = ", ".join(f"{r['offset_samples']:+g}:{'ok' if r['stable'] else 'UNSTABLE'}"
                     for r in s["delay_robustness"])
@@ -88,14 +91,13 @@ def cmd_simulate(args) -> int:
         from .report.plots import scenario_plot
         scenario_plot(run.result.t, run.result.f[:, 0], _aligned(run), run.result.x[:, 0],
                       _png(args.plot), f"{cfg.name}: {args.scenario}",
-                      cfg.plant.input_unit, cfg.plant.displacement_unit)
+                      cfg.plant.input_unit, cfg.plant.displacement_unit,
+                      ell=run.result.delay_samples)
         summary["plot"] = args.plot
     if args.json:
         _emit(summary)
     else:
-        for k in ("scenario", "samples", "engine", "max_displacement", "max_u",
-                  "rms_error", "max_error", "dac_saturated_samples"):
-            print(f"{k}: {summary[k]}")
+        print(simulate_text(summary, cfg.scenario(args.scenario)))
         if args.plot:
             print(f"plot written to {args.plot}")
     return 0
@@ -236,17 +238,14 @@ def cmd_compare(args) -> int:
     summary, data = compare_summary(cfg, fd, sc)
     if args.plot:
         from .report.compare import compare_plot
-        compare_plot(data, _png(args.plot), cfg.plant.input_unit)
+        compare_plot(data, _png(args.plot), cfg.plant.input_unit, cfg.analysis.noise_band_hz,
+                     summary["measurement_error_rms"])
         summary["plot"] = args.plot
     if args.json:
         _emit(summary)
         return 0
-    for k in ("scenario", "samples", "rms_error_dac_lsb", "max_error_dac_lsb", "rms_error_g",
-              "max_error_g", "one_step_error_asd_ug_rthz", "rounding_noise_asd_ug_rthz_in_band",
-              "adc_floor_ug_rthz_in_band",
-              "bandwidth_hz", "bandwidth_change_pct", "overflow_proved", "noise_ratio_db",
-              "measurement_error_rms", "limit_cycle_p2p_dac_lsb", "shock", "saturation_events"):
-        print(f"{k}: {summary[k]}")
+    print(compare_text(summary, cfg.plant.input_unit, cfg.analysis.noise_band_hz,
+                       cfg.analysis.bandwidth_level_db, sc))
     if args.plot:
         print(f"plot written to {args.plot}")
     return 0

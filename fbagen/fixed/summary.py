@@ -15,7 +15,7 @@ from ..sim.run import run_scenario
 from ..sim.truth import truth_plant
 from .analysis import bandwidth_of, reading_error
 from .compare import OneStepError, limit_cycle_amplitude, one_step_error, shock_recovery
-from .datapath import Dot
+from .datapath import Dot, Integrate
 from .design import DSP_ACC_BITS, DSP_COEF_BITS, DSP_DATA_BITS, FixedDesign, pole_shift
 from .linear import LinearLoop, LoopInput, coefficient_values
 from .loop import run_fixed_loop
@@ -23,8 +23,13 @@ from .pipeline import run_fixed_scenario
 from .quantize import build_datapath
 
 __all__ = ["coefficient_table", "dsp_fit", "coefficient_sensitivity", "quantize_summary",
-           "compare_summary",
+           "compare_summary", "one_step_through_loop", "welch_asd", "SPECTRUM_SEGMENT",
            "CompareData"]
+
+#: Welch segment of the closed-loop measurement-error spectra (Hann window, half
+#: overlap): averaging a few segments makes a readable ASD; a single segment of a
+#: square's record is a comb of its harmonics with noise-like scatter between.
+SPECTRUM_SEGMENT = 1024
 
 
 def coefficient_table(fd: FixedDesign) -> list[dict]:
@@ -120,6 +125,11 @@ class CompareData:
     t: np.ndarray
     one_step: np.ndarray
     spectra: dict
+    #: ASD (ug/sqrt(Hz)) at the DAC output of the measured one-step error sequence
+    #: run through the linear closed loop: like the ADC floor, shaped by the loop.
+    one_step_closed_ug: np.ndarray | None = None
+    #: The scenario of the one-step error and the spectra (not of the Bode curves).
+    scenario: Scenario | None = None
 
 
 def _band_rms(f: np.ndarray, asd: np.ndarray, band: tuple[float, float]) -> float:
@@ -133,6 +143,41 @@ def _band_rms(f: np.ndarray, asd: np.ndarray, band: tuple[float, float]) -> floa
 def _asd(x: np.ndarray, fs: float, unit_to_ug: float):
     f, p = scipy.signal.welch(x, fs, nperseg=min(len(x), 4096))
     return f, np.sqrt(p) * unit_to_ug
+
+
+def welch_asd(x: np.ndarray, fs: float, unit_to_ug: float = 1.0,
+              nperseg: int = SPECTRUM_SEGMENT) -> tuple[np.ndarray, np.ndarray]:
+    """Frequencies and one-sided ASD of ``x``: Welch, Hann window, half overlap.
+
+    ``nperseg`` is capped at the record length; the result is in
+    ``unit_to_ug`` times the unit of ``x`` per sqrt(Hz).
+    """
+    f, p = scipy.signal.welch(x, fs, window="hann", nperseg=min(len(x), nperseg),
+                              noverlap=None, detrend="constant", scaling="density")
+    return f, np.sqrt(p) * unit_to_ug
+
+
+def one_step_through_loop(loop: LinearLoop, errors: np.ndarray) -> np.ndarray:
+    """The DAC output (DAC LSB) of the closed loop driven only by ``errors`` at ``U``.
+
+    ``errors[k]`` is the one-step error of sample ``k`` (DAC LSB), injected
+    where it arises, as the error of the integrator's update ``u_next``; the
+    loop then carries it on as the fixed controller's state does. The result
+    is what those errors do to the DAC output in closed loop, to first order:
+    the quantity to set against the ADC floor at ``U``, which is shaped by the
+    same loop.
+    """
+    a, b, c, d = loop.matrices
+    u_name, = (op.dst for op in loop.dp.ops if isinstance(op, Integrate))
+    i = loop.input_index(LoopInput.OP, u_name)
+    j = loop.node_names.index(loop.dp.output("dac"))
+    x = np.zeros(a.shape[0])
+    out = np.empty(len(errors))
+    bi, cj, dji = b[:, i], c[j], d[j, i]
+    for k, e in enumerate(np.asarray(errors, float)):
+        out[k] = cj @ x + dji * e
+        x = a @ x + bi * e
+    return out
 
 
 def noise_floor_check(cfg: DesignConfig, fd: FixedDesign, samples: int = 65536) -> dict:
@@ -185,6 +230,7 @@ def compare_summary(cfg: DesignConfig, fd: FixedDesign, sc: Scenario) -> tuple[d
     freq = np.geomspace(1.0, 0.45 * cfg.rate_hz, 400)
     fs = cfg.rate_hz
     pf, easd = _asd(err.errors * cfg.dac.lsb, fs, 1.0 * to_ug)
+    _, closed = _asd(one_step_through_loop(lq, err.errors) * cfg.dac.lsb, fs, to_ug)
     floor = _adc_floor(lq, pf, cfg) * to_ug
     rounding = _rounding_asd(lq, pf, cfg) * to_ug
     ell = fd.design.delay_samples
@@ -195,7 +241,7 @@ def compare_summary(cfg: DesignConfig, fd: FixedDesign, sc: Scenario) -> tuple[d
                      ("float, quantised ADC", float_quant.result.u[:, 0]),
                      ("fixed", run.dac * cfg.dac.lsb)):
         e = float_ideal.result.f[ell:, 0] - u[:-ell]
-        fe, ae = _asd(e, fs, to_ug)             # its own frequency axis (record length)
+        fe, ae = welch_asd(e, fs, to_ug)        # its own frequency axis (segment length)
         spectra[label] = {"rms": float(np.sqrt(np.mean(e ** 2))), "f": fe, "asd": ae}
     floor_check = noise_floor_check(cfg, fd)
     lc = limit_cycle_amplitude(fd, truth)
@@ -225,7 +271,7 @@ def compare_summary(cfg: DesignConfig, fd: FixedDesign, sc: Scenario) -> tuple[d
     }
     data = CompareData(freq, reading_error(lf, freq), reading_error(lq, freq), pf, easd,
                        floor, rounding, np.arange(err.samples) * cfg.t0, err.errors,
-                       {k: (v["f"], v["asd"]) for k, v in spectra.items()})
+                       {k: (v["f"], v["asd"]) for k, v in spectra.items()}, closed, sc)
     return summary, data
 
 

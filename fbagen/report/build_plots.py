@@ -15,7 +15,11 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-__all__ = ["png_bytes", "bode_png", "scenarios_png", "error_png", "DPI"]
+from .names import ERROR_DEF, RATIO  # noqa: E402
+from .panels import one_step_asd_axes, one_step_time_axes, reading_axes, spectra_axes  # noqa: E402
+
+__all__ = ["png_bytes", "bode_png", "scenarios_figure", "scenarios_png", "error_figure",
+           "error_png", "DPI"]
 
 #: Resolution of every figure (dots per inch).
 DPI = 90
@@ -39,7 +43,7 @@ def _db(h: np.ndarray) -> np.ndarray:
 
 
 def bode_png(curves: dict[str, tuple[np.ndarray, np.ndarray]], level_db: float = -10.0) -> bytes:
-    """Magnitude and phase of the measurement error ``(F - U(k-l))/F``, one line per curve."""
+    """Magnitude and phase of the measurement error ``e/F``, one line per curve."""
     with plt.rc_context(_STYLE):
         fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 6.2), sharex=True)
         styles = ["-", "-", "--", ":"]
@@ -48,63 +52,57 @@ def bode_png(curves: dict[str, tuple[np.ndarray, np.ndarray]], level_db: float =
             a1.semilogx(f, _db(h), ls, label=label, lw=1.4)
             a2.semilogx(f, np.degrees(np.unwrap(np.angle(h))), ls, label=label, lw=1.4)
         a1.axhline(level_db, color="k", ls=":", lw=1, label=f"{level_db:g} dB")
-        a1.set_ylabel("magnitude (dB)")
-        a1.set_title("Measurement error (F - U(k-l)) / F")
+        a1.set_ylabel(f"{RATIO} (dB)")
+        a1.set_title(f"Measurement error e/F, {ERROR_DEF}")
         a1.legend(loc="lower right")
-        a2.set_ylabel("phase (deg)")
+        a2.set_ylabel("phase of e/F (deg)")
         a2.set_xlabel("frequency (Hz)")
         return png_bytes(fig)
 
 
-def scenarios_png(runs, unit: str, xunit: str, title: str) -> bytes:
-    """One panel per run (input against the delay-aligned reading), then the displacements."""
+def scenarios_figure(runs, unit: str, xunit: str, title: str, ell: int = 0):
+    """Per run: input against the delay-aligned reading, and their error on its own axis;
+    then the displacements. ``runs`` have ``name``, ``t``, ``f``, ``measured`` and ``x``."""
+    n = len(runs)
+    fig = plt.figure(figsize=(9, 3.1 * n + 2.3))
+    gs = fig.add_gridspec(2 * n + 1, 1, height_ratios=[2.0, 1.1] * n + [2.0])
+    for k, r in enumerate(runs):
+        ax_sig = fig.add_subplot(gs[2 * k])
+        ax_err = fig.add_subplot(gs[2 * k + 1], sharex=ax_sig)
+        reading_axes(ax_sig, ax_err, r.t, r.f, r.measured, r.name, unit, ell)
+        ax_sig.tick_params(labelbottom=False)
+    ax = fig.add_subplot(gs[-1])
+    for r in runs:
+        ax.plot(r.t * 1e3, r.x, label=r.name, lw=1.0)
+    ax.set_title(f"Displacement of the proof mass X ({xunit})", fontsize=10)
+    ax.set_ylabel(xunit)
+    ax.set_xlabel("time (ms)")
+    ax.legend(loc="upper right")
+    fig.suptitle(title, fontsize=11)
+    return fig
+
+
+def scenarios_png(runs, unit: str, xunit: str, title: str, ell: int = 0) -> bytes:
+    """:func:`scenarios_figure` as PNG bytes."""
     with plt.rc_context(_STYLE):
-        n = len(runs)
-        fig, axes = plt.subplots(n + 1, 1, figsize=(9, 2.3 * (n + 1)))
-        axes = np.atleast_1d(axes)
-        for ax, r in zip(axes, runs):
-            ax.plot(r.t * 1e3, r.f, label="input F", lw=1.2)
-            ax.plot(r.t * 1e3, r.measured, "--", label="reading U(k-l)", lw=1.2)
-            ax.set_title(r.name, fontsize=10)
-            ax.set_ylabel(unit)
-            ax.legend(loc="upper right")
-        ax = axes[-1]
-        for r in runs:
-            ax.plot(r.t * 1e3, r.x, label=r.name, lw=1.0)
-        ax.set_title(f"Displacement of the proof mass X ({xunit})", fontsize=10)
-        ax.set_ylabel(xunit)
-        ax.set_xlabel("time (ms)")
-        ax.legend(loc="upper right")
-        fig.suptitle(title, fontsize=11)
-        return png_bytes(fig)
+        return png_bytes(scenarios_figure(runs, unit, xunit, title, ell))
 
 
-def error_png(data, rate_hz: float) -> bytes:
-    """Fixed against float: the one-step error in time, and its ASD against the ADC floor.
+def error_figure(data, unit: str = "g", band: tuple[float, float] | None = None,
+                 rms: dict | None = None):
+    """Fixed against float (``data``: ``CompareData``): the one-step error in time and its
+    ASD against the ADC floor (top), the ASD of each closed-loop run's measurement error
+    (bottom). ``band`` (Hz) adds in-band values to the labels, ``rms`` the runs' RMS."""
+    fig = plt.figure(figsize=(13, 9))
+    gs = fig.add_gridspec(2, 2)
+    one_step_time_axes(fig.add_subplot(gs[0, 0]), data, unit)
+    one_step_asd_axes(fig.add_subplot(gs[0, 1]), data, unit, band)
+    spectra_axes(fig.add_subplot(gs[1, :]), data, unit, rms)
+    return fig
 
-    Each measurement-error spectrum gets its own frequency axis (Welch bins of
-    its own record, ``rate_hz / (2 (n - 1))`` apart): the records are shorter
-    than the one-step error's, so ``data.spectra``'s shared axis does not fit them.
-    """
+
+def error_png(data, unit: str = "g", band: tuple[float, float] | None = None,
+              rms: dict | None = None) -> bytes:
+    """:func:`error_figure` as PNG bytes."""
     with plt.rc_context(_STYLE):
-        fig, ax = plt.subplots(1, 3, figsize=(13, 4.2))
-        a = ax[0]
-        n = min(len(data.t), len(data.one_step))
-        a.plot(data.t[:n] * 1e3, data.one_step[:n], lw=0.5)
-        a.set(title="One-step error of U, fixed - float", xlabel="time (ms)", ylabel="DAC LSB")
-        a = ax[1]
-        f = data.psd_freq[1:]
-        a.loglog(f, data.error_asd_ug[1:], label="one-step error", lw=1)
-        a.loglog(f, data.rounding_ug[1:], label="datapath rounding at U", lw=1)
-        a.loglog(f, data.adc_floor_ug[1:], label="ADC quantisation floor at U", lw=1.4)
-        a.set(title="Error ASD against the ADC floor", xlabel="frequency (Hz)",
-              ylabel="ug/rtHz")
-        a.legend(loc="lower left")
-        a = ax[2]
-        for label, (_, asd) in data.spectra.items():
-            ff = np.arange(len(asd)) * rate_hz / (2 * max(len(asd) - 1, 1))
-            a.loglog(ff[1:], asd[1:], label=label, lw=0.9)
-        a.set(title="Measurement-error ASD, closed loop", xlabel="frequency (Hz)",
-              ylabel="ug/rtHz")
-        a.legend(loc="lower left")
-        return png_bytes(fig)
+        return png_bytes(error_figure(data, unit, band, rms))

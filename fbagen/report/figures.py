@@ -12,6 +12,7 @@ from ..design.controller import ControllerDesign
 from ..design.summary import full_state_variant, observer_variant
 from ..design.synthesis import make_loop
 from ..sim.run import run_scenario
+from .names import ERROR_DEF
 from .plots import bode_plot, displacement_plot, overlay_plot
 
 __all__ = ["paper_figures", "PAPER_SQUARES", "PAPER_SINES"]
@@ -33,11 +34,12 @@ def paper_figures(cfg: DesignConfig, design: ControllerDesign, out: Path) -> lis
     for label, d in (("full state", full_state_variant(design)),
                      ("observer", observer_variant(cfg, design))):
         fr = frequency_response(make_loop(cfg, d, quantized=False), freq).response
-        curves[f"mu1/F, {label}"] = fr["mu1"][:, 0]
+        curves[f"e/F, {label}"] = fr["mu1"][:, 0]
         if label == "observer":
-            curves["(F - F_hat)/F, observer"] = 1 - fr["F_hat"][:, 0]
+            curves["(F − F̂)/F, observer"] = 1 - fr["F_hat"][:, 0]
     paths = [out / "fig3_bode.png"]
-    bode_plot(freq, curves, paths[0], cfg.analysis.bandwidth_level_db)
+    bode_plot(freq, curves, paths[0], cfg.analysis.bandwidth_level_db,
+              f"Measurement error e/F, {ERROR_DEF} (Fig. 3; the paper's μ1/F)")
 
     squares = [run_scenario(cfg, design, Scenario(f"square {a:g} {unit}", "square", 0.2,
                                                   amplitude=a, frequency_hz=10.0))
@@ -45,7 +47,7 @@ def paper_figures(cfg: DesignConfig, design: ControllerDesign, out: Path) -> lis
     panels = [(r.scenario.name, r.result.t, r.result.f[:, 0], _aligned(r.result.u[:, 0], ell))
               for r in squares]
     paths.append(out / "fig4_squares.png")
-    overlay_plot(panels, paths[-1], unit)
+    overlay_plot(panels, paths[-1], unit, ell)
     paths.append(out / "fig5_displacement.png")
     displacement_plot([(r.scenario.name, r.result.t, r.result.x[:, 0]) for r in squares],
                       paths[-1], xunit, "Displacement for rectangular inputs (Fig. 5)")
@@ -56,7 +58,7 @@ def paper_figures(cfg: DesignConfig, design: ControllerDesign, out: Path) -> lis
     panels = [(r.scenario.name, r.result.t, r.result.f[:, 0], _aligned(r.result.u[:, 0], ell))
               for r in sines]
     paths.append(out / "fig6_sines.png")
-    overlay_plot(panels, paths[-1], unit)
+    overlay_plot(panels, paths[-1], unit, ell)
     paths.append(out / "fig6d_displacement.png")
     displacement_plot([(r.scenario.name, r.result.t, r.result.x[:, 0]) for r in sines],
                       paths[-1], xunit, "Displacement for 1 g sines (Fig. 6d)")

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import base64
 
+from .names import ERROR, ERROR_DEF, RATIO, bandwidth_name, f_hat_bandwidth_name
+
 __all__ = ["render_report", "data_uri", "SECTIONS"]
 
 #: ``id`` and heading of every section of the page, in order.
@@ -110,11 +112,12 @@ def _design_rows(s: dict) -> list[tuple[str, str]]:
             ("loop delay", f"{d['delay']['seconds'] * 1e6:.4g} us = {d['delay']['samples_l']} "
                            f"samples (case {d['delay']['case']})"),
             ("closed-loop spectral radius", _f(d["spectral_radius"], ".6f")),
-            (f"{d['bandwidth_level_db']:g} dB bandwidth of |mu1/F|, full state",
+            (f"{bandwidth_name(d['bandwidth_level_db'])}, full state",
              _f(bw["full_state"], ".1f", "Hz")),
-            (f"{d['bandwidth_level_db']:g} dB bandwidth of |mu1/F|, observer",
+            (f"{bandwidth_name(d['bandwidth_level_db'])}, observer",
              _f(bw["observer"], ".1f", "Hz")),
-            ("bandwidth of F_hat (observer)", _f(d["bandwidth_f_hat_hz"], ".0f", "Hz"))]
+            (f"{f_hat_bandwidth_name(d['bandwidth_level_db'])} (observer reading F̂)",
+             _f(d["bandwidth_f_hat_hz"], ".0f", "Hz"))]
     st = d["step"]
     if st:
         rows += [(f"{st['amplitude']:g} {iu} step: max displacement",
@@ -149,10 +152,10 @@ def _fixed_rows(s: dict) -> list[tuple[str, str]]:
     if c is not None:
         nf = c["noise_floor_ug_rthz"]
         meas = ", ".join(f"{k} {v:.4g}" for k, v in nf["measured"].items())
-        rows += [("one-step error of U (budget run)",
+        rows += [(f"one-step error of U ({c['scenario']} run)",
                   f"{c['rms_error_dac_lsb']:.4f} DAC LSB RMS, {c['max_error_dac_lsb']:.3f} max "
                   f"({c['rms_error_g'] * 1e6:.3g} u{iu} RMS)"),
-                 ("-10 dB bandwidth, float / fixed",
+                 (f"{bandwidth_name(s['design']['bandwidth_level_db'])}, float / fixed",
                   f"{c['bandwidth_hz']['float']:.3f} / {c['bandwidth_hz']['fixed']:.3f} Hz "
                   f"(change {c['bandwidth_change_pct']:.4f} %)"),
                  ("in-band rounding noise / ADC floor",
@@ -162,7 +165,7 @@ def _fixed_rows(s: dict) -> list[tuple[str, str]]:
                   f"{nf['band_hz'][1]:.3g} Hz (ug/rtHz)",
                   f"measured: {meas}; analytic {nf['analytic_adc']:.4g} (ADC), "
                   f"{nf['analytic_adc_and_rounding']:.4g} (ADC + rounding)"),
-                 ("measurement error RMS, budget run",
+                 (f"measurement error {ERROR}, RMS, {c['scenario']} run",
                   ", ".join(f"{k} {v:.5g} {iu}" for k, v in c["measurement_error_rms"].items())),
                  ("zero-input limit cycle", _f(c["limit_cycle_p2p_dac_lsb"], ".0f",
                                                "DAC LSB p-p")),
@@ -261,6 +264,7 @@ def render_report(summary: dict, plots: dict[str, bytes]) -> str:
         paper_rows=_paper_rows(s),
         scenario_rows=_scenario_rows(s),
         images=images,
+        names={"error": ERROR, "error_def": ERROR_DEF, "ratio": RATIO},
         files=[] if s["generate"] is None else s["generate"]["files"],
         top=None if s["generate"] is None else s["generate"]["top"],
     )

@@ -15,6 +15,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from ..design.noise import NoisePoint, NoiseSweep  # noqa: E402
+from .names import bandwidth_name, f_hat_bandwidth_name  # noqa: E402
 
 __all__ = ["sweep_table", "point_lines", "tradeoff_plot"]
 
@@ -91,9 +92,9 @@ def point_lines(p: NoisePoint, input_unit: str, displacement_unit: str,
 
     def meas(v):
         return "" if v is None else f", measured in quantised simulation {v:.1f} Hz"
-    out += [f"{level_db:g} dB bandwidth of |mu1/F| (reading U): analytic "
+    out += [f"{bandwidth_name(level_db, ascii=True)} (reading U): analytic "
             f"{p.bandwidth_hz:.1f} Hz{meas(measured_bw_hz)}",
-            f"{level_db:g} dB bandwidth of |1 - F_hat/F|: analytic "
+            f"{f_hat_bandwidth_name(level_db, ascii=True)}: analytic "
             f"{p.bandwidth_f_hat_hz:.1f} Hz{meas(measured_bw_f_hat_hz)}",
             f"noise floor {band[0]:g}-{band[1]:g} Hz: U {p.noise_floor_u_ug:.4g} ug/rtHz, "
             f"F_hat {p.noise_floor_f_hat_ug:.4g} ug/rtHz",
@@ -147,8 +148,8 @@ def tradeoff_plot(sw: NoiseSweep, path: Path, chosen: NoisePoint | None = None,
         ax.set_yscale("log")
         if xk == "bandwidth_f_hat_hz":
             ax.set_xscale("log")
-        ax.set_xlabel(f"{sw.bandwidth_level_db:g} dB bandwidth (Hz)"
-                      + (" of F_hat" if xk == "bandwidth_f_hat_hz" else " of U"))
+        ax.set_xlabel((f_hat_bandwidth_name if xk == "bandwidth_f_hat_hz" else bandwidth_name)(
+            sw.bandwidth_level_db) + " (Hz)")
         ax.set_ylabel(ylabel)
         ax.grid(True, which="both", alpha=0.3)
     axes[0].legend(fontsize=7, loc="best")
