@@ -65,7 +65,7 @@ ARCHITECTURES: tuple[tuple[str, int], ...] = (("parallel", 1), ("serial", 1), ("
 
 #: The paper's claimed figures (Liu et al., Sensors 2023, 23, 8640, Sec. 4; DESIGN.md 2).
 PAPER_CLAIMS = {
-    "bandwidth_hz": 1000.0,           # Fig. 3: |mu1/F| below -10 dB from 0 to about 1 kHz
+    "bandwidth_hz": 1000.0,           # Fig. 3: |e/F| (the paper's mu1) below -10 dB to ~1 kHz
     "phase_flat_to_hz": 383.1,        # Fig. 3: phase flat up to 383.1 Hz
     "step_max_displacement_um": 60.0,  # Fig. 5: 2.5 g step
     "displacement_200hz_um": 5.0,      # Fig. 6d / 11d: ~5 um at 200 Hz, 2.5 g (experiment)
@@ -119,7 +119,7 @@ class FloatStage:
     design: object                    # ControllerDesign
     summary: dict
     bode_freq_hz: np.ndarray
-    bode: dict                        # label -> complex response (mu1/F, full state / observer)
+    bode: dict                        # label -> complex response e/F (full state / observer)
     phase_at_claim_deg: float | None
 
 
