@@ -18,22 +18,15 @@ from __future__ import annotations
 
 import enum
 import importlib
-import json
 import math
-import re
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 
 from amaranth.build import Pins
 from amaranth.vendor import XilinxPlatform
 
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib  # type: ignore[no-redef]
-
 from .board_clock import MMCM_LIMITS, MmcmParams, mmcm_for, nearest_clocks
+from .config.table import Table, printable, read_toml, show
 from .errors import ConfigError, DesignError
 from .resources import data_dir
 
@@ -201,48 +194,22 @@ def available_boards() -> tuple[str, ...]:
 
 # -- validation -----------------------------------------------------------------------------
 
-class _Reader:
-    """Typed access to one TOML table; every error names the file and the key."""
+class _Reader(Table):
+    """A board file's table: the design file's reader (:class:`~fbagen.config.table.Table`),
+    every message after the file's name, with the board's own kinds of value."""
 
-    def __init__(self, file: str, data: dict, prefix: str = ""):
-        self.file, self.data, self.prefix = file, data, prefix
-
-    def error(self, key: str, what: str, value: object) -> ConfigError:
-        return ConfigError(f"{self.file}: {self.prefix}{_key(key)} must be {what}, "
-                           f"not {_show(value)}")
-
-    def fail(self, key: str, text: str) -> ConfigError:
-        return ConfigError(f"{self.file}: {self.prefix}{_key(key)} {text}")
-
-    def only(self, allowed: tuple[str, ...]) -> None:
-        for key in self.data:
-            if key not in allowed:
-                raise self.fail(key, f"is not a known key (allowed here: "
-                                     f"{', '.join(sorted(allowed))})")
-
-    def get(self, key: str):
-        if key not in self.data:
-            raise self.fail(key, "is missing")
-        return self.data[key]
-
-    def table(self, key: str, allowed: tuple[str, ...]) -> _Reader:
+    def sub(self, key: str, allowed: tuple[str, ...]) -> "_Reader":
         value = self.get(key)
         if not isinstance(value, dict):
             raise self.error(key, "a table", value)
-        sub = _Reader(self.file, value, f"{self.prefix}{_key(key)}.")
+        sub = _Reader(value, self.key(key), self.origin)
         sub.only(allowed)
         return sub
 
-    def string(self, key: str) -> str:
+    def text(self, key: str) -> str:
         value = self.get(key)
         if not isinstance(value, str) or not value:
             raise self.error(key, "a non-empty string", value)
-        return value
-
-    def integer(self, key: str) -> int:
-        value = self.get(key)
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise self.error(key, "an integer", value)
         return value
 
     def enum(self, key: str, cls: type[enum.Enum]):
@@ -271,56 +238,18 @@ class _Reader:
         resources = {(r.name, r.number): r for r in platform_cls.resources}
         res = resources.get((pin.resource, pin.number))
         if res is None:
-            raise self.fail(key, f"= {_show(value)} is not a resource of "
+            raise self.fail(key, f"= {show(value)} is not a resource of "
                                  f"{platform_cls.__name__}")
         subs = {s.name: s for s in res.ios if hasattr(s, "ios")}
         if pin.subsignal is not None and pin.subsignal not in subs:
-            raise self.fail(key, f"= {_show(value)}: resource {pin.resource}#{pin.number} of "
+            raise self.fail(key, f"= {show(value)}: resource {pin.resource}#{pin.number} of "
                                  f"{platform_cls.__name__} has no subsignal "
                                  f"{pin.subsignal!r} (it has: {', '.join(subs) or 'none'})")
         return pin
 
 
-def _printable(s: str) -> str:
-    """``s`` on one line: unprintable characters (newlines, ...) as ``\\uXXXX``."""
-    return "".join(c if c.isprintable() else
-                   (f"\\u{ord(c):04x}" if ord(c) <= 0xFFFF else f"\\U{ord(c):08x}")
-                   for c in s)
-
-
-def _quote(s: str) -> str:
-    """``s`` as a one-line, printable string literal."""
-    return _printable(json.dumps(s, ensure_ascii=False))
-
-
-_BARE_KEY = re.compile(r"[A-Za-z0-9_-]+\Z")
-
-
-def _key(k: str) -> str:
-    """A key as written in TOML: bare if it can be, quoted otherwise."""
-    return k if _BARE_KEY.match(k) else _quote(k)
-
-
-def _show(value: object) -> str:
-    """A TOML-ish rendering of a bad value for an error message (always one line)."""
-    if isinstance(value, str):
-        return _quote(value)
-    if isinstance(value, bool):
-        return str(value).lower()
-    if isinstance(value, list):
-        return "[" + ", ".join(_show(v) for v in value) + "]"
-    if isinstance(value, dict):
-        return "a table"
-    if isinstance(value, int):
-        try:
-            return repr(value)
-        except ValueError:  # beyond sys.get_int_max_str_digits()
-            return f"an integer of {value.bit_length()} bits"
-    return _printable(str(value))
-
-
 def _platform(r: _Reader) -> tuple[str, type]:
-    spec = r.string("platform")
+    spec = r.text("platform")
     module, sep, cls = spec.partition(":")
     if not sep or not all(m.isidentifier() for m in module.split(".")) \
             or not cls.isidentifier():
@@ -328,8 +257,8 @@ def _platform(r: _Reader) -> tuple[str, type]:
     try:
         platform_cls = getattr(importlib.import_module(module), cls)
     except (ImportError, AttributeError) as exc:
-        raise r.fail("platform", f'= {_show(spec)} cannot be imported: '
-                                 f'{_printable(str(exc))}') from None
+        raise r.fail("platform", f'= {show(spec)} cannot be imported: '
+                                 f'{printable(str(exc))}') from None
     if not (isinstance(platform_cls, type) and issubclass(platform_cls, XilinxPlatform)):
         raise r.error("platform", "a Xilinx platform class (amaranth.vendor.XilinxPlatform)",
                       spec)
@@ -337,12 +266,12 @@ def _platform(r: _Reader) -> tuple[str, type]:
 
 
 def _part(r: _Reader, platform_cls: type) -> Part:
-    t = r.table("part", ("device", "package", "speed"))
-    part = Part(t.string("device"), t.string("package"), t.string("speed"))
+    t = r.sub("part", ("device", "package", "speed"))
+    part = Part(t.text("device"), t.text("package"), t.text("speed"))
     for key in ("device", "package", "speed"):
         have = getattr(platform_cls, key)
         if getattr(part, key) != have:
-            raise t.fail(key, f'= {_show(getattr(part, key))} does not match the platform\'s '
+            raise t.fail(key, f'= {show(getattr(part, key))} does not match the platform\'s '
                               f'"{have}" ({platform_cls.__name__}, part '
                               f'{have_part(platform_cls)})')
     return part
@@ -363,7 +292,7 @@ def _default_pin(t: _Reader, platform_cls: type) -> PlatformPin:
 
 
 def _clock(r: _Reader, platform_cls: type) -> tuple[PlatformPin, float]:
-    t = r.table("clock", ("resource", "frequency_hz"))
+    t = r.sub("clock", ("resource", "frequency_hz"))
     pin = _default_pin(t, platform_cls)
     hz = t.frequency("frequency_hz")
     res = {(x.name, x.number): x for x in platform_cls.resources}[pin.resource, pin.number]
@@ -377,7 +306,7 @@ def _clock(r: _Reader, platform_cls: type) -> tuple[PlatformPin, float]:
 
 
 def _io(r: _Reader) -> IoStyle:
-    t = r.table("io", ("standard", "drive_ma", "slew"))
+    t = r.sub("io", ("standard", "drive_ma", "slew"))
     std = t.enum("standard", IoStandard)
     drive = t.integer("drive_ma")
     if drive not in std.drives_ma:
@@ -388,7 +317,7 @@ def _io(r: _Reader) -> IoStyle:
 
 def _wiring(r: _Reader, key: str, signals: tuple[str, ...], platform_cls: type,
             used: dict) -> ConnectorWiring:
-    t = r.table(key, ("connector", *signals))
+    t = r.sub(key, ("connector", *signals))
     conn = t.get("connector")
     if not (isinstance(conn, list) and len(conn) == 2 and isinstance(conn[0], str)
             and isinstance(conn[1], int) and not isinstance(conn[1], bool)):
@@ -398,7 +327,7 @@ def _wiring(r: _Reader, key: str, signals: tuple[str, ...], platform_cls: type,
     connector = conns.get((conn[0], conn[1]))
     if connector is None:
         names = ", ".join(f"{n}#{k}" for n, k in conns)
-        raise t.fail("connector", f"= {_show(conn)} is not a connector of "
+        raise t.fail("connector", f"= {show(conn)} is not a connector of "
                                   f"{platform_cls.__name__} (it has: {names})")
     signal_pins = sorted(int(p) for p in connector.mapping if p.isdigit())
     what = f"a signal pin number of {conn[0]}#{conn[1]} ({_ranges(signal_pins)})"
@@ -473,47 +402,35 @@ MAX_TRACE_DELAY_NS = 10.0
 
 
 def _parse(path: Path) -> Board:
-    file = path.name
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except UnicodeDecodeError as exc:
-        raise ConfigError(f"{file}: must be UTF-8 text, not binary (byte {exc.start}: "
-                          f"{exc.reason})") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{file}: not valid TOML: {exc}") from None
-    except ValueError as exc:  # tomllib: a decimal integer beyond sys.get_int_max_str_digits()
-        limit = getattr(sys, "get_int_max_str_digits", lambda: 0)()
-        why = (f"an integer has more than {limit} digits" if limit and "digits" in str(exc)
-               else " ".join(str(exc).split()))
-        raise ConfigError(f"{file}: not valid TOML: {why}") from None
-    r = _Reader(file, data)
+    data = read_toml(path, f"board file {path.name!r}")
+    r = _Reader(data, "", f"{path.name}: ")
     r.only(_TOP_KEYS)
-    description = r.string("description")
+    description = r.text("description")
     spec, platform_cls = _platform(r)
     part = _part(r, platform_cls)
     clock, clock_hz = _clock(r, platform_cls)
-    rt = r.table("reset", ("resource",))
+    rt = r.sub("reset", ("resource",))
     _default_pin(rt, platform_cls)
     reset = _single_pin(rt, "resource", platform_cls, ("i",), "input")
     io = _io(r)
     used: dict = {}
     adc = _wiring(r, "adc", ADC_SIGNALS, platform_cls, used)
     dac = _wiring(r, "dac", DAC_SIGNALS, platform_cls, used)
-    uart_tx = _output_pin(r.table("uart", ("tx",)), "tx", platform_cls, io)
-    leds = r.table("leds", ("led_sat", "led_run"))
+    uart_tx = _output_pin(r.sub("uart", ("tx",)), "tx", platform_cls, io)
+    leds = r.sub("leds", ("led_sat", "led_run"))
     led_sat = _output_pin(leds, "led_sat", platform_cls, io)
     led_run = _output_pin(leds, "led_run", platform_cls, io)
     if led_sat == led_run:
         raise leds.fail("led_run", f"= {led_run} is the same LED as leds.led_sat")
-    tt = r.table("timing", ("trace_delay_ns",))
+    tt = r.sub("timing", ("trace_delay_ns",))
     trace = tt.get("trace_delay_ns")
     if isinstance(trace, bool) or not isinstance(trace, (int, float)) \
             or not 0 <= trace <= MAX_TRACE_DELAY_NS:
         raise tt.error("trace_delay_ns", f"a number of ns from 0 to {MAX_TRACE_DELAY_NS:g}",
                        trace)
-    at = r.table("analog", ("adc_reference", "dac_reference", "coil_driver"))
-    analog = Analog(at.string("adc_reference"), at.string("dac_reference"),
-                    at.string("coil_driver"))
+    at = r.sub("analog", ("adc_reference", "dac_reference", "coil_driver"))
+    analog = Analog(at.text("adc_reference"), at.text("dac_reference"),
+                    at.text("coil_driver"))
     return Board(path.stem, path, description, spec, part, clock, clock_hz, reset, io, adc, dac,
                  uart_tx, led_sat, led_run, float(trace), analog)
 

@@ -657,7 +657,8 @@ def test_a_decimal_integer_past_the_digit_limit(tmp_path):
 
 
 @pytest.mark.parametrize("old, new, message", [
-    (None, None, "must be UTF-8 text, not binary (byte 0: invalid start byte)"),
+    (None, None, "board file 'arty_a7_35.toml' must be UTF-8 text, not binary (byte 0: "
+     "invalid start byte)"),
     ("[part]", '"x\\ny" = 1\n[part]', f'"x\\ny" is not a known key (allowed here: {BOARD_KEYS})'),
     ("sck = 4", 'sck = 4\n":" = 1', 'adc.":" is not a known key (allowed here: cnv, connector, '
      "sck, sdo)"),
@@ -669,7 +670,7 @@ def test_a_decimal_integer_past_the_digit_limit(tmp_path):
      "io.drive_ma must be one of 4, 8, 12, 16 (the LVCMOS33 DRIVE values), not an integer of "
      "20000 bits"),
     ("[part]", "x = " + "1" * 5000 + "\n[part]",
-     "not valid TOML: an integer has more than 4300 digits"),
+     "board file 'arty_a7_35.toml' is not valid TOML: an integer has more than 4300 digits"),
 ])
 def test_board_files_found_by_the_fuzzer(tmp_path, old, new, message):
     path = tmp_path / "arty_a7_35.toml"
@@ -680,4 +681,7 @@ def test_board_files_found_by_the_fuzzer(tmp_path, old, new, message):
         path.write_text(BOARD_TEXT.replace(old, new, 1), encoding="utf-8")
     with pytest.raises(ConfigError) as info:
         load_board(path)
-    assert str(info.value) == f"arty_a7_35.toml: {message}"
+    # The file's own errors are the design file's ("board file 'x' is not valid TOML"), key
+    # errors start with the file's name.
+    prefix = "" if message.startswith("board file ") else "arty_a7_35.toml: "
+    assert str(info.value) == f"{prefix}{message}"

@@ -23,18 +23,22 @@ except ImportError:  # Python 3.10
 
 from ..errors import ConfigError
 
-__all__ = ["Table", "quote", "key_name", "show", "is_finite", "count_phrase", "read_toml"]
+__all__ = ["Table", "printable", "quote", "key_name", "show", "is_finite", "count_phrase",
+           "read_toml"]
+
+
+def printable(s: str) -> str:
+    """``s`` on one line: unprintable characters (newlines, ...) as ``\\uXXXX``."""
+    return "".join(c if c.isprintable() else
+                   (f"\\u{ord(c):04x}" if ord(c) <= 0xFFFF else f"\\U{ord(c):08x}")
+                   for c in s)
 
 
 def quote(s: str) -> str:
     """``s`` as a one-line, printable string literal: control characters, line and
     paragraph separators and other unprintable characters become ``\\uXXXX``."""
     q = json.dumps(s, ensure_ascii=False)
-    if q.isprintable():
-        return q
-    return "".join(c if c.isprintable() else
-                   (f"\\u{ord(c):04x}" if ord(c) <= 0xFFFF else f"\\U{ord(c):08x}")
-                   for c in q)
+    return q if q.isprintable() else printable(q)
 
 
 _BARE_KEY = re.compile(r"[A-Za-z0-9_-]+\Z")
@@ -90,15 +94,39 @@ def count_phrase(n: tuple[int, ...], what: str) -> str:
 
 
 class Table:
-    """A TOML table being consumed: every key must be read exactly once."""
+    """A TOML table being consumed: every key must be read exactly once.
 
-    def __init__(self, data: Any, path: str):
+    ``path`` is the table's key path (``"mpc"``, ``"adc"``; ``""`` at the top);
+    ``origin`` starts every message (a board file's ``"arty_a7_35.toml: "``).
+    """
+
+    def __init__(self, data: Any, path: str, origin: str = ""):
+        self.origin = origin
         if not isinstance(data, dict):
-            raise ConfigError(f"{path} must be a table, not {show(data)}")
+            raise self.error_text(f"{path} must be a table, not {show(data)}")
         self.data, self.path, self.used = data, path, set()
 
     def key(self, k: str) -> str:
         return f"{self.path}.{key_name(k)}" if self.path else key_name(k)
+
+    def error_text(self, text: str) -> ConfigError:
+        """A :class:`ConfigError` of ``text``, after the table's origin."""
+        return ConfigError(f"{self.origin}{text}")
+
+    def error(self, k: str, what: str, value: Any) -> ConfigError:
+        """``<key> must be <what>, not <value>``."""
+        return self.error_text(f"{self.key(k)} must be {what}, not {show(value)}")
+
+    def fail(self, k: str, text: str) -> ConfigError:
+        """``<key> <text>``."""
+        return self.error_text(f"{self.key(k)} {text}")
+
+    def only(self, allowed: tuple[str, ...]) -> None:
+        """Refuse, before reading, a key that is not in ``allowed``."""
+        for k in self.data:
+            if k not in allowed:
+                raise self.fail(k, f"is not a known key (allowed here: "
+                                   f"{', '.join(sorted(allowed))})")
 
     def has(self, k: str) -> bool:
         return k in self.data
@@ -107,7 +135,7 @@ class Table:
         self.used.add(k)
         if k not in self.data:
             if default is ...:
-                raise ConfigError(f"{self.key(k)} is missing"
+                raise self.error_text(f"{self.key(k)} is missing"
                                   + (f" (it must be {what})" if what else ""))
             return default
         return self.data[k]
@@ -115,16 +143,17 @@ class Table:
     def table(self, k: str, required: bool = True) -> "Table":
         if required and k not in self.data:
             self.used.add(k)
-            raise ConfigError(f"{self.key(k)} is missing (add the table [{self.key(k)}] "
+            raise self.error_text(f"{self.key(k)} is missing (add the table [{self.key(k)}] "
                               "to the design file)")
         v = self.get(k, {})
-        return Table(v, self.key(k))
+        return Table(v, self.key(k), self.origin)
 
     def finish(self) -> None:
         extra = sorted(set(self.data) - self.used)
         if extra:
             allowed = ", ".join(sorted(self.used)) or "none"
-            raise ConfigError(f"{self.key(extra[0])} is not a known key (allowed here: {allowed})")
+            raise self.error_text(f"{self.key(extra[0])} is not a known key "
+                                  f"(allowed here: {allowed})")
 
     # typed getters -----------------------------------------------------
     def number(self, k, default=..., *, positive=False, nonneg=False) -> float:
@@ -132,7 +161,7 @@ class Table:
                 else "a finite number")
         v = self.get(k, default, what)
         if not is_finite(v) or (positive and not v > 0) or (nonneg and v < 0):
-            raise ConfigError(f"{self.key(k)} must be {what}, not {show(v)}")
+            raise self.error_text(f"{self.key(k)} must be {what}, not {show(v)}")
         return float(v)
 
     def integer(self, k, default=..., *, lo=None, hi=None) -> int:
@@ -143,20 +172,20 @@ class Table:
         v = self.get(k, default, rng)
         if isinstance(v, bool) or not isinstance(v, int) or (lo is not None and v < lo) \
                 or (hi is not None and v > hi):
-            raise ConfigError(f"{self.key(k)} must be {rng}, not {show(v)}")
+            raise self.error_text(f"{self.key(k)} must be {rng}, not {show(v)}")
         return v
 
     def boolean(self, k, default=...) -> bool:
         v = self.get(k, default, "true or false")
         if not isinstance(v, bool):
-            raise ConfigError(f"{self.key(k)} must be true or false, not {show(v)}")
+            raise self.error_text(f"{self.key(k)} must be true or false, not {show(v)}")
         return v
 
     def string(self, k, default=..., *, choices=None, what="a string") -> str:
         allowed = " or ".join(f'"{c}"' for c in choices) if choices else what
         v = self.get(k, default, allowed)
         if not isinstance(v, str) or (choices and v not in choices):
-            raise ConfigError(f"{self.key(k)} must be {allowed}, not {show(v)}")
+            raise self.error_text(f"{self.key(k)} must be {allowed}, not {show(v)}")
         return v
 
     def vector(self, k, n=None, default=..., *, nonneg=False, what=None) -> np.ndarray:
@@ -168,12 +197,12 @@ class Table:
             v = [v]
         if not isinstance(v, list) or not v or not all(is_finite(x) for x in v) \
                 or (n is not None and len(v) not in n):
-            raise ConfigError(f"{self.key(k)} must be {what}, not {show(raw)}")
+            raise self.error_text(f"{self.key(k)} must be {what}, not {show(raw)}")
         if nonneg:
             for i, x in enumerate(v):
                 if x < 0:
                     where = self.key(k) if raw is not v else f"{self.key(k)}[{i}]"
-                    raise ConfigError(f"{where} must be non-negative, not {show(x)}")
+                    raise self.error_text(f"{where} must be non-negative, not {show(x)}")
         return np.array(v, dtype=float)
 
     def matrix(self, k, n=None, *, what=None) -> np.ndarray:
@@ -184,7 +213,7 @@ class Table:
               and len({len(r) for r in v}) == 1 and len(v) == len(v[0])
               and all(is_finite(x) for r in v for x in r))
         if not ok or (n is not None and len(v) != n):
-            raise ConfigError(f"{self.key(k)} must be {what}, not {show(v)}")
+            raise self.error_text(f"{self.key(k)} must be {what}, not {show(v)}")
         return np.array(v, dtype=float)
 
 

@@ -424,7 +424,8 @@ ARTY = ROOT / "boards" / "arty_a7_35.toml"
      "adc_reference, coil_driver, dac_reference)"),
     ('adc_reference = "AD4003 REF', 'adc_reference = 5 # "AD4003 REF',
      "analog.adc_reference must be a non-empty string, not 5"),
-    ("[io]", "[io", "not valid TOML: "),
+    ("[io]", "[io", "board file 'arty_a7_35.toml' is not valid TOML: Expected ']' at the end "
+     "of a table declaration (at line "),
 ])
 def test_bad_board_files(tmp_path, old, new, message):
     text = ARTY.read_text()
@@ -434,8 +435,8 @@ def test_bad_board_files(tmp_path, old, new, message):
     with pytest.raises(ConfigError) as exc:
         load_board(path)
     got = str(exc.value)
-    if message.endswith(": "):
-        assert got.startswith(f"arty_a7_35.toml: {message}")
+    if message.startswith("board file "):    # the file's own error, as a design file's
+        assert got.startswith(message)
     else:
         assert got == f"arty_a7_35.toml: {message}"
 
