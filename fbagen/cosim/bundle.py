@@ -27,25 +27,45 @@ TOP_SAMPLES = 20
 
 _XSIM = """#!/bin/sh
 # Run both self-checking testbenches in Vivado's simulator (xsim). Each prints
-# PASS or FAIL and writes results.hex beside its vectors.hex.
+# PASS or FAIL and writes results.hex beside its vectors.hex, its verdict last.
+# Exits 1 when either testbench fails (its verdict is not PASS).
 set -e
+verdict() {{
+    tail -n 1 results.hex 2>/dev/null | grep -q '^PASS ' || {{
+        echo "FAIL: the $1 testbench did not pass (see $PWD/results.hex)" >&2; exit 1; }}
+}}
 cd "$(dirname "$0")/core"
+rm -f results.hex
 xvlog ../../{core}.v {core_tb}.v
 xelab -debug off {core_tb} -s {core_tb}
 xsim {core_tb} -R
+verdict core
 cd ../top
+rm -f results.hex
 xvlog ../../{top}.v {top_tb}.v
 xelab -debug off {top_tb} -s {top_tb}
 xsim {top_tb} -R
+verdict top
 """
 
 _ICARUS = """#!/bin/sh
 # Run both self-checking testbenches in Icarus Verilog (Debian: apt-get install iverilog).
+# Exits 1 when either testbench fails (it ends in $fatal; its verdict is not PASS).
 set -e
+verdict() {{
+    tail -n 1 results.hex 2>/dev/null | grep -q '^PASS ' || {{
+        echo "FAIL: the $1 testbench did not pass (see $PWD/results.hex)" >&2; exit 1; }}
+}}
 cd "$(dirname "$0")/core"
-iverilog -g2005 -o core.vvp -s {core_tb} ../../{core}.v {core_tb}.v && vvp -n core.vvp
+rm -f results.hex
+iverilog -g2005 -o core.vvp -s {core_tb} ../../{core}.v {core_tb}.v
+vvp -n core.vvp || verdict core
+verdict core
 cd ../top
-iverilog -g2005 -o top.vvp -s {top_tb} ../../{top}.v {top_tb}.v && vvp -n top.vvp
+rm -f results.hex
+iverilog -g2005 -o top.vvp -s {top_tb} ../../{top}.v {top_tb}.v
+vvp -n top.vvp || verdict top
+verdict top
 """
 
 

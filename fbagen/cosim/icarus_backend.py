@@ -216,12 +216,12 @@ def simulate_bench(bench: Bench, directory: Path) -> SimRun:
     p = subprocess.run([exe, "-n", "sim.vvp"], cwd=directory, check=False,
                        capture_output=True, text=True, timeout=3600)
     wall = time.perf_counter() - t
-    if p.returncode != 0:
-        lines = (p.stderr + p.stdout).strip().splitlines() or ["(no output)"]
-        raise DesignError(f"vvp failed: {lines[-1]}")
     res = directory / RESULTS_FILE
     lines = res.read_text().splitlines() if res.is_file() else []
     m = _VERDICT.match(lines[-1].strip()) if lines else None
+    if p.returncode != 0 and not failed_run(p.returncode, m):
+        out = (p.stderr + p.stdout).strip().splitlines() or ["(no output)"]
+        raise DesignError(f"vvp failed: {out[-1]}")
     if m is None:
         raise DesignError(f"the testbench ended without a verdict in {RESULTS_FILE}")
     try:
@@ -233,6 +233,11 @@ def simulate_bench(bench: Bench, directory: Path) -> SimRun:
                           f"{len(got['adc'])}")
     first = next((ln for ln in p.stdout.splitlines() if ln.startswith("MISMATCH ")), None)
     return SimRun(m.group(1) == "PASS", int(m.group(3)), got, m.group(0), first, p.stdout, wall)
+
+
+def failed_run(returncode: int, verdict) -> bool:
+    """Whether a ``vvp`` exit code is the testbench's own ``$fatal`` after a FAIL verdict."""
+    return returncode == 1 and verdict is not None and verdict.group(1) == "FAIL"
 
 
 @contextlib.contextmanager

@@ -58,6 +58,7 @@ from .icarus_backend import (
     _tool,
     bittrue_loop,
     build_dir,
+    failed_run,
     status_words,
     template_dir,
     trace_of,
@@ -258,9 +259,6 @@ def simulate_top_bench(bench: TopBench, directory: Path) -> TopRun:
     p = subprocess.run([exe, "-n", "sim.vvp"], cwd=directory, check=False,
                        capture_output=True, text=True, timeout=3600)
     wall = time.perf_counter() - t
-    if p.returncode != 0:
-        lines = (p.stderr + p.stdout).strip().splitlines() or ["(no output)"]
-        raise DesignError(f"vvp failed: {lines[-1]}")
     out = p.stdout.splitlines()
     for ln in out:
         if ln.startswith("PROTOCOL "):
@@ -270,6 +268,9 @@ def simulate_top_bench(bench: TopBench, directory: Path) -> TopRun:
     res = directory / RESULTS_FILE
     lines = res.read_text().splitlines() if res.is_file() else []
     m = _VERDICT.match(lines[-1].strip()) if lines else None
+    if p.returncode != 0 and not failed_run(p.returncode, m):
+        err = (p.stderr + p.stdout).strip().splitlines() or ["(no output)"]
+        raise DesignError(f"vvp failed: {err[-1]}")
     if m is None:
         raise DesignError(f"the testbench ended without a verdict in {RESULTS_FILE}")
     try:

@@ -164,7 +164,10 @@ def test_the_testbench_fails_at_the_corrupted_sample(built, support, tmp_path):
     assert not sim.passed and sim.mismatches == 1
     assert sim.first_mismatch == f"MISMATCH sample={k} word=dac expected={good + 1} got={good}"
     assert sim.verdict == f"FAIL samples={n} mismatches=1"
-    assert sim.stdout.splitlines()[-1].startswith(f"FAIL samples={n} mismatches=1")
+    out = sim.stdout.splitlines()
+    assert out[-3] == f"FAIL samples={n} mismatches=1"
+    # ... then $fatal, so vvp (and sim/run_icarus.sh) exits 1.
+    assert out[-2].startswith("FATAL: ") and out[-2].endswith(": the testbench failed")
     # What the pins really showed is bit-exact; Python's checker agrees with the bench.
     assert sim.got["dac"] == [int(v) for v in expected.dac]
     assert sim.got["dac_cycle"] == [top.latency] * n

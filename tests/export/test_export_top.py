@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 
 import pytest
@@ -167,3 +168,24 @@ def test_the_shipped_testbenches_pass_in_icarus(tmp_path):
     verdicts = [ln for ln in run.stdout.splitlines() if ln.startswith(("PASS", "FAIL"))]
     assert verdicts == ["PASS samples=1000 mismatches=0", "PASS samples=20 mismatches=0"]
     assert "led_sat=0" in run.stdout
+    # One flipped expected bit: the script (and the vvp under it) exits non-zero.
+    for part in ("core", "top"):
+        tb = out / "sim" / part / "vectors.hex"
+        good = tb.read_text()
+        tb.write_text(_flip_dac_lsb(good))
+        bad = subprocess.run(["sh", str(out / "sim" / "run_icarus.sh")], capture_output=True,
+                             text=True, timeout=600)
+        tb.write_text(good)
+        assert bad.returncode == 1, bad.stdout + bad.stderr
+        assert f"FAIL: the {part} testbench did not pass" in bad.stderr
+        assert "MISMATCH sample=0 word=dac " in bad.stdout
+
+
+def _flip_dac_lsb(text: str) -> str:
+    """``text`` (a vector file) with the expected DAC code of sample 0 one LSB off."""
+    lines = text.splitlines(keepends=True)
+    lo = int(re.search(r"\bdac\[\d+:(\d+)\]", lines[0]).group(1))
+    i = next(i for i, ln in enumerate(lines) if not ln.startswith("//"))
+    word = lines[i].strip()
+    lines[i] = f"{int(word, 16) ^ (1 << lo):0{len(word)}x}\n"
+    return "".join(lines)
