@@ -398,6 +398,20 @@ class Ad5791Model : public Timed {
     uint32_t m_dac = 0;
 };
 
+// bfm.controller_code: the controller's `bits`-bit code that the part's signed output
+// code stands for (left-justified in the part's 20 bits; the low bits must be 0).
+inline int64_t controller_code(const Ad5791Part& part, int64_t code, int bits, int64_t sample) {
+    const int shift = part.bits - bits;
+    if (shift < 0) throw ValueError("bits must be at most " + std::to_string(part.bits));
+    if (code & ((int64_t(1) << shift) - 1))
+        throw ProtocolError(part.name + " data violated: code " + std::to_string(code) +
+                            " of sample " + std::to_string(sample) + " is not a " +
+                            std::to_string(bits) + "-bit code left-justified in " +
+                            std::to_string(part.bits) + " bits (DB" + std::to_string(shift - 1) +
+                            "..DB0 must be 0)");
+    return code >> shift;
+}
+
 // ---------------------------------------------------------------- UART
 
 // A strict UART 8N1 receiver, `divisor` cycles per bit, LSB first (bfm.UartRxModel).

@@ -22,7 +22,7 @@ import time
 import numpy as np
 
 from ..hdl.parts import AD4003, AD5791
-from .bfm import Ad4003Model, Ad5791Model, UartRxModel, decode_telemetry
+from .bfm import Ad4003Model, Ad5791Model, UartRxModel, controller_code, decode_telemetry
 
 __all__ = ["TopRecorder", "run_top_amaranth"]
 
@@ -52,6 +52,7 @@ class TopRecorder:
         sig = top.core.signature.members
         self._aw = sig["accel"].shape.width
         self._sw = sig["status"].shape.width
+        self._dac_bits = sig["dac_data"].shape.width
 
     def _sample(self, cycle: int) -> int:
         k = len(self.cnv)
@@ -77,6 +78,7 @@ class TopRecorder:
         for c, code in self.dac.updates[before:]:
             k = len(self.dac_codes)
             if k < self.n:
+                code = controller_code(self.dac.part, code, self._dac_bits, k)
                 self.dac_codes.append(code)
                 self.dac_cycles.append(c - self.cnv[k] if k < len(self.cnv) else -1)
                 self.env.settle(k, code)

@@ -33,6 +33,7 @@ __all__ = [
     "ProtocolError",
     "TelemetryFrame",
     "UartRxModel",
+    "controller_code",
     "decode_telemetry",
     "simulate",
 ]
@@ -398,6 +399,25 @@ class Ad5791Model(_Timed):
 
     def _record(self, c: int) -> None:
         self.updates.append((c, self._code(self._dac)))
+
+
+def controller_code(part: AD5791, code: int, bits: int, sample: int) -> int:
+    """The controller's ``bits``-bit code that the AD5791 output ``code`` (signed) stands for.
+
+    A controller narrower than the part writes its code left-justified in the
+    part's 20-bit DAC register (same full scale, one controller LSB is
+    ``2 ** (20 - bits)`` part LSBs, :class:`~fbagen.hdl.spi_dac.SpiDacWriter`),
+    so the part's low ``20 - bits`` bits must be 0; the code is then
+    ``code >> (20 - bits)``. ``sample`` is the update's index, for the message.
+    """
+    shift = part.bits - bits
+    if shift < 0:
+        raise ValueError(f"bits must be at most {part.bits}, not {bits}")
+    if code & ((1 << shift) - 1):
+        raise ProtocolError(f"{part.name} data violated: code {code} of sample {sample} is "
+                            f"not a {bits}-bit code left-justified in "
+                            f"{part.bits} bits (DB{shift - 1}..DB0 must be 0)")
+    return code >> shift
 
 
 class UartRxModel:

@@ -47,7 +47,7 @@ from amaranth.hdl import Shape
 from ..errors import DesignError
 from ..hdl.parts import AD4003, AD5791, cycles
 from ..hdl.top import TOP_MODULE
-from .bfm import ProtocolError, decode_telemetry
+from .bfm import ProtocolError, controller_code, decode_telemetry
 from .check import Vectors
 from .front import CoreTrace
 from .icarus_backend import (
@@ -89,12 +89,13 @@ def _g(x: float) -> str:
 def top_layout(top) -> Layout:
     """Columns of the vector and results files of ``top``.
 
-    ``dac`` is the AD5791's code (20 bits); ``accel_cycle`` is the
+    ``dac`` is the AD5791's code (20 bits: a narrower core's code is left-justified
+    in it, :func:`~fbagen.cosim.bfm.controller_code`); ``accel_cycle`` is the
     ``tlm_tvalid`` cycle after the CNV rising edge.
     """
     w = {name: Shape.cast(sig.shape).width for name, sig in top.core.signature.members.items()}
     return Layout((Column("adc", w["adc_data"], True),
-                   Column("dac", max(AD5791().bits, w["dac_data"]), True),
+                   Column("dac", AD5791().bits, True),
                    Column("accel", w["accel"], True),
                    Column("status", w["status"], False),
                    Column("dac_cycle", _CYCLE_BITS, True),
@@ -182,7 +183,9 @@ def make_top_bench(top, expected: Vectors, *, clock_hz: float, module: str = TOP
     if n < 1:
         raise ValueError("expected must have at least one sample")
     layout = top_layout(top)
-    cols = {"adc": expected.adc, "dac": expected.dac, "accel": expected.accel,
+    shift = layout.column("dac").width - Shape.cast(top.core.signature.members["dac_data"].shape).width
+    cols = {"adc": expected.adc, "dac": [int(d) << shift for d in expected.dac],
+            "accel": expected.accel,
             "status": status_words(top.core, expected), "dac_cycle": [top.latency] * n,
             "accel_cycle": [top.telemetry_latency] * n}
     columns = template_columns(layout)
@@ -289,6 +292,19 @@ def simulate_top_bench(bench: TopBench, directory: Path) -> TopRun:
                   p.stdout, wall, int(cyc.group(1)) if cyc else 0)
 
 
+def controller_run(top, run: TopRun) -> TopRun:
+    """``run`` with its DAC column as the core's codes, not the AD5791's (left-justified) ones.
+
+    Raises
+    ------
+    ProtocolError
+        If a code is not left-justified (:func:`~fbagen.cosim.bfm.controller_code`).
+    """
+    bits = Shape.cast(top.core.signature.members["dac_data"].shape).width
+    dac = [controller_code(AD5791(), c, bits, k) for k, c in enumerate(run.got["dac"])]
+    return replace(run, got={**run.got, "dac": dac})
+
+
 def telemetry_check(top, run: TopRun) -> dict:
     """Every complete UART frame against the AXI4-Stream word of its sample."""
     tlm = top.telemetry
@@ -348,7 +364,7 @@ def run_top_icarus(top, env, clock_hz: float, *, module: str = TOP_MODULE,
     with build_dir() as d:
         compile_s = compile_top_bench(bench, d)
         run = simulate_top_bench(bench, d)
-    trace = trace_of(top.core, run)
+    trace = trace_of(top.core, controller_run(top, run))
     trace = replace(trace, extra=telemetry_check(top, run))
     timings = {"bittrue": t1 - t0, "emit": t2 - t1, "compile": compile_s, "sim": run.wall_s}
     return trace, run, timings

@@ -152,7 +152,8 @@ def harness_source(top, clock_hz: float, *, direct_eval: bool = True) -> str:
                            clock_hz=_cpp_double(clock_hz),
                            period=top.period, divisor=tlm.divisor, decimation=tlm.decimation,
                            frame_bytes=tlm.frame_bytes, accel_width=aw, status_width=sw,
-                           tdata_width=tdata, adc_part=_adc_part(AD4003(), clock_hz),
+                           tdata_width=tdata, dac_bits=sig["dac_data"].shape.width,
+                           adc_part=_adc_part(AD4003(), clock_hz),
                            dac_part=_dac_part(AD5791(), clock_hz))
 
 

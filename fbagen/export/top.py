@@ -51,7 +51,9 @@ def top_description(cfg: DesignConfig, top: Top, budget: DelayBudget,
         "core": {"latency_cycles": core.latency, "architecture": core.architecture.value,
                  "lanes": core.lanes},
         "dac": {"part": "AD5791", "data_to_ldac_cycles": top.dac.latency,
-                "sclk_hz": top.dac.timing.sclk_hz(clk)},
+                "sclk_hz": top.dac.timing.sclk_hz(clk), "code_bits": top.dac.bits,
+                "code": f"dac_data left-justified in the part's 20 bits (dac_data << "
+                        f"{20 - top.dac.bits})"},
     }
     return {
         "module": module,

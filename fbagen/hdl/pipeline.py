@@ -22,7 +22,7 @@ from .parts import AD4003, AD5791, AdcTiming, DacTiming
 from .schedule import Schedule, schedule
 from .spec import Architecture, HdlConfig
 
-__all__ = ["DelayBudget", "Interfaces", "interfaces", "delay_budget", "check_delay",
+__all__ = ["DelayBudget", "Interfaces", "interfaces", "check_widths", "delay_budget", "check_delay",
            "build_core", "build_top", "matched_hdl"]
 
 
@@ -57,10 +57,12 @@ def interfaces(cfg: DesignConfig) -> Interfaces:
     Raises
     ------
     DesignError
-        If an SPI clock is above what the part accepts (the key and the limit named).
+        If an SPI clock is above what the part accepts (the key and the limit named), or
+        a converter width does not fit the part (:func:`check_widths`).
     """
     from .spi_adc import read_cycles
     from .spi_dac import write_cycles
+    check_widths(cfg)
     hdl = cfg.hdl
     try:
         adc = AdcTiming.for_clock(AD4003(), hdl.clock_hz, hdl.adc_sck_hz)
@@ -73,6 +75,29 @@ def interfaces(cfg: DesignConfig) -> Interfaces:
     return Interfaces(round(hdl.clock_hz / cfg.rate_hz), adc, dac,
                       round(hdl.clock_hz / hdl.telemetry_baud),
                       read_cycles(adc, cfg.adc.bits), write_cycles(dac, cfg.dac.bits))
+
+
+def check_widths(cfg: DesignConfig) -> None:
+    """Refuse converter widths that the parts of the pipeline cannot carry.
+
+    ``adc.bits`` must be the AD4003's 18: the part always converts and shifts
+    out 18 bits, and the read, the delay budget and the ADC noise model are
+    that part's. ``dac.bits`` may be at most the AD5791's 20: a narrower code
+    is left-justified in the DAC register (the same full scale, one LSB is
+    ``2 ** (20 - dac.bits)`` part LSBs, :class:`~fbagen.hdl.spi_dac.SpiDacWriter`).
+
+    Raises
+    ------
+    DesignError
+        Naming the key, the part and the allowed width.
+    """
+    adc, dac = AD4003(), AD5791()
+    if cfg.adc.bits != adc.bits:
+        raise DesignError(f"adc.bits must be {adc.bits} for the {adc.name} that the top level "
+                          f"reads, not {cfg.adc.bits}")
+    if cfg.dac.bits > dac.bits:
+        raise DesignError(f"dac.bits must be at most {dac.bits} for the {dac.name} that the top "
+                          f"level drives, not {cfg.dac.bits}")
 
 
 @dataclass(frozen=True)

@@ -34,10 +34,26 @@ def arch_id(a) -> str:
 
 
 @functools.lru_cache(maxsize=None)
+def hardware_controller():
+    """``(cfg, float controller design)`` of examples/hardware.toml, designed once."""
+    cfg = load_config(HARDWARE_TOML)
+    return cfg, design_controller(cfg)
+
+
+@functools.lru_cache(maxsize=None)
 def load_hardware():
     """``(cfg, fixed design)`` of examples/hardware.toml, quantised once."""
-    cfg = load_config(HARDWARE_TOML)
-    fd, _ = fixed_design(cfg, design_controller(cfg))
+    cfg, ctl = hardware_controller()
+    fd, _ = fixed_design(cfg, ctl)
+    return cfg, fd
+
+
+@functools.lru_cache(maxsize=None)
+def hardware_dac_bits(bits: int):
+    """``(cfg, fixed design)`` of examples/hardware.toml with ``dac.bits = bits``."""
+    cfg, ctl = hardware_controller()
+    cfg = dataclasses.replace(cfg, dac=dataclasses.replace(cfg.dac, bits=bits))
+    fd, _ = fixed_design(cfg, ctl)
     return cfg, fd
 
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from amaranth.hdl import Fragment
 
-from fbagen.cosim.bfm import Ad5791Model, ProtocolError, simulate
+from fbagen.cosim.bfm import Ad5791Model, ProtocolError, controller_code, simulate
 from fbagen.hdl.parts import (
     AD5791,
     AD5791_INIT_CONTROL,
@@ -110,6 +110,29 @@ def test_narrow_codes_are_left_justified():
     v = writer.init_cycles
     model, _ = run_writer(writer, {v: -3}, v + writer.latency + 2)
     assert model.updates == [(v + writer.latency, -3 << 2)]
+
+
+@pytest.mark.parametrize("bits", range(2, 21))
+def test_every_width_is_left_justified_and_decodes_back(bits):
+    """An N-bit code is the AD5791 code ``code << (20 - N)``: same full scale, coarser LSB."""
+    writer = SpiDacWriter(timing=TIMING, bits=bits)
+    lo, hi = -(1 << (bits - 1)), (1 << (bits - 1)) - 1
+    codes = sorted({lo, hi, -1, 0, 1 if bits > 1 else 0, lo + 1})
+    at = {writer.init_cycles + k * writer.interval: c for k, c in enumerate(codes)}
+    model, _ = run_writer(writer, at, max(at) + writer.latency + 2)
+    got = [code for _, code in model.updates]
+    np.testing.assert_array_equal(got, [c << (20 - bits) for c in codes])
+    assert got[0] == -(1 << 19)         # the most negative code is -full scale for any width
+    back = [controller_code(AD5791(), g, bits, k) for k, g in enumerate(got)]
+    np.testing.assert_array_equal(back, codes)
+
+
+def test_a_code_that_is_not_left_justified_is_refused():
+    assert controller_code(AD5791(), -16, 16, 0) == -1
+    with pytest.raises(ProtocolError) as e:
+        controller_code(AD5791(), 176 + 1, 16, 7)
+    assert str(e.value) == ("AD5791 data violated: code 177 of sample 7 is not a 16-bit code "
+                            "left-justified in 20 bits (DB3..DB0 must be 0)")
 
 
 @pytest.mark.parametrize("change,message", [
