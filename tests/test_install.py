@@ -46,9 +46,9 @@ def test_the_installed_package_has_its_data(tmp_path):
     assert {p.name for p in boards.glob("*.toml")} >= {"arty_a7_35.toml", "nexys_a7_100t.toml"}
     assert {p.name for p in templates.glob("*.j2")} >= {
         "board_readme.md.j2", "vivado_core.tcl.j2", "vector_tb.v.j2", "top_tb.v.j2",
-        "verilator_core.cpp.j2", "verilator_top.cpp.j2", "report.html.j2"}
+        "verilator_core.cpp.j2", "verilator_top.cpp.j2", "report.html.j2", "fbagen_bfm.h.j2"}
     assert {p.name for p in sim.glob("*.h")} >= {"fbagen_plant.h", "fbagen_io.h",
-                                                 "fbagen_bfm.h", "fbagen_cycle_plant.h"}
+                                                 "fbagen_cycle_plant.h"}
 
 
 def test_the_installed_package_builds_the_paper_design(tmp_path):

@@ -17,6 +17,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
+from ..hdl.checks import TIMING_CHECKS, format_message, timing_check
 from ..hdl.parts import (
     AD4003,
     AD5791,
@@ -57,13 +58,27 @@ class _Timed:
         self.part = part
         self.clock_hz = float(clock_hz)
         self.cycle = 0          # the cycle the next step() describes
+        self._cycles = {c.key: cycles(getattr(part, c.limit), self.clock_hz)
+                        for c in TIMING_CHECKS if c.part == type(part).__name__}
 
-    def _need(self, symbol: str, what: str, got_cycles: int, t_ns: float) -> None:
-        """Raise unless ``got_cycles`` cover ``t_ns``; ``{}`` in ``what`` is the measured time."""
-        if got_cycles < cycles(t_ns, self.clock_hz):
-            got = f"{_g(ns(got_cycles, self.clock_hz))} ns"
-            raise ProtocolError(f"{self.part.name} {symbol} violated: {what.format(got)}, "
-                                f"needs >= {_g(t_ns)} ns")
+    def _check(self, key: str, c: int) -> None:
+        """Run timing check ``key`` (:data:`~fbagen.hdl.checks.TIMING_CHECKS`) at cycle ``c``.
+
+        The time is measured from the check's ``since`` edge (attribute
+        ``_<since>``); before that edge has been seen there is nothing to measure.
+        """
+        since = getattr(self, "_" + timing_check(key).since)
+        if since is None:
+            return
+        got, need = c - since, self._cycles[key]
+        if got < need:
+            chk = timing_check(key)
+            raise ProtocolError(chk.message(_g(ns(got, self.clock_hz)),
+                                            _g(getattr(self.part, chk.limit))))
+
+    def _fail(self, key: str, **values) -> None:
+        """Raise the format rule ``key`` (:data:`~fbagen.hdl.checks.FORMAT_CHECKS`)."""
+        raise ProtocolError(format_message(key, self.part, **values))
 
 
 class Ad4003Model(_Timed):
@@ -134,11 +149,9 @@ class Ad4003Model(_Timed):
     def _cnv_rise(self, c: int) -> None:
         p = self.part
         if self._rise is not None:
-            self._need("tCYC", "CNV rising edge {} after the previous one", c - self._rise,
-                       p.t_cyc_min_ns)
+            self._check("adc_cyc", c)
             if self._sck_fall is not None and self._sck_fall > self._rise:
-                self._need("tQUIET2", "CNV rising edge {} after the last SCK falling edge",
-                           c - self._sck_fall, p.t_quiet2_min_ns)
+                self._check("adc_quiet2", c)
             self._end_read()
         code = int(self.sample(c))
         lo, hi = -(1 << (p.bits - 1)), (1 << (p.bits - 1)) - 1
@@ -149,16 +162,14 @@ class Ad4003Model(_Timed):
 
     def _end_read(self) -> None:
         if self._pulses != self.part.bits:
-            raise ProtocolError(f"{self.part.name} frame violated: {self._pulses} SCK pulses "
-                                f"read the conversion of cycle {self._rise}, needs "
-                                f"{self.part.bits}")
+            self._fail("adc_short_read", pulses=self._pulses, rise=self._rise,
+                       bits=self.part.bits)
         self.reads.append(self._pulses)
 
     def _cnv_fall(self, c: int) -> None:
         p = self.part
-        self._need("tCNVH", "CNV high for {}", c - self._rise, p.t_cnvh_min_ns)
-        self._need("tCONV", "CNV falling edge {} after the CNV rising edge", c - self._rise,
-                   p.t_conv_max_ns)
+        self._check("adc_cnvh", c)
+        self._check("adc_conv", c)
         self._fall, self._reading, self._pulses, self._index = c, True, 0, 0
         self._valid_from = c + cycles(p.t_en_max_ns, self.clock_hz)
 
@@ -167,13 +178,12 @@ class Ad4003Model(_Timed):
         if self._rise is None:
             return                              # no conversion yet: SDO is high impedance
         if self._fall is None:                  # CNV still high: the conversion runs
-            self._need("tCONV", "SCK edge {} after the CNV rising edge", c - self._rise,
-                       p.t_conv_max_ns)
+            self._check("adc_conv_sck", c)
             return
         if rising:
             self._sck_rising(c)
         else:
-            self._need("tSCKH", "SCK high for {}", c - self._sck_rise, p.t_sckh_min_ns)
+            self._check("adc_sckh", c)
             self._sck_fall = c
             self._index += 1
             self._valid_from = c + cycles(p.t_dsdo_max_ns, self.clock_hz)
@@ -181,17 +191,14 @@ class Ad4003Model(_Timed):
     def _sck_rising(self, c: int) -> None:
         p = self.part
         if self._pulses == 0:
-            self._need("tEN", "first SCK rising edge {} after the CNV falling edge",
-                       c - self._fall, p.t_en_max_ns)
+            self._check("adc_en", c)
         else:
-            self._need("tSCKL", "SCK low for {}", c - self._sck_fall, p.t_sckl_min_ns)
-            self._need("tDSDO", "SCK rising edge (SDO capture) {} after the SCK falling edge",
-                       c - self._sck_fall, p.t_dsdo_max_ns)
-            self._need("tSCK", "SCK period of {}", c - self._sck_rise, p.t_sck_min_ns)
+            self._check("adc_sckl", c)
+            self._check("adc_dsdo", c)
+            self._check("adc_sck", c)
         self._pulses += 1
         if self._pulses > p.bits:
-            raise ProtocolError(f"{p.name} frame violated: SCK pulse {self._pulses} in the read "
-                                f"of the conversion of cycle {self._rise}, needs {p.bits}")
+            self._fail("adc_long_read", pulses=self._pulses, rise=self._rise, bits=p.bits)
         self._sck_rise = c
 
 
@@ -298,56 +305,46 @@ class Ad5791Model(_Timed):
             self._sync_rising(c, ldac_n)
         if pldac and not ldac_n:
             self._ldac_falling(c)
-        if ldac_n and not pldac and self._ldac_fall is not None:
-            self._need("t10", "LDAC low for {}", c - self._ldac_fall, self.part.t10_ldac_low_min_ns)
+        if ldac_n and not pldac:
+            self._check("dac_t10", c)
         if pclr and not clr_n:
             self._dac = self.clearcode
             self._record(c)
 
     def _sdin_changed(self, c: int) -> None:
-        if self._sclk_fall is not None and self._falls and c - self._sclk_fall < \
-                cycles(self.part.t9_data_hold_min_ns, self.clock_hz):
-            self._need("t9", "SDIN changed {} after the SCLK falling edge", c - self._sclk_fall,
-                       self.part.t9_data_hold_min_ns)
+        if self._falls:
+            self._check("dac_t9", c)
         self._sdin_change = c
 
     def _sync_falling(self, c: int) -> None:
-        if self._sync_rise is not None:
-            self._need("t6", "SYNC high for {} between frames", c - self._sync_rise,
-                       self.part.t6_sync_high_min_ns)
+        self._check("dac_t6", c)
         self._in_frame, self._falls, self._word, self._sync_fall = True, 0, 0, c
 
     def _sclk_falling(self, c: int, bit: int) -> None:
         p = self.part
         if self._falls == 0:
-            self._need("t4", "first SCLK falling edge {} after the SYNC falling edge",
-                       c - self._sync_fall, p.t4_sync_setup_min_ns)
+            self._check("dac_t4", c)
         else:
-            self._need("t1", "SCLK cycle of {}", c - self._sclk_fall, p.t1_sclk_cycle_min_ns)
-        if self._sclk_rise is not None:
-            self._need("t2", "SCLK high for {}", c - self._sclk_rise, p.t2_sclk_high_min_ns)
-        self._need("t8", "SDIN stable {} before the SCLK falling edge", c - self._sdin_change,
-                   p.t8_data_setup_min_ns)
+            self._check("dac_t1", c)
+        self._check("dac_t2", c)
+        self._check("dac_t8", c)
         self._falls += 1
         if self._falls > p.frame_bits:
-            raise ProtocolError(f"{p.name} frame violated: SCLK falling edge {self._falls} "
-                                f"while SYNC was low, needs {p.frame_bits}")
+            self._fail("dac_long_frame", falls=self._falls, frame_bits=p.frame_bits)
         self._word = (self._word << 1) | bit
         self._sclk_fall = c
 
     def _sclk_rising(self, c: int) -> None:
-        if self._sclk_fall is not None and self._falls:
-            self._need("t3", "SCLK low for {}", c - self._sclk_fall, self.part.t3_sclk_low_min_ns)
+        if self._falls:
+            self._check("dac_t3", c)
         self._sclk_rise = c
 
     def _sync_rising(self, c: int, ldac_n: int) -> None:
         p = self.part
         if self._falls:
-            self._need("t5", "SYNC rising edge {} after the last SCLK falling edge",
-                       c - self._sclk_fall, p.t5_sync_hold_min_ns)
+            self._check("dac_t5", c)
         if self._falls != p.frame_bits:
-            raise ProtocolError(f"{p.name} frame violated: {self._falls} SCLK falling edges "
-                                f"while SYNC was low, needs {p.frame_bits}")
+            self._fail("dac_short_frame", falls=self._falls, frame_bits=p.frame_bits)
         self._in_frame, self._sync_rise = False, c
         self._falls = 0
         self.frames.append((c, self._word))
@@ -359,9 +356,7 @@ class Ad5791Model(_Timed):
         reg, data = (word >> 20) & 0x7, word & 0xFFFFF
         if reg == Ad5791Register.DAC:
             if self.clamped:
-                raise ProtocolError(f"{self.part.name} control violated: DAC register written "
-                                    f"in cycle {c} while OPGND/DACTRI clamp the output; write "
-                                    f"the control register first")
+                self._fail("dac_clamped_write", cycle=c)
             self.dac_register = data
             if ldac_low:
                 self._load(c)
@@ -381,16 +376,11 @@ class Ad5791Model(_Timed):
     def _ldac_falling(self, c: int) -> None:
         p = self.part
         if self._in_frame:
-            raise ProtocolError(f"{p.name} t11 violated: LDAC falling edge in cycle {c} while "
-                                f"SYNC is low, needs >= {_g(p.t11_sync_to_ldac_min_ns)} ns "
-                                f"after the SYNC rising edge")
-        if self._sync_rise is not None:
-            self._need("t11", "LDAC falling edge {} after the SYNC rising edge",
-                       c - self._sync_rise, p.t11_sync_to_ldac_min_ns)
+            self._fail("dac_ldac_in_frame", cycle=c)
+        self._check("dac_t11", c)
         self._ldac_fall = c
         if self.clamped:
-            raise ProtocolError(f"{p.name} control violated: LDAC falling edge in cycle {c} "
-                                f"while OPGND/DACTRI clamp the output")
+            self._fail("dac_clamped_ldac", cycle=c)
         self._load(c)
 
     def _load(self, c: int) -> None:

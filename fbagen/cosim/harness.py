@@ -139,7 +139,8 @@ def build_harness(verilog: str, top: str, main_cpp: str, *,
                   flags: BuildFlags = BuildFlags(), cache: Path | None = None,
                   timeout: float = 900.0,
                   headers: tuple[str, ...] = SIM_HEADERS,
-                  waivers: str | None = None) -> HarnessBuild:
+                  waivers: str | None = None,
+                  generated: dict[str, str] | None = None) -> HarnessBuild:
     """Build (or find in the cache) the harness ``main_cpp`` around Verilog module ``top``.
 
     The key is the SHA-256 of the Verilog text, the C++ main, the ``sim/``
@@ -148,6 +149,8 @@ def build_harness(verilog: str, top: str, main_cpp: str, *,
     ``sim/`` headers by name (``headers``: which ones are copied in and keyed;
     default :data:`SIM_HEADERS`). ``waivers`` is the Verilator control file
     (default :func:`~fbagen.export.lint.waiver_config`, the global waivers).
+    ``generated`` adds rendered headers (name -> text), copied in and keyed
+    on their content like the ``sim/`` ones.
 
     Raises
     ------
@@ -167,6 +170,7 @@ def build_harness(verilog: str, top: str, main_cpp: str, *,
     sources = {f"{top}.v": verilog, "harness.cpp": main_cpp,
                "waivers.vlt": waiver_config() if waivers is None else waivers}
     sources.update({h: (sim / h).read_text() for h in headers})
+    sources.update(generated or {})
     key = _cache_key(sources, flags, tuple(prefix))
     root = cache if cache is not None else cache_dir()
     final = root / key[:32]

@@ -45,7 +45,8 @@ import jinja2
 from amaranth.hdl import Shape
 
 from ..errors import DesignError
-from ..hdl.parts import AD4003, AD5791, cycles
+from ..hdl.checks import template_context
+from ..hdl.parts import AD4003, AD5791
 from ..hdl.top import TOP_MODULE
 from .bfm import ProtocolError, controller_code, decode_telemetry
 from .check import Vectors
@@ -82,10 +83,6 @@ _VERDICT = re.compile(r"^(PASS|FAIL) samples=(\d+) mismatches=(\d+)$")
 _UART_LAYOUT = Layout((Column("byte", 8, False), Column("start", 32, True)))
 
 
-def _g(x: float) -> str:
-    return f"{x:g}"
-
-
 def top_layout(top) -> Layout:
     """Columns of the vector and results files of ``top``.
 
@@ -102,35 +99,17 @@ def top_layout(top) -> Layout:
                    Column("accel_cycle", _CYCLE_BITS, True)))
 
 
-#: ``(part, symbol, field of the part)`` of every timing the testbench's models check.
-_LIMITS = (
-    ("AD4003", "tCONV", "t_conv_max_ns"), ("AD4003", "tCNVH", "t_cnvh_min_ns"),
-    ("AD4003", "tCYC", "t_cyc_min_ns"), ("AD4003", "tQUIET2", "t_quiet2_min_ns"),
-    ("AD4003", "tEN", "t_en_max_ns"), ("AD4003", "tSCKH", "t_sckh_min_ns"),
-    ("AD4003", "tSCKL", "t_sckl_min_ns"), ("AD4003", "tDSDO", "t_dsdo_max_ns"),
-    ("AD4003", "tSCK", "t_sck_min_ns"),
-    ("AD5791", "t1", "t1_sclk_cycle_min_ns"), ("AD5791", "t2", "t2_sclk_high_min_ns"),
-    ("AD5791", "t3", "t3_sclk_low_min_ns"), ("AD5791", "t4", "t4_sync_setup_min_ns"),
-    ("AD5791", "t5", "t5_sync_hold_min_ns"), ("AD5791", "t6", "t6_sync_high_min_ns"),
-    ("AD5791", "t8", "t8_data_setup_min_ns"), ("AD5791", "t9", "t9_data_hold_min_ns"),
-    ("AD5791", "t10", "t10_ldac_low_min_ns"), ("AD5791", "t11", "t11_sync_to_ldac_min_ns"),
-)
-
-
 def timing_limits(clock_hz: float, adc: AD4003 | None = None,
                   dac: AD5791 | None = None) -> dict:
-    """``{part: {symbol: {param, cycles, ns}}}``: the fewest cycles of each datasheet time.
+    """The testbench's view of the table of checks (:func:`fbagen.hdl.checks.template_context`).
 
-    ``ns`` is the text of the time as :class:`~fbagen.cosim.bfm.ProtocolError` writes it.
+    ``limits`` (``{part: [{field, param, cycles, ns}]}``), ``checks`` and
+    ``formats`` (by key); ``ns`` is the text of a time as
+    :class:`~fbagen.cosim.bfm.ProtocolError` writes it.
     """
-    parts = {"AD4003": adc or AD4003(), "AD5791": dac or AD5791()}
-    out: dict = {name: {} for name in parts}
-    for name, symbol, attr in _LIMITS:
-        t = getattr(parts[name], attr)
-        prefix = "ADC" if name == "AD4003" else "DAC"
-        out[name][symbol] = {"param": f"{prefix}_{symbol.upper()}",
-                             "cycles": cycles(t, clock_hz), "ns": _g(t)}
-    return out
+    ctx = template_context(clock_hz, adc, dac)
+    return {"limits": ctx["limits"], "checks": ctx["check_by_key"],
+            "formats": ctx["format_by_key"]}
 
 
 def _real_literal(x: float) -> str:
@@ -202,7 +181,7 @@ def make_top_bench(top, expected: Vectors, *, clock_hz: float, module: str = TOP
                 "tdata": Shape.cast(top.signature.members["tlm_tdata"].shape).width},
         fields={c.name: layout.field(c.name) for c in layout.columns},
         columns=columns, checked=[c for c in columns if c["name"] != "adc"],
-        adc_part=AD4003().name, dac_part=AD5791().name, limits=timing_limits(clock_hz),
+        adc_part=AD4003().name, dac_part=AD5791().name, **timing_limits(clock_hz),
         uart_divisor=tlm.divisor, uart_bytes=uart_bytes)
     text = top_verilog(top, module) if verilog is None else verilog
     files = {f"{module}.v": text, f"{TOP_TB_MODULE}.v": tb,

@@ -40,7 +40,6 @@ from __future__ import annotations
 
 import tempfile
 import weakref
-from dataclasses import fields
 from pathlib import Path
 
 import numpy as np
@@ -50,6 +49,7 @@ from scipy.linalg import expm
 
 from ..errors import DesignError
 from ..export.lint import waiver_config
+from ..hdl.checks import template_context
 from ..hdl.parts import AD4003, AD5791, cycles
 from .bfm import ProtocolError
 from .env import ClosedLoop, Replay
@@ -57,7 +57,8 @@ from .front import CoreTrace
 from .harness import (SIM_HEADERS, build_harness, read_trace, render_template, run_harness,
                       trace_columns, write_codes_file)
 
-__all__ = ["DUT", "MODULE", "TEMPLATE", "sim_wrapper", "HEADERS", "harness_source", "cycle_matrices",
+__all__ = ["DUT", "MODULE", "TEMPLATE", "sim_wrapper", "HEADERS", "BFM_HEADER", "bfm_header",
+           "harness_source", "cycle_matrices",
            "analog_cycles", "write_cycle_plant_file", "build_top", "run_top"]
 
 #: The Verilog module name of the top, as :func:`fbagen.export.top.top_verilog` emits it.
@@ -68,9 +69,13 @@ MODULE = "fbagen_top_sim"
 #: The harness template in ``hdl_templates/``.
 TEMPLATE = "verilator_top.cpp.j2"
 #: The ``sim/`` headers the top-level harness includes.
-HEADERS = (*SIM_HEADERS, "fbagen_cycle_plant.h", "fbagen_bfm.h")
+HEADERS = (*SIM_HEADERS, "fbagen_cycle_plant.h")
+#: The converter models' header, rendered from the table of checks (:func:`bfm_header`).
+BFM_HEADER = "fbagen_bfm.h"
+#: Its template in ``hdl_templates/``.
+BFM_TEMPLATE = "fbagen_bfm.h.j2"
 
-#: Harness exit codes (``sim/fbagen_bfm.h``) and what they raise.
+#: Harness exit codes (``fbagen_bfm.h``) and what they raise.
 _ERRORS = {3: ProtocolError, 4: RuntimeError, 5: ValueError}
 
 _verilog_cache: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
@@ -121,19 +126,29 @@ def _limit(t_ns: float, clock_hz: float) -> str:
     return f"{{{_cpp_double(t_ns)}, {cycles(t_ns, clock_hz)}}}"
 
 
+def _part_limits(part, clock_hz: float) -> str:
+    """The part's limits, in the order of its ``Limit`` fields in ``fbagen_bfm.h``."""
+    order = template_context(clock_hz)["limits"][type(part).__name__]
+    return ", ".join(_limit(getattr(part, lim["field"]), clock_hz) for lim in order)
+
+
 def _adc_part(part: AD4003, clock_hz: float) -> str:
-    lim = [_limit(getattr(part, f), clock_hz) for f in (
-        "t_conv_max_ns", "t_cyc_min_ns", "t_cnvh_min_ns", "t_sck_min_ns", "t_sckl_min_ns",
-        "t_sckh_min_ns", "t_dsdo_max_ns", "t_en_max_ns", "t_quiet2_min_ns")]
-    return f'{{"{part.name}", {part.bits}, {", ".join(lim)}}}'
+    return f'{{"{part.name}", {part.bits}, {_part_limits(part, clock_hz)}}}'
 
 
 def _dac_part(part: AD5791, clock_hz: float) -> str:
-    names = [f.name for f in fields(part)]
-    order = ("t1_", "t2_", "t3_", "t4_", "t5_", "t6_", "t8_", "t9_", "t10_", "t11_")
-    lim = [_limit(getattr(part, next(n for n in names if n.startswith(p))), clock_hz)
-           for p in order]
-    return f'{{"{part.name}", {part.bits}, {part.frame_bits}, {", ".join(lim)}}}'
+    return f'{{"{part.name}", {part.bits}, {part.frame_bits}, {_part_limits(part, clock_hz)}}}'
+
+
+def bfm_header() -> str:
+    """``fbagen_bfm.h``: the C++ converter and UART models, their checks from the one table.
+
+    Rendered from ``hdl_templates/fbagen_bfm.h.j2`` and :mod:`fbagen.hdl.checks`
+    (the limits' values are given at run time, in the parts' ``Limit`` fields).
+    """
+    ctx = template_context(1e9)
+    return render_template(BFM_TEMPLATE, checks=ctx["checks"], limits=ctx["limits"],
+                           formats=ctx["formats"])
 
 
 def harness_source(top, clock_hz: float, *, direct_eval: bool = True) -> str:
@@ -161,7 +176,8 @@ def build_top(top, clock_hz: float, *, cache: Path | None = None):
     """Build (or find cached) the top-level harness of ``top``; a :class:`HarnessBuild`."""
     text = _verilog(top)
     # The wrapper goes last: the per-line waivers keep the DUT's line numbers.
-    args = dict(cache=cache, headers=HEADERS, waivers=waiver_config(verilog=text))
+    args = dict(cache=cache, headers=HEADERS, waivers=waiver_config(verilog=text),
+                generated={BFM_HEADER: bfm_header()})
     verilog = text + sim_wrapper(top)
     try:
         return build_harness(verilog, MODULE, harness_source(top, clock_hz), **args)
