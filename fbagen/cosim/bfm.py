@@ -17,7 +17,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
-from ..hdl.checks import TIMING_CHECKS, format_message, timing_check
+from ..hdl.checks import EVENTS, TIMING_CHECKS, checks_at, format_message, timing_check
 from ..hdl.parts import (
     AD4003,
     AD5791,
@@ -60,6 +60,12 @@ class _Timed:
         self.cycle = 0          # the cycle the next step() describes
         self._cycles = {c.key: cycles(getattr(part, c.limit), self.clock_hz)
                         for c in TIMING_CHECKS if c.part == type(part).__name__}
+        self._events = {e: checks_at(type(part).__name__, e) for e in EVENTS}
+
+    def _at(self, event: str, c: int) -> None:
+        """Run the timing checks of ``event`` (:data:`~fbagen.hdl.checks.EVENTS`) at cycle ``c``."""
+        for key in self._events.get(event, ()):
+            self._check(key, c)
 
     def _check(self, key: str, c: int) -> None:
         """Run timing check ``key`` (:data:`~fbagen.hdl.checks.TIMING_CHECKS`) at cycle ``c``.
@@ -149,9 +155,9 @@ class Ad4003Model(_Timed):
     def _cnv_rise(self, c: int) -> None:
         p = self.part
         if self._rise is not None:
-            self._check("adc_cyc", c)
+            self._at("cnv_rise", c)
             if self._sck_fall is not None and self._sck_fall > self._rise:
-                self._check("adc_quiet2", c)
+                self._at("cnv_rise_after_read", c)
             self._end_read()
         code = int(self.sample(c))
         lo, hi = -(1 << (p.bits - 1)), (1 << (p.bits - 1)) - 1
@@ -168,8 +174,7 @@ class Ad4003Model(_Timed):
 
     def _cnv_fall(self, c: int) -> None:
         p = self.part
-        self._check("adc_cnvh", c)
-        self._check("adc_conv", c)
+        self._at("cnv_fall", c)
         self._fall, self._reading, self._pulses, self._index = c, True, 0, 0
         self._valid_from = c + cycles(p.t_en_max_ns, self.clock_hz)
 
@@ -178,12 +183,12 @@ class Ad4003Model(_Timed):
         if self._rise is None:
             return                              # no conversion yet: SDO is high impedance
         if self._fall is None:                  # CNV still high: the conversion runs
-            self._check("adc_conv_sck", c)
+            self._at("sck_edge_converting", c)
             return
         if rising:
             self._sck_rising(c)
         else:
-            self._check("adc_sckh", c)
+            self._at("sck_fall", c)
             self._sck_fall = c
             self._index += 1
             self._valid_from = c + cycles(p.t_dsdo_max_ns, self.clock_hz)
@@ -191,11 +196,9 @@ class Ad4003Model(_Timed):
     def _sck_rising(self, c: int) -> None:
         p = self.part
         if self._pulses == 0:
-            self._check("adc_en", c)
+            self._at("sck_rise_first", c)
         else:
-            self._check("adc_sckl", c)
-            self._check("adc_dsdo", c)
-            self._check("adc_sck", c)
+            self._at("sck_rise_next", c)
         self._pulses += 1
         if self._pulses > p.bits:
             self._fail("adc_long_read", pulses=self._pulses, rise=self._rise, bits=p.bits)
@@ -306,28 +309,24 @@ class Ad5791Model(_Timed):
         if pldac and not ldac_n:
             self._ldac_falling(c)
         if ldac_n and not pldac:
-            self._check("dac_t10", c)
+            self._at("ldac_rise", c)
         if pclr and not clr_n:
             self._dac = self.clearcode
             self._record(c)
 
     def _sdin_changed(self, c: int) -> None:
         if self._falls:
-            self._check("dac_t9", c)
+            self._at("sdin_change_in_frame", c)
         self._sdin_change = c
 
     def _sync_falling(self, c: int) -> None:
-        self._check("dac_t6", c)
+        self._at("sync_fall", c)
         self._in_frame, self._falls, self._word, self._sync_fall = True, 0, 0, c
 
     def _sclk_falling(self, c: int, bit: int) -> None:
         p = self.part
-        if self._falls == 0:
-            self._check("dac_t4", c)
-        else:
-            self._check("dac_t1", c)
-        self._check("dac_t2", c)
-        self._check("dac_t8", c)
+        self._at("sclk_fall_first" if self._falls == 0 else "sclk_fall_next", c)
+        self._at("sclk_fall", c)
         self._falls += 1
         if self._falls > p.frame_bits:
             self._fail("dac_long_frame", falls=self._falls, frame_bits=p.frame_bits)
@@ -336,13 +335,13 @@ class Ad5791Model(_Timed):
 
     def _sclk_rising(self, c: int) -> None:
         if self._falls:
-            self._check("dac_t3", c)
+            self._at("sclk_rise_in_frame", c)
         self._sclk_rise = c
 
     def _sync_rising(self, c: int, ldac_n: int) -> None:
         p = self.part
         if self._falls:
-            self._check("dac_t5", c)
+            self._at("sync_rise_in_frame", c)
         if self._falls != p.frame_bits:
             self._fail("dac_short_frame", falls=self._falls, frame_bits=p.frame_bits)
         self._in_frame, self._sync_rise = False, c
@@ -377,7 +376,7 @@ class Ad5791Model(_Timed):
         p = self.part
         if self._in_frame:
             self._fail("dac_ldac_in_frame", cycle=c)
-        self._check("dac_t11", c)
+        self._at("ldac_fall", c)
         self._ldac_fall = c
         if self.clamped:
             self._fail("dac_clamped_ldac", cycle=c)

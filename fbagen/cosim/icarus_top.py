@@ -162,7 +162,8 @@ def make_top_bench(top, expected: Vectors, *, clock_hz: float, module: str = TOP
     if n < 1:
         raise ValueError("expected must have at least one sample")
     layout = top_layout(top)
-    shift = layout.column("dac").width - Shape.cast(top.core.signature.members["dac_data"].shape).width
+    dac_bits = Shape.cast(top.core.signature.members["dac_data"].shape).width
+    shift = layout.column("dac").width - dac_bits        # left-justified in the AD5791's 20
     cols = {"adc": expected.adc, "dac": [int(d) << shift for d in expected.dac],
             "accel": expected.accel,
             "status": status_words(top.core, expected), "dac_cycle": [top.latency] * n,

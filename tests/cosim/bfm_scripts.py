@@ -1,4 +1,4 @@
-"""Short scripted pin sequences that break each converter check once (tests/cosim/test_cosim_bfm_parity.py).
+"""Short scripted pin sequences that break each converter check once (the parity tests).
 
 At 1 GHz one cycle is 1 ns, so every datasheet limit of the table is a few
 cycles and can be missed by one. The AD4003 of the scripts has tDSDO = 5 ns
@@ -9,8 +9,15 @@ could never be the first one seen.
 
 from __future__ import annotations
 
-from fbagen.hdl.parts import AD4003, AD5791, AD5791_INIT_CONTROL, AdcTiming, DacTiming, \
-    Ad5791Register, ad5791_frame
+from fbagen.hdl.parts import (
+    AD4003,
+    AD5791,
+    AD5791_INIT_CONTROL,
+    AdcTiming,
+    Ad5791Register,
+    DacTiming,
+    ad5791_frame,
+)
 
 CLOCK = 1e9
 ADC = AD4003(t_dsdo_max_ns=5.0)

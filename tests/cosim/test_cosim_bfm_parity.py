@@ -129,9 +129,9 @@ def test_each_script_breaks_its_own_check_in_python(py, name):
     elif name in {c.key for c in TIMING_CHECKS}:
         c = timing_check(name)
         head, tail = c.what.split("{}")
+        limit = getattr(ADC if c.part == "AD4003" else DAC, c.limit)
         assert re.fullmatch(rf"{c.part} {c.symbol} violated: {re.escape(head)}[0-9.]+ ns"
-                            rf"{re.escape(tail)}, needs >= {getattr(ADC if c.part == 'AD4003' else DAC, c.limit):g} ns",
-                            msg), msg
+                            rf"{re.escape(tail)}, needs >= {limit:g} ns", msg), msg
     else:
         text = next(f for f in FORMAT_CHECKS if f.key == name).constant(
             ADC if name.startswith("adc") else DAC)
