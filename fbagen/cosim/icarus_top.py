@@ -9,8 +9,10 @@ conversion is taken at the CNV rising edge; SDO as
 :class:`~fbagen.cosim.bfm.Ad4003Model`, with every timing check), the AD5791
 (SPI frames, control register, LDAC; every check of
 :class:`~fbagen.cosim.bfm.Ad5791Model`) and the telemetry UART receiver
-(:class:`~fbagen.cosim.bfm.UartRxModel`). The datasheet times are turned into
-cycles here, with :func:`fbagen.hdl.parts.cycles`, and passed as parameters;
+(:class:`~fbagen.cosim.bfm.UartRxModel`); the converter models are
+``hdl_templates/converter_models.v.j2``, their checks rendered from the table
+of :mod:`fbagen.hdl.checks`. The datasheet times are turned into cycles there,
+with :func:`fbagen.hdl.parts.cycles`, and passed as parameters;
 a violation prints ``PROTOCOL <message>`` with the text of the Python model's
 :class:`~fbagen.cosim.bfm.ProtocolError`, and :func:`run_top_icarus` raises
 that error.
@@ -41,7 +43,6 @@ import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-import jinja2
 from amaranth.hdl import Shape
 
 from ..errors import DesignError
@@ -51,6 +52,7 @@ from ..hdl.top import TOP_MODULE
 from .bfm import ProtocolError, controller_code, decode_telemetry
 from .check import Vectors
 from .front import CoreTrace
+from .harness import render_template
 from .icarus_backend import (
     LINT_ARGS,
     template_columns,
@@ -61,7 +63,6 @@ from .icarus_backend import (
     build_dir,
     failed_run,
     status_words,
-    template_dir,
     trace_of,
 )
 from .vectors import Column, Layout, format_vectors, parse_vectors
@@ -119,10 +120,7 @@ def _real_literal(x: float) -> str:
 
 def render_top_testbench(**variables) -> str:
     """The testbench text; a missing variable raises :class:`jinja2.UndefinedError`."""
-    env = jinja2.Environment(loader=jinja2.FileSystemLoader(template_dir()),
-                             undefined=jinja2.StrictUndefined, keep_trailing_newline=True,
-                             autoescape=False)
-    return env.get_template(TOP_TEMPLATE).render(**variables)
+    return render_template(TOP_TEMPLATE, **variables)
 
 
 @dataclass(frozen=True)

@@ -5,8 +5,9 @@ delegates here. The verified Verilog of the :class:`~fbagen.hdl.top.Top`
 (:func:`fbagen.export.top.top_verilog`) is compiled with a generated C++ main
 (``hdl_templates/verilator_top.cpp.j2``) that steps, every clock cycle and
 exactly as :class:`~fbagen.cosim.amaranth_top.TopRecorder` does, the C++ ports
-of :mod:`fbagen.cosim.bfm` (``sim/fbagen_bfm.h``: AD4003, AD5791, UART
-receiver, same checks and messages) and the truth plant advanced one clock
+of :mod:`fbagen.cosim.bfm` (``fbagen_bfm.h``, rendered from
+``hdl_templates/fbagen_bfm.h.j2`` and the table of checks :mod:`fbagen.hdl.checks`:
+AD4003, AD5791, UART receiver, same checks and messages) and the truth plant advanced one clock
 cycle at a time (``sim/fbagen_cycle_plant.h``), so the plant feels each DAC
 update at the very cycle the AD5791 model reports its LDAC falling edge, plus
 the analog delay rounded to whole cycles. No Python runs per cycle.
