@@ -18,10 +18,14 @@ import sys
 import numpy as np
 import pytest
 
+from fbagen.cosim.bundle import bundle_for
 from fbagen.cosim.front import Backend, cosimulate_top
 from fbagen.errors import DesignError
 from fbagen.export.lint import verilator_command
+from fbagen.export.top import top_verilog
+from fbagen.export.verilog import core_verilog
 from fbagen.hdl.pipeline import build_top, check_widths, interfaces
+from fbagen.hdl.top import TOP_MODULE
 
 
 CI = bool(os.environ.get("CI"))
@@ -109,3 +113,22 @@ def test_generate_board_refuses_them_in_one_line_before_the_work(support, tmp_pa
     assert proc.returncode == 2 and proc.stdout == "", proc.stderr
     assert proc.stderr.splitlines() == [f"fbagen: error: {message}"]
     assert not (tmp_path / "out").exists()
+
+
+@needs_iverilog
+def test_the_shipped_icarus_testbenches_pass_with_a_16_bit_dac(support, tmp_path):
+    """``sim/run_icarus.sh`` of ``generate --board`` (its files, written here) for dac.bits = 16."""
+    cfg, fd = support.hardware_dac_bits(16)
+    top, budget = build_top(cfg, fd)
+    top_text = top_verilog(top)
+    files = bundle_for(cfg)(top, budget, core_verilog(top.core, cfg.hdl.module), top_text)
+    files[f"{cfg.hdl.module}.v"] = core_verilog(top.core, cfg.hdl.module)
+    files[f"{TOP_MODULE}.v"] = top_text
+    for name, text in files.items():
+        (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / name).write_text(text)
+    run = subprocess.run(["sh", str(tmp_path / "sim" / "run_icarus.sh")], capture_output=True,
+                         text=True, timeout=600)
+    assert run.returncode == 0, run.stdout + run.stderr
+    verdicts = [ln for ln in run.stdout.splitlines() if ln.startswith(("PASS", "FAIL"))]
+    assert verdicts == ["PASS samples=1000 mismatches=0", "PASS samples=20 mismatches=0"]
