@@ -373,7 +373,6 @@ class Ad5791Model(_Timed):
                 self._load(c)
 
     def _ldac_falling(self, c: int) -> None:
-        p = self.part
         if self._in_frame:
             self._fail("dac_ldac_in_frame", cycle=c)
         self._at("ldac_fall", c)
