@@ -23,7 +23,8 @@ _PKG = Path(__file__).resolve().parent           # fbagen/
 
 #: Templates written for Jinja's default whitespace (no block trimming): the testbenches
 #: and the C++ harnesses. Every other template trims the newline after a block tag.
-_VERBATIM = frozenset({"vector_tb.v.j2", "top_tb.v.j2", "verilator_core.cpp.j2",
+_VERBATIM = frozenset({"vector_tb.v.j2", "top_tb.v.j2", "converter_models.v.j2",
+                       "bfm_parity_tb.v.j2", "fbagen_bfm.h.j2", "verilator_core.cpp.j2",
                        "verilator_top.cpp.j2"})
 
 

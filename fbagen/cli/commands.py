@@ -31,6 +31,7 @@ from ..export.verilog import generate_core
 from ..fixed.pipeline import budget_scenario, fixed_design
 from ..fixed.summary import compare_summary, quantize_summary
 from ..hdl.hardware import build_hardware
+from ..hdl.pipeline import check_widths
 from ..report.compare import compare_plot
 from ..report.figures import paper_figures
 from ..report.names import ERROR_DEF_ASCII, bandwidth_name
@@ -259,6 +260,7 @@ def cmd_generate(args) -> int:
     check_output_dir(Path(args.output))      # cheap checks first: the output, the board
     if args.board is not None:
         load_board(args.board).check_clock(cfg.hdl.clock_hz)
+    check_widths(cfg)                         # converter widths the parts cannot carry
     t = _progress("quantise")
     fd = _fixed(cfg)
     _done("quantise", t)

@@ -9,8 +9,10 @@ conversion is taken at the CNV rising edge; SDO as
 :class:`~fbagen.cosim.bfm.Ad4003Model`, with every timing check), the AD5791
 (SPI frames, control register, LDAC; every check of
 :class:`~fbagen.cosim.bfm.Ad5791Model`) and the telemetry UART receiver
-(:class:`~fbagen.cosim.bfm.UartRxModel`). The datasheet times are turned into
-cycles here, with :func:`fbagen.hdl.parts.cycles`, and passed as parameters;
+(:class:`~fbagen.cosim.bfm.UartRxModel`); the converter models are
+``hdl_templates/converter_models.v.j2``, their checks rendered from the table
+of :mod:`fbagen.hdl.checks`. The datasheet times are turned into cycles there,
+with :func:`fbagen.hdl.parts.cycles`, and passed as parameters;
 a violation prints ``PROTOCOL <message>`` with the text of the Python model's
 :class:`~fbagen.cosim.bfm.ProtocolError`, and :func:`run_top_icarus` raises
 that error.
@@ -46,10 +48,11 @@ from amaranth.hdl import Shape
 from ...errors import DesignError
 from ...export.lint import lint_sources
 from ...export.top import top_verilog
-from ...hdl.parts import AD4003, AD5791, cycles
+from ...hdl.checks import template_context
+from ...hdl.parts import AD4003, AD5791
 from ...hdl.top import TOP_MODULE
 from ...resources import render
-from ..bfm import ProtocolError, decode_telemetry
+from ..bfm import ProtocolError, controller_code, decode_telemetry
 from ..check import Vectors
 from ..trace import CoreTrace
 from .icarus_core import (
@@ -60,6 +63,7 @@ from .icarus_core import (
     require_tool,
     bittrue_loop,
     build_dir,
+    failed_run,
     status_words,
     trace_of,
 )
@@ -82,54 +86,33 @@ _VERDICT = re.compile(r"^(PASS|FAIL) samples=(\d+) mismatches=(\d+)$")
 _UART_LAYOUT = Layout((Column("byte", 8, False), Column("start", 32, True)))
 
 
-def _g(x: float) -> str:
-    return f"{x:g}"
-
-
 def top_layout(top) -> Layout:
     """Columns of the vector and results files of ``top``.
 
-    ``dac`` is the AD5791's code (20 bits); ``accel_cycle`` is the
+    ``dac`` is the AD5791's code (20 bits: a narrower core's code is left-justified
+    in it, :func:`~fbagen.cosim.bfm.controller_code`); ``accel_cycle`` is the
     ``tlm_tvalid`` cycle after the CNV rising edge.
     """
     w = {name: Shape.cast(sig.shape).width for name, sig in top.core.signature.members.items()}
     return Layout((Column("adc", w["adc_data"], True),
-                   Column("dac", max(AD5791().bits, w["dac_data"]), True),
+                   Column("dac", AD5791().bits, True),
                    Column("accel", w["accel"], True),
                    Column("status", w["status"], False),
                    Column("dac_cycle", _CYCLE_BITS, True),
                    Column("accel_cycle", _CYCLE_BITS, True)))
 
 
-#: ``(part, symbol, field of the part)`` of every timing the testbench's models check.
-_LIMITS = (
-    ("AD4003", "tCONV", "t_conv_max_ns"), ("AD4003", "tCNVH", "t_cnvh_min_ns"),
-    ("AD4003", "tCYC", "t_cyc_min_ns"), ("AD4003", "tQUIET2", "t_quiet2_min_ns"),
-    ("AD4003", "tEN", "t_en_max_ns"), ("AD4003", "tSCKH", "t_sckh_min_ns"),
-    ("AD4003", "tSCKL", "t_sckl_min_ns"), ("AD4003", "tDSDO", "t_dsdo_max_ns"),
-    ("AD4003", "tSCK", "t_sck_min_ns"),
-    ("AD5791", "t1", "t1_sclk_cycle_min_ns"), ("AD5791", "t2", "t2_sclk_high_min_ns"),
-    ("AD5791", "t3", "t3_sclk_low_min_ns"), ("AD5791", "t4", "t4_sync_setup_min_ns"),
-    ("AD5791", "t5", "t5_sync_hold_min_ns"), ("AD5791", "t6", "t6_sync_high_min_ns"),
-    ("AD5791", "t8", "t8_data_setup_min_ns"), ("AD5791", "t9", "t9_data_hold_min_ns"),
-    ("AD5791", "t10", "t10_ldac_low_min_ns"), ("AD5791", "t11", "t11_sync_to_ldac_min_ns"),
-)
-
-
 def timing_limits(clock_hz: float, adc: AD4003 | None = None,
                   dac: AD5791 | None = None) -> dict:
-    """``{part: {symbol: {param, cycles, ns}}}``: the fewest cycles of each datasheet time.
+    """The testbench's view of the table of checks (:func:`fbagen.hdl.checks.template_context`).
 
-    ``ns`` is the text of the time as :class:`~fbagen.cosim.bfm.ProtocolError` writes it.
+    ``limits`` (``{part: [{field, param, cycles, ns}]}``), ``checks`` and
+    ``formats`` (by key); ``ns`` is the text of a time as
+    :class:`~fbagen.cosim.bfm.ProtocolError` writes it.
     """
-    parts = {"AD4003": adc or AD4003(), "AD5791": dac or AD5791()}
-    out: dict = {name: {} for name in parts}
-    for name, symbol, attr in _LIMITS:
-        t = getattr(parts[name], attr)
-        prefix = "ADC" if name == "AD4003" else "DAC"
-        out[name][symbol] = {"param": f"{prefix}_{symbol.upper()}",
-                             "cycles": cycles(t, clock_hz), "ns": _g(t)}
-    return out
+    ctx = template_context(clock_hz, adc, dac)
+    return {"limits": ctx["limits"], "checks": ctx["check_by_key"],
+            "formats": ctx["format_by_key"]}
 
 
 def _real_literal(x: float) -> str:
@@ -178,7 +161,10 @@ def make_top_bench(top, expected: Vectors, *, clock_hz: float, module: str = TOP
     if n < 1:
         raise ValueError("expected must have at least one sample")
     layout = top_layout(top)
-    cols = {"adc": expected.adc, "dac": expected.dac, "accel": expected.accel,
+    dac_bits = Shape.cast(top.core.signature.members["dac_data"].shape).width
+    shift = layout.column("dac").width - dac_bits        # left-justified in the AD5791's 20
+    cols = {"adc": expected.adc, "dac": [int(d) << shift for d in expected.dac],
+            "accel": expected.accel,
             "status": status_words(top.core, expected), "dac_cycle": [top.latency] * n,
             "accel_cycle": [top.telemetry_latency] * n}
     columns = template_columns(layout)
@@ -195,7 +181,7 @@ def make_top_bench(top, expected: Vectors, *, clock_hz: float, module: str = TOP
                 "tdata": Shape.cast(top.signature.members["tlm_tdata"].shape).width},
         fields={c.name: layout.field(c.name) for c in layout.columns},
         columns=columns, checked=[c for c in columns if c["name"] != "adc"],
-        adc_part=AD4003().name, dac_part=AD5791().name, limits=timing_limits(clock_hz),
+        adc_part=AD4003().name, dac_part=AD5791().name, **timing_limits(clock_hz),
         uart_divisor=tlm.divisor, uart_bytes=uart_bytes)
     text = top_verilog(top, module) if verilog is None else verilog
     files = {f"{module}.v": text, f"{TOP_TB_MODULE}.v": tb,
@@ -255,9 +241,6 @@ def simulate_top_bench(bench: TopBench, directory: Path) -> TopRun:
     p = subprocess.run([exe, "-n", "sim.vvp"], cwd=directory, check=False,
                        capture_output=True, text=True, timeout=3600)
     wall = time.perf_counter() - t
-    if p.returncode != 0:
-        lines = (p.stderr + p.stdout).strip().splitlines() or ["(no output)"]
-        raise DesignError(f"vvp failed: {lines[-1]}")
     out = p.stdout.splitlines()
     for ln in out:
         if ln.startswith("PROTOCOL "):
@@ -267,6 +250,9 @@ def simulate_top_bench(bench: TopBench, directory: Path) -> TopRun:
     res = directory / RESULTS_FILE
     lines = res.read_text().splitlines() if res.is_file() else []
     m = _VERDICT.match(lines[-1].strip()) if lines else None
+    if p.returncode != 0 and not failed_run(p.returncode, m):
+        err = (p.stderr + p.stdout).strip().splitlines() or ["(no output)"]
+        raise DesignError(f"vvp failed: {err[-1]}")
     if m is None:
         raise DesignError(f"the testbench ended without a verdict in {RESULTS_FILE}")
     try:
@@ -283,6 +269,19 @@ def simulate_top_bench(bench: TopBench, directory: Path) -> TopRun:
     cyc = re.search(r"cycles=(\d+)", info)
     return TopRun(m.group(1) == "PASS", int(m.group(3)), got, uart, m.group(0), first,
                   p.stdout, wall, int(cyc.group(1)) if cyc else 0)
+
+
+def controller_run(top, run: TopRun) -> TopRun:
+    """``run`` with its DAC column as the core's codes, not the AD5791's (left-justified) ones.
+
+    Raises
+    ------
+    ProtocolError
+        If a code is not left-justified (:func:`~fbagen.cosim.bfm.controller_code`).
+    """
+    bits = Shape.cast(top.core.signature.members["dac_data"].shape).width
+    dac = [controller_code(AD5791(), c, bits, k) for k, c in enumerate(run.got["dac"])]
+    return replace(run, got={**run.got, "dac": dac})
 
 
 def telemetry_check(top, run: TopRun) -> dict:
@@ -343,7 +342,7 @@ def run_top_icarus(top, env, clock_hz: float, *, module: str = TOP_MODULE,
     with build_dir() as d:
         compile_s = compile_top_bench(bench, d)
         run = simulate_top_bench(bench, d)
-    trace = trace_of(top.core, run)
+    trace = trace_of(top.core, controller_run(top, run))
     trace = replace(trace, extra=telemetry_check(top, run))
     timings = {"bittrue": t1 - t0, "emit": t2 - t1, "compile": compile_s, "sim": run.wall_s}
     return trace, run, timings
