@@ -4,7 +4,10 @@ A controller of ``dac.bits = N < 20`` writes its code left-justified in the
 AD5791's 20-bit DAC register (same full scale; one controller LSB is
 ``2 ** (20 - N)`` part LSBs). The HDL, the three backends' DAC models and
 the shipped testbench's vectors must agree: the top level is bit-exact at
-its pins for N = 12, 16, 18 (20 is every other top-level test's design).
+its pins for every N the example design accepts, 6 to 19, in Amaranth and
+Icarus (20 is every other top-level test's design; below 6 bits the overflow
+proof refuses the design), and for N = 6, 12 and 16 in Verilator (a build of
+the top level takes 10-45 s).
 Few samples: what is checked is the code's scaling at the pins, which sample
 0 already shows.
 """
@@ -24,7 +27,8 @@ from fbagen.errors import DesignError
 from fbagen.export.lint import verilator_command
 from fbagen.export.top import top_verilog
 from fbagen.export.verilog import core_verilog
-from fbagen.hdl.pipeline import build_top, check_widths, interfaces
+from fbagen.hdl.pipeline import check_widths, interfaces
+from fbagen.hdl.hardware import build_top
 from fbagen.hdl.top import TOP_MODULE
 
 
@@ -44,25 +48,36 @@ def _bit_exact(support, bits: int, backend: Backend):
     assert res.comparison.mismatches == 0, str(res.comparison.first)
     np.testing.assert_array_equal(got.dac, want.dac)
     np.testing.assert_array_equal(got.accel, want.accel)
-    assert 8 < np.abs(got.dac).max() < 1 << (bits - 1)   # real N-bit codes, not a stuck loop
+    # Real N-bit codes: the loop answers the step, code by code, inside the N-bit range.
+    assert np.all(np.diff(got.dac) > 0) and 4 < got.dac.max() < 1 << (bits - 1)
     return res
 
 
-@pytest.mark.parametrize("bits", [12, 16, 18])
+#: Every DAC width below the AD5791's 20 bits that examples/hardware.toml quantises with.
+WIDTHS = tuple(range(6, 20))
+
+
+@pytest.mark.parametrize("bits", WIDTHS)
 def test_a_narrow_dac_is_bit_exact_at_the_pins_in_amaranth(support, bits):
     _bit_exact(support, bits, Backend.AMARANTH)
 
 
 @needs_iverilog
-@pytest.mark.parametrize("bits", [12, 16, 18])
+@pytest.mark.parametrize("bits", WIDTHS)
 def test_a_narrow_dac_is_bit_exact_at_the_pins_in_icarus(support, bits):
     _bit_exact(support, bits, Backend.ICARUS)
 
 
 @needs_verilator
-def test_a_narrow_dac_is_bit_exact_at_the_pins_in_verilator(support):
-    # One width: a Verilator build of the top takes 10-45 s on this machine.
-    _bit_exact(support, 16, Backend.VERILATOR)
+@pytest.mark.parametrize("bits", [6, 12, 16])
+def test_a_narrow_dac_is_bit_exact_at_the_pins_in_verilator(support, bits):
+    # Three widths: a Verilator build of the top takes 10-45 s on this machine.
+    _bit_exact(support, bits, Backend.VERILATOR)
+
+
+def test_below_six_bits_the_example_is_refused_by_the_overflow_proof(support):
+    with pytest.raises(DesignError, match="overflow not provable"):
+        support.hardware_dac_bits(4)
 
 
 def test_the_same_plant_force_for_every_width(support):
