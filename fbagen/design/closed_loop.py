@@ -18,9 +18,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..config import AdcConfig
 from ..model.truth import TruthPlant, force_in_effect, plant_step
 from .controller import (ControllerDesign, controller_step, initial_controller_state,
-                                 reference_weights)
+                         reference_weights)
 from .observer import ObserverMode
 
 __all__ = ["AdcModel", "DacModel", "Loop", "Engine", "SimResult", "loop_step",
@@ -32,17 +33,33 @@ OUTPUTS = ("X", "dX", "U", "mu1", "F_hat", "y")
 
 @dataclass(frozen=True)
 class AdcModel:
-    """A bipolar ADC on the displacement: ``code = round((X + noise) / lsb)``, clipped."""
+    """The design file's ADC (``[adc]``) as a run sees it: ``code = round((X + noise) / lsb)``,
+    clipped; ``with_noise`` adds the converter's own noise (``adc.noise_rms_lsb``)."""
 
-    bits: int = 18
-    full_scale: float = 200.0
-    noise_rms: float = 0.0
-    quantize: bool = True
+    config: AdcConfig = AdcConfig(quantize=False)
+    with_noise: bool = False
+
+    @property
+    def bits(self) -> int:
+        return self.config.bits
+
+    @property
+    def full_scale(self) -> float:
+        return self.config.full_scale
+
+    @property
+    def quantize(self) -> bool:
+        return self.config.quantize
 
     @property
     def lsb(self) -> float:
         """Displacement per code."""
-        return self.full_scale / 2 ** (self.bits - 1)
+        return self.config.lsb
+
+    @property
+    def noise_rms(self) -> float:
+        """The run's ADC noise, displacement units (0 without ``with_noise``)."""
+        return self.config.noise_rms_lsb * self.lsb if self.with_noise else 0.0
 
     def convert(self, x: np.ndarray) -> np.ndarray:
         """The ADC value in displacement units (the code times the LSB)."""
@@ -82,7 +99,7 @@ class Loop:
 
     design: ControllerDesign
     truth: TruthPlant
-    adc: AdcModel = AdcModel(quantize=False)
+    adc: AdcModel = AdcModel()
     dac: DacModel = DacModel(quantize=False, saturate=False)
 
     @property

@@ -156,10 +156,8 @@ def make_loop(cfg: DesignConfig, design: ControllerDesign, *, quantized: bool = 
     """
     truth = truth_plant(cfg.plant, cfg.delay_s if truth_delay_s is None else truth_delay_s,
                         cfg.t0)
-    lsb = cfg.adc.lsb
-    adc = AdcModel(cfg.adc.bits, cfg.adc.full_scale,
-                   cfg.adc.noise_rms_lsb * lsb if adc_noise else 0.0,
-                   quantize=quantized and cfg.adc.quantize)
+    adc = AdcModel(dataclasses.replace(cfg.adc, quantize=quantized and cfg.adc.quantize),
+                   with_noise=adc_noise)
     dac = DacModel(cfg.dac.bits, cfg.dac.full_scale, quantize=quantized, saturate=True)
     if not quantized:
         design = dataclasses.replace(design, u_limit=np.inf)

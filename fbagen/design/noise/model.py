@@ -215,8 +215,8 @@ def output_noise(loop: Loop, freq_hz: np.ndarray, adc_psd: float, dac_psd: float
 def loop_noise(cfg: DesignConfig, loop: Loop, freq_hz: np.ndarray, *,
                include_dac: bool = True, axis: int = 0) -> OutputNoise:
     """:func:`output_noise` with the converters of ``loop`` (its ADC quantiser and noise)."""
-    adc = AdcConfig(loop.adc.bits, loop.adc.full_scale,
-                    loop.adc.noise_rms / loop.adc.lsb, loop.adc.quantize)
+    adc = loop.adc.config if loop.adc.with_noise else \
+        dataclasses.replace(loop.adc.config, noise_rms_lsb=0.0)
     dac = DacConfig(loop.dac.bits, loop.dac.full_scale)
     return output_noise(loop, freq_hz, adc_noise(adc).psd(cfg.t0),
                         dac_noise(dac).psd(cfg.t0) if include_dac and loop.dac.quantize else 0.0,
