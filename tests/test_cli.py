@@ -290,3 +290,52 @@ def test_quantize_refuses_full_state_design():
     proc = fbagen("quantize", str(PAPER))
     assert_one_error_line(proc, 'observer.mode must be "kalman" or "poles" for a fixed-point '
                                 'controller (the hardware measures only X), not "full_state"')
+
+
+# --------------------------------------------------------------------- cheap checks first
+
+def _blockers(tmp_path: Path) -> dict[str, tuple[Path, str]]:
+    """Output paths that cannot be written, and the one line each must give."""
+    a_file = tmp_path / "a_file"
+    a_file.write_text("")
+    foreign = tmp_path / "mine"
+    foreign.mkdir()
+    (foreign / "notes.txt").write_text("not fbagen's")
+    return {
+        "a file": (a_file, f"output directory {str(a_file)!r} is a file; remove it or "
+                           f"choose another"),
+        "under a file": (a_file / "out", f"output directory {str(a_file / 'out')!r} cannot be "
+                                         f"made: {str(a_file)!r} is a file"),
+        "not fbagen's": (foreign, f"output directory {str(foreign)!r} exists and was not "
+                                  f"written by fbagen (no manifest.json); remove it or choose "
+                                  f"another"),
+    }
+
+
+@pytest.mark.parametrize("case", ["a file", "under a file", "not fbagen's"])
+@pytest.mark.parametrize("command", [("generate", "--core-only", "--no-synth"),
+                                     ("generate", "--board", "arty_a7_35", "--no-synth"),
+                                     ("build", "--no-synth")])
+def test_an_unwritable_output_is_refused_before_any_stage(tmp_path, command, case):
+    # Found after 52-111 s, naming fbagen's scratch directory, before: now before the first
+    # stage (no progress line), naming the directory asked for.
+    out, message = _blockers(tmp_path)[case]
+    before = sorted(p.name for p in tmp_path.iterdir())
+    proc = fbagen(command[0], str(HARDWARE), "-o", str(out), *command[1:])
+    assert_one_error_line(proc, message)
+    assert sorted(p.name for p in tmp_path.iterdir()) == before
+
+
+def test_write_tree_names_the_directory_not_its_scratch_copy(tmp_path, monkeypatch):
+    from fbagen.errors import FbagenError
+    from fbagen.export import atomic
+
+    def full(*a, **k):
+        raise OSError(28, "No space left on device")
+    monkeypatch.setattr(atomic.os, "rename", full)
+    out = tmp_path / "out"
+    with pytest.raises(FbagenError) as exc:
+        atomic.write_tree(out, {"a.txt": "1"})
+    assert str(exc.value) == (f"cannot write output directory {str(out)!r}: No space left on "
+                              f"device")
+    assert list(tmp_path.iterdir()) == []
