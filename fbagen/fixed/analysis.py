@@ -43,6 +43,8 @@ def bandwidth_of(loop: LinearLoop, level_db: float = -10.0) -> float:
     above = np.nonzero(vals >= lin)[0]
     if len(above) == 0:
         return float(grid[-1])
-    i = max(above[0], 1)
+    i = above[0]
+    if i == 0:               # already there at the grid's first frequency (a very slow loop)
+        return float(grid[0])
     f = lambda x: abs(reading_error(loop, np.array([x]))[0]) - lin  # noqa: E731
     return float(scipy.optimize.brentq(f, grid[i - 1], grid[i], xtol=1e-6))

@@ -111,6 +111,10 @@ def _loop(dp, truth, adc_lsb, dac_lsb, quantized=True) -> LinearLoop:
     return LinearLoop(dp, truth, adc_lsb, dac_lsb, quantized)
 
 
+def _radius(loop: LinearLoop) -> float:
+    return float(np.max(np.abs(np.linalg.eigvals(loop.matrices[0]))))
+
+
 def band_power_gains(loop: LinearLoop, band_hz: tuple[float, float], output: str = "u_next",
                      points: int = 96) -> np.ndarray:
     """``2 T0 * integral over the band of |H_i(f)|^2 df`` for every loop input ``i``.
@@ -217,10 +221,20 @@ def quantize_design(design: ControllerDesign, truth: TruthPlant, *, adc_lsb: flo
     adc_var = 1 / 12                 # the ADC quantisation noise alone (codes^2)
     dp0 = build_datapath(real, wl, adc_bits, dac_bits)
     loop0 = _loop(dp0, truth, adc_lsb, dac_lsb)
+    if not _radius(loop0) < 1:
+        # fixed.coef_bits is where the widening starts: too few bits to keep the loop
+        # stable are widened below; the noise gains come from the unquantised loop.
+        loop0 = _loop(dp0, truth, adc_lsb, dac_lsb, quantized=False)
     try:
         gains0 = peak_gains(loop0)
     except ValueError as exc:
-        raise DesignError(f"fixed: {exc}") from None
+        # fixed_design has checked the float loop (fixed.stability): its realisation over
+        # converter codes lost it, e.g. with converter LSBs many decades apart.
+        raise DesignError(
+            f"adc.full_scale: {exc} with unquantised coefficients, over the converter codes "
+            f"(ADC LSB {adc_lsb:.3g}, DAC LSB {dac_lsb:.3g}): overflow cannot be proved; "
+            f"bring adc.full_scale and dac.full_scale to the signal's range (fbagen design "
+            f"shows the float loop)") from None
     if spec.frac_bits is None:
         powers = {"whole band": whole_band_power_gains(loop0, gains0),
                   f"{band_hz[0]:g}-{band_hz[1]:g} Hz": band_power_gains(loop0, band_hz)}
@@ -265,12 +279,19 @@ def _choose_coef_bits(real, wl, truth, adc_lsb, dac_lsb, adc_bits, dac_bits, spe
         w = replace(wl, coef_bits=bits)
         dp = build_datapath(real, w, adc_bits, dac_bits)
         q, e = _loop(dp, truth, adc_lsb, dac_lsb), _loop(dp, truth, adc_lsb, dac_lsb, False)
-        shift = pole_shift(q, e)[0]
-        bw_q, bw_e = bandwidth_of(q), bandwidth_of(e)
-        change = abs(bw_q - bw_e) / bw_e * 100
-        if shift <= spec.pole_tol and change <= spec.bandwidth_tol_pct:
-            return w
+        shift, rho_q, _ = pole_shift(q, e)
+        stable = rho_q < 1
+        if stable:
+            bw_q, bw_e = bandwidth_of(q), bandwidth_of(e)
+            change = abs(bw_q - bw_e) / bw_e * 100
+            if shift <= spec.pole_tol and change <= spec.bandwidth_tol_pct:
+                return w
         if bits >= spec.max_coef_bits:
+            if not stable:
+                raise DesignError(
+                    f"fixed.max_coef_bits: even {bits}-bit coefficients leave the quantised loop "
+                    f"unstable (spectral radius {rho_q:.6g}): overflow cannot be proved; raise "
+                    f"fixed.max_coef_bits")
             raise DesignError(
                 f"fixed.coef_bits: even {bits}-bit coefficients move a dominant closed-loop pole "
                 f"by {shift * 100:.3g}% (fixed.pole_tol = {spec.pole_tol:g}) and the bandwidth by "

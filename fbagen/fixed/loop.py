@@ -82,6 +82,14 @@ def run_fixed_loop(dp: Datapath, truth: TruthPlant, adc_lsb: float, adc_bits: in
         cols["flags"][k], cols["count"][k] = o.status.flags, o.status.count
         if progress is not None and (k + 1) % 10_000 == 0:
             progress(k + 1, n_samp)
-    arr = {k: np.array(v_, dtype=np.int64) for k, v_ in cols.items()}
+    arr = {k: _codes(v_) for k, v_ in cols.items()}
     return FixedRun(arr["adc"], arr["dac"], arr["accel"], arr["flags"], arr["count"], xs,
                     state_names, states, dict(bt.events))
+
+
+def _codes(values: list) -> np.ndarray:
+    """Integer codes as ``int64``, or exact Python ints (``object``) past 64 bits."""
+    try:
+        return np.array(values, dtype=np.int64)
+    except OverflowError:      # e.g. an accel word with many fraction bits
+        return np.array(values, dtype=object)

@@ -16,6 +16,7 @@ from .datapath import NodeRole
 from .design import FixedDesign, FixedSpec, quantize_design
 from .loop import FixedRun, run_fixed_loop
 from .quantize import group_of
+from .stability import check_stable
 
 __all__ = ["fixed_spec", "fixed_design", "run_fixed_scenario", "budget_scenario"]
 
@@ -50,11 +51,13 @@ def fixed_design(cfg: DesignConfig, design: ControllerDesign) -> tuple[FixedDesi
     Raises
     ------
     DesignError
-        If overflow cannot be proved, or the budget cannot be met.
+        If the float loop is unstable (:func:`~fbagen.fixed.stability.check_stable`),
+        overflow cannot be proved, or the budget cannot be met.
     """
     if cfg.plant.n_axes != 1:
         raise DesignError("plant: the fixed-point controller supports one axis per core, "
                           f"not {cfg.plant.n_axes}")
+    check_stable(cfg, design)
     spec = fixed_spec(cfg)
     truth = truth_plant(cfg.plant, cfg.delay_s, cfg.t0)
 

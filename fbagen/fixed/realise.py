@@ -76,11 +76,15 @@ def realise(design: ControllerDesign, adc_lsb: float, dac_lsb: float) -> Realisa
     Raises
     ------
     DesignError
-        For a full-state design: the hardware measures only ``X``.
+        For a full-state design (the hardware measures only ``X``), or a zero gain.
     """
     if design.mode is ObserverMode.FULL_STATE:
         raise DesignError('observer.mode must be "kalman" or "poles" for a fixed-point '
                           'controller (the hardware measures only X), not "full_state"')
+    if not np.any(design.gain):
+        raise DesignError(f"mpc.horizon: the MPC gain is zero, so the loop is open (a horizon "
+                          f"that does not reach past the {design.delay_samples}-sample loop "
+                          f"delay gives it); raise mpc.horizon")
     n, ell, t0 = design.n_axes, design.delay_samples, design.t0
     alpha, buf, integ, inputs = state_names(n, ell)
     na = 3 * n
