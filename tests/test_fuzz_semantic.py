@@ -234,6 +234,11 @@ def test_a_dac_wider_than_the_frame_is_refused(tmp_path):
      "mpc: the closed loop is unstable (spectral radius 1 with full-state feedback against the "
      "ZOH truth plant): overflow cannot be proved; raise mpc.horizon (now 500, the loop delay "
      "is 10 samples) or change mpc.q_state or mpc.r (fbagen design shows the loop)"),
+    # The ramp model's Kalman observer against the DAC's ZOH (hardware.toml's comment: 1.091).
+    ({("model", "hold"): "ramp", ("adc", "full_scale"): 25.0, ("adc", "noise_rms_lsb"): 0.0},
+     'model.hold = "ramp": the observer loop is unstable (spectral radius 1.09069 against the '
+     "ZOH truth plant; with full-state feedback it is 0.92711): the observer predicts a ramping "
+     'U but the DAC holds it, and overflow cannot be proved; set model.hold = "zoh"'),
 ])
 def test_refusals_found_by_the_fuzzer(tmp_path, edits, message):
     assert run_stages(design_file(edits, tmp_path)) == message

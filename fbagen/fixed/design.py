@@ -24,8 +24,8 @@ from .datapath import Datapath, Dot, NodeRole
 from .linear import LinearLoop, LoopInput
 from .qformat import Rounding
 from .quantize import GROUPS, WordLengths, build_datapath, group_of
-from .ranges import (InputBounds, PeakGains, accumulator_bound, fits, int_bits_for,
-                     node_bounds, peak_gains)
+from .ranges import (RHO_MAX, InputBounds, PeakGains, accumulator_bound, fits,
+                     int_bits_for, node_bounds, peak_gains)
 from .realise import Realisation, realise
 
 __all__ = ["FixedSpec", "ProofRow", "FixedDesign", "quantize_design", "noise_ratio_db",
@@ -221,7 +221,7 @@ def quantize_design(design: ControllerDesign, truth: TruthPlant, *, adc_lsb: flo
     adc_var = 1 / 12                 # the ADC quantisation noise alone (codes^2)
     dp0 = build_datapath(real, wl, adc_bits, dac_bits)
     loop0 = _loop(dp0, truth, adc_lsb, dac_lsb)
-    if not _radius(loop0) < 1:
+    if not _radius(loop0) < RHO_MAX:
         # fixed.coef_bits is where the widening starts: too few bits to keep the loop
         # stable are widened below; the noise gains come from the unquantised loop.
         loop0 = _loop(dp0, truth, adc_lsb, dac_lsb, quantized=False)
@@ -280,7 +280,7 @@ def _choose_coef_bits(real, wl, truth, adc_lsb, dac_lsb, adc_bits, dac_bits, spe
         dp = build_datapath(real, w, adc_bits, dac_bits)
         q, e = _loop(dp, truth, adc_lsb, dac_lsb), _loop(dp, truth, adc_lsb, dac_lsb, False)
         shift, rho_q, _ = pole_shift(q, e)
-        stable = rho_q < 1
+        stable = rho_q < RHO_MAX          # else its ranges cannot be bounded
         if stable:
             bw_q, bw_e = bandwidth_of(q), bandwidth_of(e)
             change = abs(bw_q - bw_e) / bw_e * 100
@@ -290,8 +290,8 @@ def _choose_coef_bits(real, wl, truth, adc_lsb, dac_lsb, adc_bits, dac_bits, spe
             if not stable:
                 raise DesignError(
                     f"fixed.max_coef_bits: even {bits}-bit coefficients leave the quantised loop "
-                    f"unstable (spectral radius {rho_q:.6g}): overflow cannot be proved; raise "
-                    f"fixed.max_coef_bits")
+                    f"unbounded (spectral radius {rho_q:.6g}, the proof needs below "
+                    f"{RHO_MAX:.5f}): overflow cannot be proved; raise fixed.max_coef_bits")
             raise DesignError(
                 f"fixed.coef_bits: even {bits}-bit coefficients move a dominant closed-loop pole "
                 f"by {shift * 100:.3g}% (fixed.pole_tol = {spec.pole_tol:g}) and the bandwidth by "

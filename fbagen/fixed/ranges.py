@@ -26,8 +26,8 @@ from .datapath import Datapath, Dot, Integrate, Requant
 from .linear import LinearLoop, LoopInput
 from .qformat import QFormat, Rounding
 
-__all__ = ["InputBounds", "PeakGains", "peak_gains", "node_bounds", "int_bits_for", "fits",
-           "accumulator_bound",
+__all__ = ["InputBounds", "PeakGains", "peak_gains", "RHO_MAX", "PEAK_SAMPLES", "node_bounds",
+           "int_bits_for", "fits", "accumulator_bound",
            "rounding_error_bound", "worst_case_input"]
 
 
@@ -58,13 +58,24 @@ class PeakGains:
     tail: float
 
 
-def peak_gains(loop: LinearLoop, max_samples: int = 200_000, tol: float = 1e-13) -> PeakGains:
+#: The impulse responses are summed over at most this many samples, until the state
+#: has decayed below this fraction of its start.
+PEAK_SAMPLES, PEAK_TOL = 200_000, 1e-13
+#: The largest spectral radius whose impulse response decays within that window
+#: (0.99985): a loop closer to the unit circle cannot be bounded.
+RHO_MAX = PEAK_TOL ** (1 / PEAK_SAMPLES)
+
+
+def peak_gains(loop: LinearLoop, max_samples: int = PEAK_SAMPLES,
+               tol: float = PEAK_TOL) -> PeakGains:
     """Impulse responses of the linear loop until the state has decayed below ``tol``.
 
     Raises
     ------
     ValueError
-        If the loop is not stable (its spectral radius is not below 1).
+        If the loop is not stable (its spectral radius is not below 1), or its
+        impulse response has not decayed within ``max_samples`` (the sums would
+        not bound it).
     """
     a, b, c, d = loop.matrices
     rho = float(np.max(np.abs(np.linalg.eigvals(a))))
@@ -78,6 +89,9 @@ def peak_gains(loop: LinearLoop, max_samples: int = 200_000, tol: float = 1e-13)
         x = a @ x
         if np.abs(x).max() < tol * scale:
             break
+    else:
+        raise ValueError(f"the fixed-point loop's impulse response has not decayed after "
+                         f"{max_samples} samples (spectral radius {rho:.6f})")
     imp = np.array(hs)
     return PeakGains(tuple(loop.node_names), np.abs(imp).sum(0), (imp ** 2).sum(0), imp,
                      float(np.abs(x).max() / scale))

@@ -25,6 +25,7 @@ from ..design.summary import full_state_variant
 from ..design.synthesis import make_loop
 from ..errors import DesignError
 from ..model import Hold
+from .ranges import PEAK_SAMPLES, RHO_MAX
 
 __all__ = ["check_stable"]
 
@@ -36,12 +37,22 @@ def _horizon(cfg: DesignConfig) -> str:
     return '"infinite"' if h is None else str(h)
 
 
+def _unstable(rho: float) -> str:
+    return "unstable" if rho >= 1 else "barely stable"
+
+
+def _need(rho: float) -> str:
+    """What a barely stable loop misses (the peak-gain sums' window)."""
+    return "" if rho >= 1 else (f"; the proof sums the impulse response over "
+                                f"{PEAK_SAMPLES} samples and needs below {RHO_MAX:.5f}")
+
+
 def check_stable(cfg: DesignConfig, design: ControllerDesign) -> None:
     """Raise :class:`DesignError` unless the float loop of ``design`` is stable.
 
-    Both loops are checked against the ZOH truth plant with ideal converters:
-    the full-state loop (the gain alone) and the loop the hardware runs (the
-    gain with its observer).
+    The loop the hardware runs (the gain with its observer) is checked against
+    the ZOH truth plant with ideal converters; if it is unstable, the
+    full-state loop (the gain alone) tells the gain's fault from the observer's.
 
     Raises
     ------
@@ -57,30 +68,28 @@ def check_stable(cfg: DesignConfig, design: ControllerDesign) -> None:
                 f"gain is zero, the loop is open and {_NOT_PROVABLE}; raise mpc.horizon above "
                 f"{ell} (the paper uses 500)")
         raise DesignError(
-            f"mpc.q_state: the MPC gain is zero (mpc.horizon = {_horizon(cfg)}), : the loop "
+            f"mpc.q_state: the MPC gain is zero (mpc.horizon = {_horizon(cfg)}): the loop "
             f"is open and {_NOT_PROVABLE}; weight X or mu1 in mpc.q_state")
+    rho = spectral_radius(make_loop(cfg, design, quantized=False))
+    if rho < RHO_MAX:
+        return                            # the loop the hardware runs can be bounded
     rho_fs = spectral_radius(make_loop(cfg, full_state_variant(design), quantized=False))
-    if not rho_fs < 1:
+    if not rho_fs < RHO_MAX:
         ramp = (' or set model.hold = "zoh" (the ramp model does not match the DAC)'
                 if cfg.hold is Hold.RAMP else "")
         raise DesignError(
-            f"mpc: the closed loop is unstable (spectral radius {rho_fs:.6g} with full-state "
-            f"feedback against the ZOH truth plant): {_NOT_PROVABLE}; raise mpc.horizon (now "
-            f"{_horizon(cfg)}, the loop delay is {ell} samples) or change mpc.q_state or "
-            f"mpc.r{ramp} (fbagen design shows the loop)")
-    if design.mode is ObserverMode.FULL_STATE:
-        return
-    rho = spectral_radius(make_loop(cfg, design, quantized=False))
-    if rho < 1:
-        return
-    where = f"(spectral radius {rho:.6g} against the ZOH truth plant; with full-state " \
-            f"feedback it is {rho_fs:.6g})"
+            f"mpc: the closed loop is {_unstable(rho_fs)} (spectral radius {rho_fs:.6g} with "
+            f"full-state feedback against the ZOH truth plant{_need(rho_fs)}): "
+            f"{_NOT_PROVABLE}; raise mpc.horizon (now {_horizon(cfg)}, the loop delay is {ell} "
+            f"samples) or change mpc.q_state or mpc.r{ramp} (fbagen design shows the loop)")
+    where = f"(spectral radius {rho:.6g} against the ZOH truth plant{_need(rho)}; with " \
+            f"full-state feedback it is {rho_fs:.6g})"
     if cfg.hold is Hold.RAMP:
         raise DesignError(
-            f'model.hold = "ramp": the observer loop is unstable {where}: the observer '
+            f'model.hold = "ramp": the observer loop is {_unstable(rho)} {where}: the observer '
             f"predicts a ramping U but the DAC holds it, and {_NOT_PROVABLE}; set "
             f'model.hold = "zoh"')
     keys = ("observer.poles" if design.mode is ObserverMode.POLES else
             "observer.mu_step_std, observer.velocity_std or observer.measurement_std")
-    raise DesignError(f"observer: the observer loop is unstable {where}: {_NOT_PROVABLE}; "
-                      f"change {keys}")
+    raise DesignError(f"observer: the observer loop is {_unstable(rho)} {where}: "
+                      f"{_NOT_PROVABLE}; change {keys}")
