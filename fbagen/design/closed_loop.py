@@ -61,6 +61,10 @@ class AdcModel:
         """The run's ADC noise, displacement units (0 without ``with_noise``)."""
         return self.config.noise_rms_lsb * self.lsb if self.with_noise else 0.0
 
+    def ideal(self) -> "AdcModel":
+        """The same converter without quantisation (its noise switch kept)."""
+        return dataclasses.replace(self, config=dataclasses.replace(self.config, quantize=False))
+
     def convert(self, x: np.ndarray) -> np.ndarray:
         """The ADC value in displacement units (the code times the LSB)."""
         if not self.quantize:
@@ -116,7 +120,7 @@ class Loop:
         """The same loop with every quantiser and saturation off."""
         return dataclasses.replace(
             self, design=dataclasses.replace(self.design, u_limit=np.inf),
-            adc=dataclasses.replace(self.adc, quantize=False),
+            adc=self.adc.ideal(),
             dac=dataclasses.replace(self.dac, quantize=False, saturate=False))
 
 
