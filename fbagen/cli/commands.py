@@ -382,7 +382,7 @@ def cmd_cosim(args) -> int:
 
 
 def cmd_build(args) -> int:
-    """``fbagen build``: every stage into one directory, with a report (see fbagen/build.py)."""
+    """``fbagen build``: every stage into one directory, with a report (see fbagen/build/)."""
     try:
         backend = Backend(args.backend)
     except ValueError:

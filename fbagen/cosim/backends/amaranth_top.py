@@ -92,7 +92,7 @@ class TopRecorder:
         return sdo
 
     def columns(self) -> dict:
-        """Per-sample columns for :class:`~fbagen.cosim.front.CoreTrace`."""
+        """Per-sample columns for :class:`~fbagen.cosim.trace.CoreTrace`."""
         n, aw, nf = self.n, self._aw, len(self.top.core.flag_names)
         accel = [_signed(w & ((1 << aw) - 1), aw) for w in self.words[:n]]
         status = [w >> aw for w in self.words[:n]]

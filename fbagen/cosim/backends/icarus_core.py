@@ -10,7 +10,7 @@ words the bit-true model expects (DAC code, accel word, status word, and the
 exactly as :class:`~fbagen.cosim.backends.amaranth.AmaranthBackend` does,
 compares word for word, prints the first mismatch and writes what it saw to
 a results file, which :meth:`IcarusBackend.run` turns into the
-:class:`~fbagen.cosim.front.CoreTrace` the front compares again.
+:class:`~fbagen.cosim.trace.CoreTrace` the front compares again.
 
 A testbench cannot call Python, so the environment is run first, in Python,
 with the bit-true model (:class:`fbagen.fixed.bittrue.BitTrue`) as the
@@ -277,7 +277,7 @@ def bittrue_loop(core, env) -> Vectors:
 
 
 def trace_of(core, sim: SimRun) -> CoreTrace:
-    """The :class:`~fbagen.cosim.front.CoreTrace` of a testbench run (``wall_s``: the vvp run)."""
+    """The :class:`~fbagen.cosim.trace.CoreTrace` of a testbench run (``wall_s``: the vvp run)."""
     g = sim.got
     cols = {k: np.asarray(g[k], dtype=np.int64)
             for k in ("adc", "dac", "accel", "dac_cycle", "accel_cycle")}

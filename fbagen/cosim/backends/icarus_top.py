@@ -26,7 +26,7 @@ sample's LDAC falling edge (:attr:`Top.latency` cycles after its CNV rising
 edge) and the AXI4-Stream word's accel and status (``tlm_tvalid``
 :attr:`Top.telemetry_latency` cycles after it). The testbench compares them,
 prints the first mismatch, and writes what it saw to a results file, from
-which the :class:`~fbagen.cosim.front.CoreTrace` is made; the UART bytes it
+which the :class:`~fbagen.cosim.trace.CoreTrace` is made; the UART bytes it
 received are decoded here and checked against the AXI4-Stream words, as
 :class:`~fbagen.cosim.backends.amaranth_top.TopRecorder` does.
 

@@ -6,7 +6,7 @@ cycle exactly as :mod:`~fbagen.cosim.backends.amaranth` does, against the truth
 plant of ``sim/fbagen_plant.h`` (a :class:`~fbagen.cosim.env.ClosedLoop`: its
 matrices, force term and noise are written to a binary file) or against the
 codes of a :class:`~fbagen.cosim.env.Replay`. The harness writes one trace
-line per sample, read back into a :class:`~fbagen.cosim.front.CoreTrace`; the
+line per sample, read back into a :class:`~fbagen.cosim.trace.CoreTrace`; the
 front then compares it with the bit-true model like any backend's.
 
 Builds are cached (:func:`fbagen.cosim.backends.verilator_harness.build_harness`): the first

@@ -112,7 +112,7 @@ def sim_wrapper(top) -> str:
     decl = "\n".join(f"  {d} {r}{n};" for n, d, r in ports)
     conn = ", ".join(f".{n}({n})" for n, _, _ in ports)
     names = ", ".join(n for n, _, _ in ports)
-    return (f"\n// Simulation wrapper (fbagen/cosim/verilator_top.py): {DUT} with rst held high "
+    return (f"\n// Simulation wrapper (fbagen/cosim/backends/verilator_top.py): {DUT} with rst held high "
             f"in the first cycle.\nmodule {MODULE}(clk, {names});\n  input clk;\n{decl}\n"
             f"  reg rst = 1'b1;\n  always @(posedge clk) rst <= 1'b0;\n"
             f"  {DUT} dut(.clk(clk), .rst(rst), {conn});\nendmodule\n")
