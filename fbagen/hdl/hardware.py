@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from ..config import Architecture, DesignConfig
 from ..errors import DesignError
 from .core import ControllerCore
-from .pipeline import DelayBudget, Interfaces, check_delay, interfaces
+from .pipeline import DelayBudget, Interfaces, check_delay, check_widths, interfaces
 from .schedule import schedule
 from .top import Top
 
@@ -71,6 +71,8 @@ def build_hardware(cfg: DesignConfig, fixed_design, *, top: bool = True) -> Hard
     """
     hdl = cfg.hdl
     lanes = hdl.lanes if hdl.architecture is Architecture.SERIAL else 1
+    if top:
+        check_widths(cfg)                      # the parts the top level drives
     io = interfaces(cfg)
     budget = check_delay(cfg, schedule(fixed_design.datapath, hdl.architecture, lanes), io)
     core = ControllerCore.from_design(fixed_design, architecture=hdl.architecture, lanes=lanes)

@@ -58,9 +58,9 @@ def interfaces(cfg: DesignConfig) -> Interfaces:
     ------
     DesignError
         If an SPI clock is above what the part accepts (the key and the limit named), or
-        a converter width does not fit the part (:func:`check_widths`).
+        ``dac.bits`` does not fit the AD5791's frame (:func:`check_widths`).
     """
-    check_widths(cfg)
+    check_widths(cfg, top=False)
     hdl = cfg.hdl
     try:
         adc = AdcTiming.for_clock(AD4003(), hdl.clock_hz, hdl.adc_sck_hz)
@@ -75,8 +75,13 @@ def interfaces(cfg: DesignConfig) -> Interfaces:
                       read_cycles(adc, cfg.adc.bits), write_cycles(dac, cfg.dac.bits))
 
 
-def check_widths(cfg: DesignConfig) -> None:
+def check_widths(cfg: DesignConfig, *, top: bool = True) -> None:
     """Refuse converter widths that the parts of the pipeline cannot carry.
+
+    With ``top = False`` (the core alone, integrated with the user's own
+    converters) only ``dac.bits`` is checked: the delay budget counts the
+    AD5791's frame, which carries at most 20 bits; any ``adc.bits`` is a core's
+    input width (the budget counts an AD4003 read of that many bits).
 
     ``adc.bits`` must be the AD4003's 18: the part always converts and shifts
     out 18 bits, and the read, the delay budget and the ADC noise model are
@@ -90,7 +95,7 @@ def check_widths(cfg: DesignConfig) -> None:
         Naming the key, the part and the allowed width.
     """
     adc, dac = AD4003(), AD5791()
-    if cfg.adc.bits != adc.bits:
+    if top and cfg.adc.bits != adc.bits:
         raise DesignError(f"adc.bits must be {adc.bits} for the {adc.name} that the top level "
                           f"reads, not {cfg.adc.bits}")
     if cfg.dac.bits > dac.bits:

@@ -62,15 +62,16 @@ def test_cosim_bad_lengths_are_one_line(args, message):
 
 
 def test_cosim_runs_a_sine_past_its_duration_with_progress():
-    # sine_500hz lasts 0.02 s (2000 samples); --duration 0.025 runs 2500, bit-exact, and each
-    # stage says what it does on stderr.
+    # sine_500hz lasts 0.02 s (2000 samples); --duration 0.025 runs 2500, bit-exact, and the
+    # co-simulation (the long stage; a Verilator build takes a minute) says so on stderr.
     proc = fbagen("cosim", HARDWARE, "--scenario", "sine_500hz", "--duration", "0.025")
     assert proc.returncode == 0, proc.stderr
     lines = dict(ln.split(": ", 1) for ln in proc.stdout.splitlines())
     assert lines["samples"] == "2500" and lines["bit_exact"] == "True"
     err = proc.stderr.splitlines()
-    assert err[0] == "fbagen: quantise ..." and err[1].startswith("fbagen: quantise: done (")
-    assert "fbagen: co-simulation of the core, 2500 samples, amaranth ..." in err
+    assert err[0] == "fbagen: co-simulation of the core, 2500 samples, amaranth ..."
+    assert err[1].startswith("fbagen: co-simulation of the core, 2500 samples, amaranth: done (")
+    assert len(err) == 2
 
 
 def _needs(tool: str):

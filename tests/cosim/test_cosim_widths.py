@@ -100,13 +100,21 @@ def test_the_same_plant_force_for_every_width(support):
 def test_widths_the_parts_cannot_carry_are_refused(hardware, key, value, message):
     cfg, fd = hardware
     bad = dataclasses.replace(cfg, **{key: dataclasses.replace(getattr(cfg, key), bits=value)})
-    for f in (check_widths, interfaces):
+    checks = [check_widths, lambda c: build_top(c, fd)]
+    if key == "dac":       # the delay budget counts the AD5791 frame, for the core alone too
+        checks += [interfaces, lambda c: check_widths(c, top=False)]
+    for f in checks:
         with pytest.raises(DesignError) as e:
             f(bad)
         assert str(e.value) == message
-    with pytest.raises(DesignError) as e:
-        build_top(bad, fd)
-    assert str(e.value) == message
+
+
+def test_the_core_alone_takes_any_adc_width(hardware):
+    # A core integrates with the user's own converters: a 16-bit ADC is its input width.
+    cfg, fd = hardware
+    narrow = dataclasses.replace(cfg, adc=dataclasses.replace(cfg.adc, bits=16))
+    check_widths(narrow, top=False)
+    assert interfaces(narrow).adc_cycles < interfaces(cfg).adc_cycles
 
 
 @pytest.mark.parametrize("old,new,message", [

@@ -20,6 +20,7 @@ import scipy.signal
 from fbagen.cli import main
 from fbagen.config import AdcConfig, DacConfig, load_config
 from fbagen.design import noise as nz
+from fbagen.design.noise import sweeps as nz_sweep
 from fbagen.design.analysis import bandwidth_hz, frequency_response, noise_response
 from fbagen.design.observer import ObserverMode
 from fbagen.design.synthesis import design_controller, make_loop
@@ -105,7 +106,7 @@ def test_kalman_shortcut_equals_design_controller(hw_cfg, hw_design):
     """The sweep's reuse of the MPC gain gives design_controller's observer gain."""
     pc = nz.point_config(hw_cfg, 1e-3, 50.0)
     ref = design_controller(pc)
-    got = nz._kalman_design(pc, hw_design)
+    got = nz_sweep._kalman_design(pc, hw_design)
     np.testing.assert_allclose(got.observer_gain, ref.observer_gain, rtol=1e-10)
     np.testing.assert_allclose(got.gain, ref.gain, rtol=1e-10)
 
@@ -207,7 +208,7 @@ def test_quantised_bandwidth_matches_analytic(hw_cfg, hw_loop, output):
 def test_quantised_bandwidth_other_point(hw_cfg, hw_design):
     """A slow observer and the paper's +-200 um range: bandwidth 795 Hz, also measured."""
     pc = nz.point_config(hw_cfg, 1e-3, 200.0)
-    loop = make_loop(pc, nz._kalman_design(pc, hw_design), quantized=True)
+    loop = make_loop(pc, nz_sweep._kalman_design(pc, hw_design), quantized=True)
     ana = bandwidth_hz(loop.linear())
     assert 780 < ana < 810
     assert nz.measured_bandwidth_hz(loop, ana) == pytest.approx(ana, rel=0.02)

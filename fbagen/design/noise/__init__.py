@@ -32,8 +32,12 @@ measure the same figures in the quantised event-driven simulation.
 """
 
 from .measure import measured_error_gain, measured_bandwidth_hz, simulated_noise_psd
-from .model import G0_MS2, UG_PER_UNIT, DEFAULT_MU_STEPS_G, DEFAULT_FULL_SCALES_UM, ug_per_unit, default_grid, ConverterNoise, adc_noise, dac_noise, noise_transfer, OutputNoise, output_noise, loop_noise, band_rms_asd, integrated_rms, ErrorSpectrum, measurement_error_spectrum
-from .sweep import NoisePoint, evaluate_point, NoiseSweep, point_config, sweep, ChoiceRule, choose_point
+from .model import (G0_MS2, UG_PER_UNIT, DEFAULT_MU_STEPS_G, DEFAULT_FULL_SCALES_UM, ug_per_unit,
+                    default_grid, ConverterNoise, adc_noise, dac_noise, noise_transfer,
+                    OutputNoise, output_noise, loop_noise, band_rms_asd, integrated_rms,
+                    ErrorSpectrum, measurement_error_spectrum)
+from .sweeps import (NoisePoint, evaluate_point, NoiseSweep, point_config, sweep, ChoiceRule,
+                     choose_point)
 
 __all__ = ["G0_MS2", "UG_PER_UNIT", "ug_per_unit", "ConverterNoise", "adc_noise", "dac_noise",
            "OutputNoise", "output_noise", "noise_transfer", "loop_noise", "band_rms_asd",
