@@ -4,7 +4,8 @@ Every lane is the same three-register pipeline:
 
 1. issue: the operand (a node register, chosen by the cycle counter), the
    coefficient and the alignment shift of the term scheduled in this cycle;
-2. product: ``operand * coefficient`` (a DSP48E1 with its A/B and M registers);
+2. product: ``operand * coefficient`` (DSP48E1 tiles with their A/B and M registers,
+   the operand split as :func:`fbagen.fixed.cost.mul_plan` chooses);
 3. accumulate: ``acc <= (first ? 0 : acc) + (product << shift)``.
 
 The lanes work on one Dot at a time (see :mod:`fbagen.hdl.schedule`). When
@@ -18,8 +19,9 @@ from __future__ import annotations
 
 from amaranth.hdl import Const, Mux, Signal
 
+from ..fixed.cost import mul_plan
 from ..fixed.datapath import Dot
-from . import arith
+from . import arith, dsp
 from .arith import Bounded
 from .schedule import dot_terms
 
@@ -73,7 +75,12 @@ def _lane(ctx, p: int):
     prod = Signal(arith.shape_for(p_lo, p_hi), name=f"lane{p}_prod")
     sh2 = Signal.like(sh, name=f"lane{p}_sh2")
     first2 = Signal(name=f"lane{p}_first2")
-    m.d.sync += [prod.eq(a * b), sh2.eq(sh), first2.eq(first)]
+    # The product split into DSP48E1-sized chunks (fbagen.fixed.cost.mul_plan).
+    a_val, a_width = dsp.as_signed(Bounded(a, a_lo, a_hi))
+    b_val, b_width = dsp.as_signed(Bounded(b, b_lo, b_hi))
+    plan = mul_plan(a_width, max(b_width, 3))
+    m.d.sync += [prod.eq(dsp.chunked_product(a_val, plan, b_val)), sh2.eq(sh),
+                 first2.eq(first)]
 
     s_lo, s_hi = arith.hull(*[(p_lo << k, p_hi << k) for k in shifts])
     shifted = Signal(arith.shape_for(s_lo, s_hi), name=f"lane{p}_shifted")
