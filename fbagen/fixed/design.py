@@ -89,6 +89,9 @@ class FixedDesign:
     spectral_radius: dict
     overflow_proved: bool
     gains: PeakGains = field(repr=False)
+    #: The datapath with one coefficient width everywhere, before
+    #: :mod:`fbagen.fixed.wordopt` narrowed the terms where that saves DSP48E1 tiles.
+    baseline_datapath: Datapath | None = field(default=None, repr=False)
 
 
 def _loop(dp, truth, adc_lsb, dac_lsb, quantized=True) -> LinearLoop:
@@ -184,8 +187,12 @@ def _choose_frac(loop, powers: dict, adc_var, spec) -> dict:
 def quantize_design(design: ControllerDesign, truth: TruthPlant, *, adc_lsb: float,
                     adc_bits: int, adc_noise_lsb: float, dac_lsb: float, dac_bits: int,
                     spec: FixedSpec = FixedSpec(),
-                    band_hz: tuple[float, float] = (1.0, 100.0)) -> FixedDesign:
+                    band_hz: tuple[float, float] = (1.0, 100.0),
+                    term_coef_bits: dict | None = None) -> FixedDesign:
     """Choose word lengths, prove the ranges, and build the :class:`FixedDesign`.
+
+    ``term_coef_bits`` (``{(dst, src): bits}``) overrides the coefficient width
+    of single terms (see :mod:`fbagen.fixed.wordopt`).
 
     Raises
     ------
@@ -196,7 +203,8 @@ def quantize_design(design: ControllerDesign, truth: TruthPlant, *, adc_lsb: flo
     """
     real = realise(design, adc_lsb, dac_lsb)
     wl = WordLengths(frac=dict(spec.frac_bits or {g: 0 for g in GROUPS}),
-                     coef_bits=spec.coef_bits, rounding=spec.rounding)
+                     coef_bits=spec.coef_bits, rounding=spec.rounding,
+                     term_coef_bits=dict(term_coef_bits or {}))
     adc_var = 1 / 12                 # the ADC quantisation noise alone (codes^2)
     dp0 = build_datapath(real, wl, adc_bits, dac_bits)
     loop0 = _loop(dp0, truth, adc_lsb, dac_lsb)
@@ -216,16 +224,17 @@ def quantize_design(design: ControllerDesign, truth: TruthPlant, *, adc_lsb: flo
     bounds = node_bounds(loop1, gains, inputs)
     # The converters' nodes take the converters' widths; the rest get the proved
     # integer bits plus the headroom. An estimate's update shares its format, and
-    # every buffer slot holds any increment.
+    # a buffer slot holds what it records, the applied increment U(k) - U(k-1):
+    # exact and within its format by construction (no saturation, so no headroom).
     fixed_width = {NodeRole.ADC, NodeRole.INTEGRATOR, NodeRole.INTEGRATOR_NEXT, NodeRole.DAC,
                    NodeRole.APPLIED_INCREMENT}
     ib = {n.name: int_bits_for(bounds[n.name], n.fmt.frac_bits) + spec.headroom_bits
           for n in dp1.nodes if n.role not in fixed_width}
     for a in dp1.with_role(NodeRole.ESTIMATE):
         ib[f"{a}_next"] = ib[a]
-    du = dp1.the(NodeRole.INCREMENT)
+    applied = dp1.fmt(dp1.the(NodeRole.APPLIED_INCREMENT)).int_bits
     for b in dp1.with_role(NodeRole.BUFFER):
-        ib[b] = max(ib[b], ib[du])
+        ib[b] = applied
     dp = build_datapath(real, wl, adc_bits, dac_bits, ib)
     loop = _loop(dp, truth, adc_lsb, dac_lsb)
     exact = _loop(dp, truth, adc_lsb, dac_lsb, quantized=False)
