@@ -6,7 +6,7 @@ import json
 
 import numpy as np
 
-__all__ = ["emit", "print_core", "print_top"]
+__all__ = ["emit", "print_core", "print_top", "print_resources"]
 
 
 def emit(obj: dict) -> None:
@@ -44,3 +44,26 @@ def print_top(d: dict) -> None:
     t = d["telemetry"]
     print(f"telemetry: UART {t['baud'] / 1e6:g} Mbaud, {t['frame_bytes']}-byte frame every "
           f"{t['decimation']} samples; AXI4-Stream tdata every sample")
+
+
+def print_resources(q: dict, synth: dict | None = None) -> None:
+    """The cost model of the cores before and after the word-length choice (and Yosys's counts).
+
+    ``synth``: ``{core: Resources}`` from :func:`fbagen.export.estimate.synth_cores`.
+    """
+    rm, fit = q["resource_model"], q["dsp_fit"]
+    tiles = [t["tiles"] for t in fit["tiles"]]
+    print(f"multiplies: {len(tiles)}, {sum(1 for t in tiles if t == 0)} shifts, "
+          f"{sum(1 for t in tiles if t == 1)} one DSP48E1 tile, "
+          f"{sum(1 for t in tiles if t > 1)} more; accumulators {fit['accumulator_bits']}")
+    if rm["narrowed_terms"]:
+        print("coefficients narrowed to save tiles: " + ", ".join(
+            f"{r['node']}.{r['source']} {r['coef_bits']}" for r in rm["narrowed_terms"]))
+    for core in ("parallel", "serial_1"):
+        b, a = rm[core]["before"], rm[core]["after"]
+        line = (f"{core:9s} model: DSP48E1 {b['DSP48E1']} -> {a['DSP48E1']}, "
+                f"LUT {b['LUT']} -> {a['LUT']}, FF {b['FF']} -> {a['FF']}")
+        if synth:
+            r = synth[core]
+            line += f"; yosys synth_xilinx: DSP48E1 {r.dsp48e1}, LUT {r.lut}, FF {r.ff}"
+        print(line)
