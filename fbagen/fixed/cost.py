@@ -94,7 +94,7 @@ class MulPlan:
     tiles : int
         DSP48E1 tiles (Yosys's count for these chunks).
     lut : int
-        Model LUTs: the LUT chunks and the adders that sum the chunks.
+        Model LUTs of the LUT chunks (the chunk sums are in the DSP48E1 post-adders).
     """
 
     data_bits: int
@@ -137,8 +137,9 @@ def mul_plan(data_bits: int, coef_bits: int) -> MulPlan:
                 continue
             tiles = sum(yosys_tiles(c.width + (not c.signed), coef_bits)
                         for c in chunks if c.dsp)
-            lut = sum(coef_bits + c.width for c in chunks if not c.dsp)
-            lut += (len(chunks) - 1) * (data_bits + coef_bits)
+            # The chunk sums go to the DSP48E1 post-adders (the 17-bit shift cascade,
+            # the C port); a LUT chunk is a gated copy of the coefficient per bit.
+            lut = sum(c.width * (coef_bits + 1) for c in chunks if not c.dsp)
             key = (tiles, lut)
             if key < best[0]:
                 best = (key, MulPlan(data_bits, coef_bits, port, chunks, tiles, lut))
@@ -194,12 +195,44 @@ def multiply_table(dp: Datapath, naive: bool = False) -> list[dict]:
     return rows
 
 
-def _dot_lut_ff(op: Dot, dp: Datapath, n_terms: int) -> tuple[int, int]:
-    acc = dp.acc_frac(op) - min((dp.fmt(s).frac_bits for s in op.srcs), default=0)
-    width = max((dp.fmt(s).width for s in op.srcs), default=1) + acc + 2
-    dst = dp.fmt(op.dst).width
-    # the adder tree (n - 1 adders), the rounding adder and the saturation compare
-    return (max(n_terms - 1, 0) + 1) * width + 2 * dst, dst
+def _spans(op: Dot, dp: Datapath) -> list[tuple[int, int]]:
+    """Bit span ``[lo, hi)`` of every aligned product of a Dot (below ``lo`` it is zero)."""
+    acc = dp.acc_frac(op) if op.srcs else 0
+    out = []
+    for src, c, cf in zip(op.srcs, op.coefs, op.coef_fracs):
+        if c:
+            odd, k = odd_part(int(c))
+            lo = acc - dp.fmt(src).frac_bits - cf + k
+            out.append((lo, lo + dp.fmt(src).width + signed_width(odd) - 1))
+    return out
+
+
+def _tree_luts(spans: list[tuple[int, int]]) -> tuple[int, tuple[int, int]]:
+    """LUTs of the pairwise adder tree (one per bit where both operands have bits)."""
+    lut, level = 0, list(spans)
+    while len(level) > 1:
+        nxt = []
+        for i in range(0, len(level) - 1, 2):
+            (a0, a1), (b0, b1) = level[i], level[i + 1]
+            lut += max(a1, b1) - max(a0, b0) + 1
+            nxt.append((min(a0, b0), max(a1, b1) + 1))
+        if len(level) % 2:
+            nxt.append(level[-1])
+        level = nxt
+    return lut, (level[0] if level else (0, 1))
+
+
+def _finish_luts(op: Dot, dp: Datapath, span: tuple[int, int]) -> int:
+    """Rounding adder, tie detection, the base adder and the saturation of one Dot."""
+    dst = dp.fmt(op.dst)
+    drop = (dp.acc_frac(op) if op.srcs else 0) - dst.frac_bits
+    kept = max(span[1] - max(drop, span[0]), 1)
+    return kept + max(drop, 0) // 6 + (dst.width if op.base else 0) + kept // 3 + dst.width
+
+
+def _other_luts(dp: Datapath) -> int:
+    """Integrate, Requant and the status word: a few adders and comparators each."""
+    return sum(3 * dp.fmt(op.dst).width for op in dp.ops if not isinstance(op, Dot)) + 40
 
 
 def parallel_cost(dp: Datapath, naive: bool = False) -> Cost:
@@ -221,12 +254,15 @@ def parallel_cost(dp: Datapath, naive: bool = False) -> Cost:
                 plan = mul_plan(wd, wc)
                 seen[key] = (plan.tiles, plan.lut)
             ff += wd + wc
-        a, f = _dot_lut_ff(op, dp, len(terms))
-        lut, ff = lut + a, ff + f
+        spans = _spans(op, dp)
+        tree, span = _tree_luts(spans)
+        # pipeline registers after every tree level, and the destination register
+        lut += tree + _finish_luts(op, dp, span)
+        ff += tree + dp.fmt(op.dst).width
     tiles = sum(t for t, _ in seen.values())
     lut += sum(x for _, x in seen.values())
     mults = sum(1 for t, _ in seen.values() if t)
-    return Cost(tiles, lut, ff + sum(n.fmt.width for n in dp.nodes), mults)
+    return Cost(tiles, lut + _other_luts(dp), ff + sum(n.fmt.width for n in dp.nodes), mults)
 
 
 def serial_cost(dp: Datapath, lanes: int = 1, naive: bool = False) -> Cost:
@@ -244,8 +280,16 @@ def serial_cost(dp: Datapath, lanes: int = 1, naive: bool = False) -> Cost:
         plan = mul_plan(wd, max(wc, 3))
         tiles, mlut = plan.tiles, plan.lut
     sources = len({t[0] for t in terms})
-    acc = max(_dot_lut_ff(op, dp, 1)[0] for op in dp.ops if isinstance(op, Dot))
-    # operand multiplexer (a LUT6 selects 4 inputs), coefficient ROM, accumulator
-    lut = lanes * (mlut + wd * math.ceil(sources / 4) + wc * 2 + acc)
-    ff = lanes * (2 * wd + 2 * wc + acc) + sum(n.fmt.width for n in dp.nodes)
+    dots = [op for op in dp.ops if isinstance(op, Dot) and _spans(op, dp)]
+    spans = {id(op): _tree_luts(_spans(op, dp))[1] for op in dots}
+    lo = min(sp[0] for sp in spans.values())
+    acc = max(sp[1] for sp in spans.values()) - lo + 1
+    shifts = len({sp_lo for op in dots for sp_lo, _ in _spans(op, dp)})
+    prod = wd + wc
+    finish = sum(_finish_luts(op, dp, spans[id(op)]) for op in dots)
+    # operand multiplexer (a LUT6 selects 4 inputs), coefficient ROM, the shift
+    # multiplexer, the accumulator, and every Dot's own rounding and saturation
+    lut = lanes * (mlut + wd * math.ceil(sources / 4) + wc * 2
+                   + (prod + 20) * math.ceil(shifts / 4) + acc) + finish + _other_luts(dp)
+    ff = lanes * (2 * wd + 2 * wc + prod + acc) + sum(n.fmt.width for n in dp.nodes)
     return Cost(lanes * tiles, lut, ff, lanes)

@@ -23,6 +23,7 @@ from ..design.controller import ControllerDesign
 from ..errors import DesignError
 from ..model.truth import TruthPlant
 from .analysis import bandwidth_of
+from .cost import parallel_cost
 from .datapath import Datapath, Dot, NodeRole
 from .linear import LinearLoop, LoopInput
 from .quantize import GROUPS, WordLengths, build_datapath, group_of
@@ -162,19 +163,26 @@ def pole_shift(quant: LinearLoop, exact: LinearLoop, floor: float = 0.5
     return float(cost[r, c].max()), float(np.abs(p).max()), float(np.abs(q).max())
 
 
-def _choose_frac(loop, powers: dict, adc_var, spec) -> dict:
+def _choose_frac(loop, powers: dict, adc_var, spec, caps: dict | None = None) -> dict | None:
     """Fewest fraction bits per group that meet the noise budget in every band (greedy).
 
     ``powers`` maps a band name to its per-input power gains; each step gives a
     bit to the group that contributes most in the band that fails worst.
+    ``caps`` (``{group: bits}``) holds groups at most that wide; with caps, an
+    unreachable budget returns ``None`` instead of raising.
     """
     frac = {g: 0 for g in GROUPS}
+    caps = caps or {}
     while True:
         ratios = {k: noise_ratio_db(loop, p, frac, adc_var) for k, p in powers.items()}
         band = max(ratios, key=ratios.get)
         if ratios[band] <= spec.noise_ratio_db:
             return frac
-        worst = max(GROUPS, key=lambda g: _rounding_power(loop, powers[band], frac, g))
+        open_ = [g for g in GROUPS if frac[g] < caps.get(g, spec.max_frac_bits)]
+        if caps and not open_:
+            return None
+        worst = max(open_ or GROUPS,
+                    key=lambda g: _rounding_power(loop, powers[band], frac, g))
         if frac[worst] >= spec.max_frac_bits:
             raise DesignError(
                 f"fixed.noise_ratio_db: node group {worst!r} would need more than "
@@ -215,7 +223,8 @@ def quantize_design(design: ControllerDesign, truth: TruthPlant, *, adc_lsb: flo
     if spec.frac_bits is None:
         powers = {"whole band": whole_band_power_gains(loop0, gains0),
                   f"{band_hz[0]:g}-{band_hz[1]:g} Hz": band_power_gains(loop0, band_hz)}
-        wl = replace(wl, frac=_choose_frac(loop0, powers, adc_var, spec))
+        wl = replace(wl, frac=_cheapest_frac(real, wl, loop0, gains0, powers, adc_var, spec,
+                                             adc_bits, dac_bits, adc_noise_lsb))
     wl = _choose_coef_bits(real, wl, truth, adc_lsb, dac_lsb, adc_bits, dac_bits, spec)
     dp1 = build_datapath(real, wl, adc_bits, dac_bits)
     loop1 = _loop(dp1, truth, adc_lsb, dac_lsb)
@@ -248,6 +257,47 @@ def quantize_design(design: ControllerDesign, truth: TruthPlant, *, adc_lsb: flo
     return FixedDesign(design, real, dp, wl, spec, adc_lsb, adc_bits, dac_lsb, dac_bits,
                        bounds, proof, acc, ratio, ratio_band, shift,
                        {"fixed": rho_q, "float": rho_f}, proved, gains)
+
+
+def _cheapest_frac(real, wl, loop0, gains0, powers, adc_var, spec, adc_bits, dac_bits,
+                   adc_noise_lsb) -> dict:
+    """The fraction bits that meet the noise budget at the least cost (DSP tiles, then LUT).
+
+    The greedy choice (:func:`_choose_frac`) takes the fewest bits in total. A
+    group one or two bits narrower, with the others re-chosen to meet the
+    budget again, can bring a word under a DSP48E1 port width (a 26-bit buffer
+    slot to 25 bits) for a few more bits elsewhere, where they cost nothing in
+    tiles. Every such alternative is costed with the parallel core's model
+    (:func:`fbagen.fixed.cost.parallel_cost`) on the integer bits proved for
+    the greedy choice; the cheapest wins, ties to the greedy one.
+    """
+    frac0 = _choose_frac(loop0, powers, adc_var, spec)
+    dp0 = build_datapath(real, replace(wl, frac=frac0), adc_bits, dac_bits)
+    inputs = InputBounds(spec.input_full_scale, 0.5 + spec.adc_noise_sigmas * adc_noise_lsb)
+    bounds = node_bounds(loop0, gains0, inputs)
+    fixed_width = {NodeRole.ADC, NodeRole.INTEGRATOR, NodeRole.INTEGRATOR_NEXT, NodeRole.DAC,
+                   NodeRole.APPLIED_INCREMENT, NodeRole.BUFFER}
+    # integer bits in node units do not depend on the fraction bits (the bounds do not)
+    ib = {n.name: int_bits_for(bounds[n.name], n.fmt.frac_bits) + spec.headroom_bits
+          for n in dp0.nodes if n.role not in fixed_width}
+    for a in dp0.with_role(NodeRole.ESTIMATE):
+        ib[f"{a}_next"] = ib[a]
+    applied = dp0.fmt(dp0.the(NodeRole.APPLIED_INCREMENT)).int_bits
+    ib.update({b: applied for b in dp0.with_role(NodeRole.BUFFER)})
+
+    def price(frac):
+        c = parallel_cost(build_datapath(real, replace(wl, frac=frac), adc_bits, dac_bits, ib))
+        return (c.tiles, c.lut)
+
+    best, best_cost = frac0, price(frac0)
+    for g in GROUPS:
+        for d in (1, 2):
+            if frac0[g] - d < 0:
+                continue
+            alt = _choose_frac(loop0, powers, adc_var, spec, caps={g: frac0[g] - d})
+            if alt is not None and price(alt) < best_cost:
+                best, best_cost = alt, price(alt)
+    return best
 
 
 def _choose_coef_bits(real, wl, truth, adc_lsb, dac_lsb, adc_bits, dac_bits, spec):
