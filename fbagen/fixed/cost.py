@@ -29,7 +29,7 @@ from dataclasses import dataclass
 from .datapath import Datapath, Dot
 
 __all__ = ["PORT_A", "PORT_B", "LUT_CHUNK_BITS", "Chunk", "MulPlan", "signed_width",
-           "odd_part", "yosys_tiles", "mul_plan", "Cost", "parallel_cost", "serial_cost",
+           "odd_part", "yosys_tiles", "mul_plan", "free_coef_bits", "shift_classes", "Cost", "parallel_cost", "serial_cost",
            "multiply_table"]
 
 #: Signed widths of the DSP48E1 multiplier ports (Xilinx UG479, "7 Series DSP48E1 Slice").
@@ -146,6 +146,30 @@ def mul_plan(data_bits: int, coef_bits: int) -> MulPlan:
     return best[1]
 
 
+def free_coef_bits(data_bits: int, coef_bits: int) -> int:
+    """The widest coefficient a ``data_bits x coef_bits`` multiplier takes for no more tiles."""
+    tiles = mul_plan(data_bits, coef_bits).tiles
+    w = coef_bits
+    while w < 2 * PORT_A and mul_plan(data_bits, w + 1).tiles <= tiles:
+        w += 1
+    return w
+
+
+def shift_classes(terms: list[tuple[int, int]]) -> dict[tuple[int, int], int]:
+    """The fewest shifts that serve terms ``(shift, spare)``; ``{term: its class shift}``.
+
+    A term may use any class ``c`` with ``shift - spare <= c <= shift``: its
+    coefficient is pre-shifted by ``shift - c`` bits (exact), which its spare
+    coefficient bits hold. Stabbing the intervals at their right ends, in
+    order of the right end, gives the fewest classes.
+    """
+    points: list[int] = []
+    for s, sp in sorted(set(terms), key=lambda t: (t[0], -t[1])):
+        if not points or points[-1] < s - sp:
+            points.append(s)
+    return {(s, sp): max(p for p in points if s - sp <= p <= s) for s, sp in set(terms)}
+
+
 @dataclass(frozen=True)
 class Cost:
     """Model resources of a core: DSP48E1 tiles, then LUT and FF."""
@@ -205,6 +229,11 @@ def _spans(op: Dot, dp: Datapath) -> list[tuple[int, int]]:
             lo = acc - dp.fmt(src).frac_bits - cf + k
             out.append((lo, lo + dp.fmt(src).width + signed_width(odd) - 1))
     return out
+
+
+def _coef_widths(op: Dot) -> list[int]:
+    """Signed widths of the odd parts of a Dot's non-zero coefficients."""
+    return [signed_width(odd_part(int(c))[0]) for c in op.coefs if c]
 
 
 def _tree_luts(spans: list[tuple[int, int]]) -> tuple[int, tuple[int, int]]:
@@ -284,7 +313,10 @@ def serial_cost(dp: Datapath, lanes: int = 1, naive: bool = False) -> Cost:
     spans = {id(op): _tree_luts(_spans(op, dp))[1] for op in dots}
     lo = min(sp[0] for sp in spans.values())
     acc = max(sp[1] for sp in spans.values()) - lo + 1
-    shifts = len({sp_lo for op in dots for sp_lo, _ in _spans(op, dp)})
+    free = free_coef_bits(wd, max(wc, 3))
+    shifts = len(set(shift_classes([(sp_lo, free - w) for op in dots
+                                    for (sp_lo, _), w in zip(_spans(op, dp), _coef_widths(op))
+                                    ]).values()))
     prod = wd + wc
     finish = sum(_finish_luts(op, dp, spans[id(op)]) for op in dots)
     # operand multiplexer (a LUT6 selects 4 inputs), coefficient ROM, the shift

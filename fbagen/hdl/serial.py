@@ -17,13 +17,15 @@ Registers are sized by the exact interval of every partial sum they can hold.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 from amaranth.hdl import Const, Mux, Signal
 
-from ..fixed.cost import mul_plan
+from ..fixed.cost import free_coef_bits, mul_plan, shift_classes, signed_width
 from ..fixed.datapath import Dot
 from . import arith, dsp
 from .arith import Bounded
-from .schedule import dot_terms
+from .schedule import Term, dot_terms
 
 __all__ = ["build_serial_dots"]
 
@@ -34,10 +36,35 @@ def _term_range(env, term) -> tuple[int, int]:
     return a << term.shift, b << term.shift
 
 
-def _lane(ctx, p: int):
+def _lane_terms(ctx) -> dict:
+    """``{term: lane term}``: the terms with their shifts folded into few classes.
+
+    A term's coefficient may take the bits the lane multiplier holds for free
+    (:func:`~fbagen.fixed.cost.free_coef_bits`); pre-shifting it by ``r`` bits and
+    shifting the product ``r`` bits less is exact, and lets the terms share the
+    classes of :func:`~fbagen.fixed.cost.shift_classes`: a narrower shift
+    multiplexer after the multiplier.
+    """
+    terms = {s.term for s in ctx.sch.slots if s.term is not None}
+    if not terms:
+        return {}
+    wd = max(dsp.as_signed(ctx.env[t.src])[1] for t in terms)
+    wc = max(signed_width(t.coef) for t in terms)
+    free = free_coef_bits(wd, max(wc, 3))
+    key = {t: (t.shift, free - signed_width(t.coef)) for t in terms}
+    cls = shift_classes(list(key.values()))
+    out = {}
+    for t in terms:
+        c = cls[key[t]]
+        out[t] = Term(t.src, t.coef << (t.shift - c), c)
+    return out
+
+
+def _lane(ctx, p: int, lane_terms: dict):
     """Build lane ``p``; return its accumulator."""
     m, env, sch = ctx.m, ctx.env, ctx.sch
-    slots = [s for s in sch.slots if s.lane == p]
+    slots = [s if s.term is None else replace(s, term=lane_terms[s.term])
+             for s in sch.slots if s.lane == p]
     terms = [s.term for s in slots if s.term is not None]
     shifts = sorted({t.shift for t in terms} | {0})
     a_lo, a_hi = arith.hull((0, 0), *[env[t.src] for t in terms])
@@ -105,7 +132,8 @@ def build_serial_dots(ctx, lanes: int) -> None:
             lo, hi = lo + t_lo, hi + t_hi
         sums[k] = (lo, hi)
     with_terms = [k for k, op in dots if dot_terms(op, dp)]
-    accs = [_lane(ctx, p) for p in range(lanes)] if with_terms else []
+    lane_terms = _lane_terms(ctx)
+    accs = [_lane(ctx, p, lane_terms) for p in range(lanes)] if with_terms else []
     if lanes > 1 and with_terms:
         r_lo, r_hi = arith.hull(*[sums[k] for k in with_terms])
         total = Signal(arith.shape_for(r_lo, r_hi), name="lanes_sum")
