@@ -309,8 +309,10 @@ def cmd_generate(args) -> int:
         print_top(d)
     r = d["resources"]
     if r:
+        m = d.get("resource_model") or d.get("core", {}).get("resource_model")
         print(f"xc7 estimate: {r['DSP48E1']} DSP48E1, {r['LUT']} LUT, {r['FF']} FF, "
-              f"{r['CARRY4']} CARRY4")
+              f"{r['CARRY4']} CARRY4" + (f" (the core's cost model: {m['DSP48E1']} DSP48E1, "
+                                         f"{m['LUT']} LUT, {m['FF']} FF)" if m else ""))
     if d["lint"]:
         print(f"verilator lint: clean ({len(d['lint']['waivers'])} waivers, listed in the JSON)")
     return 0
