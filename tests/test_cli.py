@@ -284,6 +284,9 @@ def test_quantize_text_shows_widths_tiles_and_cost():
     assert m and int(m[2]) <= 45 < int(m[1])
     assert re.search(r"^serial_1 +model: DSP48E1 \d+ -> [12],", out, re.M)
     assert "coefficients narrowed to save tiles: du.du_km1 18" in out
+    # the architecture table: every core, exactly one marked as the "auto" choice
+    rows = re.findall(r"^([* ])[p ] (parallel|serial, \d+ lanes?) +\d+ +\d+ +\d+", out, re.M)
+    assert len(rows) == 5 and [r[0] for r in rows].count("*") == 1
 
 
 def test_compare_json_and_plot(tmp_path):

@@ -31,6 +31,8 @@ from ..export.top import generate_board
 from ..export.verilog import generate_core
 from ..fixed.pipeline import budget_scenario, fixed_design
 from ..fixed.summary import compare_summary, quantize_summary
+from ..hdl.choose import (AUTO_MARGIN, AUTO_PART, architecture_table, choose_architecture,
+                          pareto)
 from ..hdl.hardware import build_hardware
 from ..report.compare import compare_plot
 from ..report.figures import paper_figures
@@ -38,7 +40,7 @@ from ..report.names import ERROR_DEF_ASCII, bandwidth_name
 from ..report.plots import scenario_plot
 from ..report.sweep import point_lines, sweep_table, tradeoff_plot
 from ..report.text import compare_text, simulate_text
-from .printing import emit, print_core, print_resources, print_top
+from .printing import emit, print_architectures, print_core, print_resources, print_top
 
 __all__ = ["cmd_design", "cmd_simulate", "cmd_figures", "cmd_noise", "cmd_quantize",
            "cmd_compare", "cmd_generate", "cmd_cosim", "cmd_build"]
@@ -199,6 +201,7 @@ def cmd_quantize(args) -> int:
     fd, err = fixed_design(cfg, design)
     q = quantize_summary(cfg, fd, err)
     synth = _core_synth(cfg, fd) if getattr(args, "synth", False) else None
+    q["architectures"] = _architectures(fd)
     for core, res in (synth or {}).items():
         q["resource_model"][core]["yosys"] = {k: v for k, v in res.as_dict().items()
                                               if k != "cells"}
@@ -214,6 +217,7 @@ def cmd_quantize(args) -> int:
     for r in q["proof"]:
         print(f"{r['node']:12s} {r['bound']:14.2f} {r['fmt']:>10s} {r['margin']:7.3f}  {r['unit']}")
     print_resources(q, synth)
+    print_architectures(q["architectures"], AUTO_PART, AUTO_MARGIN)
     print(f"rounding noise vs ADC quantisation noise at U: {q['noise_ratio_db']:.1f} dB; "
           f"dominant pole shift {q['pole_shift'] * 100:.3f}%; one-step error "
           f"{err.rms_lsb:.3f} DAC LSB RMS, {err.max_lsb:.3f} max")
@@ -228,6 +232,17 @@ def cmd_quantize(args) -> int:
               f"{c['frac_bits']:4d} {c['rel_error']:9.2e} {c['coef_bits']:4d} "
               f"{t['data_bits']:4d} {t['tiles']:5d}")
     return 0
+
+
+def _architectures(fd) -> list[dict]:
+    """Every architecture and lane count with latency, modelled cost, fit and the auto choice."""
+    rows = architecture_table(fd.datapath)
+    best = choose_architecture(fd.datapath) if any(r.fits for r in rows) else None
+    return [{"architecture": r.architecture.value, "lanes": r.lanes, "latency": r.latency,
+             "interval": r.interval, **r.cost.as_dict(), "fits": r.fits, "pareto": p,
+             "chosen": best is not None and (r.architecture, r.lanes) == (best.architecture,
+                                                                          best.lanes)}
+            for r, p in zip(rows, pareto(rows))]
 
 
 def _core_synth(cfg, fd) -> dict:

@@ -6,7 +6,7 @@ import json
 
 import numpy as np
 
-__all__ = ["emit", "print_core", "print_top", "print_resources"]
+__all__ = ["emit", "print_core", "print_top", "print_resources", "print_architectures"]
 
 
 def emit(obj: dict) -> None:
@@ -69,3 +69,17 @@ def print_resources(q: dict, synth: dict | None = None) -> None:
             r = synth[core]
             line += f"; yosys synth_xilinx: DSP48E1 {r.dsp48e1}, LUT {r.lut}, FF {r.ff}"
         print(line)
+
+
+def print_architectures(rows: list[dict], part: str, margin: float) -> None:
+    """The architecture table of :func:`fbagen.hdl.choose.architecture_table` (as dicts)."""
+    print(f"architectures (cost model; fits: at most {margin:.0%} of the {part}'s DSP48E1 and "
+          f"LUT; * the \"auto\" choice, p Pareto-optimal in latency/DSP/LUT/FF):")
+    print(f"   {'core':16s} {'latency':>7s} {'interval':>8s} {'DSP48E1':>7s} {'LUT':>6s} "
+          f"{'FF':>6s}  fits")
+    for r in rows:
+        lanes = f", {r['lanes']} lane{'s' if r['lanes'] > 1 else ''}"
+        name = r["architecture"] + (lanes if r["architecture"] == "serial" else "")
+        mark = ("*" if r["chosen"] else " ") + ("p" if r["pareto"] else " ")
+        print(f"{mark} {name:16s} {r['latency']:7d} {r['interval']:8d} {r['DSP48E1']:7d} "
+              f"{r['LUT']:6d} {r['FF']:6d}  {'yes' if r['fits'] else 'no'}")

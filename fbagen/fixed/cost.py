@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 from .datapath import Datapath, Dot
 
-__all__ = ["PORT_A", "PORT_B", "LUT_CHUNK_BITS", "Chunk", "MulPlan", "signed_width",
+__all__ = ["PORT_A", "PORT_B", "LUT_CHUNK_BITS", "PART_CAPACITY", "Chunk", "MulPlan", "signed_width",
            "odd_part", "yosys_tiles", "mul_plan", "free_coef_bits", "shift_classes", "Cost", "parallel_cost", "serial_cost",
            "multiply_table"]
 
@@ -37,6 +37,17 @@ PORT_A = 25
 PORT_B = 18
 #: A top chunk of at most this many bits is multiplied in LUTs (a 4-way constant mux).
 LUT_CHUNK_BITS = 2
+
+#: Device capacities ``(LUT, FF, DSP48E1)``: Xilinx DS180, "7 Series FPGAs Data Sheet:
+#: Overview", Table 1 (Artix-7); the temperature/voltage grade suffix (``i``, ``l``) does
+#: not change them.
+PART_CAPACITY: dict[str, tuple[int, int, int]] = {
+    "xc7a35t": (20_800, 41_600, 90),
+    "xc7a50t": (32_600, 65_200, 120),
+    "xc7a75t": (47_200, 94_400, 180),
+    "xc7a100t": (63_400, 126_800, 240),
+    "xc7a200t": (134_600, 269_200, 740),
+}
 
 
 def signed_width(v: int) -> int:
