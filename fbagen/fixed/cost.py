@@ -28,8 +28,9 @@ from dataclasses import dataclass
 
 from .datapath import Datapath, Dot
 
-__all__ = ["PORT_A", "PORT_B", "LUT_CHUNK_BITS", "PART_CAPACITY", "Chunk", "MulPlan", "signed_width",
-           "odd_part", "yosys_tiles", "mul_plan", "free_coef_bits", "shift_classes", "Cost", "parallel_cost", "serial_cost",
+__all__ = ["PORT_A", "PORT_B", "LUT_CHUNK_BITS", "PART_CAPACITY", "Chunk", "MulPlan",
+           "signed_width", "odd_part", "yosys_tiles", "mul_plan", "free_coef_bits",
+           "shift_classes", "Cost", "parallel_cost", "serial_cost",
            "multiply_table"]
 
 #: Signed widths of the DSP48E1 multiplier ports (Xilinx UG479, "7 Series DSP48E1 Slice").

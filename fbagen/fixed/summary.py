@@ -23,7 +23,8 @@ from .loop import run_fixed_loop
 from .pipeline import run_fixed_scenario
 from .quantize import build_datapath
 
-__all__ = ["coefficient_table", "dsp_fit", "resource_model", "coefficient_sensitivity", "quantize_summary",
+__all__ = ["coefficient_table", "dsp_fit", "resource_model", "coefficient_sensitivity",
+           "quantize_summary",
            "compare_summary", "one_step_through_loop", "welch_asd", "SPECTRUM_SEGMENT",
            "CompareData"]
 

@@ -2,8 +2,8 @@
 
 Per Dot, in the cycles after its start (see :mod:`fbagen.hdl.schedule`):
 the products ``c_i * src_i`` are registered (a ``+-2**k`` coefficient is a
-shift, no multiplier; a wide product is split
-into DSP48E1-sized chunks by :mod:`fbagen.hdl.dsp`; equal products of two Dots share one multiplier), the
+shift, no multiplier; a wide product is split into DSP48E1-sized chunks by
+:mod:`fbagen.hdl.dsp`; equal products of two Dots share one multiplier), the
 aligned products are summed pairwise with a register after every tree level,
 and the exact sum is rounded, offset by the base and saturated into the
 destination register. The pipeline registers load every cycle; only the

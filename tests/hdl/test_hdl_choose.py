@@ -37,7 +37,8 @@ def test_nothing_fits_is_refused(hardware):
 
 def test_auto_is_resolved_where_the_hardware_is_built(hardware):
     cfg, fd = hardware
-    auto = dataclasses.replace(cfg, hdl=dataclasses.replace(cfg.hdl, architecture=Architecture.AUTO))
+    hdl = dataclasses.replace(cfg.hdl, architecture=Architecture.AUTO)
+    auto = dataclasses.replace(cfg, hdl=hdl)
     arch, lanes = resolve_architecture(auto.hdl, fd.datapath)
     best = choose_architecture(fd.datapath)
     assert (arch, lanes) == (best.architecture, best.lanes)
