@@ -102,7 +102,12 @@ def _narrow_terms(cfg: DesignConfig, fd: FixedDesign, err: OneStepError, truth, 
     fixed_spec_ = dataclasses.replace(spec, frac_bits=dict(wl.frac), coef_bits=wl.coef_bits,
                                       max_coef_bits=wl.coef_bits)
     shock = 10 * spec.input_full_scale
-    recovers = shock_recovery(fd, truth, shock).recovery_time_s is not None
+    baseline: list[bool] = []          # whether the one-width design recovers (run when needed)
+
+    def baseline_recovers() -> bool:
+        if not baseline:
+            baseline.append(shock_recovery(fd, truth, shock).recovery_time_s is not None)
+        return baseline[0]
 
     def evaluate(term_bits: dict):
         try:
@@ -115,7 +120,7 @@ def _narrow_terms(cfg: DesignConfig, fd: FixedDesign, err: OneStepError, truth, 
         err2 = one_step_error(fd2, run_fixed_scenario(cfg, fd2, budget_scenario(cfg)))
         if err2.rms_lsb > spec.rms_error_budget_lsb:
             return None
-        if recovers and shock_recovery(fd2, truth, shock).recovery_time_s is None:
+        if shock_recovery(fd2, truth, shock).recovery_time_s is None and baseline_recovers():
             return None
         return dataclasses.replace(fd2, baseline_datapath=fd.datapath), err2
 
