@@ -52,8 +52,8 @@ def py():
 
 @pytest.fixture(scope="module")
 def cpp(tmp_path_factory):
-    if shutil.which("g++") is None:
-        pytest.skip("g++ is missing")
+    if shutil.which("g++") is None and not os.environ.get("CI"):
+        pytest.skip("g++ is not installed (CI installs it: apt-get install g++)")
     d = tmp_path_factory.mktemp("bfm-cpp")
     (d / BFM_HEADER).write_text(bfm_header())
     (d / "parts.h").write_text(f"const fbagen::Ad4003Part kAdc = {_adc_part(ADC, CLOCK)};\n"
@@ -88,8 +88,8 @@ def _verilog_script() -> list[str]:
 
 @pytest.fixture(scope="module")
 def verilog(tmp_path_factory):
-    if shutil.which("iverilog") is None:
-        pytest.skip("iverilog is not installed")
+    if shutil.which("iverilog") is None and not os.environ.get("CI"):
+        pytest.skip("iverilog is not installed (CI installs it: apt-get install iverilog)")
     d = tmp_path_factory.mktemp("bfm-verilog")
     words = _verilog_script()
     (d / "script.hex").write_text("\n".join(words) + "\n")
