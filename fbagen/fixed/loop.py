@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..model.truth import TruthPlant, plant_step
+from ..model.truth import TruthPlant, drive_terms, plant_step_terms
 from .bittrue import BitTrue
 from .datapath import Datapath
 
@@ -59,12 +59,14 @@ def run_fixed_loop(dp: Datapath, truth: TruthPlant, adc_lsb: float, adc_bits: in
         Called as ``progress(done, total)`` every 10 000 samples.
     """
     n_samp = f0.shape[0]
-    wx = f0 @ truth.psi0.T + f1 @ truth.psi1.T
+    # The plant in a fixed order of float operations (not BLAS), as the batch loop does.
+    wx = np.stack(drive_terms(truth.psi0.tolist(), truth.psi1.tolist(), f0.T, f1.T), 1).tolist()
+    coefs = truth.phi.tolist(), truth.gam_old.tolist(), truth.gam_new.tolist()
+    lt = truth.delay.samples
     v = np.zeros(n_samp) if noise is None else noise[:, 0]
     bt = BitTrue(dp)
-    hist = [np.zeros(1)] * (truth.delay.samples + 1)     # U(k-1), U(k-2), ...
-    past = lambda d: hist[d - 1]  # noqa: E731
-    x = np.zeros(2) if x0 is None else np.asarray(x0, float)
+    hist = [[0.0]] * (lt + 1)     # U(k-1), U(k-2), ...
+    x = [0.0, 0.0] if x0 is None else [float(c) for c in x0]
     cols = {k: [0] * n_samp for k in ("adc", "dac", "accel", "flags", "count")}
     xs = np.zeros(n_samp)
     states = []
@@ -74,9 +76,9 @@ def run_fixed_loop(dp: Datapath, truth: TruthPlant, adc_lsb: float, adc_bits: in
         if record_states:
             states.append(bt.state_tuple())
         o = bt.step(code)
-        u = np.array([o.dac * dac_lsb])
+        u = [o.dac * dac_lsb]
         xs[k] = x[0]
-        x = plant_step(truth, x, past, u, wx[k])
+        x = plant_step_terms(*coefs, x, hist[lt - 1], hist[lt - 2] if lt >= 2 else u, wx[k])
         hist = [u] + hist[:-1]
         cols["adc"][k], cols["dac"][k], cols["accel"][k] = code, o.dac, o.accel
         cols["flags"][k], cols["count"][k] = o.status.flags, o.status.count

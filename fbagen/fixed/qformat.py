@@ -122,11 +122,12 @@ def overflow(code, fmt: QFormat, mode: Overflow):
         The in-range code, and whether it was out of range (elementwise).
     """
     lo, hi = fmt.min_code, fmt.max_code
+    if mode is Overflow.SATURATE and not isinstance(code, (int, np.integer)):
+        clamped = np.minimum(np.maximum(code, lo), hi)   # (np.clip is slower on small arrays)
+        return clamped, clamped != code
     hit = (code < lo) | (code > hi)
     if mode is Overflow.SATURATE:
-        if isinstance(code, (int, np.integer)):
-            return (lo if code < lo else hi if code > hi else code), bool(hit)
-        return np.clip(code, lo, hi), hit
+        return (lo if code < lo else hi if code > hi else code), bool(hit)
     span = 1 << fmt.width
     return ((code - lo) % span) + lo, hit
 

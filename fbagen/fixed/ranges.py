@@ -28,7 +28,7 @@ from .qformat import QFormat, Rounding
 
 __all__ = ["InputBounds", "PeakGains", "peak_gains", "RHO_MAX", "PEAK_SAMPLES", "node_bounds",
            "int_bits_for", "fits", "accumulator_bound",
-           "rounding_error_bound", "worst_case_input"]
+           "rounding_error_bound", "worst_case_input", "format_magnitude"]
 
 
 @dataclass(frozen=True)
@@ -156,3 +156,14 @@ def worst_case_input(gains: PeakGains, node: str, loop: LinearLoop, amplitude: f
 def fits(fmt: QFormat, bound: float) -> bool:
     """Whether a format's range covers ``+-bound``."""
     return bool(fmt.max_code * 2.0 ** -fmt.frac_bits >= bound)
+
+
+def format_magnitude(fmt: QFormat) -> int:
+    """The largest ``|code|`` of a format.
+
+    Every node is brought into its format (saturated, or wrapped) each
+    sample, so this bounds it for any input, beyond ``input_full_scale`` too;
+    the batch engine (:mod:`fbagen.fixed.batch`) bounds its ``int64``
+    intermediates from it.
+    """
+    return max(-fmt.min_code, fmt.max_code)

@@ -17,7 +17,8 @@ from scipy.linalg import expm
 from .discretise import DelaySplit, expm_integral, split_delay
 from .plant import Plant
 
-__all__ = ["TruthPlant", "truth_plant", "sine_input_vector", "plant_step", "force_in_effect"]
+__all__ = ["TruthPlant", "truth_plant", "sine_input_vector", "plant_step", "force_in_effect",
+           "plant_step_terms", "drive_terms"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -78,6 +79,51 @@ def plant_step(truth: TruthPlant, x: np.ndarray, past, u_now: np.ndarray,
     lt = truth.delay.samples
     u_new = past(lt - 1) if lt >= 2 else u_now
     return truth.phi @ x - truth.gam_old @ past(lt) - truth.gam_new @ u_new + wx
+
+
+def plant_step_terms(phi, gam_old, gam_new, x, u_old, u_new, wx) -> list:
+    """``x(k+1)`` component by component, in one fixed order of IEEE operations.
+
+    ``x(k+1)[i] = ((sum_j phi[i][j] x[j] - sum_j gam_old[i][j] u_old[j])
+    - sum_j gam_new[i][j] u_new[j]) + wx[i]``, every sum left to right. Each
+    argument is indexable by component (``phi[i][j]``, ``x[j]``) and each
+    component is a float or a numpy array over a batch of runs, so one run
+    (floats) and a batch (arrays, also with per-run coefficients) round
+    identically: a matrix product through BLAS would not (its kernels fuse
+    multiply-adds, differently per CPU). The bit-true closed loops
+    (:func:`fbagen.fixed.loop.run_fixed_loop` and :mod:`fbagen.fixed.batch`)
+    step the plant with it; otherwise it is :func:`plant_step`.
+    """
+    out = []
+    for i in range(len(phi)):
+        row = phi[i]
+        acc = row[0] * x[0]
+        for j in range(1, len(row)):
+            acc = acc + row[j] * x[j]
+        for j in range(len(gam_old[i])):
+            acc = acc - gam_old[i][j] * u_old[j]
+        for j in range(len(gam_new[i])):
+            acc = acc - gam_new[i][j] * u_new[j]
+        out.append(acc + wx[i])
+    return out
+
+
+def drive_terms(psi0, psi1, f0, f1) -> list:
+    """The acceleration's part of ``x(k+1)``, component by component (see :func:`plant_step_terms`).
+
+    ``wx[i] = sum_j psi0[i][j] f0[j] + sum_j psi1[i][j] f1[j]``, left to right;
+    ``f0[j]``, ``f1[j]`` are the inputs' components (floats or arrays).
+    """
+    out = []
+    for i in range(len(psi0)):
+        a = psi0[i][0] * f0[0]
+        for j in range(1, len(psi0[i])):
+            a = a + psi0[i][j] * f0[j]
+        b = psi1[i][0] * f1[0]
+        for j in range(1, len(psi1[i])):
+            b = b + psi1[i][j] * f1[j]
+        out.append(a + b)
+    return out
 
 
 def force_in_effect(truth: TruthPlant, past) -> np.ndarray:

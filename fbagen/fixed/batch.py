@@ -1,0 +1,531 @@
+"""The batch bit-true engine: the datapath on numpy ``int64`` arrays, many runs at once.
+
+Every node holds one code per run (a leading batch axis). The operations are
+the :class:`~fbagen.fixed.datapath.Datapath`'s, executed with the same
+:func:`~fbagen.fixed.qformat.shift_round` and
+:func:`~fbagen.fixed.qformat.overflow` as the integer interpreter
+(:class:`~fbagen.fixed.bittrue.BitTrue`), so each run is bit-identical to it:
+the same words, sticky flags and saturating counter.
+
+``int64`` is exact only while no intermediate leaves it. Before running, the
+engine bounds every product, sum and shifted value of every operation from
+the formats (:func:`~fbagen.fixed.ranges.format_magnitude`): every node is
+brought into its format (saturated or wrapped) each sample, so these bounds
+hold for any input, over-range shocks included. If one reaches ``2**63`` the
+engine refuses with :class:`BatchRefused`, naming the node and the width it
+needs; the caller runs the interpreter instead. It also refuses an operation
+type it has no kernel for.
+
+Adding an operation type is one function registered with :func:`kernel`:
+given the op and a :class:`Compiler`, it declares the bounds of its
+intermediates (:meth:`Compiler.need`) and returns the sample function.
+
+:func:`run_batch_loop` closes the loop with the truth plant vectorised over
+the batch (one plant for all runs, or one per run), exactly as
+:func:`~fbagen.fixed.loop.run_fixed_loop` does for one.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, Sequence
+
+import numpy as np
+
+from ..model.truth import TruthPlant, drive_terms, plant_step_terms
+from .bittrue import COUNTER_BITS
+from .datapath import Datapath, Dot, Integrate, Requant
+from .qformat import Overflow, overflow, shift_round
+from .ranges import format_magnitude
+
+__all__ = ["BatchRefused", "Compiler", "kernel", "compile_datapath", "BatchBitTrue", "BatchCodes", "BatchRun",
+           "run_batch", "run_batch_loop", "INT64_LIMIT"]
+
+#: Every intermediate must stay below this magnitude (``int64`` holds ``-2**63 .. 2**63 - 1``).
+INT64_LIMIT = 1 << 63
+
+#: A compiled operation: reads and writes the rows of ``env`` (``int64``,
+#: ``(nodes, batch)``, one row per node slot); returns the out-of-range mask,
+#: or ``None`` if the operation cannot hit a range.
+SampleFn = Callable[[list], "np.ndarray | None"]
+
+
+class BatchRefused(ValueError):
+    """The batch engine cannot run this datapath exactly; run the interpreter.
+
+    Attributes
+    ----------
+    node : str
+        The destination of the operation refused.
+    width : int or None
+        The signed width its widest intermediate needs (``None`` for an
+        operation type without a kernel).
+    op_type : str
+        The operation's type name.
+    """
+
+    def __init__(self, message: str, *, node: str, width: int | None, op_type: str):
+        super().__init__(message)
+        self.node, self.width, self.op_type = node, width, op_type
+
+
+_KERNELS: dict[type, Callable] = {}
+
+
+def kernel(op_type: type):
+    """Register ``fn(op, compiler) -> SampleFn`` as the batch kernel of ``op_type``."""
+    def register(fn):
+        _KERNELS[op_type] = fn
+        return fn
+    return register
+
+
+class Compiler:
+    """What a kernel needs from the datapath: slots, bounds, and the width check.
+
+    Parameters
+    ----------
+    dp : Datapath
+    magnitudes : dict
+        ``{node: largest |code|}`` for nodes that can leave their format (the
+        inputs, states fed from a wider node); every other node is bounded by
+        its format (:func:`~fbagen.fixed.ranges.format_magnitude`).
+    """
+
+    def __init__(self, dp: Datapath, magnitudes: dict[str, int]):
+        self.dp = dp
+        self.slots = {n.name: i for i, n in enumerate(dp.nodes)}
+        self.magnitudes = dict(magnitudes)
+        self._op: object = None
+        #: ``{node: signed width of its widest intermediate}``, filled as ops compile.
+        self.widths: dict[str, int] = {}
+
+    def slot(self, name: str) -> int:
+        """The index of node ``name`` in the environment."""
+        return self.slots[name]
+
+    def magnitude(self, name: str) -> int:
+        """The largest ``|code|`` node ``name`` can carry."""
+        return self.magnitudes.get(name, format_magnitude(self.dp.fmt(name)))
+
+    def produces(self, name: str, bound: int) -> None:
+        """Declare a node the current op writes without bringing it into its format.
+
+        (Every op's ``dst`` is assumed to be brought into its format.)
+        """
+        self.need(bound)
+        self.magnitudes[name] = max(self.magnitude(name), bound)
+
+    def need(self, bound: int) -> None:
+        """Declare that an intermediate of the current op reaches ``|value| <= bound``.
+
+        Raises
+        ------
+        BatchRefused
+            If ``bound`` does not fit ``int64``.
+        """
+        op = self._op
+        width = int(bound).bit_length() + 1
+        self.widths[op.dst] = max(self.widths.get(op.dst, 0), width)
+        if bound >= INT64_LIMIT:
+            raise BatchRefused(
+                f"batch engine: node {op.dst!r} needs a {width}-bit intermediate, beyond "
+                f"int64 (64 bits); run the interpreter (fbagen.fixed.bittrue)",
+                node=op.dst, width=width, op_type=type(op).__name__)
+
+    def compile(self, op) -> SampleFn:
+        """The sample function of one operation (its kernel, after the width check)."""
+        fn = _KERNELS.get(type(op))
+        if fn is None:
+            raise BatchRefused(
+                f"batch engine: no kernel for operation type {type(op).__name__!r} "
+                f"(node {getattr(op, 'dst', '?')!r}); run the interpreter (fbagen.fixed.bittrue)",
+                node=getattr(op, "dst", "?"), width=None, op_type=type(op).__name__)
+        self._op = op
+        return fn(op, self)
+
+
+#: Passes over the op list to bound the states (each pass feeds the updates back).
+_BOUND_PASSES = 8
+
+
+def compile_datapath(dp: Datapath, input_magnitude: int) -> tuple[list, Compiler]:
+    """Compile every op, with node bounds closed over the state updates.
+
+    A state takes its update source's code each sample, so its bound is the
+    larger of its format's and its source's; the op list is compiled again
+    until no bound grows (two passes when every update source fits its state,
+    as :func:`~fbagen.fixed.quantize.build_datapath` builds them).
+
+    Raises
+    ------
+    BatchRefused
+        An intermediate beyond ``int64``, an op type without a kernel, or a
+        state whose bound still grows after the passes.
+    """
+    mags = {n: max(format_magnitude(dp.fmt(n)), input_magnitude) for n in dp.inputs}
+    for _ in range(_BOUND_PASSES):
+        cx = Compiler(dp, mags)
+        prog = [cx.compile(op) for op in dp.ops]
+        new = dict(cx.magnitudes)
+        for state, src in dp.updates:
+            new[state] = max(cx.magnitude(state), cx.magnitude(src))
+        if new == mags:
+            return prog, cx
+        grown = next(n for n in new if new[n] != mags.get(n))
+        mags = new
+    raise BatchRefused(f"batch engine: node {grown!r} has no static bound (a state update "
+                       f"feeds back and grows it); run the interpreter (fbagen.fixed.bittrue)",
+                       node=grown, width=None, op_type="update")
+
+
+def _overflow_bound(cx: Compiler, bound: int, dst: str, mode: Overflow) -> None:
+    """Declare what :func:`overflow` computes on a value bounded by ``bound``."""
+    if mode is Overflow.WRAP:
+        fmt = cx.dp.fmt(dst)
+        cx.need(bound + format_magnitude(fmt))          # code - lo
+        cx.need(1 << fmt.width)                         # the modulus
+    cx.need(bound)
+
+
+def _shift_bound(bound: int, shift: int) -> int:
+    """A bound on :func:`shift_round` of a value bounded by ``bound`` (and on its sum)."""
+    return bound << -shift if shift <= 0 else bound + (1 << (shift - 1))
+
+
+@kernel(Dot)
+def _dot(op: Dot, cx: Compiler) -> SampleFn:
+    dp = cx.dp
+    acc_frac = dp.acc_frac(op)
+    slots = [cx.slot(s) for s in op.srcs]
+    first, last = min(slots), max(slots) + 1
+    coefs = [0] * (last - first)          # over the slots first..last-1 (0 for the others)
+    total = 0
+    for i, s, c, cf in zip(slots, op.srcs, op.coefs, op.coef_fracs):
+        c <<= acc_frac - dp.fmt(s).frac_bits - cf         # the exact alignment
+        coefs[i - first] += c
+        cx.need(abs(coefs[i - first]))
+        total += abs(c) * cx.magnitude(s)                 # bounds every partial sum
+    cx.need(total)
+    dst = dp.fmt(op.dst)
+    shift = acc_frac - dst.frac_bits
+    r = _shift_bound(total, shift)
+    cx.need(r)
+    r = (r >> max(shift, 0)) + 1
+    base = None if op.base is None else cx.slot(op.base)
+    if base is not None:
+        r += cx.magnitude(op.base)
+    _overflow_bound(cx, r, op.dst, op.overflow)
+    d, rnd, mode = cx.slot(op.dst), op.rounding, op.overflow
+    cvec = np.array(coefs, dtype=np.int64)
+
+    def run(env):
+        r = shift_round(cvec @ env[first:last], shift, rnd)     # an exact int64 sum
+        if base is not None:
+            r = r + env[base]
+        env[d], hit = overflow(r, dst, mode)
+        return hit
+    return run
+
+
+@kernel(Integrate)
+def _integrate(op: Integrate, cx: Compiler) -> SampleFn:
+    fmt = cx.dp.fmt(op.dst)
+    _overflow_bound(cx, cx.magnitude(op.state) + cx.magnitude(op.src), op.dst, Overflow.SATURATE)
+    cx.produces(op.delta, format_magnitude(fmt) + cx.magnitude(op.state))
+    d, st, src, delta = cx.slot(op.dst), cx.slot(op.state), cx.slot(op.src), cx.slot(op.delta)
+
+    def run(env):
+        env[d], hit = overflow(env[st] + env[src], fmt, Overflow.SATURATE)
+        env[delta] = env[d] - env[st]
+        return hit
+    return run
+
+
+@kernel(Requant)
+def _requant(op: Requant, cx: Compiler) -> SampleFn:
+    dp = cx.dp
+    dst = dp.fmt(op.dst)
+    shift = dp.fmt(op.src).frac_bits - dst.frac_bits
+    r = _shift_bound(cx.magnitude(op.src), shift)
+    cx.need(r)
+    _overflow_bound(cx, r, op.dst, op.overflow)
+    d, src, rnd, mode = cx.slot(op.dst), cx.slot(op.src), op.rounding, op.overflow
+
+    def run(env):
+        env[d], hit = overflow(shift_round(env[src], shift, rnd), dst, mode)
+        return hit
+    return run
+
+
+class BatchBitTrue:
+    """A batch of bit-true controllers, one per run, stepped together.
+
+    Parameters
+    ----------
+    datapath : Datapath
+    batch : int
+        Number of runs.
+    input_magnitude : int, optional
+        The largest ``|code|`` the input will carry (default: the input
+        node's format).
+
+    Raises
+    ------
+    BatchRefused
+        If an intermediate can leave ``int64`` or an op type has no kernel.
+    """
+
+    def __init__(self, datapath: Datapath, batch: int, *, input_magnitude: int | None = None):
+        if isinstance(batch, bool) or not isinstance(batch, (int, np.integer)) or batch < 1:
+            raise ValueError(f"batch must be a positive integer, not {batch!r}")
+        dp = datapath
+        if len(dp.ops) > 62:
+            raise BatchRefused(f"batch engine: {len(dp.ops)} status flags do not fit an int64 "
+                               f"word (at most 62); run the interpreter (fbagen.fixed.bittrue)",
+                               node=dp.ops[-1].dst, width=len(dp.ops), op_type="status")
+        self.dp, self.batch = dp, int(batch)
+        self._prog, cx = compile_datapath(dp, int(input_magnitude or 0))
+        #: ``{node: signed width of the widest intermediate of its operation}`` (all <= 64).
+        self.widths = dict(cx.widths)
+        self._flag_names = dp.saturating_ops()
+        self._inputs = [cx.slot(n) for n in dp.inputs]
+        self._state_slots = [cx.slot(n.name) for n in dp.states()]
+        self._update_dst = [cx.slot(s) for s, _ in dp.updates]
+        self._update_src = [cx.slot(src) for _, src in dp.updates]
+        self._dac = cx.slot(dp.output("dac"))
+        self._accel = cx.slot(dp.output("accel"))
+        self._n_nodes = len(dp.nodes)
+        self._flag_bits = np.array([1 << k for k in range(len(self._prog))], dtype=np.int64)
+        self.reset()
+
+    def reset(self) -> None:
+        """Every state to zero, status cleared, in every run."""
+        self.env = np.zeros((self._n_nodes, self.batch), dtype=np.int64)
+        self.flags = np.zeros(self.batch, dtype=np.int64)
+        self.count = np.zeros(self.batch, dtype=np.int64)
+        self.events = np.zeros((len(self._prog), self.batch), dtype=np.int64)
+        self._hits = np.zeros((len(self._prog), self.batch), dtype=np.int64)
+
+    def states(self) -> np.ndarray:
+        """The state registers' codes, ``(batch, states)`` in :meth:`Datapath.states` order."""
+        return self.env[self._state_slots].T.copy()
+
+    def step(self, adc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """One sample of every run.
+
+        ``adc`` is ``(batch,)`` codes (one input) or ``(inputs, batch)``.
+        Returns the DAC and accel words, ``(batch,)`` each: views that the
+        next step overwrites. :attr:`flags` and :attr:`count` are updated in place.
+        """
+        env, hits = self.env, self._hits
+        env[self._inputs] = adc
+        for k, run in enumerate(self._prog):
+            hit = run(env)
+            if hit is not None:
+                hits[k] = hit
+        if hits.any():           # the status, once per sample for every op
+            self.flags |= self._flag_bits @ hits
+            self.events += hits
+            np.minimum(self.count + hits.sum(axis=0), (1 << COUNTER_BITS) - 1, out=self.count)
+            hits[:] = 0
+        env[self._update_dst] = env[self._update_src]      # simultaneously (a copy first)
+        return env[self._dac], env[self._accel]
+
+    def event_counts(self) -> dict[str, np.ndarray]:
+        """Saturation events per node so far, ``{node: (batch,) counts}``."""
+        return dict(zip(self._flag_names, self.events))
+
+
+@dataclass(frozen=True, eq=False)
+class BatchCodes:
+    """The words of an open-loop batch run, ``(batch, samples)`` each."""
+
+    dac: np.ndarray
+    accel: np.ndarray
+    flags: np.ndarray
+    count: np.ndarray
+
+
+def _codes_array(name: str, a, ndim: int = 2) -> np.ndarray:
+    arr = np.asarray(a)
+    if arr.ndim != ndim or not np.issubdtype(arr.dtype, np.integer):
+        raise ValueError(f"{name} must be a {ndim}-d integer array (batch, samples), "
+                         f"not {arr.dtype} of shape {arr.shape}")
+    return arr.astype(np.int64)
+
+
+def run_batch(dp: Datapath, adc: np.ndarray) -> BatchCodes:
+    """Run the controller open loop on ADC codes ``adc[b, k]`` from reset.
+
+    Raises
+    ------
+    BatchRefused
+        As :class:`BatchBitTrue`.
+    """
+    if len(dp.inputs) != 1:
+        raise ValueError(f"run_batch supports one input node, not {len(dp.inputs)}")
+    codes = _codes_array("adc", adc)
+    batch, n = codes.shape
+    eng = BatchBitTrue(dp, batch, input_magnitude=int(np.abs(codes).max(initial=0)))
+    cols = codes.T.copy()
+    out = {k: np.empty((n, batch), dtype=np.int64) for k in ("dac", "accel", "flags", "count")}
+    for k in range(n):
+        out["dac"][k], out["accel"][k] = eng.step(cols[k])
+        out["flags"][k], out["count"][k] = eng.flags, eng.count
+    return BatchCodes(**{k: v.T for k, v in out.items()})
+
+
+@dataclass(frozen=True, eq=False)
+class BatchRun:
+    """A batch of closed-loop bit-true runs: each row is one :class:`~fbagen.fixed.loop.FixedRun`.
+
+    Attributes
+    ----------
+    adc, dac, accel, flags, count : ndarray of int64, (batch, samples)
+        ADC codes in, DAC and accel words out, the sticky flags and the
+        saturation counter after each sample.
+    x : ndarray of float, (batch, samples)
+        The true displacement ``X(k)``.
+    event_names : tuple of str
+        The saturating nodes, in op order (flag bit ``k`` is ``event_names[k]``).
+    events : ndarray of int64, (batch, len(event_names))
+        Saturation events per node over each run.
+    state_names : tuple of str
+    final_states : ndarray of int64, (batch, states)
+        The controller's state registers after the last sample.
+    """
+
+    adc: np.ndarray
+    dac: np.ndarray
+    accel: np.ndarray
+    flags: np.ndarray
+    count: np.ndarray
+    x: np.ndarray
+    event_names: tuple[str, ...]
+    events: np.ndarray
+    state_names: tuple[str, ...]
+    final_states: np.ndarray
+
+    @property
+    def batch(self) -> int:
+        """Number of runs."""
+        return self.adc.shape[0]
+
+    def events_of(self, b: int) -> dict[str, int]:
+        """Run ``b``'s saturation events per node (as :attr:`FixedRun.events`)."""
+        return {name: int(c) for name, c in zip(self.event_names, self.events[b])}
+
+
+def _float_array(name: str, a, shape: tuple[int, ...]) -> np.ndarray:
+    arr = np.asarray(a, dtype=float)
+    if arr.shape != shape:
+        raise ValueError(f"{name} must have shape {shape}, not {arr.shape}")
+    return arr
+
+
+def _per_run(values: list, batch: int):
+    """One float if every run has the same value, else a ``(batch,)`` array."""
+    first = values[0]
+    return first if all(v == first for v in values) and len(values) == batch \
+        else np.array(values, dtype=float)
+
+
+def _plant_terms(plants: Sequence[TruthPlant]):
+    """``phi``, ``gam_old``, ``gam_new``, ``psi0``, ``psi1`` as nested lists of components."""
+    batch = len(plants)
+    out = []
+    for attr in ("phi", "gam_old", "gam_new", "psi0", "psi1"):
+        mats = [getattr(p, attr) for p in plants]
+        rows, cols = mats[0].shape
+        out.append([[_per_run([float(m[i, j]) for m in mats], batch) for j in range(cols)]
+                    for i in range(rows)])
+    return out
+
+
+def run_batch_loop(dp: Datapath, truth: TruthPlant | Sequence[TruthPlant], adc_lsb: float,
+                   adc_bits: int, dac_lsb: float, f0: np.ndarray, f1: np.ndarray,
+                   noise: np.ndarray | None = None, x0: np.ndarray | None = None,
+                   block: int = 4096) -> BatchRun:
+    """Run a batch of bit-true closed loops against the truth plant (one axis).
+
+    Row ``b`` of the result equals :func:`~fbagen.fixed.loop.run_fixed_loop`
+    on ``truth[b]``, ``f0[b]``, ``f1[b]``, ``noise[b]``, ``x0[b]`` word for
+    word and bit for bit (``x`` too).
+
+    Parameters
+    ----------
+    dp : Datapath
+        One controller for every run.
+    truth : TruthPlant or sequence of TruthPlant
+        One plant for every run, or one per run (delays may differ).
+    adc_lsb, adc_bits, dac_lsb
+        The converters, as for :func:`~fbagen.fixed.loop.run_fixed_loop`.
+    f0, f1 : ndarray, (batch, samples)
+        The acceleration at the start and the end of each period, per run.
+    noise : ndarray, (batch, samples), optional
+        ADC noise in displacement units.
+    x0 : ndarray, (batch, 2) or (2,), optional
+        Initial plant state ``[X, X']``.
+    block : int
+        Samples of the plant's drive term computed at a time (memory).
+
+    Raises
+    ------
+    BatchRefused
+        If the datapath cannot run exactly on ``int64`` (see :class:`BatchBitTrue`).
+    """
+    f0 = np.asarray(f0, dtype=float)
+    if f0.ndim != 2:
+        raise ValueError(f"f0 must have shape (batch, samples), not {f0.shape}")
+    batch, n = f0.shape
+    f1 = _float_array("f1", f1, (batch, n))
+    v = np.zeros((batch, n)) if noise is None else _float_array("noise", noise, (batch, n))
+    plants = [truth] * batch if isinstance(truth, TruthPlant) else list(truth)
+    if len(plants) != batch:
+        raise ValueError(f"truth must be one TruthPlant or {batch} (one per run), "
+                         f"not {len(plants)}")
+    if any(p.n_axes != 1 or p.phi.shape != (2, 2) for p in plants):
+        raise ValueError("truth: the batch loop supports one-axis plants ([X, X']) only")
+    if x0 is None:
+        x = [np.zeros(batch), np.zeros(batch)]
+    else:
+        xa = np.broadcast_to(np.asarray(x0, dtype=float), (batch, 2))
+        x = [xa[:, 0].copy(), xa[:, 1].copy()]
+    top = 1 << (adc_bits - 1)
+    eng = BatchBitTrue(dp, batch, input_magnitude=top)
+    phi, gam_old, gam_new, psi0, psi1 = _plant_terms(plants)
+    lt = np.array([p.delay.samples for p in plants])
+    depth = int(lt.max()) + 1
+    ring = np.zeros((depth, batch))            # U(k - d) at ring[(k - d) % depth]
+    runs = np.arange(batch)
+    same_delay = bool((lt == lt[0]).all())
+    out_i = {k: np.empty((n, batch), dtype=np.int64) for k in ("adc", "dac", "accel", "flags",
+                                                                 "count")}
+    xs = np.empty((n, batch))
+    f0t, f1t, vt = f0.T, f1.T, np.ascontiguousarray(v.T)
+    for k0 in range(0, n, block):
+        k1 = min(k0 + block, n)
+        a0, a1 = np.ascontiguousarray(f0t[k0:k1]), np.ascontiguousarray(f1t[k0:k1])
+        wx = drive_terms(psi0, psi1, [a0], [a1])        # per component, (samples, batch)
+        for k in range(k0, k1):
+            # adc_code: round half to even (as Python's round), clipped to the code range
+            q = np.rint((x[0] + vt[k]) / adc_lsb)
+            code = np.minimum(np.maximum(q, -top), top - 1).astype(np.int64)
+            dac, accel = eng.step(code)
+            u = dac * dac_lsb
+            ring[k % depth] = u
+            if same_delay:
+                u_old = ring[(k - int(lt[0])) % depth]
+                u_new = ring[(k - int(lt[0]) + 1) % depth]
+            else:
+                u_old = ring[(k - lt) % depth, runs]
+                u_new = ring[(k - lt + 1) % depth, runs]
+            xs[k] = x[0]
+            x = plant_step_terms(phi, gam_old, gam_new, x, [u_old], [u_new],
+                                 [wx[0][k - k0], wx[1][k - k0]])
+            out_i["adc"][k], out_i["dac"][k], out_i["accel"][k] = code, dac, accel
+            out_i["flags"][k], out_i["count"][k] = eng.flags, eng.count
+    return BatchRun(**{k: a.T for k, a in out_i.items()}, x=xs.T,
+                    event_names=tuple(dp.saturating_ops()), events=eng.events.T.copy(),
+                    state_names=tuple(s.name for s in dp.states()), final_states=eng.states())

@@ -1,0 +1,258 @@
+"""The batch bit-true engine: word for word, flag for flag the interpreter's, or a refusal."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
+
+from fbagen.fixed.batch import BatchBitTrue, BatchRefused, run_batch, run_batch_loop
+from fbagen.fixed.bittrue import BitTrue
+from fbagen.fixed.datapath import Datapath, Dot, Integrate, Node, NodeKind, Requant
+from fbagen.fixed.loop import run_fixed_loop
+from fbagen.fixed.qformat import Overflow, QFormat, Rounding
+from fbagen.model.plant import Plant
+from fbagen.model.truth import plant_step, plant_step_terms, truth_plant
+
+WORDS = ("adc", "dac", "accel", "flags", "count", "x")
+
+
+def _assert_rows_match(batch_run, b, run):
+    for word in WORDS:
+        np.testing.assert_array_equal(getattr(batch_run, word)[b], getattr(run, word),
+                                      err_msg=f"run {b}: {word}")
+    assert batch_run.events_of(b) == run.events
+
+
+def _perturbed(plant: Plant, wn: float, zeta: float, gain: float) -> Plant:
+    """The plant with its natural frequency, damping ratio and gain scaled."""
+    return Plant(plant.mass / gain, plant.damping * wn * zeta / gain,
+                 plant.stiffness * wn ** 2 / gain, plant.input_unit, plant.displacement_unit)
+
+
+def test_closed_loop_matches_the_interpreter_run_by_run(hw):
+    """Three runs in one batch: a noisy full-scale square, a 25 g shock that saturates
+    the loop, and another plant (one sample more delay, +10 % natural frequency) from
+    a displaced start; each row equals run_fixed_loop word for word, x bit for bit."""
+    cfg, _, fd, _, truth = hw
+    dp, n = fd.datapath, 1200
+    t = np.arange(n)
+    square = np.where((t // 300) % 2 == 0, 2.5, -2.5)
+    shock = np.where((t >= 100) & (t < 200), 25.0, 0.0)
+    f = np.stack([square, shock, 0.5 * square])
+    rng = np.random.default_rng(12)
+    noise = rng.standard_normal((3, n)) * cfg.adc.noise_rms_lsb * cfg.adc.lsb
+    other = truth_plant(_perturbed(cfg.plant, 1.1, 1.0, 1.0), cfg.delay_s + cfg.t0, cfg.t0)
+    plants = [truth, truth, other]
+    x0 = np.array([[0.0, 0.0], [0.0, 0.0], [3.0, -2000.0]])
+    br = run_batch_loop(dp, plants, cfg.adc.lsb, cfg.adc.bits, cfg.dac.lsb, f, f, noise, x0)
+    assert bin(br.flags[1, -1]).count("1") >= 3 and br.count[1, -1] > 100     # saturated
+    for b in range(3):
+        run = run_fixed_loop(dp, plants[b], cfg.adc.lsb, cfg.adc.bits, cfg.dac.lsb,
+                             f[b][:, None], f[b][:, None], noise[b][:, None],
+                             record_states=False, x0=x0[b])
+        _assert_rows_match(br, b, run)
+    bt = BitTrue(dp)
+    for code in br.adc[2]:
+        bt.step(int(code))
+    np.testing.assert_array_equal(br.final_states[2], bt.state_tuple())
+
+
+@settings(max_examples=4, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(seed=st.integers(0, 2 ** 32 - 1), delay=st.integers(-2, 2),
+       wn=st.floats(0.9, 1.1), zeta=st.floats(0.9, 1.1), gain=st.floats(0.9, 1.1),
+       amplitude=st.floats(0.0, 6.0))
+def test_random_plants_and_seeds_match_the_interpreter(hw, seed, delay, wn, zeta, gain,
+                                                       amplitude):
+    """Uncertain plants (delay +-2 samples, +-10 %) and random steps and noise, two runs."""
+    cfg, _, fd, _, truth = hw
+    n = 300
+    rng = np.random.default_rng(seed)
+    f = np.repeat(rng.uniform(-amplitude, amplitude, (2, n // 50)), 50, axis=1)
+    noise = rng.standard_normal((2, n)) * 1.5 * cfg.adc.lsb
+    other = truth_plant(_perturbed(cfg.plant, wn, zeta, gain), cfg.delay_s + delay * cfg.t0,
+                        cfg.t0)
+    plants = [truth, other]
+    br = run_batch_loop(fd.datapath, plants, cfg.adc.lsb, cfg.adc.bits, cfg.dac.lsb, f, f, noise)
+    for b in range(2):
+        run = run_fixed_loop(fd.datapath, plants[b], cfg.adc.lsb, cfg.adc.bits, cfg.dac.lsb,
+                             f[b][:, None], f[b][:, None], noise[b][:, None],
+                             record_states=False)
+        _assert_rows_match(br, b, run)
+
+
+def test_open_loop_matches_the_interpreter_at_the_rails(hw):
+    """Random ADC codes with runs held at either rail: every node, every sample."""
+    _, _, fd, _, _ = hw
+    dp = fd.datapath
+    y = dp.fmt("y")
+    rng = np.random.default_rng(5)
+    adc = rng.integers(y.min_code, y.max_code + 1, (3, 400))
+    adc[1, 50:150], adc[2, 200:260] = y.max_code, y.min_code
+    _assert_every_node_matches(dp, adc)
+    _assert_every_node_matches(dp, adc[:, 40:80], count=(1 << 16) - 8)   # the counter's top
+    out = run_batch(dp, adc)
+    bt = BitTrue(dp)
+    for k, code in enumerate(adc[1]):
+        o = bt.step(int(code))
+        assert (out.dac[1, k], out.accel[1, k], out.flags[1, k], out.count[1, k]) == \
+            (o.dac, o.accel, o.status.flags, o.status.count)
+
+
+def _assert_every_node_matches(dp: Datapath, adc: np.ndarray, count: int = 0) -> None:
+    """Step the engine and one interpreter per run from reset (the counter at ``count``)."""
+    eng = BatchBitTrue(dp, adc.shape[0], input_magnitude=int(np.abs(adc).max()))
+    bts = [BitTrue(dp) for _ in range(adc.shape[0])]
+    eng.count[:] = count
+    for bt in bts:
+        bt.count = count
+    names = [n.name for n in dp.nodes]
+    for k in range(adc.shape[1]):
+        eng.step(adc[:, k])
+        for b, bt in enumerate(bts):
+            o = bt.step(int(adc[b, k]))
+            env = bt.env
+            np.testing.assert_array_equal(eng.env[:, b], [env[nm] for nm in names],
+                                          err_msg=f"run {b}, sample {k}")
+            assert (eng.flags[b], eng.count[b]) == (o.status.flags, o.status.count)
+    for b, bt in enumerate(bts):
+        assert {k: int(v[b]) for k, v in eng.event_counts().items()} == bt.events
+    if count:
+        assert eng.count.max() == (1 << 16) - 1             # it did saturate
+
+
+@st.composite
+def datapaths(draw):
+    """Random datapaths: Dots (with and without a base), Requants both ways, an Integrate;
+    every rounding and overflow mode; formats and coefficients up to the int64 limit."""
+    def fmt(frac=None):
+        width = draw(st.integers(2, 40))
+        frac = draw(st.integers(-4, 24)) if frac is None else frac
+        return QFormat(width - frac, frac)
+
+    nodes = [Node("y", QFormat(draw(st.integers(2, 20)), 0), NodeKind.INPUT, 1.0, "code")]
+    n_states = draw(st.integers(1, 3))
+    nodes += [Node(f"s{i}", fmt(), NodeKind.STATE, 1.0, "u") for i in range(n_states)]
+    readable = [n.name for n in nodes]
+    ops = []
+    for i in range(draw(st.integers(1, 5))):
+        dst = f"c{i}"
+        kind = draw(st.sampled_from(["dot", "dot", "requant", "integrate"]))
+        rnd = draw(st.sampled_from(list(Rounding)))
+        mode = draw(st.sampled_from(list(Overflow)))
+        if kind == "integrate":
+            st_name = draw(st.sampled_from(readable[1:1 + n_states]))
+            f_dst = fmt(nodes[readable.index(st_name)].fmt.frac_bits)
+            src = f"c{i}_in"
+            nodes.append(Node(src, QFormat(f_dst.int_bits, f_dst.frac_bits), NodeKind.COMB, 1.0, "u"))
+            ops.append(Requant(src, draw(st.sampled_from(readable)), rnd, mode))
+            nodes += [Node(dst, f_dst, NodeKind.COMB, 1.0, "u"),
+                      Node(f"{dst}_d", QFormat(f_dst.int_bits + 2, f_dst.frac_bits),
+                           NodeKind.COMB, 1.0, "u")]
+            ops.append(Integrate(dst, st_name, src, f"{dst}_d"))
+            readable += [src, dst, f"{dst}_d"]
+            continue
+        f_dst = fmt()
+        if kind == "requant":
+            ops.append(Requant(dst, draw(st.sampled_from(readable)), rnd, mode))
+        else:
+            srcs = draw(st.lists(st.sampled_from(readable), min_size=1, max_size=4))
+            coefs = [draw(st.integers(-(1 << 20), 1 << 20)) for _ in srcs]
+            fracs = [draw(st.integers(-3, 20)) for _ in srcs]
+            base = draw(st.sampled_from([None] + readable))
+            if base is not None:          # the base shares the destination's fraction
+                f_dst = fmt(nodes[readable.index(base)].fmt.frac_bits)
+            elif draw(st.booleans()):     # a small final shift: rounding ties are common
+                acc = max(nodes[readable.index(s)].fmt.frac_bits + cf for s, cf in zip(srcs, fracs))
+                f_dst = fmt(acc - draw(st.integers(-2, 3)))
+            ops.append(Dot(dst, tuple(srcs), tuple(coefs), tuple(fracs), 21, base, rnd, mode))
+        nodes.append(Node(dst, f_dst, NodeKind.COMB, 1.0, "u"))
+        readable.append(dst)
+    combs = readable[1 + n_states:]
+    # Sources among the states too (a shift register, in any order: updates are simultaneous).
+    updates = tuple((f"s{i}", draw(st.sampled_from(readable[1:]))) for i in range(n_states))
+    outputs = (("dac", draw(st.sampled_from(combs))), ("accel", draw(st.sampled_from(combs))))
+    return Datapath(tuple(nodes), tuple(ops), updates, ("y",), outputs)
+
+
+@settings(max_examples=60, deadline=None)
+@given(dp=datapaths(), seed=st.integers(0, 2 ** 32 - 1))
+def test_random_datapaths_match_the_interpreter(dp, seed):
+    """Every node of random datapaths, on random codes with stretches at the input's rails
+    (so sums reach their bounds), or a refusal that names a node whose intermediate needs
+    more than 64 bits."""
+    try:
+        BatchBitTrue(dp, 1)
+    except BatchRefused as exc:
+        assert (exc.width is None or exc.width > 64) and exc.node in {n.name for n in dp.nodes}
+        assume(False)
+    y = dp.fmt("y")
+    rng = np.random.default_rng(seed)
+    adc = rng.integers(y.min_code, y.max_code + 1, (3, 40))
+    adc[1, 5:25], adc[2, 10:30] = y.max_code, y.min_code
+    _assert_every_node_matches(dp, adc)
+
+
+def _one_dot(coef: int, frac_in: int, src_width: int = 20) -> Datapath:
+    """``acc = coef * y`` aligned by ``frac_in`` bits: its bound is ``|coef| 2**(frac_in + w - 1)``."""
+    nodes = (Node("y", QFormat(src_width, 0), NodeKind.INPUT, 1.0, "code"),
+             Node("acc", QFormat(8, 0), NodeKind.COMB, 1.0, "u"))
+    dot = Dot("acc", ("y",), (coef,), (-frac_in,), 21, None, Rounding.CONVERGENT,
+              Overflow.SATURATE)
+    return Datapath(nodes, (dot,), (), ("y",), (("dac", "acc"), ("accel", "acc")))
+
+
+def test_the_int64_limit_is_exact():
+    """A value that reaches 2**62 at the rail runs and matches; one more bit is refused."""
+    over = _one_dot(-1, 63 - 19)        # the rail -2**19 shifted left by 44: 2**63
+    with pytest.raises(BatchRefused):
+        BatchBitTrue(over, 1)
+    near = _one_dot(-1, 62 - 19)        # 2**62: fits
+    assert BatchBitTrue(near, 1).widths["acc"] == 64
+    _assert_every_node_matches(near, np.array([[-(1 << 19), (1 << 19) - 1, 0, 5]]))
+
+
+def test_refusal_names_the_node_and_its_width(hw):
+    _, _, fd, _, _ = hw
+    dp = fd.datapath
+    ops = tuple(dataclasses.replace(op, coef_fracs=tuple(cf - 40 for cf in op.coef_fracs))
+                if op.dst == "accel" else op for op in dp.ops)
+    with pytest.raises(BatchRefused) as info:
+        BatchBitTrue(dataclasses.replace(dp, ops=ops), 4)
+    assert str(info.value) == ("batch engine: node 'accel' needs a 75-bit intermediate, beyond "
+                               "int64 (64 bits); run the interpreter (fbagen.fixed.bittrue)")
+    assert (info.value.node, info.value.width, info.value.op_type) == ("accel", 75, "Dot")
+
+
+@dataclasses.dataclass(frozen=True)
+class Supervise:
+    """An operation type the engine has no kernel for."""
+
+    dst: str
+
+
+def test_unknown_operation_type_is_refused_by_name(hw):
+    _, _, fd, _, _ = hw
+    dp = fd.datapath
+    with pytest.raises(BatchRefused) as info:
+        BatchBitTrue(dataclasses.replace(dp, ops=dp.ops + (Supervise("dac"),)), 4)
+    assert str(info.value) == ("batch engine: no kernel for operation type 'Supervise' "
+                               "(node 'dac'); run the interpreter (fbagen.fixed.bittrue)")
+    assert (info.value.width, info.value.op_type) == (None, "Supervise")
+
+
+def test_the_plant_step_is_the_matrix_step(hw):
+    """The fixed-order plant step is the truth plant's (to rounding), on floats and arrays."""
+    cfg, _, _, _, truth = hw
+    x, u_old, u_new, wx = np.array([1.5, -300.0]), np.array([0.7]), np.array([-0.2]), \
+        np.array([1e-6, 3e-3])
+    ref = plant_step(truth, x, lambda d: u_old if d == truth.delay.samples else u_new, u_new, wx)
+    lists = truth.phi.tolist(), truth.gam_old.tolist(), truth.gam_new.tolist()
+    got = plant_step_terms(*lists, x.tolist(), u_old.tolist(), u_new.tolist(), wx.tolist())
+    np.testing.assert_allclose(got, ref, rtol=1e-14)
+    batch = plant_step_terms(*lists, [np.full(3, v) for v in x], [np.full(3, u_old[0])],
+                             [np.full(3, u_new[0])], [np.full(3, v) for v in wx])
+    np.testing.assert_array_equal(np.stack(batch, 1), np.tile(got, (3, 1)))
