@@ -220,7 +220,8 @@ def _dot(op: Dot, cx: Compiler) -> SampleFn:
     cvec = np.array(coefs, dtype=np.int64)
 
     def run(env):
-        r = shift_round(cvec @ env[first:last], shift, rnd)     # an exact int64 sum
+        # The exact int64 sum (einsum's integer loop is faster here than matmul's).
+        r = shift_round(np.einsum("k,kb->b", cvec, env[first:last]), shift, rnd)
         if base is not None:
             r = r + env[base]
         env[d], hit = overflow(r, dst, mode)
@@ -497,9 +498,12 @@ def run_batch_loop(dp: Datapath, truth: TruthPlant | Sequence[TruthPlant], adc_l
     phi, gam_old, gam_new, psi0, psi1 = _plant_terms(plants)
     lt = np.array([p.delay.samples for p in plants])
     depth = int(lt.max()) + 1
-    ring = np.zeros((depth, batch))            # U(k - d) at ring[(k - d) % depth]
+    # U(k) of run b is written to row (k + l_b) % depth, so that row k % depth holds
+    # every run's U(k - l_b) and row (k + 1) % depth its U(k - l_b + 1): reads are rows.
+    ring = np.zeros((depth, batch))
     runs = np.arange(batch)
     same_delay = bool((lt == lt[0]).all())
+    rows = [(r + lt) % depth for r in range(depth)]
     out_i = {k: np.empty((n, batch), dtype=np.int64) for k in ("adc", "dac", "accel", "flags",
                                                                  "count")}
     xs = np.empty((n, batch))
@@ -514,13 +518,11 @@ def run_batch_loop(dp: Datapath, truth: TruthPlant | Sequence[TruthPlant], adc_l
             code = np.minimum(np.maximum(q, -top), top - 1).astype(np.int64)
             dac, accel = eng.step(code)
             u = dac * dac_lsb
-            ring[k % depth] = u
             if same_delay:
-                u_old = ring[(k - int(lt[0])) % depth]
-                u_new = ring[(k - int(lt[0]) + 1) % depth]
+                ring[(k + int(lt[0])) % depth] = u
             else:
-                u_old = ring[(k - lt) % depth, runs]
-                u_new = ring[(k - lt + 1) % depth, runs]
+                ring[rows[k % depth], runs] = u
+            u_old, u_new = ring[k % depth], ring[(k + 1) % depth]
             xs[k] = x[0]
             x = plant_step_terms(phi, gam_old, gam_new, x, [u_old], [u_new],
                                  [wx[0][k - k0], wx[1][k - k0]])
