@@ -7,7 +7,9 @@ seed and plant (delay -2..+2 samples, natural frequency, damping and gain
 within +-10 %): the Monte Carlo sweep's workload. Baseline: the interpreter
 (:func:`fbagen.fixed.loop.run_fixed_loop`, Python integers) on the first
 ``--check`` of the same runs, whose every word (ADC, DAC, accel, flags,
-counter, X) is compared with the batch's rows: ``bit_identical``.
+counter, X) is compared with the batch's rows: ``bit_identical``. Rates are
+wall-clock medians; ``batch_cpu_samples_per_s`` divides by the process's CPU
+time instead (what one core gives when the machine is shared).
 
     python bench/bench_batch.py [--json] [--repeat 5] [--batch 1024] [--samples 4000]
 """
@@ -83,8 +85,8 @@ def main() -> None:
 
     cpu = time.process_time()
     t_batch = median_time(batch_run, repeat)
+    cpu_batch = (time.process_time() - cpu) / (repeat + 1)     # mean CPU time per call
     t_interp = median_time(interpreter_runs, repeat)
-    cpu = time.process_time() - cpu
     br, runs = result["batch"], result["runs"]
     identical = all(np.array_equal(getattr(br, w)[b], getattr(run, w))
                     for b, run in enumerate(runs) for w in WORDS) \
@@ -97,12 +99,14 @@ def main() -> None:
                           "interpreter_samples_per_s": round(interp_rate),
                           "bit_identical": bool(identical),
                           "ratio": round(batch_rate / interp_rate, 1),
+                          "batch_cpu_samples_per_s": round(args.batch * args.samples / cpu_batch),
                           "batch": args.batch, "samples": args.samples, "checked_runs": args.check,
                           "saturated_runs": int((br.count[:, -1] > 0).sum()),
                           "repeat": repeat, "load_1min": [round(load0, 1), round(load1, 1)]}))
         return
     print(f"machine: {os.cpu_count()} cores, Python {platform.python_version()}, numpy "
-          f"{np.__version__}, load {load0:.1f} -> {load1:.1f}, CPU time / wall {cpu / (repeat * (t_batch + t_interp)):.2f}")
+          f"{np.__version__}, load {load0:.1f} -> {load1:.1f}; batch per CPU second "
+          f"{args.batch * args.samples / cpu_batch:,.0f} samples")
     print("| command | what | median | samples/s | ratio vs baseline |")
     print("|---|---|---|---|---|")
     print(f"| `{COMMAND}` | interpreter, {args.check} x {args.samples} samples (baseline) | "
