@@ -281,9 +281,9 @@ class BatchBitTrue:
         if isinstance(batch, bool) or not isinstance(batch, (int, np.integer)) or batch < 1:
             raise ValueError(f"batch must be a positive integer, not {batch!r}")
         dp = datapath
-        if len(dp.ops) > 62:
+        if len(dp.ops) > 63:          # flag bit k is 1 << k; bit 63 is int64's sign
             raise BatchRefused(f"batch engine: {len(dp.ops)} status flags do not fit an int64 "
-                               f"word (at most 62); run the interpreter (fbagen.fixed.bittrue)",
+                               f"word (at most 63); run the interpreter (fbagen.fixed.bittrue)",
                                node=dp.ops[-1].dst, width=len(dp.ops), op_type="status")
         self.dp, self.batch = dp, int(batch)
         self._prog, cx = compile_datapath(dp, int(input_magnitude or 0))
@@ -425,21 +425,19 @@ def _float_array(name: str, a, shape: tuple[int, ...]) -> np.ndarray:
     return arr
 
 
-def _per_run(values: list, batch: int):
-    """One float if every run has the same value, else a ``(batch,)`` array."""
-    first = values[0]
-    return first if all(v == first for v in values) and len(values) == batch \
-        else np.array(values, dtype=float)
+def _per_run(values: list):
+    """One float if every run has the same value (to the bit), else a ``(batch,)`` array."""
+    first = values[0].hex()
+    return values[0] if all(v.hex() == first for v in values) else np.array(values, dtype=float)
 
 
 def _plant_terms(plants: Sequence[TruthPlant]):
     """``phi``, ``gam_old``, ``gam_new``, ``psi0``, ``psi1`` as nested lists of components."""
-    batch = len(plants)
     out = []
     for attr in ("phi", "gam_old", "gam_new", "psi0", "psi1"):
         mats = [getattr(p, attr) for p in plants]
         rows, cols = mats[0].shape
-        out.append([[_per_run([float(m[i, j]) for m in mats], batch) for j in range(cols)]
+        out.append([[_per_run([float(m[i, j]) for m in mats]) for j in range(cols)]
                     for i in range(rows)])
     return out
 
