@@ -38,7 +38,8 @@ from .datapath import Datapath, Dot, Integrate, Requant
 from .qformat import Overflow, overflow, shift_round
 from .ranges import format_magnitude
 
-__all__ = ["BatchRefused", "Compiler", "kernel", "compile_datapath", "BatchBitTrue", "BatchCodes", "BatchRun",
+__all__ = ["BatchRefused", "Compiler", "kernel", "compile_datapath", "BatchBitTrue",
+           "BatchCodes", "BatchRun",
            "run_batch", "run_batch_loop", "INT64_LIMIT"]
 
 #: Every intermediate must stay below this magnitude (``int64`` holds ``-2**63 .. 2**63 - 1``).

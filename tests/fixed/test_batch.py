@@ -61,7 +61,8 @@ def test_closed_loop_matches_the_interpreter_run_by_run(hw):
     np.testing.assert_array_equal(br.final_states[2], bt.state_tuple())
 
 
-@settings(max_examples=4, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=4, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(seed=st.integers(0, 2 ** 32 - 1), delay=st.integers(-2, 2),
        wn=st.floats(0.9, 1.1), zeta=st.floats(0.9, 1.1), gain=st.floats(0.9, 1.1),
        amplitude=st.floats(0.0, 6.0))
@@ -147,7 +148,7 @@ def datapaths(draw):
             st_name = draw(st.sampled_from(readable[1:1 + n_states]))
             f_dst = fmt(nodes[readable.index(st_name)].fmt.frac_bits)
             src = f"c{i}_in"
-            nodes.append(Node(src, QFormat(f_dst.int_bits, f_dst.frac_bits), NodeKind.COMB, 1.0, "u"))
+            nodes.append(Node(src, f_dst, NodeKind.COMB, 1.0, "u"))
             ops.append(Requant(src, draw(st.sampled_from(readable)), rnd, mode))
             nodes += [Node(dst, f_dst, NodeKind.COMB, 1.0, "u"),
                       Node(f"{dst}_d", QFormat(f_dst.int_bits + 2, f_dst.frac_bits),
@@ -197,7 +198,7 @@ def test_random_datapaths_match_the_interpreter(dp, seed):
 
 
 def _one_dot(coef: int, frac_in: int, src_width: int = 20) -> Datapath:
-    """``acc = coef * y`` aligned by ``frac_in`` bits: its bound is ``|coef| 2**(frac_in + w - 1)``."""
+    """``acc = coef * y`` shifted left by ``frac_in``: bound ``|coef| 2**(frac_in + w - 1)``."""
     nodes = (Node("y", QFormat(src_width, 0), NodeKind.INPUT, 1.0, "code"),
              Node("acc", QFormat(8, 0), NodeKind.COMB, 1.0, "u"))
     dot = Dot("acc", ("y",), (coef,), (-frac_in,), 21, None, Rounding.CONVERGENT,
@@ -256,3 +257,20 @@ def test_the_plant_step_is_the_matrix_step(hw):
     batch = plant_step_terms(*lists, [np.full(3, v) for v in x], [np.full(3, u_old[0])],
                              [np.full(3, u_new[0])], [np.full(3, v) for v in wx])
     np.testing.assert_array_equal(np.stack(batch, 1), np.tile(got, (3, 1)))
+
+
+def test_a_state_fed_back_without_a_bound_is_refused():
+    """``s <- sat(s + y) - s`` has no bound from the formats (the delta is not saturated)."""
+    q = QFormat(8, 0)
+    nodes = (Node("y", q, NodeKind.INPUT, 1.0, "code"), Node("s", q, NodeKind.STATE, 1.0, "u"),
+             Node("i", q, NodeKind.COMB, 1.0, "u"),
+             Node("d", QFormat(9, 0), NodeKind.COMB, 1.0, "u"))
+    dp = Datapath(nodes, (Integrate("i", "s", "y", "d"),), (("s", "d"),), ("y",),
+                  (("dac", "i"), ("accel", "i")))
+    with pytest.raises(BatchRefused) as info:
+        BatchBitTrue(dp, 1)
+    assert str(info.value) == ("batch engine: node 'd' has no static bound (a state update "
+                               "feeds back and grows it); run the interpreter "
+                               "(fbagen.fixed.bittrue)")
+    fed_from_i = dataclasses.replace(dp, updates=(("s", "i"),))      # i is saturated: fine
+    _assert_every_node_matches(fed_from_i, np.array([[127, 127, -128, 5, -128, -128]]))
