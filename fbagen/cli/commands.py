@@ -16,6 +16,7 @@ import numpy as np
 from ..boards import load_board
 from ..build import DEFAULT_BOARD, BuildOptions, build
 from ..config import load_config
+from ..config.sweep import load_sweep
 from ..cosim.bundle import bundle_for
 from ..cosim.front import Backend, cosimulate, cosimulate_top, get_backend
 from ..design.noise import (ChoiceRule, choose_point, default_grid, evaluate_point,
@@ -39,10 +40,11 @@ from ..report.names import ERROR_DEF_ASCII, bandwidth_name
 from ..report.plots import scenario_plot
 from ..report.sweep import point_lines, sweep_table, tradeoff_plot
 from ..report.text import compare_text, simulate_text
+from ..sweep import ProgressBar, results_document, run_sweep, summary_line, write_outputs
 from .printing import emit, print_core, print_top
 
 __all__ = ["cmd_design", "cmd_simulate", "cmd_figures", "cmd_noise", "cmd_quantize",
-           "cmd_compare", "cmd_generate", "cmd_cosim", "cmd_build"]
+           "cmd_compare", "cmd_generate", "cmd_cosim", "cmd_build", "cmd_sweep"]
 
 
 def _png(path: str) -> Path:
@@ -420,3 +422,29 @@ def cmd_build(args) -> int:
         print("fbagen: error: the build is incomplete: a stage the design asked for was "
               "refused (see above and summary.json[\"refused\"])", file=sys.stderr)
     return r.exit_code
+
+
+def cmd_sweep(args) -> int:
+    if args.workers is not None and args.scheduler is not None:
+        raise ConfigError("--workers sets the local cluster's size: omit it with --scheduler "
+                          "(the cluster's workers run the cases)")
+    if args.workers is not None and not 1 <= args.workers <= 64:
+        raise ConfigError(f"--workers must be an integer from 1 to 64, not {args.workers}")
+    spec, cfg = load_sweep(args.sweep, args.config)
+    out = Path(args.output)
+    try:
+        run = run_sweep(spec, out, scheduler=args.scheduler, workers=args.workers or 2,
+                        progress=ProgressBar(sys.stderr))
+    except KeyboardInterrupt:
+        print(f"fbagen: sweep interrupted: finished cases are in {out / 'cache'}; rerun the "
+              "same command to resume", file=sys.stderr)
+        raise
+    write_outputs(run.results, spec, out, cfg.analysis.bandwidth_level_db)
+    print(f"fbagen: {run.n_cases} cases in {run.elapsed_s:.1f} s ({run.computed} computed on "
+          f"the {run.cluster}, {run.cached} from the cache)", file=sys.stderr)
+    if args.json:
+        emit(results_document(run.results))
+        return 0
+    print(summary_line(run.results))
+    print(f"results written to {out}: results.csv, results.json, pareto.png, yield.png")
+    return 0

@@ -105,6 +105,24 @@ def build_parser() -> argparse.ArgumentParser:
                     "interval; idle cycles change nothing)")
     cs.add_argument("--json", action="store_true", help="print one JSON object")
     cs.set_defaults(command_name="cosim")
+    sw = sub.add_parser("sweep", help="design / Monte Carlo sweep on Dask: robustness, "
+                        "bandwidth, noise", description="Evaluate every case of SWEEP.toml "
+                        "(design-file parameters x plant uncertainty: delay, natural "
+                        "frequency, damping, gain): design, fixed point, the figures at the "
+                        "true plant and a bit-true closed-loop step. Writes DIR/results.csv, "
+                        "results.json, pareto.png, yield.png; DIR/cache/ lets an interrupted "
+                        "sweep resume.")
+    sw.add_argument("config", help="design file (TOML)")
+    sw.add_argument("sweep", help="sweep file (TOML)")
+    sw.add_argument("--scheduler", metavar="ADDRESS",
+                    help="a Dask scheduler (tcp://HOST:PORT); default: a local cluster")
+    sw.add_argument("--workers", type=int, metavar="N",
+                    help="worker processes of the local cluster (default 2)")
+    sw.add_argument("-o", "--output", metavar="DIR", default="sweep",
+                    help="output directory (default: sweep)")
+    sw.add_argument("--json", action="store_true",
+                    help='print {"cases": N, "results": [...]} (sorted by case id)')
+    sw.set_defaults(command_name="sweep")
     b = sub.add_parser("build", help="design, quantise, generate, co-simulate and report into "
                        "one directory", description="Run every stage and write DIR atomically: "
                        "the files of `fbagen generate --board NAME` (HDL, XDC, Vivado TCL), "

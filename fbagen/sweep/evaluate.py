@@ -1,0 +1,241 @@
+"""One sweep case: its design and fixed-point controller, then its figures at the true plant.
+
+Two steps, so a design shared by many cases (a Monte Carlo study of plant
+uncertainty varies no design key) is built once:
+
+1. :func:`build_design`: the design file with the case's parameters, the float
+   design and the proved fixed-point controller (:func:`~fbagen.fixed.pipeline.fixed_design`).
+2. :func:`evaluate_case`: the true plant (delay, natural frequency, damping and
+   gain off the design's), the analytic figures of the loop against it
+   (:func:`~fbagen.design.noise.evaluate_point`, the noise sweep's), the delay
+   margin, and a bit-true closed-loop step through :func:`bit_true_run`.
+
+A design the pipeline refuses, or a true plant that cannot exist, is a result
+with its reason (:attr:`CaseStatus.REFUSED`), never an exception.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..config import DesignConfig, Scenario, ScenarioKind, parse_config
+from ..config.sweep import ParamOp, Uncertainty, override
+from ..design.analysis import delay_robustness, spectral_radius
+from ..design.controller import ControllerDesign
+from ..design.noise import evaluate_point
+from ..design.stimuli import adc_noise, stimulus
+from ..design.synthesis import design_controller, make_loop
+from ..errors import FbagenError
+from ..fixed.design import FixedDesign
+from ..fixed.loop import FixedRun, run_fixed_loop
+from ..fixed.pipeline import fixed_design
+from ..model import Plant
+from ..model.truth import TruthPlant, truth_plant
+from .cases import Case
+
+__all__ = ["CaseStatus", "DesignProduct", "CaseResult", "build_design", "evaluate_case",
+           "bit_true_run", "true_plant", "delay_margin"]
+
+
+class CaseStatus(str, enum.Enum):
+    """Whether a case was evaluated."""
+
+    OK = "ok"
+    REFUSED = "refused"
+
+
+@dataclass(frozen=True, eq=False)
+class DesignProduct:
+    """A case's design, or why the pipeline refused it."""
+
+    cfg: DesignConfig | None
+    design: ControllerDesign | None
+    fixed: FixedDesign | None
+    refusal: str | None
+
+
+def build_design(doc: dict, base_dir: str, name: str,
+                 parameters: tuple[tuple[str, ParamOp, object], ...]) -> DesignProduct:
+    """Design file + parameters -> float design -> proved fixed-point controller."""
+    try:
+        for key, op, value in parameters:
+            doc = override(doc, key, op, value)
+        cfg = parse_config(doc, Path(base_dir), name)
+        design = design_controller(cfg)
+        fd, _err = fixed_design(cfg, design)
+    except FbagenError as exc:
+        return DesignProduct(None, None, None, " ".join(str(exc).split()))
+    return DesignProduct(cfg, design, fd, None)
+
+
+@dataclass(frozen=True)
+class CaseResult:
+    """The figures of one case (``None`` where they do not apply).
+
+    Analytic figures are of the linear loop against the case's true plant,
+    with the design's converters; ``x_peak``, ``u_peak`` and
+    ``saturation_events`` come from the bit-true closed-loop step.
+
+    Attributes
+    ----------
+    case_id, draw : int
+    parameters : dict
+        ``{"scale:mpc.q_state": 0.1, ...}``.
+    uncertainty : dict
+        ``{"delay_samples": 1.0, "natural_frequency_pct": -3.2, ...}``.
+    status : CaseStatus
+    reason : str or None
+        Why the case was refused.
+    spectral_radius_nominal, spectral_radius : float
+        At the design plant and at the true plant.
+    stable : bool
+        ``spectral_radius < 1``.
+    bandwidth_u_hz, bandwidth_f_hat_hz : float
+        Where ``|mu1/F|`` and ``|1 - F_hat/F|`` reach ``analysis.bandwidth_level_db``.
+    noise_floor_u_ug, noise_floor_f_hat_ug : float
+        In-band (``analysis.noise_band_hz``) RMS noise ASD, micro-g/sqrt(Hz).
+    delay_margin_samples : float
+        The largest ``d`` (half samples) for which every true delay within
+        ``+-d`` of the design delay is stable at the case's plant; capped at
+        ``evaluate.delay_margin_samples``.
+    x_peak, u_peak : float
+        Bit-true step: peak ``|X|`` (displacement unit) and ``|U|`` (input unit).
+    saturation_events : int
+        Saturations in the bit-true run (any node, the ADC and the DAC).
+    overflow_proved : bool
+        The fixed-point overflow proof holds (at the design plant).
+    proof_margin : float
+        The smallest capacity-over-bound ratio of the proof.
+    passed : bool
+        Evaluated, stable at the true plant and no saturation in the bit-true run.
+    """
+
+    case_id: int
+    draw: int
+    parameters: dict
+    uncertainty: dict
+    status: CaseStatus
+    reason: str | None = None
+    spectral_radius_nominal: float | None = None
+    spectral_radius: float | None = None
+    stable: bool | None = None
+    bandwidth_u_hz: float | None = None
+    bandwidth_f_hat_hz: float | None = None
+    noise_floor_u_ug: float | None = None
+    noise_floor_f_hat_ug: float | None = None
+    delay_margin_samples: float | None = None
+    x_peak: float | None = None
+    u_peak: float | None = None
+    saturation_events: int | None = None
+    overflow_proved: bool | None = None
+    proof_margin: float | None = None
+    passed: bool = False
+
+    def as_dict(self) -> dict:
+        """JSON-serialisable form (``status`` as its string)."""
+        d = dataclasses.asdict(self)
+        d["status"] = self.status.value
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "CaseResult":
+        """The inverse of :meth:`as_dict` (the cache)."""
+        return cls(**{**d, "status": CaseStatus(d["status"])})
+
+
+def true_plant(plant: Plant, natural_frequency_pct: float, damping_pct: float,
+               gain_pct: float) -> Plant:
+    """``plant`` with its natural frequency, damping ratio and gain ``1/M`` off by percent.
+
+    ``M' = M/g``, ``C' = C w z/g``, ``K' = K w^2/g`` with ``w, z, g = 1 + pct/100``:
+    ``sqrt(K'/M') = w sqrt(K/M)``, ``C'/(2 sqrt(K'M')) = z C/(2 sqrt(KM))``, ``1/M' = g/M``.
+    """
+    w, z, g = (1 + p / 100 for p in (natural_frequency_pct, damping_pct, gain_pct))
+    return Plant(plant.mass / g, plant.damping * w * z / g, plant.stiffness * w * w / g,
+                 plant.input_unit, plant.displacement_unit)
+
+
+def delay_margin(cfg: DesignConfig, design: ControllerDesign, max_offset: int) -> float | None:
+    """The largest ``d`` (half samples, up to ``max_offset``) stable for every delay
+    error within ``+-d``, with the true plant ``cfg.plant``; ``None`` if even
+    the design delay is unstable."""
+    rows = delay_robustness(lambda tau: make_loop(cfg, design, quantized=False,
+                                                  truth_delay_s=tau),
+                            cfg.delay_s, cfg.t0, max_offset)
+    margin = None
+    for level in sorted({abs(r["offset_samples"]) for r in rows}):
+        if not all(r["stable"] for r in rows if abs(r["offset_samples"]) <= level):
+            break
+        margin = level
+    return margin
+
+
+def bit_true_run(fd: FixedDesign, truth: TruthPlant, cfg: DesignConfig, f0: np.ndarray,
+                 f1: np.ndarray, noise: np.ndarray) -> FixedRun:
+    """The bit-true controller ``fd`` in closed loop with ``truth``: the sweep's one call
+    into a bit-true engine (swap in the batch engine here)."""
+    return run_fixed_loop(fd.datapath, truth, cfg.adc.lsb, cfg.adc.bits, cfg.dac.lsb, f0, f1,
+                          noise, record_states=False)
+
+
+def _f(v: float | None) -> float | None:
+    return None if v is None else float(v)
+
+
+def _refused(case: Case, columns: dict, reason: str) -> CaseResult:
+    return CaseResult(case.case_id, case.draw, columns, _unc(case), CaseStatus.REFUSED, reason)
+
+
+def _unc(case: Case) -> dict:
+    return {u.value: v for u, v in case.uncertainty}
+
+
+def evaluate_case(product: DesignProduct, case: Case, *, duration_s: float,
+                  step_amplitude: float | None, delay_margin_samples: int) -> CaseResult:
+    """The figures of ``case`` (see :class:`CaseResult`)."""
+    columns = {f"{op.value}:{k}": v for k, op, v in case.parameters}
+    if product.refusal is not None:
+        return _refused(case, columns, product.refusal)
+    cfg, design, fd = product.cfg, product.design, product.fixed
+    off = dict(case.uncertainty)
+    for u in Uncertainty:
+        if u.is_pct and not off[u] > -100:
+            return _refused(case, columns, f"{u.value} = {off[u]:.6g} leaves no plant "
+                                           "(it must be above -100)")
+    tau = cfg.delay_s + off[Uncertainty.DELAY_SAMPLES] * cfg.t0
+    if not tau > 0:
+        return _refused(case, columns, f"delay_samples = {off[Uncertainty.DELAY_SAMPLES]:.6g} "
+                                       f"makes the true delay {tau:.6g} s, not positive")
+    plant = true_plant(cfg.plant, off[Uncertainty.NATURAL_FREQUENCY_PCT],
+                       off[Uncertainty.DAMPING_PCT], off[Uncertainty.GAIN_PCT])
+    true_cfg = dataclasses.replace(cfg, plant=plant)          # design delay: for the margin
+    true_cfg_tau = dataclasses.replace(true_cfg, delay_s=tau)
+    point = evaluate_point(true_cfg_tau, design)
+    rho_nom = spectral_radius(make_loop(cfg, design, quantized=False))
+    margin = delay_margin(true_cfg, design, delay_margin_samples) if delay_margin_samples \
+        else None
+    amp = cfg.analysis.step_amplitude if step_amplitude is None else step_amplitude
+    sc = Scenario("sweep_step", ScenarioKind.STEP, duration_s, amplitude=amp,
+                  seed=case.case_id)
+    f0, f1 = stimulus(sc, cfg.t0, 1, cfg.base_dir)
+    noise = adc_noise(sc, f0.shape[0], 1, cfg.adc.noise_rms_lsb * cfg.adc.lsb)
+    run = bit_true_run(fd, truth_plant(plant, tau, cfg.t0), cfg, f0, f1, noise)
+    sat = int(sum(run.events.values()))
+    stable = bool(point.stable)
+    return CaseResult(
+        case.case_id, case.draw, columns, _unc(case), CaseStatus.OK, None,
+        spectral_radius_nominal=float(rho_nom), spectral_radius=float(point.spectral_radius),
+        stable=stable, bandwidth_u_hz=_f(point.bandwidth_hz),
+        bandwidth_f_hat_hz=_f(point.bandwidth_f_hat_hz),
+        noise_floor_u_ug=_f(point.noise_floor_u_ug),
+        noise_floor_f_hat_ug=_f(point.noise_floor_f_hat_ug), delay_margin_samples=_f(margin),
+        x_peak=float(np.max(np.abs(run.x))),
+        u_peak=float(np.max(np.abs(run.dac.astype(float)))) * cfg.dac.lsb,
+        saturation_events=sat, overflow_proved=all(r.proved for r in fd.proof),
+        proof_margin=float(min(r.margin for r in fd.proof)),
+        passed=stable and sat == 0)

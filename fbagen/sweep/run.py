@@ -1,0 +1,152 @@
+"""Running a sweep on Dask distributed, resumable from a per-case cache.
+
+Each distinct design (the design file with one set of parameters) is one
+task; each case is a task on its design's result, so a Monte Carlo study of
+plant uncertainty designs once. Results go to ``DIR/cache/<hash>.json`` as
+they arrive (:func:`~fbagen.sweep.cases.case_key`): an interrupted sweep keeps
+every finished case, and a rerun computes only the others. A case is a pure
+function of the sweep file, so the results do not depend on the cluster.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import time
+from collections.abc import Callable
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..config.sweep import SweepSpec
+from ..errors import ConfigError
+from .cases import Case, case_key, design_key, expand
+from .evaluate import CaseResult, build_design, evaluate_case
+
+__all__ = ["SweepRun", "run_sweep", "CACHE_DIR", "WORKER_ENV"]
+
+#: The cache's folder in the output directory.
+CACHE_DIR = "cache"
+
+#: The environment of local workers: one BLAS thread each (2 cores here).
+WORKER_ENV = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+
+
+@dataclass(frozen=True, eq=False)
+class SweepRun:
+    """A finished sweep: ``results`` sorted by case id, and how they were obtained."""
+
+    results: tuple[CaseResult, ...]
+    computed: int
+    cached: int
+    elapsed_s: float
+    cluster: str
+
+    @property
+    def n_cases(self) -> int:
+        """Number of cases."""
+        return len(self.results)
+
+
+def _read_cache(path: Path) -> CaseResult | None:
+    try:
+        return CaseResult.from_dict(json.loads(path.read_text(encoding="utf-8")))
+    except (OSError, ValueError, TypeError, KeyError):   # absent, partial or stale: recompute
+        return None
+
+
+def _write_cache(path: Path, r: CaseResult) -> None:
+    tmp = path.with_suffix(f".tmp{os.getpid()}")
+    tmp.write_text(json.dumps(r.as_dict(), sort_keys=True), encoding="utf-8")
+    os.replace(tmp, path)
+
+
+@contextmanager
+def _client(scheduler: str | None, workers: int):
+    """A Dask client of the scheduler at ``scheduler``, or of a new local cluster."""
+    # distributed takes 1-2 s to import; only `fbagen sweep` needs it, not every command.
+    from distributed import Client, LocalCluster
+    if scheduler is not None:
+        try:
+            client = Client(scheduler, timeout=10)
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise ConfigError(f"--scheduler: cannot connect to {scheduler!r} "
+                              f"({type(exc).__name__}: {' '.join(str(exc).split())})") from None
+        with client:
+            yield client, f"scheduler {scheduler}"
+        return
+    os.environ.update({k: os.environ.get(k, v) for k, v in WORKER_ENV.items()})
+    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                      dashboard_address=None, silence_logs=logging.ERROR,
+                      env=dict(WORKER_ENV)) as cluster, Client(cluster) as client:
+        yield client, f"local cluster of {workers} worker(s)"
+
+
+def run_sweep(spec: SweepSpec, out_dir: Path, *, scheduler: str | None = None,
+              workers: int = 2,
+              progress: Callable[[int, int, CaseResult], None] | None = None) -> SweepRun:
+    """Evaluate every case of ``spec`` not already in ``out_dir``'s cache.
+
+    Parameters
+    ----------
+    scheduler : str, optional
+        A Dask scheduler address (``tcp://HOST:PORT``); default: a local cluster
+        of ``workers`` processes with one thread each.
+    progress : callable, optional
+        Called as ``progress(done, total, result)`` for each case, cached ones first.
+
+    Raises
+    ------
+    KeyboardInterrupt
+        Passed on after the cluster is shut down; finished cases stay cached.
+    """
+    t_start = time.perf_counter()
+    cache = out_dir / CACHE_DIR
+    cache.mkdir(parents=True, exist_ok=True)
+    cases = expand(spec)
+    keys = {c.case_id: case_key(spec, c) for c in cases}
+    done: dict[int, CaseResult] = {}
+    for c in cases:
+        r = _read_cache(cache / f"{keys[c.case_id]}.json")
+        if r is not None and r.case_id == c.case_id:
+            done[c.case_id] = r
+            if progress is not None:
+                progress(len(done), len(cases), r)
+    cached = len(done)
+    todo = [c for c in cases if c.case_id not in done]
+    where = "cache"
+    if todo:
+        with _client(scheduler, workers) as (client, where):
+            _compute(client, spec, todo, keys, cache, done, len(cases), progress)
+    results = tuple(done[c.case_id] for c in cases)
+    return SweepRun(results, len(todo), cached, time.perf_counter() - t_start, where)
+
+
+def _compute(client, spec: SweepSpec, todo: list[Case], keys: dict, cache: Path,
+             done: dict, total: int, progress) -> None:
+    from distributed import as_completed   # see _client: a heavy import
+
+    ev = spec.evaluate
+    designs: dict[str, object] = {}
+    futures = []
+    for c in todo:
+        dk = design_key(spec, c)
+        if dk not in designs:
+            designs[dk] = client.submit(build_design, spec.design_doc, str(spec.base_dir),
+                                        spec.design_name, c.parameters, key=f"design-{dk}")
+        futures.append(client.submit(evaluate_case, designs[dk], c, duration_s=ev.duration_s,
+                                     step_amplitude=ev.step_amplitude,
+                                     delay_margin_samples=ev.delay_margin_samples,
+                                     key=f"case-{keys[c.case_id]}"))
+    try:
+        for fut in as_completed(futures):
+            r = fut.result()
+            _write_cache(cache / f"{keys[r.case_id]}.json", r)
+            done[r.case_id] = r
+            fut.release()
+            if progress is not None:
+                progress(len(done), total, r)
+    except BaseException:
+        client.cancel(futures + list(designs.values()))
+        raise
