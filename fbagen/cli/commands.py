@@ -440,8 +440,9 @@ def cmd_sweep(args) -> int:
               "same command to resume", file=sys.stderr)
         raise
     write_outputs(run.results, spec, out, cfg.analysis.bandwidth_level_db)
-    print(f"fbagen: {run.n_cases} cases in {run.elapsed_s:.1f} s ({run.computed} computed on "
-          f"the {run.cluster}, {run.cached} from the cache)", file=sys.stderr)
+    how = (f"{run.computed} computed on the {run.cluster}, {run.cached} from the cache"
+           if run.computed else "all from the cache")
+    print(f"fbagen: {run.n_cases} cases in {run.elapsed_s:.1f} s ({how})", file=sys.stderr)
     if args.json:
         emit(results_document(run.results))
         return 0

@@ -78,7 +78,7 @@ def _client(scheduler: str | None, workers: int):
         return
     os.environ.update({k: os.environ.get(k, v) for k, v in WORKER_ENV.items()})
     with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                      dashboard_address=None, silence_logs=logging.ERROR,
+                      dashboard_address=None, silence_logs=logging.CRITICAL,
                       env=dict(WORKER_ENV)) as cluster, Client(cluster) as client:
         yield client, f"local cluster of {workers} worker(s)"
 
