@@ -13,6 +13,8 @@ from __future__ import annotations
 import json
 import logging
 import os
+import signal
+import threading
 import time
 from collections.abc import Callable
 from contextlib import contextmanager
@@ -77,10 +79,26 @@ def _client(scheduler: str | None, workers: int):
             yield client, f"scheduler {scheduler}"
         return
     os.environ.update({k: os.environ.get(k, v) for k, v in WORKER_ENV.items()})
-    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                      dashboard_address=None, silence_logs=logging.CRITICAL,
-                      env=dict(WORKER_ENV)) as cluster, Client(cluster) as client:
+    with _workers_ignore_sigint():
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                               dashboard_address=None, silence_logs=logging.CRITICAL,
+                               env=dict(WORKER_ENV))
+    with cluster, Client(cluster) as client:
         yield client, f"local cluster of {workers} worker(s)"
+
+
+@contextmanager
+def _workers_ignore_sigint():
+    """Start worker processes with SIGINT ignored: Ctrl-C reaches the whole process
+    group, and the client, not each worker, stops the sweep (no worker tracebacks)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
 
 
 def run_sweep(spec: SweepSpec, out_dir: Path, *, scheduler: str | None = None,
