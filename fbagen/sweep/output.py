@@ -56,12 +56,16 @@ def results_csv(results: tuple[CaseResult, ...]) -> str:
     w.writerow(head)
     for r in rows:
         d = r.as_dict()
-        cell = lambda v: "" if v is None else json.dumps(v) if isinstance(v, list) else v  # noqa: E731
         w.writerow([r.case_id, r.draw, d["status"], r.passed,
-                    *(cell(r.parameters.get(p)) for p in params),
+                    *(_cell(r.parameters.get(p)) for p in params),
                     *(r.uncertainty.get(u, 0.0) for u in uncs),
-                    *(cell(d[f]) for f in _FIGURES), r.reason or ""])
+                    *(_cell(d[f]) for f in _FIGURES), r.reason or ""])
     return buf.getvalue()
+
+
+def _cell(v):
+    """A CSV cell: empty for None, JSON for a list (a ``set`` value like ``q_state``)."""
+    return "" if v is None else json.dumps(v) if isinstance(v, list) else v
 
 
 def pareto_mask(points: np.ndarray) -> np.ndarray:
