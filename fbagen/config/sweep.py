@@ -319,6 +319,12 @@ def parse_sweep(data: dict, design_doc: dict, base_dir: Path = Path("."),
             out.append(_parameter(t, design_doc, base_dir, design_name) if group == "parameter"
                        else _uncertainty(t))
     top.finish()
+    keys: dict = {}
+    for i, a in enumerate(params):
+        if a.key in keys:
+            raise ConfigError(f"parameter[{i}].key must differ from parameter[{keys[a.key]}]"
+                              f".key, not {show(a.key)} again")
+        keys[a.key] = i
     seen: dict = {}
     for i, u in enumerate(uncs):
         if u.name in seen:

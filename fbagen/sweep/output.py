@@ -45,10 +45,11 @@ def results_document(results: tuple[CaseResult, ...]) -> dict:
     return {"cases": len(rows), "results": [r.as_dict() for r in rows]}
 
 
-def results_csv(results: tuple[CaseResult, ...]) -> str:
-    """One row a case: its id, status, parameters, uncertainty, figures and reason."""
+def results_csv(results: tuple[CaseResult, ...], spec: SweepSpec) -> str:
+    """One row a case: its id, status, parameters (in sweep-file order), uncertainty,
+    figures and reason."""
     rows = sorted(results, key=lambda r: r.case_id)
-    params = list(dict.fromkeys(k for r in rows for k in r.parameters))
+    params = [a.column for a in spec.parameters]
     uncs = [u.value for u in Uncertainty]
     head = ["case_id", "draw", "status", "passed", *params, *uncs, *_FIGURES, "reason"]
     buf = io.StringIO()
@@ -166,7 +167,7 @@ def write_outputs(results: tuple[CaseResult, ...], spec: SweepSpec, out_dir: Pat
     out_dir.mkdir(parents=True, exist_ok=True)
     doc = {"design": spec.design_name, "sweep": spec.sweep_name, **results_document(results)}
     _atomic(out_dir / "results.json", json.dumps(doc, indent=1, sort_keys=True) + "\n")
-    _atomic(out_dir / "results.csv", results_csv(results))
+    _atomic(out_dir / "results.csv", results_csv(results, spec))
     title = f"{spec.design_name} / {spec.sweep_name}: {len(results)} cases"
     for name, fn in (("pareto.png", lambda p: pareto_plot(results, p, title, level_db)),
                      ("yield.png", lambda p: yield_plot(results, spec, p, title))):

@@ -77,6 +77,9 @@ def unc(name: str, **kw) -> dict:
      "evaluate.duration_s must be at most 1 s (a bit-true run per case), not 5.0"),
     ({"evaluate": {"delay_margin_samples": -1}},
      "evaluate.delay_margin_samples must be an integer from 0 to 20, not -1"),
+    ({"parameter": [{"key": "mpc.r", "values": [1e-6]},
+                    {"key": "mpc.r", "op": "scale", "values": [2.0]}]},
+     'parameter[1].key must differ from parameter[0].key, not "mpc.r" again'),
     ({"parameter": {"key": "mpc.r"}},
      "parameter must be an array of tables ([[parameter]]), not a table"),
 ])
