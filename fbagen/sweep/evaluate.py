@@ -8,7 +8,12 @@ uncertainty varies no design key) is built once:
 2. :func:`evaluate_case`: the true plant (delay, natural frequency, damping and
    gain off the design's), the analytic figures of the loop against it
    (:func:`~fbagen.design.noise.evaluate_point`, the noise sweep's), the delay
-   margin, and a bit-true closed-loop step through :func:`bit_true_run`.
+   margin, and a bit-true closed-loop step. :func:`evaluate_cases` runs the
+   steps of all its cases (one design, many true plants and draws) in one
+   call of the batch engine (:func:`~fbagen.fixed.batch.run_batch_loop`),
+   or case by case through the interpreter
+   (:func:`~fbagen.fixed.loop.run_fixed_loop`) when the batch engine refuses
+   the datapath; both give the same words, so the same results.
 
 A design the pipeline refuses, or a true plant that cannot exist, is a result
 with its reason (:attr:`CaseStatus.REFUSED`), never an exception.
@@ -31,6 +36,7 @@ from ..design.noise import evaluate_point
 from ..design.stimuli import adc_noise, stimulus
 from ..design.synthesis import design_controller, make_loop
 from ..errors import FbagenError
+from ..fixed.batch import BatchRefused, run_batch_loop
 from ..fixed.design import FixedDesign
 from ..fixed.loop import FixedRun, run_fixed_loop
 from ..fixed.pipeline import fixed_design
@@ -38,8 +44,9 @@ from ..model import Plant
 from ..model.truth import TruthPlant, truth_plant
 from .cases import Case
 
-__all__ = ["CaseStatus", "DesignProduct", "CaseResult", "build_design", "evaluate_case",
-           "bit_true_run", "true_plant", "delay_margin"]
+__all__ = ["CaseStatus", "BitTrueEngine", "DesignProduct", "CaseResult", "BitTrueFigures",
+           "build_design", "evaluate_case", "evaluate_cases", "bit_true_run",
+           "bit_true_figures", "true_plant", "delay_margin"]
 
 
 class CaseStatus(str, enum.Enum):
@@ -47,6 +54,16 @@ class CaseStatus(str, enum.Enum):
 
     OK = "ok"
     REFUSED = "refused"
+
+
+class BitTrueEngine(str, enum.Enum):
+    """Which engine runs the bit-true steps of a sweep's cases."""
+
+    #: All cases of a call at once (:func:`~fbagen.fixed.batch.run_batch_loop`), or the
+    #: interpreter if the batch engine refuses the datapath.
+    BATCH = "batch"
+    #: Case by case through :func:`~fbagen.fixed.loop.run_fixed_loop`.
+    INTERPRETER = "interpreter"
 
 
 @dataclass(frozen=True, eq=False)
@@ -177,10 +194,54 @@ def delay_margin(cfg: DesignConfig, design: ControllerDesign, max_offset: int) -
 
 def bit_true_run(fd: FixedDesign, truth: TruthPlant, cfg: DesignConfig, f0: np.ndarray,
                  f1: np.ndarray, noise: np.ndarray) -> FixedRun:
-    """The bit-true controller ``fd`` in closed loop with ``truth``: the sweep's one call
-    into a bit-true engine (swap in the batch engine here)."""
+    """The bit-true controller ``fd`` in closed loop with ``truth``, through the interpreter."""
     return run_fixed_loop(fd.datapath, truth, cfg.adc.lsb, cfg.adc.bits, cfg.dac.lsb, f0, f1,
                           noise, record_states=False)
+
+
+@dataclass(frozen=True)
+class BitTrueFigures:
+    """What a sweep keeps of one bit-true run (see :class:`CaseResult`)."""
+
+    x_peak: float
+    u_peak: float
+    saturation_events: int
+
+
+def bit_true_figures(fd: FixedDesign, truths: list[TruthPlant], cfg: DesignConfig,
+                     f0: np.ndarray, f1: np.ndarray, noise: np.ndarray, *,
+                     engine: BitTrueEngine = BitTrueEngine.BATCH
+                     ) -> tuple[list[BitTrueFigures], BitTrueEngine]:
+    """The bit-true runs of ``fd`` against each of ``truths``, and the engine that ran them.
+
+    ``f0``, ``f1`` and ``noise`` are ``(runs, samples)``, row ``b`` for ``truths[b]``.
+    With :attr:`BitTrueEngine.BATCH` every run is one row of one batch call,
+    unless the batch engine refuses the datapath (:class:`~fbagen.fixed.batch.BatchRefused`):
+    then, as with :attr:`BitTrueEngine.INTERPRETER`, each run goes through
+    :func:`bit_true_run`. The figures are the same either way (the engines agree
+    word for word).
+    """
+    if not isinstance(engine, BitTrueEngine):
+        raise ValueError(f"engine must be a BitTrueEngine, not {engine!r}")
+    if engine is BitTrueEngine.BATCH:
+        try:
+            br = run_batch_loop(fd.datapath, truths, cfg.adc.lsb, cfg.adc.bits, cfg.dac.lsb,
+                                f0, f1, noise)
+        except BatchRefused:
+            pass
+        else:
+            x_peak = np.max(np.abs(br.x), axis=1)
+            dac_peak = np.max(np.abs(br.dac), axis=1)
+            return [BitTrueFigures(float(x_peak[b]), float(dac_peak[b]) * cfg.dac.lsb,
+                                   int(sum(br.events_of(b).values())))
+                    for b in range(br.batch)], BitTrueEngine.BATCH
+    figures = []
+    for b, truth in enumerate(truths):
+        run = bit_true_run(fd, truth, cfg, f0[b][:, None], f1[b][:, None], noise[b][:, None])
+        figures.append(BitTrueFigures(float(np.max(np.abs(run.x))),
+                                      float(np.max(np.abs(run.dac.astype(float)))) * cfg.dac.lsb,
+                                      int(sum(run.events.values()))))
+    return figures, BitTrueEngine.INTERPRETER
 
 
 def _f(v: float | None) -> float | None:
@@ -195,9 +256,20 @@ def _unc(case: Case) -> dict:
     return {u.value: v for u, v in case.uncertainty}
 
 
-def evaluate_case(product: DesignProduct, case: Case, *, duration_s: float,
-                  step_amplitude: float | None, delay_margin_samples: int) -> CaseResult:
-    """The figures of ``case`` (see :class:`CaseResult`)."""
+@dataclass(frozen=True, eq=False)
+class _Pending:
+    """A case's analytic result, waiting for its bit-true step's figures."""
+
+    result: CaseResult
+    truth: TruthPlant
+    f0: np.ndarray
+    f1: np.ndarray
+    noise: np.ndarray
+
+
+def _analytic(product: DesignProduct, case: Case, *, duration_s: float,
+              step_amplitude: float | None, delay_margin_samples: int) -> CaseResult | _Pending:
+    """A refused case's result, or the analytic figures and the bit-true step to run."""
     columns = {f"{op.value}:{k}": v for k, op, v in case.parameters}
     if product.refusal is not None:
         return _refused(case, columns, product.refusal)
@@ -224,18 +296,44 @@ def evaluate_case(product: DesignProduct, case: Case, *, duration_s: float,
                   seed=case.case_id)
     f0, f1 = stimulus(sc, cfg.t0, 1, cfg.base_dir)
     noise = adc_noise(sc, f0.shape[0], 1, cfg.adc.noise_rms_lsb * cfg.adc.lsb)
-    run = bit_true_run(fd, truth_plant(plant, tau, cfg.t0), cfg, f0, f1, noise)
-    sat = int(sum(run.events.values()))
     stable = bool(point.stable)
-    return CaseResult(
+    result = CaseResult(
         case.case_id, case.draw, columns, _unc(case), CaseStatus.OK, None,
         spectral_radius_nominal=float(rho_nom), spectral_radius=float(point.spectral_radius),
         stable=stable, bandwidth_u_hz=_f(point.bandwidth_hz),
         bandwidth_f_hat_hz=_f(point.bandwidth_f_hat_hz),
         noise_floor_u_ug=_f(point.noise_floor_u_ug),
         noise_floor_f_hat_ug=_f(point.noise_floor_f_hat_ug), delay_margin_samples=_f(margin),
-        x_peak=float(np.max(np.abs(run.x))),
-        u_peak=float(np.max(np.abs(run.dac.astype(float)))) * cfg.dac.lsb,
-        saturation_events=sat, overflow_proved=all(r.proved for r in fd.proof),
-        proof_margin=float(min(r.margin for r in fd.proof)),
-        passed=stable and sat == 0)
+        overflow_proved=all(r.proved for r in fd.proof),
+        proof_margin=float(min(r.margin for r in fd.proof)))
+    return _Pending(result, truth_plant(plant, tau, cfg.t0), f0[:, 0], f1[:, 0], noise[:, 0])
+
+
+def evaluate_cases(product: DesignProduct, cases: list[Case], *, duration_s: float,
+                   step_amplitude: float | None, delay_margin_samples: int,
+                   engine: BitTrueEngine = BitTrueEngine.BATCH) -> list[CaseResult]:
+    """The figures of each of ``cases``, all of ``product``'s design (see :class:`CaseResult`).
+
+    The bit-true steps of the cases evaluated run together (:func:`bit_true_figures`).
+    """
+    prepared = [_analytic(product, c, duration_s=duration_s, step_amplitude=step_amplitude,
+                          delay_margin_samples=delay_margin_samples) for c in cases]
+    pending = [p for p in prepared if isinstance(p, _Pending)]
+    if not pending:
+        return list(prepared)
+    figures, _ = bit_true_figures(product.fixed, [p.truth for p in pending], product.cfg,
+                                  np.stack([p.f0 for p in pending]),
+                                  np.stack([p.f1 for p in pending]),
+                                  np.stack([p.noise for p in pending]), engine=engine)
+    by_id = {p.result.case_id: dataclasses.replace(
+        p.result, x_peak=fig.x_peak, u_peak=fig.u_peak, saturation_events=fig.saturation_events,
+        passed=p.result.stable and fig.saturation_events == 0)
+        for p, fig in zip(pending, figures)}
+    return [p if isinstance(p, CaseResult) else by_id[p.result.case_id] for p in prepared]
+
+
+def evaluate_case(product: DesignProduct, case: Case, *, duration_s: float,
+                  step_amplitude: float | None, delay_margin_samples: int) -> CaseResult:
+    """The figures of one case (see :class:`CaseResult` and :func:`evaluate_cases`)."""
+    return evaluate_cases(product, [case], duration_s=duration_s, step_amplitude=step_amplitude,
+                          delay_margin_samples=delay_margin_samples)[0]

@@ -1,8 +1,10 @@
 """Running a sweep on Dask distributed, resumable from a per-case cache.
 
 Each distinct design (the design file with one set of parameters) is one
-task; each case is a task on its design's result, so a Monte Carlo study of
-plant uncertainty designs once. Results go to ``DIR/cache/<hash>.json`` as
+task; its cases are a few tasks on the design's result (at least one per
+worker thread, at most :data:`CASES_PER_TASK` cases each), each running the
+bit-true steps of its cases in one batch-engine call, so a Monte Carlo study
+of plant uncertainty designs once. Results go to ``DIR/cache/<hash>.json`` as
 they arrive (:func:`~fbagen.sweep.cases.case_key`): an interrupted sweep keeps
 every finished case, and a rerun computes only the others. A case is a pure
 function of the sweep file, so the results do not depend on the cluster.
@@ -24,15 +26,19 @@ from pathlib import Path
 from ..config.sweep import SweepSpec
 from ..errors import ConfigError
 from .cases import Case, case_key, design_key, expand
-from .evaluate import CaseResult, build_design, evaluate_case
+from .evaluate import CaseResult, build_design, evaluate_cases
 
-__all__ = ["SweepRun", "run_sweep", "CACHE_DIR", "WORKER_ENV"]
+__all__ = ["SweepRun", "run_sweep", "CACHE_DIR", "WORKER_ENV", "CASES_PER_TASK"]
 
 #: The cache's folder in the output directory.
 CACHE_DIR = "cache"
 
 #: The environment of local workers: one BLAS thread each (2 cores here).
 WORKER_ENV = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+
+#: The most cases of one design in one task (one batch of bit-true runs); an
+#: interrupted task's cases are computed again on resume.
+CASES_PER_TASK = 16
 
 
 @dataclass(frozen=True, eq=False)
@@ -147,24 +153,42 @@ def _compute(client, spec: SweepSpec, todo: list[Case], keys: dict, cache: Path,
 
     ev = spec.evaluate
     designs: dict[str, object] = {}
-    futures = []
+    by_design: dict[str, list[Case]] = {}
     for c in todo:
-        dk = design_key(spec, c)
-        if dk not in designs:
-            designs[dk] = client.submit(build_design, spec.design_doc, str(spec.base_dir),
-                                        spec.design_name, c.parameters, key=f"design-{dk}")
-        futures.append(client.submit(evaluate_case, designs[dk], c, duration_s=ev.duration_s,
-                                     step_amplitude=ev.step_amplitude,
-                                     delay_margin_samples=ev.delay_margin_samples,
-                                     key=f"case-{keys[c.case_id]}"))
+        by_design.setdefault(design_key(spec, c), []).append(c)
+    threads = max(1, sum(client.nthreads().values()))
+    futures = []
+    for dk, group in by_design.items():
+        designs[dk] = client.submit(build_design, spec.design_doc, str(spec.base_dir),
+                                    spec.design_name, group[0].parameters, key=f"design-{dk}")
+        for chunk in _chunks(group, threads):
+            futures.append(client.submit(evaluate_cases, designs[dk], chunk,
+                                         duration_s=ev.duration_s,
+                                         step_amplitude=ev.step_amplitude,
+                                         delay_margin_samples=ev.delay_margin_samples,
+                                         key=f"cases-{keys[chunk[0].case_id]}-{len(chunk)}"))
     try:
         for fut in as_completed(futures):
-            r = fut.result()
-            _write_cache(cache / f"{keys[r.case_id]}.json", r)
-            done[r.case_id] = r
+            rs = fut.result()
             fut.release()
-            if progress is not None:
-                progress(len(done), total, r)
+            for r in rs:
+                _write_cache(cache / f"{keys[r.case_id]}.json", r)
+                done[r.case_id] = r
+                if progress is not None:
+                    progress(len(done), total, r)
     except BaseException:
         client.cancel(futures + list(designs.values()))
         raise
+
+
+def _chunks(group: list[Case], threads: int) -> list[list[Case]]:
+    """``group`` in consecutive chunks of equal size (to one case): at least ``threads``
+    of them (if there are as many cases), at most :data:`CASES_PER_TASK` cases each."""
+    n = min(len(group), max(threads, -(-len(group) // CASES_PER_TASK)))
+    size, extra = divmod(len(group), n)
+    out, start = [], 0
+    for i in range(n):
+        end = start + size + (i < extra)
+        out.append(group[start:end])
+        start = end
+    return out
