@@ -16,7 +16,7 @@ import numpy as np
 from ..boards import load_board
 from ..build import DEFAULT_BOARD, BuildOptions, build
 from ..config import load_config
-from ..cosim.bundle import bundle_for
+from ..cosim.bundle import bundle_for, core_bundle_for
 from ..cosim.front import Backend, cosimulate, cosimulate_top, get_backend
 from ..design.noise import (ChoiceRule, choose_point, default_grid, evaluate_point,
                             measured_bandwidth_hz, sweep)
@@ -269,7 +269,8 @@ def cmd_generate(args) -> int:
               "machine takes about a minute)", file=sys.stderr, flush=True)
     try:
         if args.core_only:
-            g = generate_core(cfg, hw, synth=not args.no_synth, lint=args.lint)
+            g = generate_core(cfg, hw, synth=not args.no_synth, lint=args.lint,
+                              extra=core_bundle_for(cfg))
         else:
             g = generate_board(cfg, hw, args.board, synth=not args.no_synth, lint=args.lint,
                                extra=bundle_for(cfg))

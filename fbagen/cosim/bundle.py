@@ -16,10 +16,11 @@ from ..fixed.pipeline import budget_scenario
 from ..hdl.top import TOP_MODULE
 from .backends.icarus_core import TB_MODULE, bittrue_loop, make_bench
 from .backends.icarus_top import TOP_TB_MODULE, make_top_bench
+from .cocotb import cocotb_files
 from .env import ClosedLoop
 from .front import scenario_inputs
 
-__all__ = ["testbench_bundle", "bundle_for", "CORE_SAMPLES", "TOP_SAMPLES"]
+__all__ = ["testbench_bundle", "bundle_for", "core_bundle_for", "CORE_SAMPLES", "TOP_SAMPLES"]
 
 #: Samples of the core testbench (10-46 cycles each).
 CORE_SAMPLES = 1000
@@ -101,8 +102,20 @@ def testbench_bundle(cfg: DesignConfig, top, budget, *, core_text: str, top_text
 
 
 def bundle_for(cfg: DesignConfig):
-    """The ``extra`` callback of :func:`fbagen.export.top.generate_board` for ``cfg``."""
+    """The ``extra`` callback of :func:`fbagen.export.top.generate_board` for ``cfg``: the
+    testbenches, and the cocotb tests of :mod:`fbagen.cosim.cocotb`."""
     def extra(top, budget, core_text: str, top_text: str) -> dict[str, str]:
-        return testbench_bundle(cfg, top, budget, core_text=core_text, top_text=top_text,
-                                top_module=TOP_MODULE)
+        files = testbench_bundle(cfg, top, budget, core_text=core_text, top_text=top_text,
+                                 top_module=TOP_MODULE)
+        files.update(cocotb_files(cfg, top.core, budget, core_text=core_text, top=top,
+                                  top_text=top_text, top_module=TOP_MODULE))
+        return files
+    return extra
+
+
+def core_bundle_for(cfg: DesignConfig):
+    """The ``extra`` callback of :func:`fbagen.export.verilog.generate_core` for ``cfg``: the
+    cocotb tests of the core (:mod:`fbagen.cosim.cocotb`)."""
+    def extra(core, budget, core_text: str) -> dict[str, str]:
+        return cocotb_files(cfg, core, budget, core_text=core_text)
     return extra

@@ -137,8 +137,11 @@ class Generated:
 
 
 def generate_core(cfg: DesignConfig, hardware: Hardware, *, synth: bool = True,
-                  lint: bool = False) -> Generated:
+                  lint: bool = False, extra=None) -> Generated:
     """The core of ``hardware`` as Verilog and its JSON description.
+
+    ``extra(core, budget, core_text) -> {path: text}`` adds files (the CLI adds the
+    cocotb tests of :mod:`fbagen.cosim.cocotb`).
 
     Raises
     ------
@@ -173,5 +176,7 @@ def generate_core(cfg: DesignConfig, hardware: Hardware, *, synth: bool = True,
         desc["resources_note"] = skipped
     files = {f"{module}.v": text.encode(),
              f"{module}.json": (json.dumps(desc, indent=2, sort_keys=True) + "\n").encode()}
+    if extra is not None:
+        files.update({n: t.encode() for n, t in extra(core, budget, text).items()})
     return Generated(files, desc, emit_s, synth_s, lint_s)
 
