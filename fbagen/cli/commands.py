@@ -18,6 +18,7 @@ from ..build import DEFAULT_BOARD, BuildOptions, build
 from ..config import load_config
 from ..cosim.bundle import bundle_for, core_bundle_for
 from ..cosim.front import Backend, cosimulate, cosimulate_top, get_backend
+from ..cosim.wave import wave_request
 from ..design.noise import (ChoiceRule, choose_point, default_grid, evaluate_point,
                             measured_bandwidth_hz, sweep)
 from ..design.run import run_scenario, scenario_summary
@@ -344,6 +345,9 @@ def cmd_cosim(args) -> int:
         raise FbagenError("cosim: --period-cycles is for the core alone; the top level runs at "
                           "its real sample period")
     samples = _cosim_samples(args, cfg, sc)
+    if args.wave_window is not None and args.wave is None:
+        raise FbagenError("cosim: --wave-window needs --wave FILE.vcd|FILE.fst")
+    wave = wave_request(args.wave, args.wave_window) if args.wave is not None else None
     sc = lengthen(sc, samples, cfg.t0)
     check_widths(cfg, top=args.top)
     fd = _fixed(cfg)                          # a few seconds; a refusal here is one line
@@ -354,10 +358,11 @@ def cmd_cosim(args) -> int:
     what = f"co-simulation of {level}, {samples} samples, {backend.value}"
     t = _progress(what + build_note)
     if args.top:
-        res = cosimulate_top(cfg, fd, sc, samples=samples, backend=backend, hardware=hw)
+        res = cosimulate_top(cfg, fd, sc, samples=samples, backend=backend, hardware=hw,
+                             wave=wave)
     else:
         res = cosimulate(cfg, fd, sc, samples=samples, backend=backend, hardware=hw,
-                         period_cycles=args.period_cycles)
+                         period_cycles=args.period_cycles, wave=wave)
     _done(what, t)
     s = {**res.summary(), "scenario": sc.name, "architecture": cfg.hdl.architecture.value,
          "lanes": cfg.hdl.lanes}
@@ -366,7 +371,7 @@ def cmd_cosim(args) -> int:
     else:
         for k in ("scenario", "backend", "level", "architecture", "lanes", "samples",
                   "latency_cycles", "latency_ns", "mismatches", "bit_exact",
-                  "saturation_events", "uart_frames", "uart_mismatches"):
+                  "saturation_events", "uart_frames", "uart_mismatches", "wave"):
             if k in s:
                 print(f"{k}: {s[k]}")
         print(f"samples_per_s: {s['samples_per_s']:.0f}")

@@ -103,6 +103,12 @@ def build_parser() -> argparse.ArgumentParser:
     cs.add_argument("--period-cycles", type=int, metavar="N",
                     help="clock cycles per sample in the simulation (default: the core's "
                     "interval; idle cycles change nothing)")
+    cs.add_argument("--wave", metavar="FILE.vcd|FILE.fst",
+                    help="write the run's waveform (signal names as in the emitted Verilog; "
+                    "amaranth writes VCD only)")
+    cs.add_argument("--wave-window", metavar="N|all",
+                    help="samples of the waveform: N around the first mismatch (the first N "
+                    "without one; default 20), or all: the whole run; an FST is always whole")
     cs.add_argument("--json", action="store_true", help="print one JSON object")
     cs.set_defaults(command_name="cosim")
     b = sub.add_parser("build", help="design, quantise, generate, co-simulate and report into "

@@ -16,7 +16,9 @@ for the top level, ``run_top(top, env, clock_hz)``.
 
 from __future__ import annotations
 
+import tempfile
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -30,6 +32,7 @@ from .env import ClosedLoop, Environment, Replay
 from .faults import apply_shocks, check_faults, controls_of, expected_cycles, with_faults
 from .registry import Backend, get_backend, registered_backends
 from .trace import CoreTrace
+from .wave import CORE_MARKER, TOP_MARKER, WaveFormat, WaveRequest, finish_wave
 
 __all__ = ["Backend", "CoreTrace", "CosimResult", "get_backend", "run_core", "check_trace",
            "cosimulate", "replay"]
@@ -49,6 +52,7 @@ class CosimResult:
     level: str = "core"                # "core" or "top"
     clock_hz: float = 100e6
     faults: tuple = ()                 # the faults of the run (fbagen.cosim.faults.Fault)
+    wave: Path | None = None           # the waveform written (--wave), if one was asked for
 
     @property
     def bit_exact(self) -> bool:
@@ -68,20 +72,24 @@ class CosimResult:
                 "samples_per_s": tr.samples_per_s,
                 "saturation_events": int(self.expected.count[-1]) if c.samples else 0,
                 "level": self.level, "latency_ns": self.latency_cycles / self.clock_hz * 1e9,
-                **tr.extra}
+                **({"wave": str(self.wave)} if self.wave is not None else {}), **tr.extra}
 
 
 def run_core(core, env: Environment, *, backend: Backend = Backend.AMARANTH,
-             period_cycles: int | None = None, clock_hz: float = 100e6) -> CoreTrace:
+             period_cycles: int | None = None, clock_hz: float = 100e6,
+             wave: tuple[Path, WaveFormat] | None = None) -> CoreTrace:
     """Drive ``core`` against ``env`` on ``backend``, one sample every ``period_cycles``.
 
     ``period_cycles`` defaults to the core's interval (the fewest it accepts).
+    ``wave`` is ``(path, format)``: the backend dumps the whole run there.
     """
     period = core.interval if period_cycles is None else period_cycles
     if isinstance(period, bool) or not isinstance(period, int) or period < core.interval:
         raise ValueError(f"period_cycles must be an integer of at least the core's interval "
                          f"{core.interval}, not {period!r}")
-    return get_backend(backend).run(core, env, period, clock_hz)
+    runner = get_backend(backend)
+    runner.wave = wave
+    return runner.run(core, env, period, clock_hz)
 
 
 def check_trace(core, trace: CoreTrace, expected: Vectors) -> Comparison:
@@ -118,7 +126,8 @@ def scenario_inputs(cfg: DesignConfig, sc: Scenario, samples: int | None):
 def cosimulate(cfg: DesignConfig, fixed_design, scenario: Scenario, *,
                samples: int | None = None, backend: Backend = Backend.AMARANTH,
                hardware: Hardware | None = None, core=None,
-               period_cycles: int | None = None, faults=()) -> CosimResult:
+               period_cycles: int | None = None, faults=(),
+               wave: WaveRequest | None = None) -> CosimResult:
     """The closed loop with the core in it, checked word for word against the bit-true model.
 
     The core (``hardware.core``, or ``core``, or by default ``cfg.hdl``'s, built
@@ -134,6 +143,9 @@ def cosimulate(cfg: DesignConfig, fixed_design, scenario: Scenario, *,
     sample) and a dropped sample must raise neither valid (expected cycle
     ``-1``). See :mod:`fbagen.cosim.faults` for what each fault must do.
 
+    ``wave`` (:mod:`fbagen.cosim.wave`) writes the run's waveform: the window
+    around the first mismatch, or the whole run; ``CosimResult.wave`` is its path.
+
     Raises
     ------
     DesignError
@@ -141,6 +153,7 @@ def cosimulate(cfg: DesignConfig, fixed_design, scenario: Scenario, *,
         or a fault cannot apply (beyond the run, not a Fault).
     """
     get_backend(backend)                      # refuse an unavailable backend before building
+    _check_wave(backend, wave)
     if period_cycles is not None and (isinstance(period_cycles, bool)
                                       or not isinstance(period_cycles, int)):
         raise DesignError(f"period_cycles must be an integer, not {period_cycles!r}")
@@ -159,30 +172,36 @@ def cosimulate(cfg: DesignConfig, fixed_design, scenario: Scenario, *,
                           f"not {period_cycles}")
     if not faults:
         env = ClosedLoop.for_hardware(cfg, budget.total_delay_s, f0, f1, v)
-        trace = run_core(core, env, backend=backend, period_cycles=period_cycles,
-                         clock_hz=cfg.hdl.clock_hz)
-        expected = bittrue_vectors(fixed_design.datapath, trace.vectors.adc)
-        return CosimResult(backend, trace, expected, check_trace(core, trace, expected),
-                           core.latency, period_cycles or core.interval, env.x)
+        with _raw_wave(wave) as raw:
+            trace = run_core(core, env, backend=backend, period_cycles=period_cycles,
+                             clock_hz=cfg.hdl.clock_hz, wave=raw)
+            expected = bittrue_vectors(fixed_design.datapath, trace.vectors.adc)
+            comp = check_trace(core, trace, expected)
+            path = _finish(raw, wave, CORE_MARKER, comp, len(expected))
+        return CosimResult(backend, trace, expected, comp, core.latency,
+                           period_cycles or core.interval, env.x, wave=path)
     faults = check_faults(faults, f0.shape[0], cfg.adc.bits)
     f0, f1 = apply_shocks(faults, f0, f1)
     loop = ClosedLoop.for_hardware(cfg, budget.total_delay_s, f0, f1, v)
     env = with_faults(loop, faults, cfg.adc.bits)
-    trace = run_core(core, env, backend=backend, period_cycles=period_cycles,
-                     clock_hz=cfg.hdl.clock_hz)
-    controls = controls_of(env)
-    expected = bittrue_vectors(fixed_design.datapath, trace.vectors.adc, controls)
-    comp = compare(core.datapath, expected, trace.vectors, dac_cycle=trace.dac_cycle,
-                   accel_cycle=trace.accel_cycle,
-                   latency=expected_cycles(controls, core.latency),
-                   accel_latency=expected_cycles(controls, core.accel_latency))
+    with _raw_wave(wave) as raw:
+        trace = run_core(core, env, backend=backend, period_cycles=period_cycles,
+                         clock_hz=cfg.hdl.clock_hz, wave=raw)
+        controls = controls_of(env)
+        expected = bittrue_vectors(fixed_design.datapath, trace.vectors.adc, controls)
+        comp = compare(core.datapath, expected, trace.vectors, dac_cycle=trace.dac_cycle,
+                       accel_cycle=trace.accel_cycle,
+                       latency=expected_cycles(controls, core.latency),
+                       accel_latency=expected_cycles(controls, core.accel_latency))
+        path = _finish(raw, wave, CORE_MARKER, comp, len(expected))
     return CosimResult(backend, trace, expected, comp, core.latency,
-                       period_cycles or core.interval, loop.x, faults=faults)
+                       period_cycles or core.interval, loop.x, faults=faults, wave=path)
 
 
 def cosimulate_top(cfg: DesignConfig, fixed_design, scenario: Scenario, *,
                    samples: int | None = None, backend: Backend = Backend.AMARANTH,
-                   hardware: Hardware | None = None, top=None) -> CosimResult:
+                   hardware: Hardware | None = None, top=None,
+                   wave: WaveRequest | None = None) -> CosimResult:
     """The closed loop with the whole pipeline in it, at its pins, at the real sample period.
 
     The ADC model samples the plant at each CNV rising edge; the DAC model
@@ -192,7 +211,8 @@ def cosimulate_top(cfg: DesignConfig, fixed_design, scenario: Scenario, *,
     hardware's delay, ``hdl.analog_delay_s`` plus that latency. The DAC
     codes, the AXI4-Stream words (acceleration and status) and their cycles are
     compared with the bit-true model run on the very ADC codes; the UART frames
-    are checked against the AXI4-Stream words (``uart_mismatches``).
+    are checked against the AXI4-Stream words (``uart_mismatches``). ``wave`` as in
+    :func:`cosimulate`.
 
     Raises
     ------
@@ -202,6 +222,7 @@ def cosimulate_top(cfg: DesignConfig, fixed_design, scenario: Scenario, *,
         If the pins break a converter's datasheet timing.
     """
     runner = get_backend(backend)
+    _check_wave(backend, wave)
     if not hasattr(runner, "run_top"):
         raise DesignError(f"backend {backend.value!r} runs the core only, not the top level "
                           f"(leave out --top, or use "
@@ -215,13 +236,51 @@ def cosimulate_top(cfg: DesignConfig, fixed_design, scenario: Scenario, *,
         budget = check_delay(cfg, top.core.schedule)
     f0, f1, v = scenario_inputs(cfg, scenario, samples)
     env = ClosedLoop.for_hardware(cfg, budget.total_delay_s, f0, f1, v)
-    trace = runner.run_top(top, env, cfg.hdl.clock_hz)
-    expected = bittrue_vectors(fixed_design.datapath, trace.vectors.adc)
-    comp = compare(top.core.datapath, expected, trace.vectors, dac_cycle=trace.dac_cycle,
-                   accel_cycle=trace.accel_cycle, latency=top.latency,
-                   accel_latency=top.telemetry_latency)
+    with _raw_wave(wave) as raw:
+        runner.wave = raw
+        trace = runner.run_top(top, env, cfg.hdl.clock_hz)
+        expected = bittrue_vectors(fixed_design.datapath, trace.vectors.adc)
+        comp = compare(top.core.datapath, expected, trace.vectors, dac_cycle=trace.dac_cycle,
+                       accel_cycle=trace.accel_cycle, latency=top.latency,
+                       accel_latency=top.telemetry_latency)
+        path = _finish(raw, wave, TOP_MARKER, comp, len(expected))
     return CosimResult(backend, trace, expected, comp, top.latency, top.period, env.x,
-                       level="top", clock_hz=cfg.hdl.clock_hz)
+                       level="top", clock_hz=cfg.hdl.clock_hz, wave=path)
+
+
+def _check_wave(backend: Backend, wave: WaveRequest | None) -> None:
+    if wave is not None and backend is Backend.AMARANTH and wave.format is WaveFormat.FST:
+        raise DesignError(f"the amaranth backend writes VCD (its simulator's writer), not FST: "
+                          f"pass --wave {wave.path.with_suffix('.vcd')}, or use --backend "
+                          f"verilator or icarus for FST")
+
+
+class _raw_wave:
+    """``with _raw_wave(req) as raw``: ``(path, format)`` of a temporary whole-run dump."""
+
+    def __init__(self, req: WaveRequest | None):
+        self.req, self._dir = req, None
+
+    def __enter__(self) -> tuple[Path, WaveFormat] | None:
+        if self.req is None:
+            return None
+        self._dir = tempfile.TemporaryDirectory(prefix="fbagen-wave-")
+        return Path(self._dir.name) / f"run.{self.req.format.value}", self.req.format
+
+    def __exit__(self, *exc) -> None:
+        if self._dir is not None:
+            self._dir.cleanup()
+
+
+def _finish(raw, req: WaveRequest | None, marker: str, comp: Comparison,
+            samples: int) -> Path | None:
+    """The requested waveform from the backend's dump ``raw`` (None without a request)."""
+    if req is None:
+        return None
+    if not raw[0].is_file():
+        raise DesignError(f"the backend wrote no waveform (expected {raw[0].name})")
+    first = None if comp.first is None else comp.first.sample
+    return finish_wave(raw[0], req, marker, first, samples)
 
 
 def _top_backends() -> tuple[Backend, ...]:

@@ -20,7 +20,7 @@ from ..check import Vectors
 from ..faults import controls_of
 from ..registry import Backend, register_backend
 from ..trace import CoreTrace
-from .amaranth_top import run_top_amaranth
+from .amaranth_top import run_top_amaranth, vcd_of
 
 __all__ = ["AmaranthBackend"]
 
@@ -43,6 +43,8 @@ class AmaranthBackend:
     """Runs a :class:`~fbagen.hdl.core.ControllerCore` in :class:`amaranth.sim.Simulator`."""
 
     name = "amaranth"
+    #: ``(path, format)``: dump the next run's waveform there (Amaranth's VCD writer).
+    wave = None
 
     def run(self, core, env, period_cycles: int, clock_hz: float) -> CoreTrace:
         """Drive ``env.samples`` samples, one every ``period_cycles`` cycles.
@@ -100,13 +102,14 @@ class AmaranthBackend:
         sim.add_clock(1.0 / clock_hz)
         sim.add_testbench(testbench)
         t = time.perf_counter()
-        sim.run()
+        with vcd_of(sim, self.wave):
+            sim.run()
         wall = time.perf_counter() - t
         return CoreTrace.from_status(core, cols, wall)
 
     def run_top(self, top, env, clock_hz: float) -> CoreTrace:
         """The whole pipeline at its pins, with the converters' bus-functional models."""
-        rec, wall = run_top_amaranth(top, env, clock_hz)
+        rec, wall = run_top_amaranth(top, env, clock_hz, wave=self.wave)
         c = rec.columns()
         vec = Vectors.of(c["adc"], c["dac"], c["accel"], c["flags"], c["count"])
         return CoreTrace(vec, c["dac_cycle"], c["accel_cycle"], wall, rec.telemetry_check())

@@ -17,6 +17,7 @@ Verilator harness.
 
 from __future__ import annotations
 
+import contextlib
 import time
 
 import numpy as np
@@ -26,7 +27,7 @@ from amaranth.sim import Simulator
 from ...hdl.parts import AD4003, AD5791
 from ..bfm import Ad4003Model, Ad5791Model, UartRxModel, controller_code, decode_telemetry
 
-__all__ = ["TopRecorder", "run_top_amaranth"]
+__all__ = ["TopRecorder", "run_top_amaranth", "vcd_of"]
 
 
 class TopRecorder:
@@ -131,8 +132,15 @@ _PINS = ("adc_cnv", "adc_sck", "dac_sync_n", "dac_sclk", "dac_sdin", "dac_ldac_n
          "dac_reset_n", "uart_tx", "tlm_tvalid", "tlm_tdata")
 
 
-def run_top_amaranth(top, env, clock_hz: float, *, max_cycles: int | None = None):
+def vcd_of(sim, wave):
+    """A context that dumps ``sim``'s run as VCD to ``wave[0]`` (nothing when ``wave`` is None)."""
+    return contextlib.nullcontext() if wave is None else sim.write_vcd(str(wave[0]))
+
+
+def run_top_amaranth(top, env, clock_hz: float, *, max_cycles: int | None = None, wave=None):
     """Run ``top`` against ``env`` until every sample is through; ``(recorder, wall_s)``.
+
+    ``wave`` is ``(path, format)``: the run's VCD goes there.
 
     Raises
     ------
@@ -161,6 +169,7 @@ def run_top_amaranth(top, env, clock_hz: float, *, max_cycles: int | None = None
     sim.add_clock(1.0 / clock_hz)
     sim.add_testbench(testbench)
     t = time.perf_counter()
-    sim.run()
+    with vcd_of(sim, wave):
+        sim.run()
     return rec, time.perf_counter() - t
 

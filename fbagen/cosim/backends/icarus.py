@@ -13,8 +13,9 @@ from ...errors import DesignError
 from ..faults import NO_CONTROL, controls_of
 from ..registry import Backend, register_backend
 from ..trace import CoreTrace
-from .icarus_core import (SimRun, require_tool, bittrue_loop, build_dir, compile_bench, make_bench,
-                          simulate_bench, trace_of)
+from ..wave import icarus_dump
+from .icarus_core import (TB_MODULE, SimRun, require_tool, bittrue_loop, build_dir, compile_bench,
+                          make_bench, simulate_bench, trace_of)
 from .icarus_top import run_top_icarus
 
 __all__ = ["IcarusBackend"]
@@ -41,6 +42,8 @@ class IcarusBackend:
     """
 
     name = "icarus"
+    #: ``(path, format)``: dump the next run's waveform there (``$dumpfile``/``$dumpvars``).
+    wave = None
 
     def __init__(self, module: str = "fbagen_core"):
         self.module = module
@@ -73,9 +76,11 @@ class IcarusBackend:
         bench = make_bench(core, expected, period_cycles=period_cycles, clock_hz=clock_hz,
                            module=self.module)
         t2 = time.perf_counter()
+        dump = icarus_dump(TB_MODULE, self.wave)
         with build_dir() as d:
-            compile_s = compile_bench(bench, d)
-            sim = simulate_bench(bench, d)
+            compile_s = compile_bench(bench, d, dump.files)
+            sim = simulate_bench(bench, d, dump.vvp_args)
+            dump.collect(d)
         self.last = sim
         self.timings = {"bittrue": t1 - t0, "emit": t2 - t1, "compile": compile_s,
                         "sim": sim.wall_s}
@@ -87,6 +92,6 @@ class IcarusBackend:
         ``wall_s`` of the trace is the ``vvp`` run alone (see :attr:`timings`);
         :attr:`last_top` is the run's :class:`~fbagen.cosim.backends.icarus_top.TopRun`.
         """
-        trace, run, self.timings = run_top_icarus(top, env, clock_hz)
+        trace, run, self.timings = run_top_icarus(top, env, clock_hz, wave=self.wave)
         self.last_top = run
         return trace

@@ -165,11 +165,18 @@ def require_tool(name: str) -> str:
     return exe
 
 
-def compile_bench(bench: Bench, directory: Path) -> float:
-    """Write the files and build ``sim.vvp`` with ``iverilog -g2005``; return the seconds."""
+def compile_bench(bench: Bench, directory: Path, also: dict[str, str] | None = None) -> float:
+    """Write the files and build ``sim.vvp`` with ``iverilog -g2005``; return the seconds.
+
+    ``also`` adds Verilog files (name -> text), each a further root module named as
+    the file (the waveform dump of :func:`fbagen.cosim.wave.icarus_dump`).
+    """
     exe = require_tool("iverilog")
     bench.write(directory)
     cmd = [exe, "-g2005", "-o", "sim.vvp", "-s", TB_MODULE, bench.tb_file, bench.core_file]
+    for name, text in (also or {}).items():
+        (directory / name).write_text(text)
+        cmd += ["-s", Path(name).stem, name]
     t = time.perf_counter()
     p = subprocess.run(cmd, cwd=directory, check=False, capture_output=True, text=True, timeout=600)
     if p.returncode != 0:
@@ -191,8 +198,8 @@ class SimRun:
     wall_s: float
 
 
-def simulate_bench(bench: Bench, directory: Path) -> SimRun:
-    """Run the built testbench with ``vvp`` and read its results file.
+def simulate_bench(bench: Bench, directory: Path, vvp_args: tuple[str, ...] = ()) -> SimRun:
+    """Run the built testbench with ``vvp`` (and ``vvp_args``) and read its results file.
 
     Raises
     ------
@@ -202,7 +209,7 @@ def simulate_bench(bench: Bench, directory: Path) -> SimRun:
     """
     exe = require_tool("vvp")
     t = time.perf_counter()
-    p = subprocess.run([exe, "-n", "sim.vvp"], cwd=directory, check=False,
+    p = subprocess.run([exe, "-n", "sim.vvp", *vvp_args], cwd=directory, check=False,
                        capture_output=True, text=True, timeout=3600)
     wall = time.perf_counter() - t
     res = directory / RESULTS_FILE

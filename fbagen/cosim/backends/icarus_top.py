@@ -189,11 +189,17 @@ def make_top_bench(top, expected: Vectors, *, clock_hz: float, module: str = TOP
     return TopBench(module, layout, n, uart_bytes, files)
 
 
-def compile_top_bench(bench: TopBench, directory: Path) -> float:
-    """Write the files and build ``sim.vvp`` with ``iverilog -g2005``; return the seconds."""
+def compile_top_bench(bench: TopBench, directory: Path, also: dict[str, str] | None = None) -> float:
+    """Write the files and build ``sim.vvp`` with ``iverilog -g2005``; return the seconds.
+
+    ``also`` as :func:`~fbagen.cosim.backends.icarus_core.compile_bench`'s.
+    """
     exe = require_tool("iverilog")
     bench.write(directory)
     cmd = [exe, "-g2005", "-o", "sim.vvp", "-s", TOP_TB_MODULE, bench.tb_file, bench.top_file]
+    for name, text in (also or {}).items():
+        (directory / name).write_text(text)
+        cmd += ["-s", Path(name).stem, name]
     t = time.perf_counter()
     p = subprocess.run(cmd, cwd=directory, check=False, capture_output=True, text=True,
                        timeout=600)
@@ -223,8 +229,10 @@ class TopRun:
         return self.cycles / self.wall_s if self.wall_s > 0 else float("inf")
 
 
-def simulate_top_bench(bench: TopBench, directory: Path) -> TopRun:
-    """Run the built testbench with ``vvp`` and read its results and UART files.
+def simulate_top_bench(bench: TopBench, directory: Path,
+                       vvp_args: tuple[str, ...] = ()) -> TopRun:
+    """Run the built testbench with ``vvp`` (and ``vvp_args``) and read its results and
+    UART files.
 
     Raises
     ------
@@ -238,7 +246,7 @@ def simulate_top_bench(bench: TopBench, directory: Path) -> TopRun:
     """
     exe = require_tool("vvp")
     t = time.perf_counter()
-    p = subprocess.run([exe, "-n", "sim.vvp"], cwd=directory, check=False,
+    p = subprocess.run([exe, "-n", "sim.vvp", *vvp_args], cwd=directory, check=False,
                        capture_output=True, text=True, timeout=3600)
     wall = time.perf_counter() - t
     out = p.stdout.splitlines()
@@ -324,13 +332,15 @@ def lint_top_bench(bench: TopBench):
 
 
 def run_top_icarus(top, env, clock_hz: float, *, module: str = TOP_MODULE,
-                   verilog: str | None = None) -> tuple[CoreTrace, TopRun, dict]:
+                   verilog: str | None = None, wave=None) -> tuple[CoreTrace, TopRun, dict]:
     """Run ``env`` through ``top`` in Icarus; ``(trace, run, timings)``.
 
     ``wall_s`` of the trace is the ``vvp`` run alone; ``timings`` has, in
     seconds, ``bittrue`` (the Python loop), ``emit`` (Verilog and vectors),
     ``compile`` (iverilog) and ``sim`` (vvp). The trace's ``extra`` is the UART
     check (``uart_frames``, ``uart_mismatches``, ...), as the Amaranth top's.
+    ``wave`` is ``(path, format)``: the run's waveform goes there
+    (:func:`fbagen.cosim.wave.icarus_dump`).
     """
     require_tool("iverilog")
     require_tool("vvp")
@@ -339,9 +349,11 @@ def run_top_icarus(top, env, clock_hz: float, *, module: str = TOP_MODULE,
     t1 = time.perf_counter()
     bench = make_top_bench(top, expected, clock_hz=clock_hz, module=module, verilog=verilog)
     t2 = time.perf_counter()
+    dump = icarus_dump(TOP_TB_MODULE, wave)
     with build_dir() as d:
-        compile_s = compile_top_bench(bench, d)
-        run = simulate_top_bench(bench, d)
+        compile_s = compile_top_bench(bench, d, dump.files)
+        run = simulate_top_bench(bench, d, dump.vvp_args)
+        dump.collect(d)
     trace = trace_of(top.core, controller_run(top, run))
     trace = replace(trace, extra=telemetry_check(top, run))
     timings = {"bittrue": t1 - t0, "emit": t2 - t1, "compile": compile_s, "sim": run.wall_s}
