@@ -18,7 +18,7 @@ from ..registry import Backend, register_backend
 from ..trace import CoreTrace
 from .verilator_core import MODULE, RunInfo, harness_source, verilog_of, write_input
 from .verilator_harness import (HarnessBuild, build_harness, read_trace, run_harness,
-                                trace_columns, write_controls_file)
+                                trace_columns, trace_flags, wave_env, write_controls_file)
 from .verilator_top import run_top
 
 __all__ = ["VerilatorBackend"]
@@ -40,6 +40,8 @@ class VerilatorBackend:
     """
 
     name = "verilator"
+    #: ``(path, format)``: dump the next run's waveform there (``--trace``/``--trace-fst``).
+    wave = None
 
     def __init__(self, *, cache: Path | None = None):
         if verilator_command() is None:
@@ -47,10 +49,13 @@ class VerilatorBackend:
         self.cache = cache
         self.last: RunInfo | None = None
 
-    def build(self, core, period_cycles: int) -> HarnessBuild:
-        """Build (or find cached) the harness of ``core`` at ``period_cycles``."""
-        return build_harness(verilog_of(core), MODULE, harness_source(core, period_cycles),
-                             cache=self.cache)
+    def build(self, core, period_cycles: int, clock_hz: float = 100e6) -> HarnessBuild:
+        """Build (or find cached) the harness of ``core`` at ``period_cycles`` (tracing
+        when :attr:`wave` is set)."""
+        fmt = None if self.wave is None else self.wave[1].value
+        return build_harness(verilog_of(core), MODULE,
+                             harness_source(core, period_cycles, wave=fmt, clock_hz=clock_hz),
+                             cache=self.cache, flags=trace_flags(self.wave))
 
     def run(self, core, env, period_cycles: int, clock_hz: float) -> CoreTrace:
         """Drive ``env.samples`` samples, one every ``period_cycles`` cycles.
@@ -64,7 +69,7 @@ class VerilatorBackend:
         if not isinstance(env, (ClosedLoop, Replay)):
             raise DesignError(f"the Verilator backend runs a ClosedLoop or a Replay, not "
                               f"{type(env).__name__}")
-        build = self.build(core, period_cycles)
+        build = self.build(core, period_cycles, clock_hz)
         with tempfile.TemporaryDirectory(prefix="fbagen-verilator-") as d:
             inp, out = Path(d) / "input.bin", Path(d) / "trace.txt"
             mode = write_input(env, inp)
@@ -75,7 +80,7 @@ class VerilatorBackend:
                 write_controls_file(Path(d) / "controls.bin", override=mask, code=code,
                                     valid=[c[0] for c in ctl], reset=[c[1] for c in ctl])
                 args.append(str(Path(d) / "controls.bin"))
-            proc = run_harness(build, args)
+            proc = run_harness(build, args, env=wave_env(self.wave))
             trace = read_trace(out)
         cols = trace_columns(trace, env)
         if faulty is not None:

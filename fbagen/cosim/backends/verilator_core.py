@@ -27,7 +27,8 @@ from ...resources import render
 from ..env import Replay
 from .verilator_harness import HarnessBuild,  write_codes_file, write_plant_file
 
-__all__ = ["RunInfo", "MODULE", "TEMPLATE", "harness_source", "verilog_of", "write_input"]
+__all__ = ["RunInfo", "MODULE", "TEMPLATE", "harness_source", "verilog_of", "write_input",
+           "wave_vars"]
 
 #: The Verilog module name (the Verilated class is ``V<MODULE>``).
 MODULE = "fbagen_core"
@@ -63,8 +64,13 @@ def verilog_of(core) -> str:
     return text
 
 
-def harness_source(core, period_cycles: int) -> str:
-    """The C++ main of ``core`` at one sample every ``period_cycles`` cycles."""
+def harness_source(core, period_cycles: int, *, wave: str | None = None,
+                   clock_hz: float = 100e6) -> str:
+    """The C++ main of ``core`` at one sample every ``period_cycles`` cycles.
+
+    ``wave`` (``"vcd"`` or ``"fst"``) dumps the run to ``$FBAGEN_WAVE`` (the build needs
+    ``--trace`` or ``--trace-fst``), stamped in ps at ``clock_hz``.
+    """
     sig = core.signature.members
     widths = {p: sig[p].shape.width for p in ("adc_data", "dac_data", "accel", "status")}
     for port in ("adc_data", "dac_data", "accel"):
@@ -76,7 +82,15 @@ def harness_source(core, period_cycles: int) -> str:
                            adc_bits=widths["adc_data"], dac_bits=widths["dac_data"],
                            accel_bits=widths["accel"],
                            adc_mask=hex((1 << widths["adc_data"]) - 1),
-                           status_words=0 if status <= 64 else -(-status // 32))
+                           status_words=0 if status <= 64 else -(-status // 32),
+                           **wave_vars(wave, clock_hz))
+
+
+def wave_vars(wave: str | None, clock_hz: float) -> dict:
+    """The template variables of a harness that dumps its run (none without a wave)."""
+    if wave is None:
+        return {}
+    return {"wave": wave, "half_period_ps": max(1, round(0.5e12 / clock_hz))}
 
 
 def write_input(env, path: Path) -> str:

@@ -55,7 +55,7 @@ from ...export.lint import verilator_command, waiver_config
 from ...resources import data_dir
 from ..env import ClosedLoop
 
-__all__ = ["cache_dir", "BuildFlags", "HarnessBuild",
+__all__ = ["cache_dir", "BuildFlags", "HarnessBuild", "trace_flags", "wave_env",
            "build_harness", "HarnessRun", "run_harness", "write_plant_file",
            "write_codes_file", "write_controls_file", "Trace", "read_trace", "SIM_HEADERS"]
 
@@ -76,6 +76,20 @@ class BuildFlags:
     verilator: tuple[str, ...] = ("-O3", "--x-assign", "fast", "--x-initial", "fast",
                                   "--no-timing")
     cxx: tuple[str, ...] = ("-O2", "-std=c++17", "-ffp-contract=off")
+
+
+def trace_flags(wave) -> BuildFlags:
+    """The build flags of a harness that dumps ``wave`` (``(path, format)``; None: none)."""
+    base = BuildFlags()
+    if wave is None:
+        return base
+    trace = "--trace-fst" if wave[1].value == "fst" else "--trace"
+    return BuildFlags(verilator=(*base.verilator, trace), cxx=base.cxx)
+
+
+def wave_env(wave) -> dict | None:
+    """The environment of a harness run that dumps ``wave`` to its path (None: ours)."""
+    return None if wave is None else {**os.environ, "FBAGEN_WAVE": str(wave[0])}
 
 
 @dataclass(frozen=True)
@@ -220,8 +234,8 @@ class HarnessRun:
 
 
 def run_harness(build: HarnessBuild, args: list[str], *, timeout: float = 3600.0,
-                errors: dict | None = None) -> HarnessRun:
-    """Run the executable with ``args``.
+                errors: dict | None = None, env: dict | None = None) -> HarnessRun:
+    """Run the executable with ``args`` (and the environment ``env``, default ours).
 
     ``errors`` maps an exit code to an exception class: that exit raises it with
     the last line of stderr as its message (for example ``{3: ProtocolError}``).
@@ -234,7 +248,7 @@ def run_harness(build: HarnessBuild, args: list[str], *, timeout: float = 3600.0
     t = time.perf_counter()
     try:
         p = subprocess.run([str(build.executable), *args], capture_output=True, text=True,
-                           timeout=timeout)
+                           timeout=timeout, env=env)
     except subprocess.TimeoutExpired:
         raise DesignError(f"the Verilator harness took more than {timeout:g} s") from None
     wall = time.perf_counter() - t

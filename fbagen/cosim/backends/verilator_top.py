@@ -57,9 +57,9 @@ from ...resources import render
 from ..bfm import ProtocolError
 from ..env import ClosedLoop, Replay
 from ..trace import CoreTrace
-from .verilator_core import RunInfo
+from .verilator_core import RunInfo, wave_vars
 from .verilator_harness import (SIM_HEADERS, build_harness, read_trace, run_harness,
-                                trace_columns, write_codes_file)
+                                trace_columns, trace_flags, wave_env, write_codes_file)
 
 __all__ = ["DUT", "MODULE", "TEMPLATE", "sim_wrapper", "HEADERS", "BFM_HEADER", "bfm_header",
            "harness_source", "cycle_matrices",
@@ -154,10 +154,12 @@ def bfm_header() -> str:
                            formats=ctx["formats"])
 
 
-def harness_source(top, clock_hz: float, *, direct_eval: bool = True) -> str:
+def harness_source(top, clock_hz: float, *, direct_eval: bool = True,
+                   wave: str | None = None) -> str:
     """The C++ main of ``top`` at ``clock_hz`` (the converters' limits are compiled in).
 
     ``direct_eval`` calls Verilator's generated eval loop directly (see the template).
+    ``wave`` (``"vcd"`` or ``"fst"``) dumps the run to ``$FBAGEN_WAVE``.
     """
     sig = top.core.signature.members
     aw, sw = sig["accel"].shape.width, sig["status"].shape.width
@@ -172,23 +174,28 @@ def harness_source(top, clock_hz: float, *, direct_eval: bool = True) -> str:
                            frame_bytes=tlm.frame_bytes, accel_width=aw, status_width=sw,
                            tdata_width=tdata, dac_bits=sig["dac_data"].shape.width,
                            adc_part=_adc_part(AD4003(), clock_hz),
-                           dac_part=_dac_part(AD5791(), clock_hz))
+                           dac_part=_dac_part(AD5791(), clock_hz),
+                           **wave_vars(wave, clock_hz))
 
 
-def build_top(top, clock_hz: float, *, cache: Path | None = None):
-    """Build (or find cached) the top-level harness of ``top``; a :class:`HarnessBuild`."""
+def build_top(top, clock_hz: float, *, cache: Path | None = None, wave=None):
+    """Build (or find cached) the top-level harness of ``top``; a :class:`HarnessBuild`.
+
+    ``wave`` (``(path, format)``) builds it with tracing (:func:`harness_source`).
+    """
     text = _verilog(top)
     # The wrapper goes last: the per-line waivers keep the DUT's line numbers.
     args = dict(cache=cache, headers=HEADERS, waivers=waiver_config(verilog=text),
-                generated={BFM_HEADER: bfm_header()})
+                generated={BFM_HEADER: bfm_header()}, flags=trace_flags(wave))
     verilog = text + sim_wrapper(top)
+    fmt = None if wave is None else wave[1].value
     try:
-        return build_harness(verilog, MODULE, harness_source(top, clock_hz), **args)
+        return build_harness(verilog, MODULE, harness_source(top, clock_hz, wave=fmt), **args)
     except DesignError as exc:
         if "___024root___eval" not in _log_of(exc):
             raise
-    return build_harness(verilog, MODULE, harness_source(top, clock_hz, direct_eval=False),
-                         **args)
+    return build_harness(verilog, MODULE, harness_source(top, clock_hz, direct_eval=False,
+                                                         wave=fmt), **args)
 
 
 def _log_of(exc: DesignError) -> str:
@@ -315,7 +322,7 @@ def run_top(backend, top, env, clock_hz: float) -> CoreTrace:
     if isinstance(env, ClosedLoop):
         analog, rounding = analog_cycles(env, top.latency, clock_hz)
         extra = {"analog_delay_cycles": analog, "analog_delay_rounding_ns": rounding}
-    build = build_top(top, clock_hz, cache=backend.cache)
+    build = build_top(top, clock_hz, cache=backend.cache, wave=getattr(backend, "wave", None))
     with tempfile.TemporaryDirectory(prefix="fbagen-verilator-top-") as d:
         inp, out = Path(d) / "input.bin", Path(d) / "trace.txt"
         if isinstance(env, Replay):
@@ -325,7 +332,8 @@ def run_top(backend, top, env, clock_hz: float) -> CoreTrace:
             write_cycle_plant_file(inp, env, period=top.period, analog=analog,
                                    clock_hz=clock_hz)
             mode = "plant"
-        proc = run_harness(build, [mode, str(inp), str(out)], errors=_ERRORS)
+        proc = run_harness(build, [mode, str(inp), str(out)], errors=_ERRORS,
+                           env=wave_env(getattr(backend, "wave", None)))
         trace = read_trace(out)
     cols = trace_columns(trace, env)
     backend.last = RunInfo(build, trace.samples, trace.cycles, trace.sim_s, proc.wall_s)
