@@ -95,10 +95,12 @@ def build_files(cfg: DesignConfig, opts: BuildOptions, log: Log | None = None,
     finally:
         if executor is not None:
             executor.shutdown(wait=False, cancel_futures=True)
+    waves = cosim.pop("wave_files", {}) if cosim is not None else {}
     summary = summary_of(cfg, opts, fs, runs, fixed, compare, gen, archs, cosim, refused)
     html = _timed("report", lambda: render_report(summary, _plots(cfg, fs, runs, compare)),
                   log, times)
     files = dict(gen.files) if gen is not None else {}
+    files.update(waves)                       # the waveforms of failing co-simulations
     files["summary.json"] = to_json(summary).encode()
     files["report.html"] = html.encode()
     return files, summary

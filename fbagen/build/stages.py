@@ -7,9 +7,11 @@ co-simulation -> fixed against float. Nothing here writes a file.
 
 from __future__ import annotations
 
+import tempfile
 import time
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -17,6 +19,7 @@ from ..config import Architecture, DesignConfig, Scenario
 from ..cosim.bundle import bundle_for
 from ..cosim.front import cosimulate, cosimulate_top
 from ..cosim.registry import Backend, registered_backends
+from ..cosim.wave import WaveRequest
 from ..design.analysis import frequency_response
 from ..design.controller import ControllerDesign
 from ..design.run import run_scenario
@@ -261,10 +264,13 @@ def cosim_stage(cfg: DesignConfig, fd: FixedDesign, hw: Hardware, backend: Backe
     """The core and the whole pipeline in closed loop, word for word against the bit-true model.
 
     A backend that runs the core only (no ``run_top``) leaves the top level to
-    the Amaranth simulator, said in ``note``.
+    the Amaranth simulator, said in ``note``. A level that fails is run once more
+    with its waveform (:mod:`fbagen.cosim.wave`, the window around the first
+    mismatch): ``wave_files`` maps its file name (``cosim_<level>.vcd``, the run's
+    ``wave``) to its bytes, for the output directory.
     """
     log = log or (lambda m: None)
-    runs, note = [], None
+    runs, note, waves = [], None, {}
     sc = lengthen(budget_scenario(cfg), max(core_samples, top_samples), cfg.t0)
     for level in ("core", "top"):
         n = core_samples if level == "core" else top_samples
@@ -284,5 +290,13 @@ def cosim_stage(cfg: DesignConfig, fd: FixedDesign, hw: Hardware, backend: Backe
         s.update({"scenario": "budget: square at fixed.input_full_scale, 100 Hz",
                   "architecture": cfg.hdl.architecture.value, "lanes": cfg.hdl.lanes,
                   "passed": bool(res.bit_exact and not s.get("uart_mismatches"))})
+        if not s["passed"]:
+            name = f"cosim_{level}.vcd"
+            log(f"co-simulation, {level} level: writing the waveform of the mismatch ({name})")
+            with tempfile.TemporaryDirectory(prefix="fbagen-build-wave-") as d:
+                again = run(cfg, fd, sc, samples=n, backend=be, hardware=hw,
+                            wave=WaveRequest(Path(d) / name))
+                waves[name] = again.wave.read_bytes()
+            s["wave"] = name
         runs.append(s)
-    return {"runs": runs, "note": note}
+    return {"runs": runs, "note": note, "wave_files": waves}

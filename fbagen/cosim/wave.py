@@ -138,9 +138,10 @@ def _rises(lines: list[str], start: int, ids: set[str]) -> list[int]:
 def trim_vcd(src: Path, dst: Path, marker: str, first: int, end: int) -> tuple[int, int]:
     """Write to ``dst`` the part of VCD ``src`` from sample ``first`` to before ``end``.
 
-    A sample starts at a rising edge of the signal named ``marker``. The cut
-    starts with a ``$dumpvars`` of every signal's value at that time. Returns
-    the ``(start, stop)`` times cut (in the file's timescale).
+    A sample starts at a rising edge of the signal named ``marker``; the cut
+    starts with a ``$dumpvars`` of every signal's value at the start of sample
+    ``first`` and ends just before sample ``end`` starts. Returns the ``(start,
+    stop)`` times cut (in the file's timescale).
 
     Raises
     ------
@@ -160,9 +161,13 @@ def trim_vcd(src: Path, dst: Path, marker: str, first: int, end: int) -> tuple[i
     for ln in lines[body:]:
         if ln.startswith("#"):
             t = int(ln[1:].split()[0])
-            if t1 is not None and t > t1:
+            if t1 is not None and t >= t1:
+                if not started:
+                    out += [f"#{t0}", "$dumpvars", *state.values(), "$end"]
+                    started = True
+                out.append(f"#{t1}")          # the window ends where the next sample starts
                 break
-            if t >= t0 and not started and t > t0:
+            if not started and t > t0:
                 out += [f"#{t0}", "$dumpvars", *state.values(), "$end"]
                 started = True
             if started:

@@ -257,6 +257,8 @@ def render_report(summary: dict, plots: dict[str, bytes]) -> str:
         arch_note=(s["architectures"] or {}).get("note", ""),
         cosim_rows=_cosim_rows(s),
         cosim_note=(s["cosim"] or {}).get("note") or "",
+        cosim_waves=[{"level": r["level"], "file": r["wave"]}
+                     for r in (s["cosim"] or {}).get("runs", []) if r.get("wave")],
         paper_rows=_paper_rows(s),
         scenario_rows=_scenario_rows(s),
         images=images,
