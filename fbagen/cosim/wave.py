@@ -26,7 +26,7 @@ from ..errors import FbagenError
 
 __all__ = ["WaveFormat", "WaveRequest", "DEFAULT_WINDOW", "ALL", "wave_request",
            "sample_window", "trim_vcd", "finish_wave", "CORE_MARKER", "TOP_MARKER",
-           "IcarusDump", "icarus_dump"]
+           "IcarusDump", "icarus_dump", "vcd_signals", "vcd_rises"]
 
 #: Samples of the default window.
 DEFAULT_WINDOW = 20
@@ -96,7 +96,7 @@ def sample_window(first_mismatch: int | None, samples: int,
 _VAR = re.compile(r"\$var\s+\S+\s+\d+\s+(\S+)\s+(\S+)")
 
 
-def _header(lines: list[str]) -> tuple[int, dict[str, list[str]]]:
+def vcd_signals(lines: list[str]) -> tuple[int, dict[str, list[str]]]:
     """The line after ``$enddefinitions`` and the ids of each reference name."""
     ids: dict[str, list[str]] = {}
     for i, ln in enumerate(lines):
@@ -118,7 +118,7 @@ def _change(ln: str) -> tuple[str, str] | None:
     return s[1:], s
 
 
-def _rises(lines: list[str], start: int, ids: set[str]) -> list[int]:
+def vcd_rises(lines: list[str], start: int, ids: set[str]) -> list[int]:
     """Times at which any of ``ids`` changes to 1 (its first rise per time)."""
     t, out, last = 0, [], {}
     for ln in lines[start:]:
@@ -149,10 +149,10 @@ def trim_vcd(src: Path, dst: Path, marker: str, first: int, end: int) -> tuple[i
         If ``src`` is not a VCD or has no signal ``marker``.
     """
     lines = Path(src).read_text().splitlines()
-    body, ids = _header(lines)
+    body, ids = vcd_signals(lines)
     if marker not in ids:
         raise ValueError(f"the waveform has no signal {marker!r}")
-    rises = _rises(lines, body, set(ids[marker]))
+    rises = vcd_rises(lines, body, set(ids[marker]))
     t0 = rises[first] if first < len(rises) else 0
     t1 = rises[end] if end < len(rises) else None
     out = lines[:body]

@@ -14,9 +14,9 @@ import shutil
 import pytest
 
 from fbagen.build.stages import cosim_stage
-from fbagen.cosim.front import Backend, cosimulate
-from fbagen.cosim.wave import (CORE_MARKER, WaveRequest, _header, _rises, sample_window,
-                               trim_vcd, wave_request)
+from fbagen.cosim.front import Backend, cosimulate, cosimulate_top
+from fbagen.cosim.wave import (CORE_MARKER, TOP_MARKER, WaveRequest, sample_window, trim_vcd,
+                               vcd_rises, vcd_signals, wave_request)
 from fbagen.errors import DesignError, FbagenError
 from fbagen.export.lint import verilator_command
 from fbagen.fixed.datapath import Dot
@@ -33,10 +33,14 @@ needs_verilator = pytest.mark.skipif(verilator_command() is None and not CI,
 N = 30
 
 
+def _names(path) -> set[str]:
+    return set(vcd_signals(path.read_text().splitlines())[1])
+
+
 def _marker_rises(path) -> list[int]:
     lines = path.read_text().splitlines()
-    body, ids = _header(lines)
-    return _rises(lines, body, set(ids[CORE_MARKER]))
+    body, ids = vcd_signals(lines)
+    return vcd_rises(lines, body, set(ids[CORE_MARKER]))
 
 
 def _wrong_core(fd) -> ControllerCore:
@@ -93,8 +97,7 @@ def test_amaranth_writes_the_window_around_the_first_mismatch(hardware, tmp_path
     rises = _marker_rises(whole.wave)
     assert len(rises) == N
     res = cosimulate(cfg, fd, sc, samples=N, core=core, wave=WaveRequest(tmp_path / "w.vcd", 6))
-    text = res.wave.read_text()
-    assert res.wave == tmp_path / "w.vcd" and " dac_data $end" in text
+    assert res.wave == tmp_path / "w.vcd" and "dac_data" in _names(res.wave)
     assert _marker_rises(res.wave) == rises[m - 3:m + 3]
     assert res.summary()["wave"] == str(tmp_path / "w.vcd")
 
@@ -119,7 +122,7 @@ def test_the_simulators_write_their_own_waveform(hardware, tmp_path, backend, su
     if suffix == "fst":
         assert data[:1] == b"\x00" and len(data) > 100      # FST's header block
         return
-    assert b" dac_data $end" in data
+    assert {"adc_data", "adc_valid", "dac_data", "status"} <= _names(res.wave)
     assert len(_marker_rises(res.wave)) == 10
 
 
@@ -132,4 +135,17 @@ def test_a_failing_build_level_writes_its_waveform(hardware):
     assert not core["passed"] and core["wave"] == "cosim_core.vcd"
     assert top["passed"] and "wave" not in top
     assert list(out["wave_files"]) == ["cosim_core.vcd"]
-    assert b" dac_data $end" in out["wave_files"]["cosim_core.vcd"]
+    lines = out["wave_files"]["cosim_core.vcd"].decode().splitlines()
+    assert "dac_data" in vcd_signals(lines)[1]
+
+
+@needs_icarus
+def test_the_pins_waveform_is_cut_at_the_cnv_edges(hardware, tmp_path):
+    cfg, fd = hardware
+    res = cosimulate_top(cfg, fd, budget_scenario(cfg), samples=4, backend=Backend.ICARUS,
+                         wave=WaveRequest(tmp_path / "top.vcd", 2))
+    assert res.bit_exact
+    lines = res.wave.read_text().splitlines()
+    body, ids = vcd_signals(lines)
+    assert {"adc_cnv", "dac_sdin", "dac_data"} <= set(ids)
+    assert len(vcd_rises(lines, body, set(ids[TOP_MARKER]))) == 2

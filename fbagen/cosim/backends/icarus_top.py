@@ -55,6 +55,7 @@ from ...resources import render
 from ..bfm import ProtocolError, controller_code, decode_telemetry
 from ..check import Vectors
 from ..trace import CoreTrace
+from ..wave import icarus_dump
 from .icarus_core import (
     LINT_ARGS,
     template_columns,
