@@ -18,7 +18,8 @@ from ..registry import Backend, register_backend
 from ..trace import CoreTrace
 from .verilator_core import MODULE, RunInfo, harness_source, verilog_of, write_input
 from .verilator_harness import (HarnessBuild, build_harness, read_trace, run_harness,
-                                trace_columns, trace_flags, wave_env, write_controls_file)
+                                trace_columns, trace_flags, traced_build, wave_env,
+                                write_controls_file)
 from .verilator_top import run_top
 
 __all__ = ["VerilatorBackend"]
@@ -53,9 +54,10 @@ class VerilatorBackend:
         """Build (or find cached) the harness of ``core`` at ``period_cycles`` (tracing
         when :attr:`wave` is set)."""
         fmt = None if self.wave is None else self.wave[1].value
-        return build_harness(verilog_of(core), MODULE,
-                             harness_source(core, period_cycles, wave=fmt, clock_hz=clock_hz),
-                             cache=self.cache, flags=trace_flags(self.wave))
+        return traced_build(lambda: build_harness(
+            verilog_of(core), MODULE,
+            harness_source(core, period_cycles, wave=fmt, clock_hz=clock_hz),
+            cache=self.cache, flags=trace_flags(self.wave)))
 
     def run(self, core, env, period_cycles: int, clock_hz: float) -> CoreTrace:
         """Drive ``env.samples`` samples, one every ``period_cycles`` cycles.

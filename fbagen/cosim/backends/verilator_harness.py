@@ -55,7 +55,7 @@ from ...export.lint import verilator_command, waiver_config
 from ...resources import data_dir
 from ..env import ClosedLoop
 
-__all__ = ["cache_dir", "BuildFlags", "HarnessBuild", "trace_flags", "wave_env",
+__all__ = ["cache_dir", "BuildFlags", "HarnessBuild", "trace_flags", "wave_env", "traced_build",
            "build_harness", "HarnessRun", "run_harness", "write_plant_file",
            "write_codes_file", "write_controls_file", "Trace", "read_trace", "SIM_HEADERS"]
 
@@ -85,6 +85,18 @@ def trace_flags(wave) -> BuildFlags:
         return base
     trace = "--trace-fst" if wave[1].value == "fst" else "--trace"
     return BuildFlags(verilator=(*base.verilator, trace), cxx=base.cxx)
+
+
+def traced_build(build):
+    """Run ``build()``; a trace build that fails for lz4's missing headers (Verilator's FST
+    writer needs them) is one line that says so."""
+    try:
+        return build()
+    except DesignError as exc:
+        if "lz4.h" not in str(exc):
+            raise
+        raise DesignError("Verilator's FST writer needs lz4's headers (Debian: apt-get install "
+                          "liblz4-dev); or write a VCD: --wave FILE.vcd") from None
 
 
 def wave_env(wave) -> dict | None:

@@ -59,7 +59,8 @@ from ..env import ClosedLoop, Replay
 from ..trace import CoreTrace
 from .verilator_core import RunInfo, wave_vars
 from .verilator_harness import (SIM_HEADERS, build_harness, read_trace, run_harness,
-                                trace_columns, trace_flags, wave_env, write_codes_file)
+                                trace_columns, trace_flags, traced_build, wave_env,
+                                write_codes_file)
 
 __all__ = ["DUT", "MODULE", "TEMPLATE", "sim_wrapper", "HEADERS", "BFM_HEADER", "bfm_header",
            "harness_source", "cycle_matrices",
@@ -322,7 +323,8 @@ def run_top(backend, top, env, clock_hz: float) -> CoreTrace:
     if isinstance(env, ClosedLoop):
         analog, rounding = analog_cycles(env, top.latency, clock_hz)
         extra = {"analog_delay_cycles": analog, "analog_delay_rounding_ns": rounding}
-    build = build_top(top, clock_hz, cache=backend.cache, wave=getattr(backend, "wave", None))
+    wave = getattr(backend, "wave", None)
+    build = traced_build(lambda: build_top(top, clock_hz, cache=backend.cache, wave=wave))
     with tempfile.TemporaryDirectory(prefix="fbagen-verilator-top-") as d:
         inp, out = Path(d) / "input.bin", Path(d) / "trace.txt"
         if isinstance(env, Replay):
@@ -333,7 +335,7 @@ def run_top(backend, top, env, clock_hz: float) -> CoreTrace:
                                    clock_hz=clock_hz)
             mode = "plant"
         proc = run_harness(build, [mode, str(inp), str(out)], errors=_ERRORS,
-                           env=wave_env(getattr(backend, "wave", None)))
+                           env=wave_env(wave))
         trace = read_trace(out)
     cols = trace_columns(trace, env)
     backend.last = RunInfo(build, trace.samples, trace.cycles, trace.sim_s, proc.wall_s)
