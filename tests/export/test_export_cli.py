@@ -70,7 +70,10 @@ def test_generate_text_output(tmp_path):
     lines = proc.stdout.splitlines()
     assert lines[:3] == [str(out / "fbagen_core.json"), str(out / "fbagen_core.v"),
                          str(out / "manifest.json")]
-    assert lines[3].startswith("module fbagen_core (parallel): latency 9 cycles (90 ns at "
+    assert lines[3:9] == [str(out / "sim/cocotb" / n) for n in (
+        "core_expected.hex", "fbagen_core.vlt", "fbagen_support.py", "plant.json", "run.py",
+        "test_core.py")]
+    assert lines[9].startswith("module fbagen_core (parallel): latency 9 cycles (90 ns at "
                                "100 MHz)")
 
 
