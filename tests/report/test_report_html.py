@@ -125,3 +125,17 @@ def test_chromium_check_sees_a_broken_image(paper_page, tmp_path):
     page.write_text(html.replace('<img src="data:image/png;base64,', '<img src="data:image/png;base64,AAAA', 1))
     with pytest.raises(AssertionError):
         check_in_chromium(page, tmp_path, 3)
+
+
+def test_a_failing_cosimulation_links_its_waveform(paper_page):
+    from fbagen.report.html import render_report
+    _, summary = paper_page
+    run = {"level": "core", "backend": "amaranth", "samples": 30, "latency_cycles": 9,
+           "latency_ns": 90.0, "period_cycles": 10, "mismatches": 3, "saturation_events": 0,
+           "first_mismatch": {"sample": 12, "node": "u (dac_data)", "expected": 1, "got": 2},
+           "passed": False}
+    plots = {"bode": b"\x89PNG1", "squares": b"\x89PNG2", "sines": b"\x89PNG3"}
+    bad = dict(summary, cosim={"runs": [dict(run, wave="cosim_core.vcd")], "note": None})
+    assert '<a href="cosim_core.vcd">cosim_core.vcd</a>' in render_report(bad, plots)
+    good = dict(summary, cosim={"runs": [dict(run, passed=True)], "note": None})
+    assert "cosim_core.vcd" not in render_report(good, plots)
