@@ -16,6 +16,7 @@ for the top level, ``run_top(top, env, clock_hz)``.
 
 from __future__ import annotations
 
+import contextlib
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -255,21 +256,14 @@ def _check_wave(backend: Backend, wave: WaveRequest | None) -> None:
                           f"verilator or icarus for FST")
 
 
-class _raw_wave:
-    """``with _raw_wave(req) as raw``: ``(path, format)`` of a temporary whole-run dump."""
-
-    def __init__(self, req: WaveRequest | None):
-        self.req, self._dir = req, None
-
-    def __enter__(self) -> tuple[Path, WaveFormat] | None:
-        if self.req is None:
-            return None
-        self._dir = tempfile.TemporaryDirectory(prefix="fbagen-wave-")
-        return Path(self._dir.name) / f"run.{self.req.format.value}", self.req.format
-
-    def __exit__(self, *exc) -> None:
-        if self._dir is not None:
-            self._dir.cleanup()
+@contextlib.contextmanager
+def _raw_wave(req: WaveRequest | None):
+    """``(path, format)`` of a temporary whole-run dump for ``req`` (None without one)."""
+    if req is None:
+        yield None
+        return
+    with tempfile.TemporaryDirectory(prefix="fbagen-wave-") as d:
+        yield Path(d) / f"run.{req.format.value}", req.format
 
 
 def _finish(raw, req: WaveRequest | None, marker: str, comp: Comparison,

@@ -30,7 +30,9 @@ def register_backend(backend: Backend) -> Callable[[type], type]:
 
     A runner provides ``run(core, env, period_cycles, clock_hz)`` and, for the
     top level, ``run_top(top, env, clock_hz)``; both return a
-    :class:`~fbagen.cosim.trace.CoreTrace`.
+    :class:`~fbagen.cosim.trace.CoreTrace`. The front sets the runner's ``wave``
+    attribute before a run: ``None``, or ``(path, WaveFormat)`` to dump the
+    whole run's waveform there (:mod:`fbagen.cosim.wave`).
 
     Raises
     ------
