@@ -190,7 +190,8 @@ def make_top_bench(top, expected: Vectors, *, clock_hz: float, module: str = TOP
     return TopBench(module, layout, n, uart_bytes, files)
 
 
-def compile_top_bench(bench: TopBench, directory: Path, also: dict[str, str] | None = None) -> float:
+def compile_top_bench(bench: TopBench, directory: Path,
+                      also: dict[str, str] | None = None) -> float:
     """Write the files and build ``sim.vvp`` with ``iverilog -g2005``; return the seconds.
 
     ``also`` as :func:`~fbagen.cosim.backends.icarus_core.compile_bench`'s.
