@@ -39,10 +39,11 @@ from ..report.names import ERROR_DEF_ASCII, bandwidth_name
 from ..report.plots import scenario_plot
 from ..report.sweep import point_lines, sweep_table, tradeoff_plot
 from ..report.text import compare_text, simulate_text
+from .overload import cmd_overload  # noqa: F401 -- `fbagen overload` (its own module)
 from .printing import emit, print_core, print_top
 
 __all__ = ["cmd_design", "cmd_simulate", "cmd_figures", "cmd_noise", "cmd_quantize",
-           "cmd_compare", "cmd_generate", "cmd_cosim", "cmd_build"]
+           "cmd_compare", "cmd_generate", "cmd_cosim", "cmd_build", "cmd_overload"]
 
 
 def _png(path: str) -> Path:

@@ -105,6 +105,19 @@ def build_parser() -> argparse.ArgumentParser:
                     "interval; idle cycles change nothing)")
     cs.add_argument("--json", action="store_true", help="print one JSON object")
     cs.set_defaults(command_name="cosim")
+    ov = sub.add_parser("overload", help="the overload recovery table of the bit-true loop",
+                        description="Run the overload grid (ADC glitches and stuck ADC, shocks "
+                        "at rest and on a 1 g 200 Hz sine, a sustained over-range) on the "
+                        "bit-true closed loop and print, per case, whether the loop re-locked, "
+                        "the recovery time after the overload ends and the clipping flagged; a "
+                        "few rows are co-simulated (--cosim). Progress on stderr.")
+    ov.add_argument("config", help="design file (TOML)")
+    ov.add_argument("--json", action="store_true", help="print one JSON object")
+    ov.add_argument("--plot", metavar="FILE.png", help="write the recovery plot (PNG)")
+    ov.add_argument("--cosim", default="amaranth",
+                    choices=["none", "amaranth", "verilator", "icarus"],
+                    help="backend of the spot checks (default amaranth; none: skip them)")
+    ov.set_defaults(command_name="overload")
     b = sub.add_parser("build", help="design, quantise, generate, co-simulate and report into "
                        "one directory", description="Run every stage and write DIR atomically: "
                        "the files of `fbagen generate --board NAME` (HDL, XDC, Vivado TCL), "

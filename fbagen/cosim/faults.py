@@ -111,7 +111,7 @@ from ..errors import DesignError
 
 __all__ = ["FaultKind", "Fault", "Control", "NO_CONTROL", "FaultyEnvironment", "check_faults",
            "apply_shocks", "with_faults", "controls_of", "expected_cycles", "Recovery",
-           "recovery", "settling_samples"]
+           "recovery", "settling_samples", "INPUT_KINDS"]
 
 
 class FaultKind(enum.Enum):
@@ -121,12 +121,15 @@ class FaultKind(enum.Enum):
     ADC_RAIL_HIGH = "adc_rail_high"  #: the ADC returns its largest code for ``n`` samples
     ADC_RAIL_LOW = "adc_rail_low"    #: the ADC returns its smallest code for ``n`` samples
     SHOCK = "shock"                  #: ``amplitude`` added to the acceleration for ``n`` samples
+    OVERRANGE = "overrange"          #: the acceleration held at ``amplitude`` for ``n`` samples
     RESET = "reset"                  #: ``rst`` high for ``cycles`` cycles before sample ``k0``
     DROP = "drop"                    #: no ``adc_valid`` for ``n`` samples from ``k0``
 
 
 #: The kinds that rewrite ADC codes.
 _ADC_KINDS = (FaultKind.ADC_STUCK, FaultKind.ADC_RAIL_HIGH, FaultKind.ADC_RAIL_LOW)
+#: The kinds that act on the acceleration (the world), not on the electronics.
+INPUT_KINDS = (FaultKind.SHOCK, FaultKind.OVERRANGE)
 
 
 def _int(name: str, v, lo: int) -> int:
@@ -152,7 +155,8 @@ class Fault:
     code : int or None
         The stuck code (:attr:`FaultKind.ADC_STUCK` only).
     amplitude : float or None
-        The acceleration added, in input units (:attr:`FaultKind.SHOCK` only).
+        The acceleration added (:attr:`FaultKind.SHOCK`) or held
+        (:attr:`FaultKind.OVERRANGE`), in input units; None for the others.
     cycles : int
         Clock cycles ``rst`` is high (:attr:`FaultKind.RESET` only).
 
@@ -182,14 +186,14 @@ class Fault:
                               f" ADC code")
         if self.code is not None:
             object.__setattr__(self, "code", _int("code", self.code, -(1 << 62)))
-        if (self.amplitude is not None) != (kind is FaultKind.SHOCK):
+        if (self.amplitude is not None) != (kind in INPUT_KINDS):
             raise DesignError(f"a {kind.value} fault "
                               f"{'needs' if self.amplitude is None else 'takes no'} amplitude")
         if self.amplitude is not None:
             if isinstance(self.amplitude, bool) or not isinstance(
                     self.amplitude, (int, float, np.floating, np.integer)) \
                     or not math.isfinite(self.amplitude):
-                raise DesignError(f"a shock's amplitude must be a finite number, not "
+                raise DesignError(f"a {kind.value}'s amplitude must be a finite number, not "
                                   f"{self.amplitude!r}")
             object.__setattr__(self, "amplitude", float(self.amplitude))
         if kind is FaultKind.RESET and self.n != 1:
@@ -213,6 +217,12 @@ class Fault:
     def shock(cls, k0: int, n: int, amplitude: float) -> "Fault":
         """``amplitude`` (input units) added to the acceleration over samples ``k0 ..``."""
         return cls(FaultKind.SHOCK, k0, n, amplitude=amplitude)
+
+    @classmethod
+    def overrange(cls, k0: int, n: int, level: float) -> "Fault":
+        """The acceleration held at ``level`` (input units) over samples ``k0 ..``: a
+        sustained over-range input, which replaces the stimulus while it lasts."""
+        return cls(FaultKind.OVERRANGE, k0, n, amplitude=level)
 
     @classmethod
     def reset(cls, k0: int, cycles: int = 1) -> "Fault":
@@ -243,7 +253,7 @@ class Fault:
         if self.kind is FaultKind.RESET:
             return f"reset of {self.cycles} cycle(s) before sample {self.k0}"
         extra = (f" at code {self.code}" if self.kind is FaultKind.ADC_STUCK else
-                 f" of {self.amplitude:g}" if self.kind is FaultKind.SHOCK else "")
+                 f" of {self.amplitude:g}" if self.kind in INPUT_KINDS else "")
         return f"{self.kind.value}{extra} from sample {self.k0} for {self.n}"
 
 
@@ -304,13 +314,19 @@ def apply_shocks(faults, f0: np.ndarray, f1: np.ndarray) -> tuple[np.ndarray, np
     """The acceleration ``(f0, f1)`` with every shock added (on axis 0); copies.
 
     A shock is a rectangle over whole periods: ``amplitude`` at the start and
-    at the end of every period from ``k0`` to ``k0 + n - 1``.
+    at the end of every period from ``k0`` to ``k0 + n - 1``. An over-range
+    fault replaces the acceleration by its ``amplitude`` over the same
+    periods (applied after the shocks).
     """
     f0, f1 = np.array(f0, dtype=float), np.array(f1, dtype=float)
     for f in faults:
         if f.kind is FaultKind.SHOCK:
             f0[f.k0:f.end, 0] += f.amplitude
             f1[f.k0:f.end, 0] += f.amplitude
+    for f in faults:
+        if f.kind is FaultKind.OVERRANGE:
+            f0[f.k0:f.end, 0] = f.amplitude
+            f1[f.k0:f.end, 0] = f.amplitude
     return f0, f1
 
 
@@ -383,7 +399,7 @@ class FaultyEnvironment:
 def with_faults(env, faults, adc_bits: int):
     """``env`` wrapped in a :class:`FaultyEnvironment` when any fault acts on it, else ``env``."""
     faults = check_faults(faults, env.samples, adc_bits)
-    if any(f.kind is not FaultKind.SHOCK for f in faults):
+    if any(f.kind not in INPUT_KINDS for f in faults):
         return FaultyEnvironment(env, faults, adc_bits)
     return env
 

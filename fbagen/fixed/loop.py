@@ -14,10 +14,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..model.truth import TruthPlant, plant_step
-from .bittrue import BitTrue
+from .bittrue import COUNTER_BITS, BitTrue
 from .datapath import Datapath
 
 __all__ = ["FixedRun", "run_fixed_loop", "adc_code"]
+
+_COUNT_TOP = (1 << COUNTER_BITS) - 1     # the status counter saturates there
 
 
 def adc_code(x: float, lsb: float, bits: int) -> int:
@@ -39,12 +41,14 @@ class FixedRun:
     state_names: list        # names of the controller's state registers
     states: list             # their codes (a tuple) before each sample
     events: dict             # saturation events per node over the run
+    hits: np.ndarray | None = None   # saturation events in each sample (the counter unsaturated)
 
 
 def run_fixed_loop(dp: Datapath, truth: TruthPlant, adc_lsb: float, adc_bits: int,
                    dac_lsb: float, f0: np.ndarray, f1: np.ndarray,
                    noise: np.ndarray | None = None, record_states: bool = True,
-                   x0: np.ndarray | None = None, progress=None) -> FixedRun:
+                   x0: np.ndarray | None = None, progress=None,
+                   adc_override: tuple[np.ndarray, np.ndarray] | None = None) -> FixedRun:
     """Run the bit-true controller against the truth plant (one axis).
 
     Parameters
@@ -57,6 +61,10 @@ def run_fixed_loop(dp: Datapath, truth: TruthPlant, adc_lsb: float, adc_bits: in
         Initial plant state ``[X, X']``.
     progress : callable, optional
         Called as ``progress(done, total)`` every 10 000 samples.
+    adc_override : (ndarray of bool, ndarray of int), optional
+        ``(mask, code)`` per sample: the controller is given ``code[k]``
+        instead of the converted one where ``mask[k]`` (a stuck or railed ADC,
+        :attr:`fbagen.cosim.faults.FaultyEnvironment.overrides`).
     """
     n_samp = f0.shape[0]
     wx = f0 @ truth.psi0.T + f1 @ truth.psi1.T
@@ -65,12 +73,16 @@ def run_fixed_loop(dp: Datapath, truth: TruthPlant, adc_lsb: float, adc_bits: in
     hist = [np.zeros(1)] * (truth.delay.samples + 1)     # U(k-1), U(k-2), ...
     past = lambda d: hist[d - 1]  # noqa: E731
     x = np.zeros(2) if x0 is None else np.asarray(x0, float)
-    cols = {k: [0] * n_samp for k in ("adc", "dac", "accel", "flags", "count")}
+    cols = {k: [0] * n_samp for k in ("adc", "dac", "accel", "flags", "count", "hits")}
+    mask, forced = (None, None) if adc_override is None else adc_override
+    total = 0
     xs = np.zeros(n_samp)
     states = []
     state_names = [s.name for s in dp.states()]
     for k in range(n_samp):
         code = adc_code(x[0] + v[k], adc_lsb, adc_bits)
+        if mask is not None and mask[k]:
+            code = int(forced[k])
         if record_states:
             states.append(bt.state_tuple())
         o = bt.step(code)
@@ -80,11 +92,14 @@ def run_fixed_loop(dp: Datapath, truth: TruthPlant, adc_lsb: float, adc_bits: in
         hist = [u] + hist[:-1]
         cols["adc"][k], cols["dac"][k], cols["accel"][k] = code, o.dac, o.accel
         cols["flags"][k], cols["count"][k] = o.status.flags, o.status.count
+        if o.status.count != total:     # the counter, or past its top the events themselves
+            now = o.status.count if o.status.count < _COUNT_TOP else sum(bt.events.values())
+            cols["hits"][k], total = now - total, now
         if progress is not None and (k + 1) % 10_000 == 0:
             progress(k + 1, n_samp)
     arr = {k: _codes(v_) for k, v_ in cols.items()}
     return FixedRun(arr["adc"], arr["dac"], arr["accel"], arr["flags"], arr["count"], xs,
-                    state_names, states, dict(bt.events))
+                    state_names, states, dict(bt.events), arr["hits"])
 
 
 def _codes(values: list) -> np.ndarray:

@@ -1,0 +1,479 @@
+"""The overload recovery table: does the loop re-lock after each overload, and how fast?
+
+``fbagen overload CONFIG`` runs a grid of overload cases (:func:`default_grid`)
+on the bit-true closed loop (:func:`fbagen.fixed.loop.run_fixed_loop`, the
+ZOH truth plant, the ADC noise of the design file), each with the fault
+machinery of :mod:`fbagen.cosim.faults` (the same :class:`Fault` objects the
+co-simulation takes), and spot-checks a few rows through a co-simulation
+backend (:func:`spot_check`: the hardware matches the model word for word on
+the same run).
+
+Locked
+------
+There is one definition of *locked*, :func:`lock_recovery`, used everywhere
+(table, tests, the build's spec sheet). The tracking error is
+
+    e(k) = F(k) - U(k - l)
+
+(input units: the acceleration at sample ``k`` minus the DAC's feedback
+``l`` samples earlier, ``l`` the loop delay in whole samples). Its sliding
+rms over a window of ``W`` samples starting at sample ``s`` is
+``r(s) = rms(e[s : s + W])``. The pre-fault level is ``P = r(k0 - W)``, the
+window just before the overload starts at ``k0``; the threshold is
+``T = max(factor * P, floor)``. The loop is *re-locked at* ``s*``, the first
+sample at or after the overload's end such that every window starting from
+``s*`` to the end of the run has ``r(s) <= T``; the recovery time is
+``s* - end`` samples. The loop has *re-locked* if ``s*`` exists and the
+criterion held for at least ``hold`` samples of window starts before the run
+ends; else the row reads "not re-locked" (within the run). Defaults
+(:func:`default_criterion`): ``W`` = 5 ms (one period of the 200 Hz sine),
+``factor`` = 2 (+6 dB), ``hold`` = 10 ms, ``floor`` = 2 DAC LSB.
+
+*Clipping flagged* is the fraction of the overload's samples in which the
+status word counted a saturation event (``hits``: the events of the sample,
+from the model's unsaturated count).
+
+Batch engines
+-------------
+Every case's loop runs through one call site, :func:`run_cases` ->
+``engine(dp, truth, adc_lsb, adc_bits, dac_lsb, inputs, progress)``, which
+returns one :class:`~fbagen.fixed.loop.FixedRun` per :class:`LoopInput`.
+:func:`per_case_engine` (the default) calls ``run_fixed_loop`` for each; a
+batch engine with the same signature replaces it.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+import time
+from dataclasses import dataclass, field, replace
+from typing import Callable, Sequence
+
+import numpy as np
+
+from ..config import DesignConfig, Scenario
+from ..config.schema import ScenarioKind
+from ..errors import DesignError
+from ..fixed.loop import FixedRun, run_fixed_loop
+from ..hdl.hardware import build_core
+from ..model.truth import truth_plant
+from .faults import Fault, FaultKind, FaultyEnvironment, apply_shocks, check_faults
+from .env import Replay
+from .front import Backend, cosimulate, scenario_inputs
+
+__all__ = ["LockCriterion", "Relock", "default_criterion", "tracking_error", "lock_recovery",
+           "Background", "OverloadCase", "LoopInput", "OverloadRow", "OverloadTable",
+           "default_grid", "case_input", "per_case_engine", "run_cases", "overload_table",
+           "SpotCheck", "spot_check", "SINE_HZ", "SINE_G"]
+
+#: The background sine of the grid: 1 g (input units) at 200 Hz.
+SINE_HZ, SINE_G = 200.0, 1.0
+PRE_S = 20e-3            # the loop runs this long before an overload (settled)
+POST_S = 60e-3           # and this long after it ends
+
+
+# ------------------------------------------------------------------ the one definition of locked
+
+@dataclass(frozen=True)
+class LockCriterion:
+    """When the loop counts as locked (see the module's text).
+
+    Attributes
+    ----------
+    window : int
+        ``W``, samples of the sliding rms of the tracking error.
+    factor : float
+        The rms allowed, relative to the pre-fault rms.
+    hold : int
+        Samples of window starts the criterion must hold for before the run ends.
+    floor : float
+        The least threshold, input units (a noiseless loop at rest has ``P = 0``).
+    """
+
+    window: int
+    factor: float
+    hold: int
+    floor: float
+
+    def __post_init__(self):
+        for name in ("window", "hold"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
+                raise DesignError(f"lock criterion {name} must be a positive integer, not {v!r}")
+        for name in ("factor", "floor"):
+            v = getattr(self, name)
+            if not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0 \
+                    or (name == "factor" and v < 1):
+                raise DesignError(f"lock criterion {name} must be a finite number "
+                                  f"{'of at least 1' if name == 'factor' else '>= 0'}, not {v!r}")
+
+
+def default_criterion(cfg: DesignConfig) -> LockCriterion:
+    """``W`` = 5 ms, factor 2, hold 10 ms, floor 2 DAC LSB (samples of ``cfg``'s rate)."""
+    return LockCriterion(window=max(1, round(5e-3 / cfg.t0)), factor=2.0,
+                         hold=max(1, round(10e-3 / cfg.t0)), floor=2.0 * cfg.dac.lsb)
+
+
+@dataclass(frozen=True)
+class Relock:
+    """The verdict of :func:`lock_recovery` on one run."""
+
+    pre_rms: float               #: ``P``, input units
+    threshold: float             #: ``T``
+    peak_rms: float              #: the largest ``r(s)`` from the overload's start on
+    samples: int | None          #: ``s* - end`` (None: not re-locked)
+
+    @property
+    def relocked(self) -> bool:
+        return self.samples is not None
+
+
+def tracking_error(f: np.ndarray, dac: np.ndarray, dac_lsb: float, ell: int) -> np.ndarray:
+    """``e(k) = F(k) - U(k - l)``, ``U(k) = dac(k) * dac_lsb`` (``U = 0`` before the run)."""
+    f = np.asarray(f, dtype=float).reshape(-1)
+    u = np.asarray(dac, dtype=float).reshape(-1) * dac_lsb
+    if ell < 0 or f.shape != u.shape:
+        raise ValueError(f"need ell >= 0 and F, U of one length, not {ell}, {f.shape}, {u.shape}")
+    lagged = np.concatenate([np.zeros(ell), u[:len(u) - ell]]) if ell else u
+    return f - lagged
+
+
+def _window_rms(e: np.ndarray, w: int) -> np.ndarray:
+    """``r(s)`` for ``s = 0 .. len(e) - w`` (exact: cumulative sums of squares)."""
+    c = np.concatenate([[0.0], np.cumsum(np.square(e, dtype=float))])
+    return np.sqrt(np.maximum(c[w:] - c[:-w], 0.0) / w)
+
+
+def lock_recovery(e: np.ndarray, k0: int, end: int, crit: LockCriterion) -> Relock:
+    """The re-lock of the tracking error ``e`` after an overload over ``k0 .. end - 1``.
+
+    Raises
+    ------
+    ValueError
+        If there is not one window before ``k0``, or ``k0 .. end`` does not fit the run.
+    """
+    e = np.asarray(e, dtype=float).reshape(-1)
+    w = crit.window
+    if not (w <= k0 <= end <= len(e) - w):
+        raise ValueError(f"need window {w} <= k0 {k0} <= end {end} <= {len(e) - w} "
+                         f"(one window before the overload and one after it)")
+    r = _window_rms(e, w)
+    pre = float(r[k0 - w])
+    thr = max(crit.factor * pre, crit.floor)
+    after = r[end:]
+    bad = np.flatnonzero(after > thr)
+    start = 0 if bad.size == 0 else int(bad[-1]) + 1       # s* - end
+    held = after.size - start                               # window starts that hold
+    samples = start if held >= crit.hold else None
+    return Relock(pre, thr, float(r[k0:].max()), samples)
+
+
+# ------------------------------------------------------------------ the cases
+
+class Background(enum.Enum):
+    """What the sensor measures around the overload."""
+
+    REST = "rest"                #: no input (ADC noise only)
+    SINE = "sine"                #: the 1 g, 200 Hz sine
+
+
+@dataclass(frozen=True)
+class OverloadCase:
+    """One row of the table: a background, the faults, and the run's length."""
+
+    group: str
+    name: str
+    background: Background
+    faults: tuple
+    samples: int
+    phase_deg: float | None = None       # of the sine at the overload's start
+
+    @property
+    def k0(self) -> int:
+        return min(f.k0 for f in self.faults)
+
+    @property
+    def end(self) -> int:
+        return max(f.end for f in self.faults)
+
+    def scenario(self, cfg: DesignConfig) -> Scenario:
+        """The background as a scenario of the run's length (its ADC noise seed 0)."""
+        d = self.samples * cfg.t0
+        if self.background is Background.REST:
+            return Scenario("rest", ScenarioKind.STEP, d, amplitude=0.0, start_s=0.0)
+        return Scenario("sine_1g", ScenarioKind.SINE, d, amplitude=SINE_G, frequency_hz=SINE_HZ)
+
+
+def _samples(s: float, cfg: DesignConfig) -> int:
+    return max(1, round(s / cfg.t0))
+
+
+def default_grid(cfg: DesignConfig, *, phases: int = 8) -> list[OverloadCase]:
+    """The grid of issue 11 (at least).
+
+    * ADC glitches of 1, 2, 5 and 50 samples at either rail, at rest and on the sine;
+    * the ADC stuck at code 0 for 50 and 500 samples, at rest and on the sine;
+    * shocks of 5, 25 and 100 g for 0.1, 1, 2 and 10 ms, at rest and at
+      ``phases`` phases of the 1 g 200 Hz sine (``g`` is the input unit);
+    * a sustained over-range: 5 g for 1 s (replacing the sine), then the sine again.
+
+    Every overload starts 20 ms into the run (the loop settled on its
+    background) and the run goes on 60 ms after it ends.
+    """
+    pre, post = _samples(PRE_S, cfg), _samples(POST_S, cfg)
+    period = 1.0 / (SINE_HZ * cfg.t0)
+    cases: list[OverloadCase] = []
+    bgs = (Background.REST, Background.SINE)
+
+    def add(group, name, bg, fault, phase=None):
+        cases.append(OverloadCase(group, name, bg, (fault,), fault.end + post, phase))
+
+    for bg in bgs:
+        for high in (True, False):
+            for n in (1, 2, 5, 50):
+                add("adc glitch", f"ADC at {'+' if high else '-'}FS x{n}", bg,
+                    Fault.rail(pre, n, high=high), 0.0 if bg is Background.SINE else None)
+    for bg in bgs:
+        for n in (50, 500):
+            add("adc stuck", f"ADC stuck at 0 x{n}", bg, Fault.stuck(pre, n, 0),
+                0.0 if bg is Background.SINE else None)
+    for amp in (5.0, 25.0, 100.0):
+        for ms in (0.1, 1.0, 2.0, 10.0):
+            n = _samples(ms * 1e-3, cfg)
+            add("shock", f"shock {amp:g} g {ms:g} ms", Background.REST,
+                Fault.shock(pre, n, amp))
+            for i in range(phases):
+                k0 = pre + round(i * period / phases)
+                ph = (k0 * SINE_HZ * cfg.t0 % 1.0) * 360.0
+                add("shock", f"shock {amp:g} g {ms:g} ms", Background.SINE,
+                    Fault.shock(k0, n, amp), ph)
+    add("sustained", "5 g for 1 s, then the sine", Background.SINE,
+        Fault.overrange(pre, _samples(1.0, cfg), 5.0), 0.0)
+    return cases
+
+
+@dataclass(frozen=True, eq=False)
+class LoopInput:
+    """What one closed-loop run is given: the acceleration, the ADC noise, the ADC rewrites."""
+
+    f0: np.ndarray
+    f1: np.ndarray
+    noise: np.ndarray
+    override: tuple[np.ndarray, np.ndarray]     # (mask, code) per sample
+
+
+def case_input(cfg: DesignConfig, case: OverloadCase) -> LoopInput:
+    """The inputs of ``case``'s run: as :func:`fbagen.cosim.front.cosimulate` builds them."""
+    f0, f1, v = scenario_inputs(cfg, case.scenario(cfg), case.samples)
+    faults = check_faults(case.faults, case.samples, cfg.adc.bits)
+    f0, f1 = apply_shocks(faults, f0, f1)
+    mask, code = FaultyEnvironment(Replay(np.zeros(case.samples, dtype=np.int64)), faults,
+                                   cfg.adc.bits).overrides
+    if any(f.kind in (FaultKind.RESET, FaultKind.DROP) for f in faults):
+        raise DesignError("the overload table takes ADC and input faults, not a reset or a "
+                          "dropped sample")
+    return LoopInput(f0, f1, v, (mask, code))
+
+
+#: ``engine(dp, truth, adc_lsb, adc_bits, dac_lsb, inputs, progress) -> [FixedRun, ...]``.
+Engine = Callable[..., list]
+
+
+def per_case_engine(dp, truth, adc_lsb: float, adc_bits: int, dac_lsb: float,
+                    inputs: Sequence[LoopInput], progress=None) -> list[FixedRun]:
+    """One :func:`~fbagen.fixed.loop.run_fixed_loop` per input, in order.
+
+    ``progress(i, n)`` is called after each run.
+    """
+    out = []
+    for i, li in enumerate(inputs):
+        out.append(run_fixed_loop(dp, truth, adc_lsb, adc_bits, dac_lsb, li.f0, li.f1,
+                                  li.noise, record_states=False, adc_override=li.override))
+        if progress is not None:
+            progress(i + 1, len(inputs))
+    return out
+
+
+def run_cases(cfg: DesignConfig, fd, cases: Sequence[OverloadCase], *,
+              engine: Engine = per_case_engine, progress=None,
+              inputs: Sequence[LoopInput] | None = None) -> list[FixedRun]:
+    """Every case's bit-true closed-loop run (the one call site of the engine).
+
+    ``inputs`` are the cases' :func:`case_input` if already built.
+    """
+    truth = truth_plant(cfg.plant, cfg.delay_s, cfg.t0)
+    inputs = [case_input(cfg, c) for c in cases] if inputs is None else list(inputs)
+    return engine(fd.datapath, truth, cfg.adc.lsb, cfg.adc.bits, cfg.dac.lsb, inputs, progress)
+
+
+# ------------------------------------------------------------------ the table
+
+@dataclass(frozen=True)
+class OverloadRow:
+    """One case's verdict."""
+
+    group: str
+    name: str
+    background: str
+    phase_deg: float | None
+    k0: int
+    end: int
+    relocked: bool
+    recovery_ms: float | None
+    pre_rms: float
+    peak_rms: float
+    peak_x: float                #: max |X| from the overload's start (displacement units)
+    flagged: float               #: fraction of the overload's samples with a saturation event
+    events: int                  #: saturation events over the run
+
+    def as_dict(self) -> dict:
+        return dict(self.__dict__)
+
+
+@dataclass(frozen=True)
+class OverloadTable:
+    """The rows, the criterion, and the run's cost."""
+
+    rows: tuple
+    criterion: LockCriterion
+    samples: int
+    wall_s: float
+    spot_checks: tuple = field(default=())
+
+    @property
+    def samples_per_s(self) -> float:
+        return self.samples / self.wall_s if self.wall_s > 0 else float("inf")
+
+    @property
+    def relocked(self) -> int:
+        return sum(r.relocked for r in self.rows)
+
+    @property
+    def worst_recovery_ms(self) -> float | None:
+        """The slowest recovery of the re-locked rows (None if none re-locked)."""
+        t = [r.recovery_ms for r in self.rows if r.relocked]
+        return max(t) if t else None
+
+    def groups(self) -> list[dict]:
+        """Rows merged by (group, name, background): re-locked count, worst recovery."""
+        out: dict[tuple, dict] = {}
+        for r in self.rows:
+            g = out.setdefault((r.group, r.name, r.background),
+                               {"group": r.group, "name": r.name, "background": r.background,
+                                "cases": 0, "relocked": 0, "worst_recovery_ms": None,
+                                "flagged_min": 1.0, "peak_x": 0.0})
+            g["cases"] += 1
+            g["relocked"] += r.relocked
+            if r.relocked:
+                g["worst_recovery_ms"] = max(g["worst_recovery_ms"] or 0.0, r.recovery_ms)
+            g["flagged_min"] = min(g["flagged_min"], r.flagged)
+            g["peak_x"] = max(g["peak_x"], r.peak_x)
+        return list(out.values())
+
+    def summary(self) -> dict:
+        """The JSON-able table (``fbagen overload --json``)."""
+        c = self.criterion
+        return {"criterion": {"definition": "e(k) = F(k) - U(k-l); locked from s* when every "
+                              "window rms of e starting at or after s* is <= max(factor * "
+                              "pre-fault rms, floor)", "window_samples": c.window,
+                              "factor": c.factor, "hold_samples": c.hold, "floor": c.floor},
+                "cases": len(self.rows), "relocked": self.relocked,
+                "worst_recovery_ms": self.worst_recovery_ms,
+                "samples": self.samples, "wall_s": self.wall_s,
+                "samples_per_s": self.samples_per_s,
+                "groups": self.groups(), "rows": [r.as_dict() for r in self.rows],
+                "spot_checks": [s.as_dict() for s in self.spot_checks]}
+
+
+def row_of(cfg: DesignConfig, case: OverloadCase, li: LoopInput, run: FixedRun,
+           crit: LockCriterion, ell: int) -> OverloadRow:
+    """The verdict on one case's run (:func:`lock_recovery` on its tracking error)."""
+    e = tracking_error(li.f0[:, 0], run.dac, cfg.dac.lsb, ell)
+    k0, end = case.k0, case.end
+    rel = lock_recovery(e, k0, end, crit)
+    hits = run.hits if run.hits is not None else np.zeros(len(run.dac))
+    flagged = float(np.mean(np.asarray(hits[k0:end]) > 0))
+    return OverloadRow(case.group, case.name, case.background.value, case.phase_deg, k0, end,
+                       rel.relocked, None if rel.samples is None else rel.samples * cfg.t0 * 1e3,
+                       rel.pre_rms, rel.peak_rms, float(np.abs(run.x[k0:]).max()), flagged,
+                       int(np.sum(hits)))
+
+
+def overload_table(cfg: DesignConfig, fd, cases: Sequence[OverloadCase] | None = None, *,
+                   criterion: LockCriterion | None = None, engine: Engine = per_case_engine,
+                   progress=None, spot: Backend | None = None,
+                   spot_progress=None) -> tuple[OverloadTable, list[FixedRun]]:
+    """Run ``cases`` (default :func:`default_grid`) and judge each with :func:`lock_recovery`.
+
+    With ``spot`` a backend, :func:`spot_cases` of them are co-simulated there
+    (:func:`spot_check`). Returns the table and the runs (in ``cases``' order).
+    """
+    cases = default_grid(cfg) if cases is None else list(cases)
+    crit = default_criterion(cfg) if criterion is None else criterion
+    ell = truth_plant(cfg.plant, cfg.delay_s, cfg.t0).delay.samples
+    t = time.perf_counter()
+    inputs = [case_input(cfg, c) for c in cases]
+    runs = run_cases(cfg, fd, cases, engine=engine, progress=progress, inputs=inputs)
+    wall = time.perf_counter() - t
+    rows = tuple(row_of(cfg, c, li, r, crit, ell) for c, li, r in zip(cases, inputs, runs))
+    checks: list = []
+    if spot is not None:
+        chosen = spot_cases(cases)
+        by_id = {id(c): r for c, r in zip(cases, runs)}
+        if spot_progress is not None:
+            spot_progress(chosen)
+        checks = spot_check(cfg, fd, chosen, [by_id[id(c)] for c in chosen], backend=spot)
+    return OverloadTable(rows, crit, sum(c.samples for c in cases), wall, tuple(checks)), runs
+
+
+# ------------------------------------------------------------------ the hardware, spot-checked
+
+@dataclass(frozen=True)
+class SpotCheck:
+    """One case's co-simulation over its first ``samples`` samples."""
+
+    name: str
+    background: str
+    backend: str
+    samples: int
+    bit_exact: bool              #: the core's words equal the bit-true model's, every sample
+    loop_equal: bool             #: its DAC codes equal the table's bit-true run's
+    wall_s: float
+
+    def as_dict(self) -> dict:
+        return dict(self.__dict__)
+
+
+def spot_cases(cases: Sequence[OverloadCase]) -> list[OverloadCase]:
+    """A few rows worth co-simulating: one glitch, one stuck ADC, one shock on the sine."""
+    want = [("adc glitch", "rest"), ("adc stuck", "sine"), ("shock", "sine")]
+    out = []
+    for g, bg in want:
+        c = next((c for c in cases if c.group == g and c.background.value == bg
+                  and (g != "shock" or c.phase_deg and c.faults[0].n <= 100)), None)
+        if c is not None:
+            out.append(c)
+    return out
+
+
+def spot_check(cfg: DesignConfig, fd, cases: Sequence[OverloadCase], runs: Sequence[FixedRun], *,
+               backend: Backend = Backend.AMARANTH, after: int = 300, core=None) -> list[SpotCheck]:
+    """Co-simulate each case to ``after`` samples past its overload's end.
+
+    ``runs`` are the table's bit-true runs of ``cases``, compared on the DAC codes.
+    """
+    if core is None:
+        core, _ = build_core(cfg, fd)
+    out = []
+    for case, run in zip(cases, runs):
+        n = min(case.samples, case.end + after)
+        short = replace(case, samples=n)
+        t = time.perf_counter()
+        res = cosimulate(cfg, fd, short.scenario(cfg), samples=n, backend=backend, core=core,
+                         faults=case.faults)
+        wall = time.perf_counter() - t
+        loop_equal = bool(np.array_equal(res.trace.vectors.dac, np.asarray(run.dac[:n])))
+        out.append(SpotCheck(case.name, case.background.value, backend.value, n, res.bit_exact,
+                             loop_equal, wall))
+    return out
