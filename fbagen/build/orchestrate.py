@@ -14,10 +14,12 @@ from ..export.atomic import MANIFEST, check_output_dir, write_tree
 from ..export.synth import skipped_estimate
 from ..report import build_plots as bp
 from ..report.html import render_report
+from ..report.spec import spec_png
 from .options import BuildOptions, BuildResult, Log
 from .stages import (FloatStage, architecture_stage, architecture_table, compare_stage,
                      cosim_stage, fixed_stage, float_stage, generate_stage, hardware_stage,
                      paper_stage)
+from .spec import spec_stage
 from .summary import summary_of, to_json
 
 __all__ = ["build", "build_files"]
@@ -54,7 +56,7 @@ def build_files(cfg: DesignConfig, opts: BuildOptions, log: Log | None = None,
     if opts.synth and skipped is not None:
         log(skipped)
     refused: list[dict] = []
-    fixed = compare = gen = archs = cosim = None
+    fixed = compare = gen = archs = cosim = spec = None
 
     fs = _timed("design", lambda: float_stage(cfg), log, times)
     runs = _timed("paper scenarios", lambda: paper_stage(cfg, fs.design), log, times)
@@ -89,15 +91,20 @@ def build_files(cfg: DesignConfig, opts: BuildOptions, log: Log | None = None,
                     cfg, fixed.fd, hw, opts.backend, opts.core_samples, opts.pins_samples,
                     log), log, times)
             compare = _timed("compare", lambda: compare_stage(cfg, fixed.fd), log, times)
+            spec = _timed("spec sheet", lambda: spec_stage(
+                cfg, fixed.fd, fs.summary.get("bandwidth_f_hat_hz")), log, times)
             if jobs is not None and gen is not None:
                 archs = _timed("architectures (synthesis)", lambda: architecture_table(jobs),
                                log, times)
     finally:
         if executor is not None:
             executor.shutdown(wait=False, cancel_futures=True)
-    summary = summary_of(cfg, opts, fs, runs, fixed, compare, gen, archs, cosim, refused)
-    html = _timed("report", lambda: render_report(summary, _plots(cfg, fs, runs, compare)),
-                  log, times)
+    summary = summary_of(cfg, opts, fs, runs, fixed, compare, gen, archs, cosim, refused,
+                         spec=spec)
+    plots = _plots(cfg, fs, runs, compare)
+    if spec is not None:
+        plots["spec"] = spec_png(spec)
+    html = _timed("report", lambda: render_report(summary, plots), log, times)
     files = dict(gen.files) if gen is not None else {}
     files["summary.json"] = to_json(summary).encode()
     files["report.html"] = html.encode()

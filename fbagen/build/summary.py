@@ -82,7 +82,7 @@ def _fits(gen: GenerateStage | None) -> bool | None:
 
 
 def summary_of(cfg: DesignConfig, opts: BuildOptions, fs: FloatStage, runs, fixed, compare,
-               gen, archs, cosim, refused: list[dict]) -> dict:
+               gen, archs, cosim, refused: list[dict], spec=None) -> dict:
     """``summary.json``: every figure of the build, JSON-able, no wall times or paths."""
     board = load_board(opts.board)
     cos_runs = None if cosim is None else cosim["runs"]
@@ -117,6 +117,7 @@ def summary_of(cfg: DesignConfig, opts: BuildOptions, fs: FloatStage, runs, fixe
                                               "top": gen.description},
         "architectures": archs,
         "cosim": cosim,
+        "spec_sheet": None if spec is None else spec.summary(),
     }
 
 

@@ -171,6 +171,8 @@ class SpecSheet:
         """JSON-able (``summary.json``'s ``spec_sheet``)."""
         tau, dev = self.allan_min
         at_end = tau == float(self.allan_tau_s[-1])
+        t, d = self.allan_tau_s[-2:], self.allan_dev[-2:]
+        slope = float(np.log(d[1] / d[0]) / np.log(t[1] / t[0]))
         return {
             "unit": self.unit,
             "clip_level": {"dc": self.clip.dc, "sine_200hz_amplitude": self.clip.sine,
@@ -191,9 +193,10 @@ class SpecSheet:
                       "min_at_longest_tau": at_end,
                       "paper_output_stability": PAPER_STABILITY_G,
                       "reproduced": False,
-                      "note": ("the simulated loop has white ADC noise only (no drift, no "
-                               "1/f noise, no temperature): its Allan deviation falls as "
-                               "tau^-1/2 to the longest tau of the record"
+                      "slope_at_longest_tau": slope,
+                      "note": (f"the simulated loop has white ADC noise only (no drift, no "
+                               f"1/f noise, no temperature): its Allan deviation still falls "
+                               f"(as tau^{slope:.2f}) at the longest tau of the record"
                                if at_end else "the curve has a minimum inside the record")
                       + f"; the paper's {PAPER_STABILITY_G:.3g} {self.unit} is a hardware "
                         f"measurement and is not reproduced here ({dev:.3g} {self.unit} at "

@@ -13,6 +13,7 @@ import base64
 
 from ..resources import render
 from .names import ERROR, ERROR_DEF, RATIO, bandwidth_name, f_hat_bandwidth_name
+from .spec import spec_rows
 
 __all__ = ["render_report", "data_uri", "SECTIONS"]
 
@@ -23,6 +24,7 @@ SECTIONS: tuple[tuple[str, str], ...] = (
     ("bode", "Measurement error, float and fixed"),
     ("scenarios", "The paper's scenarios"),
     ("fixed", "Fixed point against float"),
+    ("spec", "Spec sheet"),
     ("architectures", "Resources and latency per architecture"),
     ("cosim", "Co-simulation verdicts"),
     ("paper", "Paper against fbagen"),
@@ -253,6 +255,7 @@ def render_report(summary: dict, plots: dict[str, bytes]) -> str:
         refused=s["refused"],
         design_rows=_design_rows(s),
         fixed_rows=_fixed_rows(s),
+        spec_rows=spec_rows(s.get("spec_sheet")),
         arch_rows=_arch_rows(s),
         arch_note=(s["architectures"] or {}).get("note", ""),
         cosim_rows=_cosim_rows(s),
