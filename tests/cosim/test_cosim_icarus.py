@@ -17,12 +17,14 @@ import pytest
 
 from fbagen.cosim.check import bittrue_vectors
 from fbagen.cosim.env import Replay
+from fbagen.cosim.faults import Fault, FaultyEnvironment, controls_of
 from fbagen.cosim.front import Backend, check_trace, cosimulate, get_backend, replay
 from fbagen.cosim.backends.icarus_core import (
     KEEP_ENV,
     RESULTS_FILE,
     TB_MODULE,
     VECTORS_FILE,
+    bittrue_loop,
     compile_bench,
     lint_bench,
     make_bench,
@@ -183,3 +185,46 @@ def test_a_status_word_past_64_bits_is_compared_whole(support):
     assert int(expected.flags[-1]).bit_length() == 80
     assert res.bit_exact, str(res.comparison.first)
     np.testing.assert_array_equal(res.trace.vectors.flags, expected.flags)
+
+
+def _controlled_bench(fd, core):
+    """A bench with a dropped sample (10), a reset (20, 3 cycles) and its expected words."""
+    from_codes = Replay(list(np.random.default_rng(5).integers(-4000, 4000, 40)))
+    env = FaultyEnvironment(from_codes, (Fault.drop(10), Fault.reset(20, cycles=3)),
+                            adc_bits=18)
+    expected = bittrue_loop(core, env)
+    return make_bench(core, expected, period_cycles=core.interval, clock_hz=1e8,
+                      controls=controls_of(env)), expected
+
+
+@needs_iverilog
+def test_the_testbench_drives_resets_and_drops_and_checks_their_valids(parallel, tmp_path):
+    _, fd, core = parallel
+    bench, expected = _controlled_bench(fd, core)
+    assert bench.layout.names[-2:] == ("valid", "rst_cycles")
+    compile_bench(bench, tmp_path / "ok")
+    sim = simulate_bench(bench, tmp_path / "ok")
+    assert sim.passed, sim.first_mismatch
+    assert sim.got["dac_cycle"][10] == -1 and sim.got["dac"][10] == sim.got["dac"][9]
+    assert sim.got["accel"][10] == sim.got["accel"][9]
+    np.testing.assert_array_equal(sim.got["dac"][20:],
+                                  bittrue_vectors(fd.datapath, expected.adc[20:]).dac)
+    # A bench that expects the dropped sample to raise dac_valid fails there.
+    lines = bench.files[VECTORS_FILE].splitlines()
+    vals = dict(zip(bench.layout.names, bench.layout.values(lines[1 + 10])))
+    vals["dac_cycle"] = core.latency
+    lines[1 + 10] = bench.layout.line([vals[n] for n in bench.layout.names])
+    bad = dataclasses.replace(bench, files={**bench.files,
+                                            VECTORS_FILE: "\n".join(lines) + "\n"})
+    compile_bench(bad, tmp_path / "bad")
+    sim = simulate_bench(bad, tmp_path / "bad")
+    assert not sim.passed and sim.mismatches == 1
+    assert sim.first_mismatch == f"MISMATCH sample=10 word=dac_cycle expected={core.latency} got=-1"
+
+
+@needs_verilator
+def test_the_testbench_with_controls_lints_clean(parallel):
+    _, fd, core = parallel
+    bench, _ = _controlled_bench(fd, core)
+    res = lint_bench(bench)
+    assert res.clean, res.output

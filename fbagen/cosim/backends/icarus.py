@@ -9,8 +9,7 @@ from __future__ import annotations
 
 import time
 
-from ...errors import DesignError
-from ..faults import NO_CONTROL, controls_of
+from ..faults import controls_of
 from ..registry import Backend, register_backend
 from ..trace import CoreTrace
 from .icarus_core import (SimRun, require_tool, bittrue_loop, build_dir, compile_bench, make_bench,
@@ -54,24 +53,18 @@ class IcarusBackend:
         ``wall_s`` of the trace is the ``vvp`` run alone (see :attr:`timings`).
         ADC faults (:class:`~fbagen.cosim.faults.FaultyEnvironment`'s rewritten
         codes) are replayed like any codes; control faults (a reset, a dropped
-        sample) are not implemented in the vector testbench.
-
-        Raises
-        ------
-        DesignError
-            If ``env`` asks for a reset or a dropped sample.
+        sample) are driven by the testbench from two more vector columns
+        (:func:`~fbagen.cosim.backends.icarus_core.make_bench` with
+        ``controls``), the model run under the same controls.
         """
-        bad = next((k for k, c in enumerate(controls_of(env)) if c != NO_CONTROL), None)
-        if bad is not None:
-            raise DesignError(f"the icarus backend cannot reset the core or drop a sample "
-                              f"(sample {bad}); use the amaranth or verilator backend")
         require_tool("iverilog")
         require_tool("vvp")
+        controls = controls_of(env)
         t0 = time.perf_counter()
         expected = bittrue_loop(core, env)
         t1 = time.perf_counter()
         bench = make_bench(core, expected, period_cycles=period_cycles, clock_hz=clock_hz,
-                           module=self.module)
+                           module=self.module, controls=controls)
         t2 = time.perf_counter()
         with build_dir() as d:
             compile_s = compile_bench(bench, d)

@@ -49,6 +49,7 @@ from ...export.verilog import core_verilog
 from ...fixed.bittrue import BitTrue
 from ...resources import render
 from ..check import Vectors
+from ..faults import NO_CONTROL, controls_of, expected_cycles
 from ..trace import CoreTrace
 from ..vectors import Column, Layout, format_vectors, parse_vectors
 
@@ -63,6 +64,9 @@ TB_MODULE = "fbagen_core_tb"
 VECTORS_FILE = "vectors.hex"
 RESULTS_FILE = "results.hex"
 RESET_CYCLES = 2
+RESET_COLUMN_BITS = 16     # the widest reset of a sample the testbench drives (cycles)
+#: The columns a testbench drives rather than checks.
+DRIVEN = ("adc", "valid", "rst_cycles")
 TEMPLATE = "vector_tb.v.j2"
 _CYCLE_BITS = 32           # the testbench's `integer` cycle counters
 _VERDICT = re.compile(r"^(PASS|FAIL) samples=(\d+) mismatches=(\d+)$")
@@ -73,15 +77,23 @@ def render_testbench(**variables) -> str:
     return render(TEMPLATE, **variables)
 
 
-def bench_layout(core) -> Layout:
-    """Columns of the vector and results files of ``core``."""
+def bench_layout(core, controls: bool = False) -> Layout:
+    """Columns of the vector and results files of ``core``.
+
+    With ``controls``, two driven columns follow: ``valid`` (raise
+    ``adc_valid`` for the sample) and ``rst_cycles`` (cycles of ``rst`` high
+    just before it), the :class:`~fbagen.cosim.faults.Control` of each sample.
+    """
     w = {name: Shape.cast(sig.shape).width for name, sig in core.signature.members.items()}
-    return Layout((Column("adc", w["adc_data"], True),
-                   Column("dac", w["dac_data"], True),
-                   Column("accel", w["accel"], True),
-                   Column("status", w["status"], False),
-                   Column("dac_cycle", _CYCLE_BITS, True),
-                   Column("accel_cycle", _CYCLE_BITS, True)))
+    cols = (Column("adc", w["adc_data"], True),
+            Column("dac", w["dac_data"], True),
+            Column("accel", w["accel"], True),
+            Column("status", w["status"], False),
+            Column("dac_cycle", _CYCLE_BITS, True),
+            Column("accel_cycle", _CYCLE_BITS, True))
+    if controls:
+        cols += (Column("valid", 1, False), Column("rst_cycles", RESET_COLUMN_BITS, False))
+    return Layout(cols)
 
 
 def status_words(core, vec: Vectors) -> list[int]:
@@ -116,7 +128,8 @@ class Bench:
 #: The testbench register each vector column is compared with (or driven from, ``adc``).
 TEMPLATE_REGS = {"adc": "adc_data", "dac": "got_dac", "accel": "got_accel",
                  "status": "got_status", "dac_cycle": "got_dac_cycle",
-                 "accel_cycle": "got_accel_cycle"}
+                 "accel_cycle": "got_accel_cycle", "valid": "drv_valid",
+                 "rst_cycles": "drv_rst"}
 
 
 def template_columns(layout: Layout) -> list[dict]:
@@ -127,19 +140,42 @@ def template_columns(layout: Layout) -> list[dict]:
 
 
 def make_bench(core, expected: Vectors, *, period_cycles: int, clock_hz: float,
-               module: str = "fbagen_core", verilog: str | None = None) -> Bench:
+               module: str = "fbagen_core", verilog: str | None = None,
+               controls=None) -> Bench:
     """The testbench, the core's Verilog and the vector file for ``expected``.
 
     ``expected.adc`` is driven; the rest is what the core must output.
     ``verilog`` is the core's text if already emitted (as ``module``).
+    ``controls``, one :class:`~fbagen.cosim.faults.Control` per sample, are
+    driven too when any differs from :data:`~fbagen.cosim.faults.NO_CONTROL`
+    (a reset, a dropped sample: ``expected`` must be the model run under them,
+    :func:`bittrue_loop`); a dropped sample then expects no valid (cycle -1).
+
+    Raises
+    ------
+    DesignError
+        If a reset is longer than the testbench's column holds.
     """
     n = len(expected)
     if n < 1:
         raise ValueError("expected must have at least one sample")
-    layout = bench_layout(core)
+    ctl = None if controls is None or all(c == NO_CONTROL for c in controls) else list(controls)
+    if ctl is not None and len(ctl) != n:
+        raise ValueError(f"controls must have one entry per sample ({n}), not {len(ctl)}")
+    layout = bench_layout(core, controls=ctl is not None)
     cols = {"adc": expected.adc, "dac": expected.dac, "accel": expected.accel,
             "status": status_words(core, expected), "dac_cycle": [core.latency] * n,
             "accel_cycle": [core.accel_latency] * n}
+    if ctl is not None:
+        top = (1 << RESET_COLUMN_BITS) - 1
+        bad = next((k for k, c in enumerate(ctl) if c[1] > top), None)
+        if bad is not None:
+            raise DesignError(f"the icarus testbench resets for at most {top} cycles, not "
+                              f"{ctl[bad][1]} (sample {bad})")
+        cols["dac_cycle"] = expected_cycles(ctl, core.latency).tolist()
+        cols["accel_cycle"] = expected_cycles(ctl, core.accel_latency).tolist()
+        cols["valid"] = [int(bool(c[0])) for c in ctl]
+        cols["rst_cycles"] = [int(c[1]) for c in ctl]
     columns = template_columns(layout)
     sig = core.signature.members
     tb = render_testbench(
@@ -150,7 +186,8 @@ def make_bench(core, expected: Vectors, *, period_cycles: int, clock_hz: float,
         widths={"adc": sig["adc_data"].shape.width, "dac": sig["dac_data"].shape.width,
                 "accel": sig["accel"].shape.width, "status": sig["status"].shape.width},
         fields={c.name: layout.field(c.name) for c in layout.columns},
-        columns=columns, checked=[c for c in columns if c["name"] != "adc"])
+        columns=columns, checked=[c for c in columns if c["name"] not in DRIVEN],
+        controls=ctl is not None)
     text = core_verilog(core, module) if verilog is None else verilog
     files = {f"{module}.v": text, f"{TB_MODULE}.v": tb,
              VECTORS_FILE: format_vectors(layout, cols)}
@@ -263,16 +300,30 @@ LINT_ARGS = ("--timing", "--default-language", "1364-2005")
 
 
 def bittrue_loop(core, env) -> Vectors:
-    """Run ``env`` with the bit-true model as the controller; its words per sample."""
+    """Run ``env`` with the bit-true model as the controller; its words per sample.
+
+    The environment's controls (:func:`~fbagen.cosim.faults.controls_of`) are
+    honoured as :func:`fbagen.cosim.check.bittrue_vectors` does: a reset
+    restarts the model fresh before the sample, a dropped sample is skipped
+    (the DAC code and the acceleration word held, the status unchanged) and
+    the plant settles on the held DAC code.
+    """
     bt = BitTrue(core.datapath)
     n = env.samples
+    controls = controls_of(env)
     adc, dac, accel, flags, count = ([0] * n for _ in range(5))
+    last_dac = last_accel = 0
     for k in range(n):
+        valid, resets = controls[k]
         adc[k] = int(env.sample(k))
-        out = bt.step(adc[k])
-        env.settle(k, out.dac)
-        dac[k], accel[k] = out.dac, out.accel
-        flags[k], count[k] = out.status.flags, out.status.count
+        if resets:
+            bt.reset()
+        if valid:
+            out = bt.step(adc[k])
+            last_dac, last_accel = out.dac, out.accel
+        env.settle(k, last_dac)
+        dac[k], accel[k] = last_dac, last_accel
+        flags[k], count[k] = bt.flags, bt.count
     return Vectors.of(adc, dac, accel, flags, count)
 
 
