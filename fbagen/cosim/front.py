@@ -27,7 +27,8 @@ from .check import Comparison, Vectors, bittrue_vectors, compare
 from ..hdl.hardware import Hardware, build_hardware
 from ..hdl.pipeline import check_delay
 from .env import ClosedLoop, Environment, Replay
-from .faults import apply_shocks, check_faults, controls_of, expected_cycles, with_faults
+from .faults import (INPUT_KINDS, FaultKind, apply_shocks, check_faults, controls_of,
+                     expected_cycles, with_faults)
 from .registry import Backend, get_backend, registered_backends
 from .trace import CoreTrace
 
@@ -182,7 +183,7 @@ def cosimulate(cfg: DesignConfig, fixed_design, scenario: Scenario, *,
 
 def cosimulate_top(cfg: DesignConfig, fixed_design, scenario: Scenario, *,
                    samples: int | None = None, backend: Backend = Backend.AMARANTH,
-                   hardware: Hardware | None = None, top=None) -> CosimResult:
+                   hardware: Hardware | None = None, top=None, faults=()) -> CosimResult:
     """The closed loop with the whole pipeline in it, at its pins, at the real sample period.
 
     The ADC model samples the plant at each CNV rising edge; the DAC model
@@ -194,10 +195,18 @@ def cosimulate_top(cfg: DesignConfig, fixed_design, scenario: Scenario, *,
     compared with the bit-true model run on the very ADC codes; the UART frames
     are checked against the AXI4-Stream words (``uart_mismatches``).
 
+    ``faults`` (:mod:`fbagen.cosim.faults`) at the pins: the ADC faults (the
+    AD4003 model converts the stuck or rail code) and the input faults (shock,
+    over-range), on the backends that run the loop in Python (amaranth,
+    icarus). A reset or a dropped sample is a core-level fault: at the pins the
+    timer, the DAC's initialisation and the sampling instants restart with
+    ``rst``, which the top-level models do not follow yet.
+
     Raises
     ------
     DesignError
-        If the delay budget does not add up, or the backend is not available.
+        If the delay budget does not add up, the backend is not available, or
+        a fault cannot apply at the top level on it.
     ProtocolError
         If the pins break a converter's datasheet timing.
     """
@@ -214,14 +223,26 @@ def cosimulate_top(cfg: DesignConfig, fixed_design, scenario: Scenario, *,
     else:
         budget = check_delay(cfg, top.core.schedule)
     f0, f1, v = scenario_inputs(cfg, scenario, samples)
-    env = ClosedLoop.for_hardware(cfg, budget.total_delay_s, f0, f1, v)
+    faults = check_faults(faults, f0.shape[0], cfg.adc.bits)
+    control = next((f for f in faults if f.kind in (FaultKind.RESET, FaultKind.DROP)), None)
+    if control is not None:
+        raise DesignError(f"fault {control}: a reset or a dropped sample is a core-level "
+                          f"fault; at the top level only ADC and input faults apply (leave "
+                          f"out --top)")
+    if faults and backend is Backend.VERILATOR and any(f.kind not in INPUT_KINDS
+                                                       for f in faults):
+        raise DesignError("the verilator top level runs its plant and ADC in C++: ADC faults "
+                          "at the pins need the amaranth or icarus backend")
+    f0, f1 = apply_shocks(faults, f0, f1)
+    env = with_faults(ClosedLoop.for_hardware(cfg, budget.total_delay_s, f0, f1, v), faults,
+                      cfg.adc.bits)
     trace = runner.run_top(top, env, cfg.hdl.clock_hz)
     expected = bittrue_vectors(fixed_design.datapath, trace.vectors.adc)
     comp = compare(top.core.datapath, expected, trace.vectors, dac_cycle=trace.dac_cycle,
                    accel_cycle=trace.accel_cycle, latency=top.latency,
                    accel_latency=top.telemetry_latency)
     return CosimResult(backend, trace, expected, comp, top.latency, top.period, env.x,
-                       level="top", clock_hz=cfg.hdl.clock_hz)
+                       level="top", clock_hz=cfg.hdl.clock_hz, faults=faults)
 
 
 def _top_backends() -> tuple[Backend, ...]:

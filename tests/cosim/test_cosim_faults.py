@@ -31,7 +31,7 @@ from fbagen.cosim.env import Replay
 from fbagen.cosim.faults import (NO_CONTROL, Control, Fault, FaultKind, FaultyEnvironment,
                                  apply_shocks, check_faults, controls_of, expected_cycles,
                                  recovery, settling_samples)
-from fbagen.cosim.front import Backend, cosimulate
+from fbagen.cosim.front import Backend, cosimulate, cosimulate_top
 from fbagen.errors import DesignError
 from fbagen.export.lint import verilator_command
 from fbagen.hdl.hardware import build_core
@@ -326,3 +326,35 @@ def test_the_icarus_bench_checks_the_dropped_samples_valids(setup):
     plain = compare(fd.datapath, res.expected, res.trace.vectors, dac_cycle=res.trace.dac_cycle,
                     latency=core.latency)
     assert not plain.bit_exact and plain.first.sample == K0 and plain.first.got == -1
+
+
+# ------------------------------------------------------------------ the top level, at the pins
+
+TOP_SAMPLES = 14
+
+
+@pytest.mark.parametrize("backend", [AMA, pytest.param(ICA, marks=need_icarus)],
+                         ids=["amaranth", "icarus"])
+def test_adc_and_input_faults_at_the_pins_are_bit_exact(hardware, backend):
+    """The AD4003 model converts the rail and stuck codes; a shock moves the plant."""
+    cfg, fd = hardware
+    hi, lo = rail_codes(cfg)
+    faults = (Fault.rail(4, 2), Fault.stuck(8, 2, 777), Fault.shock(10, 3, 25.0))
+    res = cosimulate_top(cfg, fd, sine(cfg, TOP_SAMPLES), samples=TOP_SAMPLES, backend=backend,
+                         faults=faults)
+    assert res.bit_exact, str(res.comparison.first)
+    assert res.level == "top" and res.faults == faults
+    got = res.trace.vectors
+    np.testing.assert_array_equal(got.adc[4:6], [hi, hi])
+    np.testing.assert_array_equal(got.adc[8:10], [777, 777])
+    assert got.count[3] == 0 < got.count[-1]
+    want = bittrue_vectors(fd.datapath, got.adc)
+    for w in ("dac", "accel", "flags", "count"):
+        np.testing.assert_array_equal(getattr(got, w), getattr(want, w), err_msg=w)
+
+
+def test_a_reset_at_the_pins_is_refused_in_one_line(hardware):
+    cfg, fd = hardware
+    with pytest.raises(DesignError, match=r"^fault reset of 1 cycle\(s\) before sample 3: a "
+                                          r"reset or a dropped sample is a core-level fault"):
+        cosimulate_top(cfg, fd, sine(cfg, 6), samples=6, faults=(Fault.reset(3),))
