@@ -216,7 +216,9 @@ def default_grid(cfg: DesignConfig, *, phases: int = 8) -> list[OverloadCase]:
     * the ADC stuck at code 0 for 50 and 500 samples, at rest and on the sine;
     * shocks of 5, 25 and 100 g for 0.1, 1, 2 and 10 ms, at rest and at
       ``phases`` phases of the 1 g 200 Hz sine (``g`` is the input unit);
-    * a sustained over-range: 5 g for 1 s (replacing the sine), then the sine again.
+    * a sustained over-range: 5 g for 1 s (replacing the sine), then the sine again;
+      and the same at 1.25 times the DAC's full scale (5 g is within the clip
+      level of a design whose DAC holds more, as ``examples/hardware.toml``'s 32 g).
 
     Every overload starts 20 ms into the run (the loop settled on its
     background) and the run goes on 60 ms after it ends.
@@ -250,6 +252,9 @@ def default_grid(cfg: DesignConfig, *, phases: int = 8) -> list[OverloadCase]:
                     Fault.shock(k0, n, amp), ph)
     add("sustained", "5 g for 1 s, then the sine", Background.SINE,
         Fault.overrange(pre, _samples(1.0, cfg), 5.0), 0.0)
+    past = 1.25 * cfg.dac.full_scale         # beyond what the coil can balance: really clipped
+    add("sustained", f"{past:g} g for 1 s, then the sine", Background.SINE,
+        Fault.overrange(pre, _samples(1.0, cfg), past), 0.0)
     return cases
 
 

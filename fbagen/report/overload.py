@@ -62,6 +62,8 @@ def overload_plot(table: OverloadTable, path: Path, title: str = "") -> Path:
                 label=f"{g}: re-locked {len(ok)}/{len(idx)}")
         ax.plot(bad, [top] * len(bad), "x", color=col, ms=6)
     ax.axhline(top, color="0.6", lw=0.6)
+    if top > 20:
+        ax.axhline(20.0, color="C3", lw=0.8, ls=":", label="20 ms (issue 11's acceptance)")
     ax.text(0, top, " x: not re-locked", va="bottom", fontsize=8)
     ax.set_xlabel("case (the order of the table)")
     ax.set_ylabel("recovery after the overload ends (ms)")

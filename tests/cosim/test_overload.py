@@ -91,8 +91,10 @@ def test_the_grid_covers_issue_11(hardware):
         {(a, n) for a in (5.0, 25.0, 100.0) for n in (10, 100, 200, 1000)}
     phases = sorted({c.phase_deg for c in shocks if c.background is Background.SINE})
     np.testing.assert_allclose(phases, np.arange(8) * 45.0, atol=0.5)
-    (sus,) = [c for c in cases if c.group == "sustained"]
-    assert sus.faults[0].kind is FaultKind.OVERRANGE and sus.faults[0].n == 100_000
+    sus = [c for c in cases if c.group == "sustained"]
+    assert [c.faults[0].amplitude for c in sus] == [5.0, 1.25 * cfg.dac.full_scale]
+    assert all(c.faults[0].kind is FaultKind.OVERRANGE and c.faults[0].n == 100_000
+               for c in sus)
 
 
 def test_an_overrange_fault_replaces_the_input():
