@@ -69,5 +69,5 @@ def spec_rows(sp: dict | None) -> list[tuple[str, str]]:
     rows.append(("zero-input output stability (Allan deviation)",
                  f"minimum {a['min_adev']:.3g} {u} at tau = {a['min_tau_s']:.3g} s "
                  f"({a['samples']} samples); paper {a['paper_output_stability']:.3g} {u}: "
-                 f"not reproduced. {a['note'].split(';')[0]}"))
+                 f"not reproduced; {a['note'].split(';')[0]}"))
     return rows
