@@ -39,8 +39,8 @@ samples (one period) before the fault (:func:`recovery`).
 ``tests/cosim/test_cosim_faults.py`` measures it and holds it to the loop's
 own settling time (:func:`settling_samples`: the linear loop's 2 % step
 settling, 59 samples here), not to a bare number. In every case the core
-matches the bit-true model on every word of every sample (Amaranth and
-Verilator; Icarus for the ADC faults).
+matches the bit-true model on every word of every sample (Amaranth,
+Verilator and Icarus).
 
 ==============  ============================  ===========================  ==========================
 fault           the core                      the bit-true model           the loop (measured)
@@ -91,9 +91,9 @@ records it: a design that fixes it will make that test fail, to be updated.
 The reset is asserted between samples, in the core's idle cycles (a real
 sample period has 1000 cycles and the core needs 10), and the co-simulation
 inserts its cycles without moving the sampling instants; a reset in the
-middle of a sample's computation is not a scenario here. These are
-core-level faults: the top level (the converters' SPI pins, the CNV and LDAC
-timing) is out of scope.
+middle of a sample's computation is not a scenario here. At the top level
+(:func:`fbagen.cosim.front.cosimulate_top`) the ADC and input faults apply
+(Amaranth, Icarus); a reset or a dropped sample there is refused.
 """
 
 from __future__ import annotations

@@ -11,7 +11,6 @@ import numpy as np
 import pytest
 
 from fbagen.cli.app import main
-from fbagen.config import Scenario
 from fbagen.cosim.check import bittrue_vectors
 from fbagen.cosim.faults import Fault, FaultKind, apply_shocks
 from fbagen.cosim.front import Backend

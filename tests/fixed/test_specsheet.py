@@ -1,11 +1,11 @@
-"""The spec sheet's measurements (fbagen.fixed.specsheet): each on figures, the clip on the design."""
+"""The spec sheet's measurements (fbagen.fixed.specsheet), on figures; the clip on the design."""
 
 import math
 
 import numpy as np
 import pytest
 
-from fbagen.fixed.specsheet import (_bisect, _clean, allan_deviation, half_octave_rms)
+from fbagen.fixed.specsheet import _bisect, _clean, allan_deviation, half_octave_rms
 from fbagen.report.spec import spec_rows
 
 
