@@ -23,7 +23,7 @@ PAPER = ROOT / "examples" / "paper.toml"
 
 SUMMARY_KEYS = {"fbagen", "config", "board", "settings", "verdict", "refused", "design",
                 "paper_scenarios", "paper_vs_fbagen", "quantize", "compare", "generate",
-                "architectures", "cosim"}
+                "architectures", "cosim", "spec_sheet"}
 
 
 def _env() -> dict:
@@ -132,6 +132,11 @@ def test_hardware_build_files_and_summary(hw_builds):
     assert set(s["compare"]["measurement_error_rms"]) == {
         "float, ideal ADC", "float, quantised ADC", "fixed"}
     assert s["design"]["bandwidth_hz"]["observer"] > 900
+    spec = s["spec_sheet"]                  # the spec sheet: the DAC's 32 g clips, not 2.5 g
+    assert 25 < spec["clip_level"]["dc"] <= 32 and 25 < spec["clip_level"]["sine_200hz_amplitude"]
+    assert spec["dynamic_range_db"]["in_band"] > spec["dynamic_range_db"]["full_band"] > 0
+    assert spec["allan"]["reproduced"] is False and len(spec["allan"]["tau_s"]) > 10
+    assert spec["recovery"]["cases"] == 3 and spec["bandwidth_hz"]["u"] > 900
     top = s["generate"]["top"]
     assert top["latency"]["cycles"] == runs["top"]["latency_cycles"]
     assert [r["figure"][:6] for r in s["paper_vs_fbagen"]] == ["Fig. 3", "Fig. 3", "Fig. 5",
@@ -171,6 +176,7 @@ def test_paper_build_refuses_the_hardware_stages(paper_builds):
     assert [r["stage"] for r in s["refused"]] == ["quantise"]
     assert "full_state" in s["refused"][0]["reason"]
     assert s["quantize"] is s["generate"] is s["cosim"] is s["architectures"] is None
+    assert s["spec_sheet"] is None                 # no fixed-point design to measure
     bw = s["paper_vs_fbagen"][0]
     assert bw["agrees"] is True and 1000 < bw["fbagen_value"] < 1100      # README: 1041 Hz
     assert s["paper_vs_fbagen"][2]["agrees"] is False                     # 11.4 um, not 60
@@ -317,7 +323,7 @@ def test_report_images_decode(hw_builds):
     import re
     html = (a / "report.html").read_text()
     srcs = re.findall(r'<img src="([^"]*)"', html)
-    assert len(srcs) == 4
+    assert len(srcs) == 5                   # bode, squares, sines, error, spec sheet
     for src in srcs:
         head, _, b64 = src.partition(",")
         assert head == "data:image/png;base64" and b64
