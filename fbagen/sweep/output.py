@@ -2,9 +2,11 @@
 
 The plots (matplotlib, Agg backend):
 
-- ``pareto.png``: F_hat bandwidth against F_hat noise floor, coloured by delay
-  margin; the Pareto-optimal cases (no other case is at least as good in all
-  three and better in one) are ringed and the two-figure front is drawn.
+- ``pareto.png``: left, F_hat bandwidth against F_hat noise floor, coloured by
+  delay margin; right, U bandwidth against delay margin, coloured by F_hat
+  bandwidth. The Pareto-optimal cases (no other case is at least as good in
+  all four figures, to 4 significant digits, and better in one) are ringed in both and labelled with
+  their parameters on the right; the bandwidth-floor front is drawn.
 - ``yield.png``: the fraction of cases that pass (stable at the true plant, no
   saturation in the bit-true step) against each swept uncertainty.
 """
@@ -27,7 +29,8 @@ from ..config.sweep import SweepSpec, Uncertainty  # noqa: E402
 from ..report.names import f_hat_bandwidth_name  # noqa: E402
 from .evaluate import CaseResult  # noqa: E402
 
-__all__ = ["results_document", "results_csv", "pareto_mask", "pareto_plot", "yield_plot",
+__all__ = ["results_document", "results_csv", "pareto_mask", "point_label", "pareto_plot",
+           "yield_plot",
            "write_outputs", "summary_line", "FILES"]
 
 #: The files :func:`write_outputs` writes.
@@ -84,32 +87,65 @@ def _evaluated(results) -> list[CaseResult]:
     return [r for r in results if r.stable and r.bandwidth_f_hat_hz is not None]
 
 
+def _significant(a: np.ndarray, digits: int) -> np.ndarray:
+    """``a`` rounded to ``digits`` significant digits, element-wise."""
+    return np.array([[float(f"{v:.{digits}g}") for v in row] for row in a])
+
+
+def point_label(parameters: dict) -> str:
+    """A case's parameters in a few characters: ``q_state 2e+08, mu_step_std 0.1``
+    (a list by its first element)."""
+    parts = []
+    for col, v in parameters.items():
+        name = col.split(":", 1)[-1].rsplit(".", 1)[-1]
+        first = v[0] if isinstance(v, list) and v else v
+        parts.append(f"{name} {first:.3g}" if isinstance(first, (int, float))
+                     and not isinstance(first, bool) else f"{name} {first}")
+    return ", ".join(parts)
+
+
 def pareto_plot(results: tuple[CaseResult, ...], path: Path, title: str,
                 level_db: float = -10.0) -> None:
-    """F_hat bandwidth against noise floor against delay margin (see the module docstring)."""
+    """F_hat bandwidth, noise floor, delay margin and U bandwidth (see the module docstring)."""
     ok = _evaluated(results)
-    fig, ax = plt.subplots(figsize=(7.5, 5.2))
+    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(13.0, 5.4))
     if ok:
         bw = np.array([r.bandwidth_f_hat_hz for r in ok])
         floor = np.array([r.noise_floor_f_hat_ug for r in ok])
         margin = np.array([-1.0 if r.delay_margin_samples is None else r.delay_margin_samples
                            for r in ok])
-        front = pareto_mask(np.column_stack([bw, -floor, margin]))
+        bw_u = np.array([np.nan if r.bandwidth_u_hz is None else r.bandwidth_u_hz for r in ok])
+        # compared at 4 significant digits: floors that differ by rounding noise tie
+        front = pareto_mask(_significant(np.column_stack([bw, -floor, margin,
+                                                          np.nan_to_num(bw_u)]), 4))
         sc = ax.scatter(bw, floor, c=margin, cmap="viridis", s=28, zorder=2)
         ax.scatter(bw[front], floor[front], s=90, facecolors="none", edgecolors="C3",
-                   lw=1.2, zorder=3, label="Pareto-optimal (bandwidth, floor, margin)")
+                   lw=1.2, zorder=3, label="Pareto-optimal (4 figures)")
         two = pareto_mask(np.column_stack([bw, -floor]))
         order = np.argsort(bw[two])
         ax.step(bw[two][order], floor[two][order], where="post", color="C3", lw=0.8,
                 ls="--", zorder=1, label="front: bandwidth vs floor")
         fig.colorbar(sc, ax=ax, label="delay margin (samples)")
         ax.legend(fontsize=7, loc="best")
+        sc2 = ax2.scatter(bw_u, margin, c=bw, cmap="plasma", s=28, zorder=2)
+        ax2.scatter(bw_u[front], margin[front], s=90, facecolors="none", edgecolors="C3",
+                    lw=1.2, zorder=3, label="Pareto-optimal (4 figures)")
+        for k in np.flatnonzero(front)[:40]:
+            ax2.annotate(point_label(ok[k].parameters).replace(", ", "\n"),
+                         (bw_u[k], margin[k]), textcoords="offset points", xytext=(0, 8),
+                         fontsize=7, ha="center")
+        ax2.set_ylim(min(margin.min(), 0.0) - 0.1, margin.max() + 0.45)
+        fig.colorbar(sc2, ax=ax2, label=f"{f_hat_bandwidth_name(level_db)} (Hz)")
+        ax2.legend(fontsize=7, loc="best")
     else:
         ax.text(0.5, 0.5, "no stable case", ha="center", va="center", transform=ax.transAxes)
     ax.set_xlabel(f"{f_hat_bandwidth_name(level_db)} (Hz)")
     ax.set_ylabel("F_hat in-band noise floor (ug/rtHz)")
-    ax.grid(True, alpha=0.3)
-    ax.set_title(title, fontsize=9)
+    ax2.set_xlabel(f"U {format(level_db, 'g')} dB bandwidth (Hz)")
+    ax2.set_ylabel("delay margin (samples, -1: unstable at the design delay)")
+    for a in (ax, ax2):
+        a.grid(True, alpha=0.3)
+    fig.suptitle(title, fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
