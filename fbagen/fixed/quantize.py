@@ -99,6 +99,11 @@ def build_datapath(real: Realisation, wl: WordLengths, adc_bits: int, dac_bits: 
     ops.append(Integrate("u_next", u, "du", "du_eff"))
     add("dac", NodeKind.COMB, 0, dac_bits, NodeRole.DAC)
     ops.append(Requant("dac", "u_next", wl.rounding, Overflow.SATURATE))
+    for ref, held in real.references:     # U(k - d), and the DAC code it was at k - d
+        add(ref, NodeKind.COMB, fr["u"], dac_bits)
+        ops.append(_dot(real, ref, None, nodes, wl))
+        add(held, NodeKind.COMB, 0, dac_bits)
+        ops.append(Requant(held, ref, wl.rounding, Overflow.SATURATE))
     add("accel", NodeKind.COMB, fr["u"], role=NodeRole.ACCEL)
     ops.append(_dot(real, "accel", None, nodes, wl))
     for a in real.deltas:

@@ -12,7 +12,11 @@ With the observer folded into the gain, one sample is
 * ``du = K_du . [alpha_p, buf, y]`` (the new increment),
 * ``U' = sat(U + du)``, ``du_eff = U' - U`` (anti-windup),
 * ``alpha_p' = alpha_p + K_d . [alpha_p, buf, y, du_eff]`` (delta form),
-* ``accel = F_hat = U_ref + mu1_hat``, linear in ``[alpha_p, buf, U, y]``.
+* ``accel = F_hat = U_ref + mu1_hat``, with ``U_ref = sum_d w_d D(k - d)``: ``D(k - d)``
+  is ``U(k - d) = U - sum_{j<d} buf`` rounded to the DAC resolution, which is exactly
+  the code the DAC held at ``k - d``. From the unrounded ``U`` instead, F_hat would
+  carry the DAC's rounding error (LSB/sqrt(12), white) unshaped: the loop shapes
+  it out of ``U``'s band, and the force acting on the mass is the DAC's.
 
 The delta form keeps the identity part of the state matrix exact, and its
 accumulator carries only the increment. With a per-coefficient exponent (see
@@ -48,6 +52,9 @@ class Realisation:
     deltas : tuple of str
         The observer states, each updated as ``x' = x + row``.
     n, ell : int
+    references : tuple of (str, str)
+        ``(U(k - d) node, its DAC-code node)`` for each delay ``d`` of ``U_ref``;
+        the accel row reads the DAC-code nodes.
     """
 
     rows: dict
@@ -58,6 +65,7 @@ class Realisation:
     inputs: tuple[str, ...]
     n: int
     ell: int
+    references: tuple[tuple[str, str], ...] = ()
 
 
 def state_names(n: int, ell: int) -> tuple[list[str], list[str], list[str], list[str]]:
@@ -143,18 +151,25 @@ def realise(design: ControllerDesign, adc_lsb: float, dac_lsb: float) -> Realisa
         for j in range(n):
             put(alpha[r], inputs[j], nx_y[r, j])
             put(alpha[r], du_eff[j], nx_du[r, j] / t0)
-    # accel = U_ref + mu1_hat, U(k - d) = U(k-1) - sum_{j=1}^{d-1} dU(k-j).
+    # accel = U_ref + mu1_hat, U_ref = sum_d w_d D(k - d): the DAC code at k - d, from
+    # U(k - d) = U(k-1) - sum_{j=1}^{d-1} dU(k-j) (requantised by the datapath).
+    refs = []
     for i in range(n):
         for d, w in weights.items():
-            put(accel[i], integ[i], w)
+            ref = f"u_km{d}{'_%d' % i if n > 1 else ''}"
+            held = f"dac_km{d}{'_%d' % i if n > 1 else ''}"
+            units[ref] = units[held] = (dac_lsb, "DAC LSB")
+            refs.append((ref, held))
+            put(ref, integ[i], 1.0)
             for j in range(1, d):
-                put(accel[i], buf[(ell - j) * n + i], -w)
+                put(ref, buf[(ell - j) * n + i], -1.0)
+            put(accel[i], held, w)
         for j in range(na):
             put(accel[i], alpha[j], mu_alpha[i, j])
         for j in range(n):
             put(accel[i], inputs[j], mu_y[i, j])
     return Realisation(_prune(rows), units, tuple(alpha), tuple(buf), tuple(integ),
-                       tuple(inputs), n, ell)
+                       tuple(inputs), n, ell, tuple(refs))
 
 
 def _prune(rows: dict, rel: float = 1e-12) -> dict:

@@ -24,7 +24,7 @@ from .quantize import build_datapath
 
 __all__ = ["coefficient_table", "dsp_fit", "coefficient_sensitivity", "quantize_summary",
            "compare_summary", "one_step_through_loop", "welch_asd", "SPECTRUM_SEGMENT",
-           "CompareData"]
+           "CompareData", "accel_values"]
 
 #: Welch segment of the closed-loop measurement-error spectra (Hann window, half
 #: overlap): averaging a few segments makes a readable ASD; a single segment of a
@@ -180,6 +180,12 @@ def one_step_through_loop(loop: LinearLoop, errors: np.ndarray) -> np.ndarray:
     return out
 
 
+def accel_values(fd: FixedDesign, words: np.ndarray) -> np.ndarray:
+    """The ``accel`` words (F_hat) in the input unit."""
+    frac = fd.datapath.fmt(fd.datapath.output("accel")).frac_bits
+    return np.asarray(words, dtype=float) * 2.0 ** -frac * fd.dac_lsb
+
+
 def noise_floor_check(cfg: DesignConfig, fd: FixedDesign, samples: int = 65536) -> dict:
     """The in-band noise floor of U at zero input: measured against the analytic model.
 
@@ -187,7 +193,9 @@ def noise_floor_check(cfg: DesignConfig, fd: FixedDesign, samples: int = 65536) 
     with an ideal ADC (noise only), the float controller with the quantising
     ADC, and the bit-true controller. The analytic floors are the ADC's
     (quantisation plus noise) alone and with the datapath's rounding added;
-    the bit-true run verifies the latter. Values in ug/sqrt(Hz).
+    the bit-true run verifies the latter. ``measured_f_hat`` is the floor of the
+    bit-true run's ``accel`` words (F_hat), the reading the instrument gives.
+    Values in ug/sqrt(Hz).
     """
     truth = truth_plant(cfg.plant, cfg.delay_s, cfg.t0)
     to_ug = ug_per_unit(cfg.plant.input_unit)
@@ -207,12 +215,14 @@ def noise_floor_check(cfg: DesignConfig, fd: FixedDesign, samples: int = 65536) 
                      ("fixed", run.dac * cfg.dac.lsb)):
         f, a = scipy.signal.welch(u, fs, nperseg=nper)
         meas[label] = _band_rms(f, np.sqrt(a) * to_ug, band)
+    f, a = scipy.signal.welch(accel_values(fd, run.accel), fs, nperseg=nper)
+    f_hat = _band_rms(f, np.sqrt(a) * to_ug, band)
     lq = LinearLoop(fd.datapath, truth, fd.adc_lsb, fd.dac_lsb, quantized=True)
     f = np.geomspace(band[0], band[1], 64)
     adc_var = 1 / 12 + cfg.adc.noise_rms_lsb ** 2
     adc = _output_asd(lq, f, cfg, [(lq.input_index(LoopInput.ADC), adc_var)]) * to_ug
     rnd = _rounding_asd(lq, f, cfg) * to_ug
-    return {"band_hz": list(band), "measured": meas,
+    return {"band_hz": list(band), "measured": meas, "measured_f_hat": f_hat,
             "analytic_adc": float(np.sqrt(np.mean(adc ** 2))),
             "analytic_adc_and_rounding": float(np.sqrt(np.mean(adc ** 2 + rnd ** 2))),
             "analytic_rounding": float(np.sqrt(np.mean(rnd ** 2)))}

@@ -164,7 +164,8 @@ def _fixed_rows(s: dict) -> list[tuple[str, str]]:
                   f"{c['adc_floor_ug_rthz_in_band']:.3g} ug/rtHz"),
                  (f"noise floor of U at zero input, {nf['band_hz'][0]:.3g}-"
                   f"{nf['band_hz'][1]:.3g} Hz (ug/rtHz)",
-                  f"measured: {meas}; analytic {nf['analytic_adc']:.4g} (ADC), "
+                  f"measured: {meas}; F̂ (accel words, fixed) {nf['measured_f_hat']:.4g}; "
+                  f"analytic {nf['analytic_adc']:.4g} (ADC), "
                   f"{nf['analytic_adc_and_rounding']:.4g} (ADC + rounding)"),
                  (f"measurement error {ERROR}, RMS, {c['scenario']} run",
                   ", ".join(f"{k} {v:.5g} {iu}" for k, v in c["measurement_error_rms"].items())),

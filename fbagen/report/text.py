@@ -93,6 +93,8 @@ def compare_text(s: dict, input_unit: str, band_hz: tuple[float, float],
              for k, v in s["measurement_error_rms"].items()]
     rows += [(f"noise floor of U at zero input, {nlo:.3g}-{nhi:.3g} Hz, {k}", f"{v:.4g}",
               "ug/rtHz") for k, v in nf["measured"].items()]
+    rows += [(f"noise floor of F_hat (accel words) at zero input, {nlo:.3g}-{nhi:.3g} Hz, "
+              "fixed", f"{nf['measured_f_hat']:.4g}", "ug/rtHz")]
     rows += [(f"noise floor of U at zero input, {nlo:.3g}-{nhi:.3g} Hz, analytic (ADC)",
               f"{nf['analytic_adc']:.4g}", "ug/rtHz"),
              (f"noise floor of U at zero input, {nlo:.3g}-{nhi:.3g} Hz, analytic (ADC + "

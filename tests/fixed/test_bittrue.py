@@ -4,11 +4,14 @@ import dataclasses
 
 import numpy as np
 import pytest
+import scipy.signal
 
 from fbagen.fixed.bittrue import BitTrue, dot_code
-from fbagen.fixed.datapath import Dot
+from fbagen.fixed.datapath import Dot, Requant
 from fbagen.fixed.linear import linear_step
+from fbagen.fixed.loop import run_fixed_loop
 from fbagen.fixed.qformat import Overflow
+from fbagen.fixed.summary import accel_values
 
 
 def test_compiled_step_matches_reference_dot(hw):
@@ -34,12 +37,17 @@ def test_compiled_step_matches_reference_dot(hw):
 
 def test_rounding_error_is_within_half_lsb(hw):
     """Nodes that read only the state and the input (``du``, ``accel``) differ from the
-    exact real value of the same integer sum by at most half their LSB (convergent)."""
+    exact real value of the same integer sum by at most half their LSB (convergent).
+
+    ``accel`` reads the DAC code ``U(k - d)`` had (a :class:`Requant` to the DAC LSB):
+    that rounding is the DAC's and is given to the real step as its error, and
+    is itself at most half a DAC LSB."""
     _, _, fd, _, _ = hw
     dp = fd.datapath
     bt = BitTrue(dp)
     rng = np.random.default_rng(4)
     worst = {"du": 0.0, "accel": 0.0}
+    accel_srcs = next(op.srcs for op in dp.ops if op.dst == dp.output("accel"))
     names = [n.name for n in dp.states()]
     for _ in range(300):
         # A random in-range state each time (the controller alone is unstable, so
@@ -50,6 +58,10 @@ def test_rounding_error_is_within_half_lsb(hw):
         bt.step(y)
         real_state = {n: c * 2.0 ** -dp.fmt(n).frac_bits for n, c in st.items()}
         _, env = linear_step(dp, real_state, {"y": float(y)}, {}, quantized=True)
+        held = {op.dst: bt.env[op.dst] - env[op.src] for op in dp.ops
+                if isinstance(op, Requant) and op.dst in accel_srcs}
+        assert held and all(abs(e) <= 0.5 for e in held.values()), held
+        _, env = linear_step(dp, real_state, {"y": float(y)}, held, quantized=True)
         for node in worst:
             lsb = 2.0 ** -dp.fmt(node).frac_bits
             err = abs(bt.env[node] * lsb - env[node]) / lsb
@@ -95,3 +107,47 @@ def test_saturated_node_sits_on_its_rail(hw):
     assert hit and code == (fmt.max_code if sign > 0 else fmt.min_code)
     wrapped, hit_w = dot_code(dataclasses.replace(op, overflow=Overflow.WRAP), dp, env)
     assert hit_w and wrapped != code and fmt.min_code <= wrapped <= fmt.max_code
+
+
+def test_f_hat_is_built_from_the_codes_the_dac_held(hw):
+    """``accel`` (F_hat) reads ``U(k - d)`` requantised to the DAC LSB: exactly the DAC
+    code of sample ``k - d``, so F_hat is offset by the force the coil really applied."""
+    cfg, _, fd, _, truth = hw
+    dp = fd.datapath
+    n = 3000
+    t = np.arange(n) * cfg.t0
+    f = 0.5 * np.sin(2 * np.pi * 300.0 * t)[:, None]
+    v = np.random.default_rng(5).normal(0.0, cfg.adc.noise_rms_lsb * cfg.adc.lsb, (n, 1))
+    run = run_fixed_loop(dp, truth, fd.adc_lsb, fd.adc_bits, fd.dac_lsb, f, f, v,
+                         record_states=False)
+    accel = next(op for op in dp.ops if op.dst == dp.output("accel"))
+    held = [op for op in dp.ops if isinstance(op, Requant) and op.dst in accel.srcs]
+    assert len(held) == len(fd.realisation.references) == 1
+    (d,) = (int(op.dst.removeprefix("dac_km")) for op in held)
+    bt = BitTrue(dp)
+    got = np.zeros(n, dtype=np.int64)
+    for k, code in enumerate(run.adc):
+        bt.step(int(code))
+        got[k] = bt.env[held[0].dst]
+    np.testing.assert_array_equal(got[d:], run.dac[:-d])
+    assert np.ptp(run.dac) > 1000                    # the DAC really moves
+
+
+def test_f_hat_noise_floor_from_the_accel_words(hw):
+    """The in-band floor of the ``accel`` words, closed loop, 1.5 LSB ADC noise, zero
+    input: at most 0.02 ug/rtHz, about U's floor (from the unrounded integrator it
+    carried the DAC's rounding, 61 ug/sqrt(12) white: 0.09 ug/rtHz)."""
+    cfg, _, fd, _, truth = hw
+    n, nper, fs = 32768, 8192, cfg.rate_hz
+    z = np.zeros((n, 1))
+    v = np.random.default_rng(2024).normal(0.0, cfg.adc.noise_rms_lsb * cfg.adc.lsb, z.shape)
+    run = run_fixed_loop(fd.datapath, truth, fd.adc_lsb, fd.adc_bits, fd.dac_lsb, z, z, v,
+                         record_states=False)
+    band = (max(cfg.analysis.noise_band_hz[0], 3 * fs / nper), cfg.analysis.noise_band_hz[1])
+    floor = {}
+    for name, x in (("U", run.dac * fd.dac_lsb), ("F_hat", accel_values(fd, run.accel))):
+        fr, p = scipy.signal.welch(x, fs, nperseg=nper)
+        sel = (fr >= band[0]) & (fr <= band[1])
+        floor[name] = float(np.sqrt(np.mean(p[sel]))) * 1e6          # g -> ug
+    assert floor["F_hat"] <= 0.02, floor
+    assert floor["F_hat"] == pytest.approx(floor["U"], rel=0.25), floor
