@@ -221,6 +221,8 @@ def test_design_json_keys(design_json):
                 "max_displacement_step"):
         assert key in s, key
     assert set(s["bandwidth_hz"]) >= {"full_state", "observer"}
+    assert set(s["delay_margin_samples"]) == {"minus", "plus", "limit", "resolution"}
+    assert set(s["plant_margin_pct"]) == {"natural_frequency", "damping", "gain"}
 
 
 def test_design_json_paper_values(design_json):

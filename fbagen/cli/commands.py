@@ -38,7 +38,7 @@ from ..report.figures import paper_figures
 from ..report.names import ERROR_DEF_ASCII, bandwidth_name
 from ..report.plots import scenario_plot
 from ..report.sweep import point_lines, sweep_table, tradeoff_plot
-from ..report.text import compare_text, simulate_text
+from ..report.text import compare_text, design_margin_text, simulate_text
 from .printing import emit, print_core, print_top
 
 __all__ = ["cmd_design", "cmd_simulate", "cmd_figures", "cmd_noise", "cmd_quantize",
@@ -87,6 +87,7 @@ def cmd_design(args) -> int:
     rob = ", ".join(f"{r['offset_samples']:+g}:{'ok' if r['stable'] else 'UNSTABLE'}"
                     for r in s["delay_robustness"])
     print(f"delay mismatch (samples): {rob}")
+    print(design_margin_text(s))
     return 0
 
 

@@ -11,6 +11,7 @@ from ..model import Hold
 from .analysis import (bandwidth_hz, controller_poles, delay_robustness, spectral_radius,
                        step_metrics)
 from .controller import ControllerDesign
+from .margins import delay_margin, plant_margins
 from .observer import ObserverMode
 from .synthesis import design_controller, make_loop
 
@@ -69,6 +70,10 @@ def design_summary(cfg: DesignConfig, design: ControllerDesign) -> dict:
         warnings.append(f"a {step.amplitude:g} {cfg.plant.input_unit} step needs U up to "
                         f"{step.max_u:.3g}, beyond dac.full_scale = {cfg.dac.full_scale:g}: "
                         "the DAC saturates")
+    # The margins around nominal (none when the nominal loop is unstable).
+    dmargin = delay_margin(cfg, design).as_dict() if rho[own] < 1 else None
+    pmargin = ({p.value: m.as_dict() for p, m in plant_margins(cfg, design).items()}
+               if rho[own] < 1 else None)
     labels = design.model.state_labels()
     d = design.model.model.delay
     return {
@@ -92,5 +97,7 @@ def design_summary(cfg: DesignConfig, design: ControllerDesign) -> dict:
         "max_displacement_step": None if step is None else step.max_displacement,
         "step": None if step is None else dataclasses.asdict(step),
         "delay_robustness": robust,
+        "delay_margin_samples": dmargin,
+        "plant_margin_pct": pmargin,
         "warnings": warnings,
     }

@@ -10,7 +10,7 @@ from __future__ import annotations
 from ..config import Scenario, ScenarioKind
 from .names import ERROR_ASCII, ERROR_DEF_ASCII, bandwidth_name
 
-__all__ = ["table", "scenario_text", "simulate_text", "compare_text"]
+__all__ = ["table", "scenario_text", "simulate_text", "compare_text", "design_margin_text"]
 
 
 def scenario_text(sc: Scenario | None, unit: str, ascii: bool = False) -> str:
@@ -111,3 +111,20 @@ def compare_text(s: dict, input_unit: str, band_hz: tuple[float, float],
     rows += [(f"  of which at {k}", str(v), "events") for k, v in ev.items() if v]
     return head + "\n" + table(rows) + f"\n({ERROR_DEF_ASCII}; one-step error: the float " \
         "controller evaluated from the fixed controller's state on the same ADC code)"
+
+
+def design_margin_text(s: dict) -> str:
+    """The stability margins of ``fbagen design`` (its summary ``s``), one line each."""
+    dm, pm = s.get("delay_margin_samples"), s.get("plant_margin_pct")
+    if dm is None or pm is None:
+        return "stability margins: none (the nominal loop is unstable)"
+
+    def side(v, limit, unit):
+        return f"{v:.2f}{unit}" + (" (search limit)" if v >= limit else "")
+
+    lines = [f"delay margin (stable for a true delay off by): -{side(dm['minus'], dm['limit'], '')}"
+             f" / +{side(dm['plus'], dm['limit'], '')} samples"]
+    lines += ["plant margin (stable for a change of, one at a time): " + ", ".join(
+        f"{k.replace('_', ' ')} -{side(m['minus'], m['limit'], '%')} / "
+        f"+{side(m['plus'], m['limit'], '%')}" for k, m in pm.items())]
+    return "\n".join(lines)
