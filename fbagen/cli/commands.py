@@ -40,7 +40,7 @@ from ..report.figures import paper_figures
 from ..report.names import ERROR_DEF_ASCII, bandwidth_name
 from ..report.plots import scenario_plot
 from ..report.sweep import point_lines, sweep_table, tradeoff_plot
-from ..report.text import compare_text, simulate_text
+from ..report.text import compare_text, design_margin_text, simulate_text
 from ..sweep import ProgressBar, results_document, run_sweep, summary_line, write_outputs
 from .overload import cmd_overload  # noqa: F401 -- `fbagen overload` (its own module)
 from .printing import emit, print_core, print_top
@@ -91,6 +91,7 @@ def cmd_design(args) -> int:
     rob = ", ".join(f"{r['offset_samples']:+g}:{'ok' if r['stable'] else 'UNSTABLE'}"
                     for r in s["delay_robustness"])
     print(f"delay mismatch (samples): {rob}")
+    print(design_margin_text(s))
     return 0
 
 
