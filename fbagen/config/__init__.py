@@ -7,9 +7,9 @@ a design file lives there, and it imports nothing above the plant model.
 from .loader import load_config, parse_config
 from .schema import (AdcConfig, AnalysisConfig, Architecture, DacConfig, DesignConfig, FixedSpec,
                      GainMethod, HdlConfig, MpcConfig, ObserverConfig, ObserverMode, Rounding,
-                     Scenario, ScenarioKind)
+                     Scenario, ScenarioKind, SupervisorSpec)
 
 __all__ = ["DesignConfig", "MpcConfig", "ObserverConfig", "AdcConfig", "DacConfig",
-           "Scenario", "ScenarioKind", "AnalysisConfig", "FixedSpec", "HdlConfig",
+           "Scenario", "ScenarioKind", "AnalysisConfig", "FixedSpec", "SupervisorSpec", "HdlConfig",
            "GainMethod", "ObserverMode", "Rounding", "Architecture", "load_config",
            "parse_config"]

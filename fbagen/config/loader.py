@@ -20,7 +20,7 @@ from .schema import (BATCH_BUDGET_BYTES, DISPLACEMENT_UNITS, FRAC_GROUPS, INPUT_
                      MAX_DELAY_SAMPLES, MAX_HORIZON, MAX_LANES, MAX_SCENARIO_SAMPLES,
                      AdcConfig, AnalysisConfig, Architecture, DacConfig, DesignConfig,
                      FixedSpec, GainMethod, HdlConfig, MpcConfig, ObserverConfig, ObserverMode,
-                     Rounding, Scenario, ScenarioKind)
+                     Rounding, Scenario, ScenarioKind, SupervisorSpec)
 from .table import Table, is_finite, key_name, read_toml, show
 
 __all__ = ["parse_config", "load_config"]
@@ -291,6 +291,15 @@ def _fixed(t: Table) -> FixedSpec:
     return spec
 
 
+def _supervisor(t: Table) -> SupervisorSpec:
+    d = SupervisorSpec()
+    spec = SupervisorSpec(enable=t.boolean("enable", d.enable),
+                          rail_margin_codes=t.integer("rail_margin_codes", d.rail_margin_codes,
+                                                      lo=0))
+    t.finish()
+    return spec
+
+
 def _hdl(t: Table, rate_hz: float) -> HdlConfig:
     d = HdlConfig()
     arch = Architecture(t.string("architecture", d.architecture.value,
@@ -375,9 +384,10 @@ def parse_config(data: dict, base_dir: Path = Path("."), name: str = "design") -
     analysis = _analysis(top.table("analysis", required=False))
     fixed = _fixed(top.table("fixed", required=False))
     hdl = _hdl(top.table("hdl", required=False), rate)
+    supervisor = _supervisor(top.table("supervisor", required=False))
     top.finish()
     return DesignConfig(name, plant, rate, delay, hold, mpc, observer, adc, dac,
-                        tuple(scenarios), analysis, fixed, base_dir, hdl)
+                        tuple(scenarios), analysis, fixed, base_dir, hdl, supervisor)
 
 
 def load_config(path: str | Path) -> DesignConfig:

@@ -19,7 +19,8 @@ from .table import show
 
 __all__ = ["GainMethod", "ObserverMode", "Rounding", "Architecture", "ScenarioKind",
            "MpcConfig", "ObserverConfig", "AdcConfig", "DacConfig", "Scenario",
-           "AnalysisConfig", "FixedSpec", "HdlConfig", "DesignConfig", "FRAC_GROUPS",
+           "AnalysisConfig", "FixedSpec", "SupervisorSpec", "HdlConfig", "DesignConfig",
+           "FRAC_GROUPS",
            "INPUT_UNITS", "DISPLACEMENT_UNITS", "MAX_DELAY_SAMPLES", "MAX_HORIZON",
            "BATCH_BUDGET_BYTES", "MAX_SCENARIO_SAMPLES", "MAX_LANES"]
 
@@ -176,6 +177,27 @@ class FixedSpec:
 
 
 @dataclass(frozen=True)
+class SupervisorSpec:
+    """What the controller does outside its linear envelope (the ``[supervisor]`` table).
+
+    Attributes
+    ----------
+    enable : bool
+        Gate the measurement: an ADC code at either rail is not used as a
+        measurement of X; the observer predicts with the increment actually
+        applied instead. Within the envelope (the proved range of X is inside
+        the ADC's) nothing changes, bit for bit.
+    rail_margin_codes : int
+        Codes within this many of either rail count as railed (0: only the two
+        rail codes themselves). It must leave the proved range of the ADC code
+        ungated.
+    """
+
+    enable: bool = True
+    rail_margin_codes: int = 0
+
+
+@dataclass(frozen=True)
 class HdlConfig:
     """The hardware parameters of a design (the ``[hdl]`` design-file table).
 
@@ -228,6 +250,7 @@ class DesignConfig:
     fixed: FixedSpec = FixedSpec()
     base_dir: Path = Path(".")
     hdl: HdlConfig = HdlConfig()
+    supervisor: SupervisorSpec = SupervisorSpec()
 
     @property
     def t0(self) -> float:

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .datapath import Datapath, Dot, Integrate, Requant
+from .datapath import Datapath, Dot, Gate, Integrate, Requant
 import numpy as np
 
 from .qformat import Overflow, overflow, shift_round
@@ -18,7 +18,7 @@ from .qformat import Overflow, overflow, shift_round
 __all__ = ["Status", "SampleOut", "BitTrue", "dot_code"]
 
 # Tags of the compiled operations (fixed small ints, compared by identity).
-_DOT, _INT, _REQ = 0, 1, 2
+_DOT, _INT, _REQ, _GATE = 0, 1, 2, 3
 
 #: Width of the saturation-event counter in the status word (it saturates).
 COUNTER_BITS = 16
@@ -96,6 +96,11 @@ class BitTrue:
                     dst, op.overflow)
         if isinstance(op, Integrate):
             return (_INT, slot[op.dst], slot[op.state], slot[op.src], slot[op.delta], dst)
+        if isinstance(op, Gate):
+            src = dp.fmt(op.src)
+            return (_GATE, slot[op.dst], slot[op.src], slot[op.alt],
+                    dp.fmt(op.alt).frac_bits - dst.frac_bits, op.rounding, dst,
+                    src.min_code + op.margin, src.max_code - op.margin)
         return (_REQ, slot[op.dst], slot[op.src], dp.fmt(op.src).frac_bits - dst.frac_bits,
                 op.rounding, dst, op.overflow)
 
@@ -147,6 +152,12 @@ class BitTrue:
                 _, d, st, src, delta, fmt = prog
                 env[d], hit = overflow(env[st] + env[src], fmt, Overflow.SATURATE)
                 env[delta] = env[d] - env[st]
+            elif kind is _GATE:
+                _, d, src, alt, shift, rnd, fmt, lo, hi = prog
+                v = env[src]
+                hit = v <= lo or v >= hi
+                env[d] = overflow(shift_round(env[alt], shift, rnd), fmt, Overflow.SATURATE)[0] \
+                    if hit else v
             else:
                 _, d, src, shift, rnd, fmt, mode = prog
                 env[d], hit = overflow(shift_round(env[src], shift, rnd), fmt, mode)

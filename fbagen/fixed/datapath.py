@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 
 from .qformat import Overflow, QFormat, Rounding
 
-__all__ = ["NodeKind", "NodeRole", "Node", "Dot", "Integrate", "Requant", "Op", "Datapath"]
+__all__ = ["NodeKind", "NodeRole", "Node", "Dot", "Integrate", "Requant", "Gate", "Op", "Datapath"]
 
 
 class NodeKind(enum.Enum):
@@ -35,6 +35,7 @@ class NodeRole(enum.Enum):
     """What a node is in the controller (how the analysis finds it, never by name)."""
 
     ADC = "adc"                          #: the ADC code
+    MEASUREMENT = "measurement"          #: the ADC code the controller uses (gated at the rails)
     ESTIMATE = "estimate"                #: an observer state (X, X', mu1 predicted)
     ESTIMATE_NEXT = "estimate_next"      #: its update
     BUFFER = "buffer"                    #: a delay-buffer slot (a past increment)
@@ -115,7 +116,26 @@ class Requant:
     overflow: Overflow
 
 
-Op = Dot | Integrate | Requant
+@dataclass(frozen=True)
+class Gate:
+    """Measurement gating: a code at a rail of its converter is not a measurement.
+
+    ``railed = src <= src.min_code + margin or src >= src.max_code - margin``;
+    ``dst = overflow(shift_round(alt, f_alt - f_dst), dst.fmt, SATURATE)`` (the
+    prediction) when railed, else ``dst = src``. ``dst`` has ``src``'s format.
+    The operation's hit (its status flag and the event counter) is ``railed``.
+    A gate that reads only the input and states is evaluated as the input is
+    registered (no latency in the core).
+    """
+
+    dst: str
+    src: str
+    alt: str
+    margin: int
+    rounding: Rounding
+
+
+Op = Dot | Integrate | Requant | Gate
 
 
 @dataclass(frozen=True)
@@ -173,7 +193,10 @@ class Datapath:
         return dict(self.outputs)[role]
 
     def saturating_ops(self) -> tuple[str, ...]:
-        """Nodes whose operation can hit its range (for the status flags), in op order."""
+        """Nodes whose operation can hit its range (for the status flags), in op order.
+
+        A :class:`Gate`'s flag is its source at a rail.
+        """
         return tuple(op.dst for op in self.ops)
 
     def acc_frac(self, op: Dot) -> int:

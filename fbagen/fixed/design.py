@@ -18,7 +18,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from ..config.schema import FixedSpec
+from ..config.schema import FixedSpec, SupervisorSpec
 from ..design.controller import ControllerDesign
 from ..errors import DesignError
 from ..model.truth import TruthPlant
@@ -188,7 +188,8 @@ def _choose_frac(loop, powers: dict, adc_var, spec) -> dict:
 def quantize_design(design: ControllerDesign, truth: TruthPlant, *, adc_lsb: float,
                     adc_bits: int, adc_noise_lsb: float, dac_lsb: float, dac_bits: int,
                     spec: FixedSpec = FixedSpec(),
-                    band_hz: tuple[float, float] = (1.0, 100.0)) -> FixedDesign:
+                    band_hz: tuple[float, float] = (1.0, 100.0),
+                    supervisor: SupervisorSpec = SupervisorSpec()) -> FixedDesign:
     """Choose word lengths, prove the ranges, and build the :class:`FixedDesign`.
 
     Raises
@@ -202,7 +203,7 @@ def quantize_design(design: ControllerDesign, truth: TruthPlant, *, adc_lsb: flo
     wl = WordLengths(frac=dict(spec.frac_bits or {g: 0 for g in GROUPS}),
                      coef_bits=spec.coef_bits, rounding=spec.rounding)
     adc_var = 1 / 12                 # the ADC quantisation noise alone (codes^2)
-    dp0 = build_datapath(real, wl, adc_bits, dac_bits)
+    dp0 = build_datapath(real, wl, adc_bits, dac_bits, supervisor=supervisor)
     loop0 = _loop(dp0, truth, adc_lsb, dac_lsb)
     if not _radius(loop0) < RHO_MAX:
         # fixed.coef_bits is where the widening starts: too few bits to keep the loop
@@ -223,7 +224,7 @@ def quantize_design(design: ControllerDesign, truth: TruthPlant, *, adc_lsb: flo
                   f"{band_hz[0]:g}-{band_hz[1]:g} Hz": band_power_gains(loop0, band_hz)}
         wl = replace(wl, frac=_choose_frac(loop0, powers, adc_var, spec))
     wl = _choose_coef_bits(real, wl, truth, adc_lsb, dac_lsb, adc_bits, dac_bits, spec)
-    dp1 = build_datapath(real, wl, adc_bits, dac_bits)
+    dp1 = build_datapath(real, wl, adc_bits, dac_bits, supervisor=supervisor)
     loop1 = _loop(dp1, truth, adc_lsb, dac_lsb)
     gains = peak_gains(loop1)
     inputs = InputBounds(spec.input_full_scale, 0.5 + spec.adc_noise_sigmas * adc_noise_lsb)
@@ -232,7 +233,7 @@ def quantize_design(design: ControllerDesign, truth: TruthPlant, *, adc_lsb: flo
     # integer bits plus the headroom. An estimate's update shares its format, and
     # every buffer slot holds any increment.
     fixed_width = {NodeRole.ADC, NodeRole.INTEGRATOR, NodeRole.INTEGRATOR_NEXT, NodeRole.DAC,
-                   NodeRole.APPLIED_INCREMENT}
+                   NodeRole.APPLIED_INCREMENT, NodeRole.MEASUREMENT}
     ib = {n.name: int_bits_for(bounds[n.name], n.fmt.frac_bits) + spec.headroom_bits
           for n in dp1.nodes if n.role not in fixed_width}
     for a in dp1.with_role(NodeRole.ESTIMATE):
@@ -240,7 +241,8 @@ def quantize_design(design: ControllerDesign, truth: TruthPlant, *, adc_lsb: flo
     du = dp1.the(NodeRole.INCREMENT)
     for b in dp1.with_role(NodeRole.BUFFER):
         ib[b] = max(ib[b], ib[du])
-    dp = build_datapath(real, wl, adc_bits, dac_bits, ib)
+    dp = build_datapath(real, wl, adc_bits, dac_bits, ib, supervisor)
+    check_gate(dp, bounds, supervisor)
     loop = _loop(dp, truth, adc_lsb, dac_lsb)
     exact = _loop(dp, truth, adc_lsb, dac_lsb, quantized=False)
     shift, rho_q, rho_f = pole_shift(loop, exact)
@@ -253,6 +255,27 @@ def quantize_design(design: ControllerDesign, truth: TruthPlant, *, adc_lsb: flo
     return FixedDesign(design, real, dp, wl, spec, adc_lsb, adc_bits, dac_lsb, dac_bits,
                        bounds, proof, acc, ratio, ratio_band, shift,
                        {"fixed": rho_q, "float": rho_f}, proved, gains)
+
+
+def check_gate(dp: Datapath, bounds: dict, supervisor: SupervisorSpec) -> None:
+    """Refuse a rail margin that would gate codes inside the proved range of the ADC code.
+
+    Inside the envelope the gate must pass every code unchanged (the DAC codes
+    equal those without the supervisor, bit for bit).
+    """
+    if not supervisor.enable:
+        return
+    y = dp.inputs[0]
+    fmt = dp.fmt(y)
+    ungated = fmt.max_code - supervisor.rail_margin_codes - 1
+    if math.ceil(bounds[y]) >= fmt.max_code:
+        return             # X can reach the ADC's rails: the range proof refuses the design
+    if math.ceil(bounds[y]) > ungated:
+        raise DesignError(
+            f"supervisor.rail_margin_codes must leave the proved range of the ADC code "
+            f"(+-{math.ceil(bounds[y])} codes) ungated, so at most "
+            f"{max(fmt.max_code - math.ceil(bounds[y]) - 1, 0)}, not "
+            f"{supervisor.rail_margin_codes}")
 
 
 def _choose_coef_bits(real, wl, truth, adc_lsb, dac_lsb, adc_bits, dac_bits, spec):

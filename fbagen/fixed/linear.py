@@ -13,7 +13,7 @@ import enum
 import numpy as np
 
 from ..model.truth import TruthPlant, plant_step
-from .datapath import Datapath, Dot, Integrate, Requant
+from .datapath import Datapath, Dot, Gate, Integrate, Requant
 
 __all__ = ["LoopInput", "coefficient_values", "linear_step", "LinearLoop", "linear_loop"]
 
@@ -53,6 +53,8 @@ def linear_step(dp: Datapath, state: dict, inputs: dict, errors: dict,
             env[op.dst] = env[op.state] + env[op.src] + e
             env[op.delta] = env[op.dst] - env[op.state]
         elif isinstance(op, Requant):
+            env[op.dst] = env[op.src] + e
+        elif isinstance(op, Gate):     # within the envelope the ADC never reaches a rail
             env[op.dst] = env[op.src] + e
     return {s: env[src] for s, src in dp.updates}, env
 

@@ -44,7 +44,8 @@ class FixedRun:
 def run_fixed_loop(dp: Datapath, truth: TruthPlant, adc_lsb: float, adc_bits: int,
                    dac_lsb: float, f0: np.ndarray, f1: np.ndarray,
                    noise: np.ndarray | None = None, record_states: bool = True,
-                   x0: np.ndarray | None = None, progress=None) -> FixedRun:
+                   x0: np.ndarray | None = None, progress=None,
+                   adc_override: tuple[np.ndarray, np.ndarray] | None = None) -> FixedRun:
     """Run the bit-true controller against the truth plant (one axis).
 
     Parameters
@@ -57,6 +58,10 @@ def run_fixed_loop(dp: Datapath, truth: TruthPlant, adc_lsb: float, adc_bits: in
         Initial plant state ``[X, X']``.
     progress : callable, optional
         Called as ``progress(done, total)`` every 10 000 samples.
+    adc_override : (ndarray of bool, ndarray of int), optional
+        ``(mask, code)`` per sample: where ``mask``, the ADC returns ``code``
+        whatever ``X`` (a stuck or railed converter), as
+        :attr:`fbagen.cosim.faults.FaultyEnvironment.overrides`.
     """
     n_samp = f0.shape[0]
     wx = f0 @ truth.psi0.T + f1 @ truth.psi1.T
@@ -71,6 +76,8 @@ def run_fixed_loop(dp: Datapath, truth: TruthPlant, adc_lsb: float, adc_bits: in
     state_names = [s.name for s in dp.states()]
     for k in range(n_samp):
         code = adc_code(x[0] + v[k], adc_lsb, adc_bits)
+        if adc_override is not None and adc_override[0][k]:
+            code = int(adc_override[1][k])
         if record_states:
             states.append(bt.state_tuple())
         o = bt.step(code)

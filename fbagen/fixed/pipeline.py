@@ -64,7 +64,8 @@ def fixed_design(cfg: DesignConfig, design: ControllerDesign) -> tuple[FixedDesi
     def quantize(s: FixedSpec) -> FixedDesign:
         return quantize_design(design, truth, adc_lsb=cfg.adc.lsb, adc_bits=cfg.adc.bits,
                                adc_noise_lsb=cfg.adc.noise_rms_lsb, dac_lsb=cfg.dac.lsb,
-                               dac_bits=cfg.dac.bits, spec=s, band_hz=cfg.analysis.noise_band_hz)
+                               dac_bits=cfg.dac.bits, spec=s, band_hz=cfg.analysis.noise_band_hz,
+                               supervisor=cfg.supervisor)
 
     fd = quantize(spec)
     while True:

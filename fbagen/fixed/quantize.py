@@ -13,8 +13,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, replace
 
-from ..config.schema import FRAC_GROUPS
-from .datapath import Datapath, Dot, Integrate, Node, NodeKind, NodeRole, Requant
+from ..config.schema import FRAC_GROUPS, SupervisorSpec
+from .datapath import Datapath, Dot, Gate, Integrate, Node, NodeKind, NodeRole, Requant
 from .qformat import Overflow, QFormat, Rounding
 from .realise import Realisation
 
@@ -61,8 +61,13 @@ def quantize_coef(c: float, coef_bits: int) -> tuple[int, int]:
     return code, frac
 
 
+#: The gated ADC code (the measurement the controller uses).
+MEASUREMENT = "y_meas"
+
+
 def build_datapath(real: Realisation, wl: WordLengths, adc_bits: int, dac_bits: int,
-                   int_bits: dict | None = None) -> Datapath:
+                   int_bits: dict | None = None,
+                   supervisor: SupervisorSpec = SupervisorSpec()) -> Datapath:
     """The datapath for given fraction bits and (once proved) integer bits.
 
     Parameters
@@ -71,6 +76,11 @@ def build_datapath(real: Realisation, wl: WordLengths, adc_bits: int, dac_bits: 
         ``{node: integer bits}`` from the range analysis; nodes missing here get
         :data:`PROVISIONAL_INT_BITS`. The integrator, the DAC code and the
         ADC code take their converters' widths regardless.
+    supervisor : SupervisorSpec
+        With ``enable``, a :class:`~fbagen.fixed.datapath.Gate` (the first
+        operation) turns the ADC code into the measurement ``y_meas`` every
+        other operation reads: the code itself, or the predicted ``X_hat``
+        when the code is at a rail.
     """
     if real.n != 1:
         raise ValueError("the fixed-point datapath supports one axis per core")
@@ -92,24 +102,32 @@ def build_datapath(real: Realisation, wl: WordLengths, adc_bits: int, dac_bits: 
         add(b, NodeKind.STATE, fr["u"], role=NodeRole.BUFFER)
     add(u, NodeKind.STATE, fr["u"], dac_bits, NodeRole.INTEGRATOR)
     ops = []
+    rename = {}
+    if supervisor.enable:
+        yn = nodes[y]
+        nodes[MEASUREMENT] = Node(MEASUREMENT, yn.fmt, NodeKind.COMB, yn.unit, yn.unit_name,
+                                  NodeRole.MEASUREMENT)
+        ops.append(Gate(MEASUREMENT, y, real.deltas[0], supervisor.rail_margin_codes,
+                        wl.rounding))
+        rename = {y: MEASUREMENT}
     add("du", NodeKind.COMB, fr["u"], role=NodeRole.INCREMENT)
-    ops.append(_dot(real, "du", None, nodes, wl))
+    ops.append(_dot(real, "du", None, nodes, wl, rename=rename))
     add("u_next", NodeKind.COMB, fr["u"], dac_bits, NodeRole.INTEGRATOR_NEXT)
     add("du_eff", NodeKind.COMB, fr["u"], dac_bits + 1, NodeRole.APPLIED_INCREMENT)
     ops.append(Integrate("u_next", u, "du", "du_eff"))
     add("dac", NodeKind.COMB, 0, dac_bits, NodeRole.DAC)
     ops.append(Requant("dac", "u_next", wl.rounding, Overflow.SATURATE))
     add("accel", NodeKind.COMB, fr["u"], role=NodeRole.ACCEL)
-    ops.append(_dot(real, "accel", None, nodes, wl))
+    ops.append(_dot(real, "accel", None, nodes, wl, rename=rename))
     for a in real.deltas:
         add(f"{a}_next", NodeKind.COMB, fr[group_of(a)], nodes[a].fmt.int_bits,
             NodeRole.ESTIMATE_NEXT)
         if wl.delta_form:
-            ops.append(_dot(real, f"{a}_next", a, nodes, wl, row=a))
+            ops.append(_dot(real, f"{a}_next", a, nodes, wl, row=a, rename=rename))
         else:   # direct form: the coefficient on the state itself is 1 + (A - I)_aa
             row = dict(real.rows[a])
             row[a] = row.get(a, 0.0) + 1.0
-            ops.append(_dot(real, f"{a}_next", None, nodes, wl, terms=row))
+            ops.append(_dot(real, f"{a}_next", None, nodes, wl, terms=row, rename=rename))
     updates = [(a, f"{a}_next") for a in real.deltas]
     buf = list(real.buffer)                      # oldest first
     updates += [(buf[j], buf[j + 1]) for j in range(len(buf) - 1)]
@@ -122,12 +140,12 @@ def _unit_key(name: str) -> str:
     return name[:-5] if name.endswith("_next") else "u" if name == "u_next" else name
 
 
-def _dot(real, dst, base, nodes, wl, row=None, terms=None) -> Dot:
+def _dot(real, dst, base, nodes, wl, row=None, terms=None, rename=None) -> Dot:
     terms = real.rows[row or dst] if terms is None else terms
     srcs, coefs, cfs, floats = [], [], [], []
     for src, c in terms.items():
         code, cf = quantize_coef(c, wl.coef_bits)
-        srcs.append(src)
+        srcs.append((rename or {}).get(src, src))
         coefs.append(code)
         cfs.append(cf)
         floats.append(c)

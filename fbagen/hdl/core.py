@@ -18,18 +18,18 @@ model. ``adc_valid`` while the core is busy is ignored.
 
 from __future__ import annotations
 
-from amaranth.hdl import Cat, Module, Mux, Signal, unsigned
+from amaranth.hdl import Cat, Const, Module, Mux, Signal, unsigned
 from amaranth.lib import wiring
 from amaranth.lib.wiring import In, Out
 
 from ..config import Architecture
 from ..fixed.bittrue import COUNTER_BITS
-from ..fixed.datapath import Datapath, Dot, Integrate, Requant
+from ..fixed.datapath import Datapath, Dot, Gate, Integrate, Requant
 from ..fixed.qformat import Overflow
 from . import arith
 from .arith import Bounded
 from .parallel import build_parallel_dots
-from .schedule import Schedule, node_ranges, schedule
+from .schedule import Schedule, is_input_gate, node_ranges, schedule
 from .serial import build_serial_dots
 
 __all__ = ["ControllerCore"]
@@ -186,9 +186,10 @@ class ControllerCore(wiring.Component):
                 env[node] = Bounded(sig, *self._ranges[node])
                 bound[node] = sig
         hits = [Signal(name=f"hit_{k}") for k in range(len(dp.ops))]
-        ctx = _Context(m, dp, sch, env, hits, busy, t)
-
         accept = self.adc_valid & ~busy
+        ctx = _Context(m, dp, sch, env, hits, busy, t)
+        ctx.accept, ctx.adc_data = accept, self.adc_data
+
         y = env[dp.inputs[0]]
         with m.If(accept):
             m.d.sync += [y.value.eq(self.adc_data), busy.eq(1), t.eq(1)]
@@ -207,6 +208,8 @@ class ControllerCore(wiring.Component):
                 _integrate(ctx, k, op)
             elif isinstance(op, Requant):
                 _requant(ctx, k, op)
+            elif isinstance(op, Gate):
+                _gate(ctx, k, op)
 
         # Commit: every state takes its update; flags and counter, as BitTrue._flag.
         flags = Signal(len(hits), name="flags")
@@ -237,12 +240,15 @@ class _Context:
         return self.busy & (self.t == cycle)
 
     def write(self, k: int, dst: str, value: Bounded, hit, cycle: int) -> None:
-        """Load ``dst`` and operation ``k``'s hit flag at the end of ``cycle``."""
+        """Load ``dst`` and operation ``k``'s hit flag at the end of ``cycle``.
+
+        Cycle 0 is the cycle a sample is accepted (``adc_valid`` while idle).
+        """
         reg = self.env[dst]
         if not (reg.lo <= value.lo and value.hi <= reg.hi):
             raise AssertionError(f"internal: {dst} interval [{value.lo}, {value.hi}] exceeds its "
                                  f"register [{reg.lo}, {reg.hi}]")
-        with self.m.If(self.at(cycle)):
+        with self.m.If(self.accept if cycle == 0 else self.at(cycle)):
             self.m.d.sync += reg.value.eq(value.value)
             if hit is not None:
                 self.m.d.sync += self.hits[k].eq(hit)
@@ -265,6 +271,28 @@ def _integrate(ctx: _Context, k: int, op: Integrate) -> None:
     dst, hit = arith.overflow(s, ctx.dp.fmt(op.dst), Overflow.SATURATE)
     ctx.write(k, op.dst, dst, hit, tm.start)
     ctx.write(k, op.delta, arith.sub(dst, state), None, tm.start)
+
+
+def _gate(ctx: _Context, k: int, op: Gate) -> None:
+    """The measurement gate (:class:`~fbagen.fixed.datapath.Gate`).
+
+    On the input it reads the ``adc_data`` port in the accept cycle, so the
+    measurement is registered with the ADC code (no latency).
+    """
+    tm = ctx.sch.ops[k]
+    fmt, dst = ctx.dp.fmt(op.src), ctx.dp.fmt(op.dst)
+    if is_input_gate(op, ctx.dp):
+        src = arith.from_format(ctx.adc_data, fmt)
+    else:
+        src = ctx.env[op.src]
+    alt = arith.shift_round(ctx.env[op.alt], ctx.dp.fmt(op.alt).frac_bits - dst.frac_bits,
+                            op.rounding)
+    alt, _ = arith.overflow(alt, dst, Overflow.SATURATE)
+    lo, hi = fmt.min_code + op.margin, fmt.max_code - op.margin
+    v = src.value
+    railed = (v <= Const(lo, arith.shape_for(lo, lo))) | (v >= Const(hi, arith.shape_for(hi, hi)))
+    out = Bounded(Mux(railed, alt.value, v), min(src.lo, alt.lo), max(src.hi, alt.hi))
+    ctx.write(k, op.dst, out, railed, tm.start)
 
 
 def _requant(ctx: _Context, k: int, op: Requant) -> None:

@@ -20,6 +20,9 @@ Dot, ``n`` terms       ``1 + ceil(log2 n) + 1``: multiply,  ``ceil(n/P)`` issue 
                                                             1 round/saturate
 Dot, no terms          1                                    1
 Integrate, Requant     1                                    1
+Gate on the input      0 (evaluated as the ADC code is      0
+and states             registered: ready in cycle 1)
+Gate, otherwise        1                                    1
 =====================  ===================================  ==============================
 
 The serial lanes work on one Dot at a time, all lanes in step, in priority
@@ -36,10 +39,11 @@ import math
 from dataclasses import dataclass
 
 from ..config import Architecture
-from ..fixed.datapath import Datapath, Dot, Integrate, NodeKind, Requant
+from ..fixed.datapath import Datapath, Dot, Gate, Integrate, NodeKind, Requant
 from ..fixed.qformat import Overflow, shift_round
 
 __all__ = ["Term", "OpTiming", "Slot", "Schedule", "schedule", "dot_terms", "op_sources",
+           "is_input_gate",
            "op_results", "node_ranges", "op_ranges", "dot_sum_range",
            "MAC_DEPTH", "check_datapath"]
 
@@ -137,6 +141,8 @@ def op_sources(op) -> tuple[str, ...]:
         return tuple(op.srcs) + ((op.base,) if op.base is not None else ())
     if isinstance(op, Integrate):
         return (op.state, op.src)
+    if isinstance(op, Gate):
+        return (op.src, op.alt)
     return (op.src,)
 
 
@@ -166,8 +172,8 @@ def check_datapath(dp: Datapath) -> None:
     kinds = {n.name: n.kind for n in dp.nodes}
     known = {n for n, k in kinds.items() if k in (NodeKind.INPUT, NodeKind.STATE)}
     for k, op in enumerate(dp.ops):
-        if not isinstance(op, (Dot, Integrate, Requant)):
-            raise ValueError(f"datapath.ops[{k}] must be a Dot, Integrate or Requant, "
+        if not isinstance(op, (Dot, Integrate, Requant, Gate)):
+            raise ValueError(f"datapath.ops[{k}] must be a Dot, Integrate, Requant or Gate, "
                              f"not {type(op).__name__}")
         if isinstance(op, Dot) and not len(op.srcs) == len(op.coefs) == len(op.coef_fracs):
             raise ValueError(f"datapath.ops[{k}] ({op.dst}) must have one coefficient and one "
@@ -205,6 +211,14 @@ def _dac_cone(dp: Datapath) -> set[int]:
     return need
 
 
+def is_input_gate(op, dp: Datapath) -> bool:
+    """A :class:`Gate` on the input code and a state: evaluated as the code is registered."""
+    if not isinstance(op, Gate):
+        return False
+    kinds = {n.name: n.kind for n in dp.nodes}
+    return op.src in dp.inputs and kinds.get(op.alt) is NodeKind.STATE
+
+
 def _tree_levels(n: int) -> int:
     return math.ceil(math.log2(n)) if n > 1 else 0
 
@@ -225,7 +239,9 @@ def schedule(dp: Datapath, architecture: Architecture, lanes: int = 1) -> Schedu
         op = dp.ops[k]
         srcs_ready = max((ready[s] for s in op_sources(op)), default=1)
         terms = dot_terms(op, dp) if isinstance(op, Dot) else ()
-        if architecture is Architecture.PARALLEL or not terms:
+        if is_input_gate(op, dp):
+            lat, start = 1, 0
+        elif architecture is Architecture.PARALLEL or not terms:
             lat = (2 + _tree_levels(len(terms))) if terms else 1
             start = srcs_ready
         else:
@@ -287,6 +303,11 @@ def op_ranges(op, dp: Datapath, rng: dict) -> dict[str, tuple[int, int]]:
         (sl, sh_), (rl, rh) = rng[op.state], rng[op.src]
         lo, hi = _clamp(sl + rl, sh_ + rh, dst)
         return {op.dst: (lo, hi), op.delta: (lo - sh_, hi - sl)}
+    if isinstance(op, Gate):
+        shift = dp.fmt(op.alt).frac_bits - dst.frac_bits
+        alt = _clamp(shift_round(rng[op.alt][0], shift, op.rounding),
+                     shift_round(rng[op.alt][1], shift, op.rounding), dst)
+        return {op.dst: (min(rng[op.src][0], alt[0]), max(rng[op.src][1], alt[1]))}
     shift = dp.fmt(op.src).frac_bits - dst.frac_bits
     lo = shift_round(rng[op.src][0], shift, op.rounding)
     hi = shift_round(rng[op.src][1], shift, op.rounding)

@@ -285,18 +285,22 @@ def test_the_checker_catches_a_wrong_expectation(setup, faults):
 
 
 @need_verilator
-@pytest.mark.xfail(strict=True, reason="known: a one-sample ADC rail glitch throws the loop "
-                                       "into a limit cycle at the DAC rails (lock lost)")
 @pytest.mark.parametrize("high", [True, False], ids=["high", "low"])
 def test_a_one_sample_rail_glitch_recovers(setup, high):
+    """Once a strict xfail (a limit cycle at the DAC rails): the railed code is now gated.
+
+    The gate replaces the railed code by the predicted X_hat, so the loop does not
+    see the glitch at all; the hardware matches the model on every word.
+    """
     cfg, fd, core, settle, window = setup
     f = Fault.rail(K0, 1, high=high)
-    res = run(setup, (f,), 3000, VLT)
-    assert_every_word(res, core)           # the hardware matches the model even so
+    res = run(setup, (f,), 1500, VLT)
+    assert_every_word(res, core)
     count = res.expected.count
     print(f"\nrail glitch {'+' if high else '-'}FS x1: peak {np.abs(res.x[K0:]).max():.4g} um, "
-          f"{int(count[-1] - count[-1001])} saturation events in the last 1000 samples")
-    assert recovery(res.x, f.k0, f.end, window=window).samples is not None
+          f"{int(count[-1] - count[K0 - 1])} saturation events")
+    assert recovery(res.x, f.k0, f.end, window=window).samples == 0
+    assert count[-1] - count[K0 - 1] == 1            # the gate's own event, nothing saturates
 
 
 @need_icarus

@@ -87,10 +87,10 @@ def test_saturated_node_sits_on_its_rail(hw):
     dp = fd.datapath
     op = next(o for o in dp.ops if o.dst == "du")
     fmt = dp.fmt("du")
-    y_src = op.srcs.index("y")
+    y_src = op.srcs.index("y_meas")          # the gated ADC code
     sign = 1 if op.coefs[y_src] > 0 else -1
     env = {s: 0 for s in op.srcs}
-    env["y"] = dp.fmt("y").max_code
+    env["y_meas"] = dp.fmt("y_meas").max_code
     code, hit = dot_code(op, dp, env)
     assert hit and code == (fmt.max_code if sign > 0 else fmt.min_code)
     wrapped, hit_w = dot_code(dataclasses.replace(op, overflow=Overflow.WRAP), dp, env)

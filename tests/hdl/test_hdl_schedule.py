@@ -7,7 +7,7 @@ import pytest
 
 from fbagen.fixed.datapath import Datapath, Dot, NodeKind, Requant
 from fbagen.fixed.qformat import Overflow, Rounding
-from fbagen.hdl.schedule import (MAC_DEPTH, check_datapath, dot_terms, node_ranges,
+from fbagen.hdl.schedule import (MAC_DEPTH, check_datapath, dot_terms, is_input_gate, node_ranges,
                                  op_results, op_sources, schedule)
 from fbagen.config import Architecture
 
@@ -53,6 +53,8 @@ def test_every_operand_is_ready_before_it_is_read(hardware, arch, lanes):
         lane_op = arch is SER and isinstance(op, Dot) and dot_terms(op, dp)
         if lane_op:     # the terms are checked per slot below; the base is read last
             assert op.base is None or ready[op.base] <= t.ready - 1
+        elif is_input_gate(op, dp):          # reads the adc_data port and a settled state
+            assert t.start == 0 and t.ready == 1
         else:
             assert all(ready[s] <= t.start for s in op_sources(op))
         for d in op_results(op):
