@@ -293,9 +293,12 @@ def _fixed(t: Table) -> FixedSpec:
 
 def _supervisor(t: Table) -> SupervisorSpec:
     d = SupervisorSpec()
+    opt = {k: t.integer(k, lo=1, hi=hi) if t.has(k) else None
+           for k, hi in (("detect_samples", 65535), ("hold_samples", 65535),
+                         ("engage_codes", None), ("ema_shift", 24))}
     spec = SupervisorSpec(enable=t.boolean("enable", d.enable),
                           rail_margin_codes=t.integer("rail_margin_codes", d.rail_margin_codes,
-                                                      lo=0))
+                                                      lo=0), **opt)
     t.finish()
     return spec
 

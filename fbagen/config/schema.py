@@ -191,10 +191,29 @@ class SupervisorSpec:
         Codes within this many of either rail count as railed (0: only the two
         rail codes themselves). It must leave the proved range of the ADC code
         ungated.
+    detect_samples : int or None
+        Lock is lost after this many consecutive samples with the ADC railed or
+        the DAC saturated (None: the loop delay in samples; inside the envelope
+        neither happens, so the supervisor never acts there).
+    hold_samples : int or None
+        Samples the coil is held (at the slow average of U before the loss) and
+        the observer re-initialised from the measurement before the controller
+        may re-engage (None: the loop delay + 3, so the held value has reached
+        the plant and the observer has seen three samples of it).
+    engage_codes : int or None
+        The controller re-engages once ``|ADC code|`` is within this (None: a
+        tenth of the ADC range).
+    ema_shift : int or None
+        The slow average of U spans ``2**ema_shift`` samples (None: at least 30
+        time constants ``1/(zeta omega_n)`` of the plant).
     """
 
     enable: bool = True
     rail_margin_codes: int = 0
+    detect_samples: int | None = None
+    hold_samples: int | None = None
+    engage_codes: int | None = None
+    ema_shift: int | None = None
 
 
 @dataclass(frozen=True)

@@ -10,15 +10,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .datapath import Datapath, Dot, Gate, Integrate, Requant
+from .datapath import Datapath, Dot, Gate, Integrate, LockState, Requant, Select, Supervise
 import numpy as np
 
 from .qformat import Overflow, overflow, shift_round
 
-__all__ = ["Status", "SampleOut", "BitTrue", "dot_code"]
+__all__ = ["Status", "SampleOut", "BitTrue", "dot_code", "supervise"]
 
 # Tags of the compiled operations (fixed small ints, compared by identity).
-_DOT, _INT, _REQ, _GATE = 0, 1, 2, 3
+_DOT, _INT, _REQ, _GATE, _SEL, _SUP = 0, 1, 2, 3, 4, 5
 
 #: Width of the saturation-event counter in the status word (it saturates).
 COUNTER_BITS = 16
@@ -56,6 +56,27 @@ def dot_code(op: Dot, dp: Datapath, env: dict) -> tuple[int, bool]:
     return code, bool(hit)
 
 
+def supervise(op: Supervise, values, adc_fmt, dac_fmt, losses_max: int) -> tuple[int, ...]:
+    """:class:`~fbagen.fixed.datapath.Supervise` on integer codes.
+
+    ``values`` are the codes of ``op.sources``; returns those of ``op.results``.
+    """
+    adc, dac, u, state, count, losses, u_hold = values
+    railed = adc <= adc_fmt.min_code + op.margin or adc >= adc_fmt.max_code - op.margin
+    bad = railed or dac <= dac_fmt.min_code or dac >= dac_fmt.max_code
+    if state == LockState.LOCKED:
+        count = min(count + 1, op.detect) if bad else 0
+        if count == op.detect:
+            state, count, losses = LockState.ACQUIRE, 0, min(losses + 1, losses_max)
+        elif not bad:
+            u_hold += (u - u_hold) >> op.ema_shift
+    else:
+        count = min(count + 1, op.hold_min)
+        if count == op.hold_min and not railed and abs(adc) <= op.engage_codes:
+            state, count = LockState.LOCKED, 0
+    return int(state), count, losses, u_hold, int(state)
+
+
 class BitTrue:
     """A stateful bit-true controller.
 
@@ -73,6 +94,7 @@ class BitTrue:
     def __init__(self, datapath: Datapath):
         self.dp = datapath
         self._flag_names = datapath.saturating_ops()
+        self._flag_bit = {k: i for i, k in enumerate(datapath.flag_ops())}
         names = [n.name for n in datapath.nodes]
         self._slot = {nm: i for i, nm in enumerate(names)}
         self._names = names
@@ -95,7 +117,16 @@ class BitTrue:
             return (_DOT, slot[op.dst], terms, acc_frac - dst.frac_bits, op.rounding, base,
                     dst, op.overflow)
         if isinstance(op, Integrate):
-            return (_INT, slot[op.dst], slot[op.state], slot[op.src], slot[op.delta], dst)
+            hold = None if op.hold is None else (slot[op.hold], slot[op.hold_value])
+            return (_INT, slot[op.dst], slot[op.state], slot[op.src], slot[op.delta], dst, hold)
+        if isinstance(op, Select):
+            def operand(v):
+                return (True, slot[v]) if isinstance(v, str) else (False, int(v))
+            return (_SEL, slot[op.dst], slot[op.cond], operand(op.a), operand(op.b))
+        if isinstance(op, Supervise):
+            return (_SUP, op, tuple(slot[n] for n in op.sources),
+                    tuple(slot[n] for n in op.results), dp.fmt(op.adc), dp.fmt(op.dac_src),
+                    dp.fmt(op.losses).max_code)
         if isinstance(op, Gate):
             src = dp.fmt(op.src)
             return (_GATE, slot[op.dst], slot[op.src], slot[op.alt],
@@ -149,9 +180,25 @@ class BitTrue:
                     r += env[base]
                 env[d], hit = overflow(r, fmt, mode)
             elif kind is _INT:
-                _, d, st, src, delta, fmt = prog
-                env[d], hit = overflow(env[st] + env[src], fmt, Overflow.SATURATE)
+                _, d, st, src, delta, fmt, hold = prog
+                if hold is not None and env[hold[0]]:
+                    env[d], hit = env[hold[1]], False
+                else:
+                    env[d], hit = overflow(env[st] + env[src], fmt, Overflow.SATURATE)
                 env[delta] = env[d] - env[st]
+            elif kind is _SEL:
+                _, d, cond, (a_node, a), (b_node, b) = prog
+                if env[cond]:
+                    env[d] = env[a] if a_node else a
+                else:
+                    env[d] = env[b] if b_node else b
+                hit = False
+            elif kind is _SUP:
+                _, op, srcs, dsts, adc_fmt, dac_fmt, top = prog
+                for i, v in zip(dsts, supervise(op, [env[i] for i in srcs], adc_fmt, dac_fmt,
+                                                top)):
+                    env[i] = v
+                hit = False
             elif kind is _GATE:
                 _, d, src, alt, shift, rnd, fmt, lo, hi = prog
                 v = env[src]
@@ -169,6 +216,6 @@ class BitTrue:
         return SampleOut(env[self._dac], env[self._accel], Status(self.flags, self.count))
 
     def _flag(self, k: int) -> None:
-        self.flags |= 1 << k
+        self.flags |= 1 << self._flag_bit[k]
         self.count = min(self.count + 1, (1 << COUNTER_BITS) - 1)
         self.events[self._flag_names[k]] += 1

@@ -20,7 +20,8 @@ from dataclasses import dataclass, field
 
 from .qformat import Overflow, QFormat, Rounding
 
-__all__ = ["NodeKind", "NodeRole", "Node", "Dot", "Integrate", "Requant", "Gate", "Op", "Datapath"]
+__all__ = ["NodeKind", "NodeRole", "Node", "Dot", "Integrate", "Requant", "Gate", "Select",
+           "Supervise", "LockState", "Op", "Datapath"]
 
 
 class NodeKind(enum.Enum):
@@ -45,6 +46,16 @@ class NodeRole(enum.Enum):
     APPLIED_INCREMENT = "applied"        #: U(k) - U(k - 1), what the buffer records
     DAC = "dac"                          #: the DAC code
     ACCEL = "accel"                      #: the measured-acceleration word
+    ESTIMATE_INIT = "estimate_init"      #: an observer state re-initialised from the measurement
+    LOCK_STATE = "lock_state"            #: the supervisor's state (:class:`LockState`)
+    LOSSES = "losses"                    #: the loss-of-lock counter
+
+
+class LockState(enum.IntEnum):
+    """The lock supervisor's states (the code of its state register)."""
+
+    LOCKED = 0    #: the linear controller runs
+    ACQUIRE = 1   #: the coil is held, the observer follows the measurement, waiting to engage
 
 
 @dataclass(frozen=True)
@@ -97,13 +108,17 @@ class Integrate:
     """The integrator with anti-windup: ``dst = sat(state + src)``, ``delta = dst - state``.
 
     ``src`` and ``state`` share ``dst``'s fraction; saturation is at ``dst``'s
-    format, which is the DAC range at the integrator's resolution.
+    format, which is the DAC range at the integrator's resolution. With
+    ``hold``, ``dst = hold_value`` (no saturation event) while the node
+    ``hold`` is non-zero; ``delta`` is then the increment actually applied.
     """
 
     dst: str
     state: str
     src: str
     delta: str
+    hold: str | None = None
+    hold_value: str | None = None
 
 
 @dataclass(frozen=True)
@@ -135,7 +150,73 @@ class Gate:
     rounding: Rounding
 
 
-Op = Dot | Integrate | Requant | Gate
+@dataclass(frozen=True)
+class Select:
+    """``dst = a if cond != 0 else b``; ``a`` and ``b`` are nodes in ``dst``'s format or codes."""
+
+    dst: str
+    cond: str
+    a: str | int
+    b: str | int
+
+
+@dataclass(frozen=True)
+class Supervise:
+    """One step of the lock supervisor: a two-state machine over integer counters.
+
+    From this sample's facts, with ``railed`` as in :class:`Gate` (the code
+    within ``margin`` of a rail of ``adc``'s format) and ``saturated`` the node
+    ``dac_src`` at a rail of its format::
+
+        LOCKED:  count' = min(count + 1, detect) if railed or saturated else 0
+                 lost when count' == detect: state' = ACQUIRE, count' = 0,
+                 losses' = min(losses + 1, losses.max_code)
+                 else, when neither: u_hold' = u_hold + ((u - u_hold) >> ema_shift)
+        ACQUIRE: count' = min(count + 1, hold_min)
+                 engage when count' == hold_min, not railed and |adc| <= engage_codes:
+                 state' = LOCKED, count' = 0
+        hold = state'  (1: the observer is re-initialised from the measurement)
+
+    Every other register keeps its value. ``u_hold`` (the slow average of the
+    integrator while locked, in its format) is what the coil holds in ACQUIRE.
+    """
+
+    adc: str
+    dac_src: str
+    u: str
+    state: str
+    count: str
+    losses: str
+    u_hold: str
+    state_next: str
+    count_next: str
+    losses_next: str
+    u_hold_next: str
+    hold: str
+    margin: int
+    detect: int
+    hold_min: int
+    engage_codes: int
+    ema_shift: int
+
+    @property
+    def dst(self) -> str:
+        """Its first result, the next state (the name the schedule and the analysis use)."""
+        return self.state_next
+
+    @property
+    def results(self) -> tuple[str, ...]:
+        """The nodes it writes."""
+        return (self.state_next, self.count_next, self.losses_next, self.u_hold_next, self.hold)
+
+    @property
+    def sources(self) -> tuple[str, ...]:
+        """The nodes it reads."""
+        return (self.adc, self.dac_src, self.u, self.state, self.count, self.losses,
+                self.u_hold)
+
+
+Op = Dot | Integrate | Requant | Gate | Select | Supervise
 
 
 @dataclass(frozen=True)
@@ -195,9 +276,20 @@ class Datapath:
     def saturating_ops(self) -> tuple[str, ...]:
         """Nodes whose operation can hit its range (for the status flags), in op order.
 
-        A :class:`Gate`'s flag is its source at a rail.
+        A :class:`Gate`'s flag is its source at a rail; the supervisor's own
+        operations (:class:`Select`, :class:`Supervise`) never saturate.
         """
-        return tuple(op.dst for op in self.ops)
+        return tuple(self.ops[k].dst for k in self.flag_ops())
+
+    def flag_ops(self) -> tuple[int, ...]:
+        """Indices of the operations with a status flag (:meth:`saturating_ops`), in op order.
+
+        Not the supervisor's :class:`Select` and :class:`Supervise`, nor the
+        re-initial values of the estimates (their formats hold any ADC code).
+        """
+        return tuple(k for k, op in enumerate(self.ops)
+                     if not isinstance(op, (Select, Supervise))
+                     and self.node(op.dst).role is not NodeRole.ESTIMATE_INIT)
 
     def acc_frac(self, op: Dot) -> int:
         """Fraction bits of a :class:`Dot`'s accumulator."""

@@ -13,7 +13,7 @@ import enum
 import numpy as np
 
 from ..model.truth import TruthPlant, plant_step
-from .datapath import Datapath, Dot, Gate, Integrate, Requant
+from .datapath import Datapath, Dot, Gate, Integrate, Requant, Select, Supervise
 
 __all__ = ["LoopInput", "coefficient_values", "linear_step", "LinearLoop", "linear_loop"]
 
@@ -56,6 +56,11 @@ def linear_step(dp: Datapath, state: dict, inputs: dict, errors: dict,
             env[op.dst] = env[op.src] + e
         elif isinstance(op, Gate):     # within the envelope the ADC never reaches a rail
             env[op.dst] = env[op.src] + e
+        elif isinstance(op, Select):   # ... and the supervisor stays locked: the b branch
+            env[op.dst] = env[op.b] if isinstance(op.b, str) else float(op.b)
+        elif isinstance(op, Supervise):
+            for r in op.results:
+                env[r] = 0.0
     return {s: env[src] for s, src in dp.updates}, env
 
 

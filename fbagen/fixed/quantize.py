@@ -14,12 +14,13 @@ import math
 from dataclasses import dataclass, field, replace
 
 from ..config.schema import FRAC_GROUPS, SupervisorSpec
-from .datapath import Datapath, Dot, Gate, Integrate, Node, NodeKind, NodeRole, Requant
+from .datapath import (Datapath, Dot, Gate, Integrate, LockState, Node, NodeKind, NodeRole,
+                       Requant, Select, Supervise)
 from .qformat import Overflow, QFormat, Rounding
 from .realise import Realisation
 
 __all__ = ["WordLengths", "GROUPS", "group_of", "build_datapath", "quantize_coef",
-           "PROVISIONAL_INT_BITS"]
+           "PROVISIONAL_INT_BITS", "MEASUREMENT", "LOSS_BITS", "supervisor_limits"]
 
 #: Fraction groups: every node takes the fraction bits of its group (the schema's list).
 GROUPS = FRAC_GROUPS
@@ -63,6 +64,22 @@ def quantize_coef(c: float, coef_bits: int) -> tuple[int, int]:
 
 #: The gated ADC code (the measurement the controller uses).
 MEASUREMENT = "y_meas"
+#: Width of the loss-of-lock counter (it saturates).
+LOSS_BITS = 8
+
+
+def supervisor_limits(real: Realisation, adc_bits: int, spec: SupervisorSpec) -> dict:
+    """The supervisor's thresholds: the design file's, or the defaults derived from the design.
+
+    ``detect``: the loop delay in samples; ``hold_min``: the loop delay + 3;
+    ``engage``: a tenth of the ADC range; ``ema_shift``: ``2**s`` samples at
+    least 30 plant time constants.
+    """
+    tau = max(real.plant_tau_samples, 1.0)
+    return {"detect": spec.detect_samples or real.ell,
+            "hold_min": spec.hold_samples or real.ell + 3,
+            "engage": spec.engage_codes or ((1 << (adc_bits - 1)) - 1) // 10,
+            "ema_shift": spec.ema_shift or max(1, math.ceil(math.log2(30 * tau)))}
 
 
 def build_datapath(real: Realisation, wl: WordLengths, adc_bits: int, dac_bits: int,
@@ -114,7 +131,10 @@ def build_datapath(real: Realisation, wl: WordLengths, adc_bits: int, dac_bits: 
     ops.append(_dot(real, "du", None, nodes, wl, rename=rename))
     add("u_next", NodeKind.COMB, fr["u"], dac_bits, NodeRole.INTEGRATOR_NEXT)
     add("du_eff", NodeKind.COMB, fr["u"], dac_bits + 1, NodeRole.APPLIED_INCREMENT)
-    ops.append(Integrate("u_next", u, "du", "du_eff"))
+    if supervisor.enable:
+        ops.append(Integrate("u_next", u, "du", "du_eff", "sup_state", "u_hold"))
+    else:
+        ops.append(Integrate("u_next", u, "du", "du_eff"))
     add("dac", NodeKind.COMB, 0, dac_bits, NodeRole.DAC)
     ops.append(Requant("dac", "u_next", wl.rounding, Overflow.SATURATE))
     add("accel", NodeKind.COMB, fr["u"], role=NodeRole.ACCEL)
@@ -128,16 +148,61 @@ def build_datapath(real: Realisation, wl: WordLengths, adc_bits: int, dac_bits: 
             row = dict(real.rows[a])
             row[a] = row.get(a, 0.0) + 1.0
             ops.append(_dot(real, f"{a}_next", None, nodes, wl, terms=row, rename=rename))
-    updates = [(a, f"{a}_next") for a in real.deltas]
+    upd = {a: f"{a}_next" for a in real.deltas}
+    if supervisor.enable:
+        _supervisor_ops(real, wl, adc_bits, supervisor, nodes, ops, upd, add, y, u)
+    updates = [(a, upd[a]) for a in real.deltas]
     buf = list(real.buffer)                      # oldest first
     updates += [(buf[j], buf[j + 1]) for j in range(len(buf) - 1)]
     updates += [(buf[-1], "du_eff"), (u, "u_next")]
+    if supervisor.enable:
+        updates += [("sup_state", "sup_state_next"), ("sup_count", "sup_count_next"),
+                    ("sup_losses", "sup_losses_next"), ("u_hold", "u_hold_next")]
     return Datapath(tuple(nodes.values()), tuple(ops), tuple(updates), (y,),
                     (("dac", "dac"), ("accel", "accel")))
 
 
+def _supervisor_ops(real, wl, adc_bits, spec, nodes, ops, upd, add, y, u) -> None:
+    """The lock supervisor: its state registers, :class:`Supervise` and the observer's re-init."""
+    lim = supervisor_limits(real, adc_bits, spec)
+    un = nodes[u]
+
+    def reg(name, kind, fmt, role=None, unit=(1.0, "")):
+        nodes[name] = Node(name, fmt, kind, unit[0], unit[1], role)
+
+    count_fmt = QFormat(max(lim["detect"], lim["hold_min"]).bit_length(), 0, signed=False)
+    for suffix, kind in (("", NodeKind.STATE), ("_next", NodeKind.COMB)):
+        reg(f"sup_state{suffix}", kind, QFormat(1, 0, signed=False),
+            NodeRole.LOCK_STATE if not suffix else None)
+        reg(f"sup_count{suffix}", kind, count_fmt)
+        reg(f"sup_losses{suffix}", kind, QFormat(LOSS_BITS, 0, signed=False),
+            NodeRole.LOSSES if not suffix else None)
+        reg(f"u_hold{suffix}", kind, un.fmt, unit=(un.unit, un.unit_name))
+    reg("sup_hold", NodeKind.COMB, QFormat(1, 0, signed=False))
+    # The re-initial estimates: X from the measurement, X' zero, mu1 = X / G0.
+    x, _, mu = real.deltas
+    add(f"{x}_init", NodeKind.COMB, nodes[x].fmt.frac_bits, nodes[x].fmt.int_bits,
+        NodeRole.ESTIMATE_INIT)
+    ops.append(Requant(f"{x}_init", MEASUREMENT, wl.rounding, Overflow.SATURATE))
+    add(f"{mu}_init", NodeKind.COMB, nodes[mu].fmt.frac_bits, nodes[mu].fmt.int_bits,
+        NodeRole.ESTIMATE_INIT)
+    ops.append(_dot(real, f"{mu}_init", None, nodes, wl, rename={y: MEASUREMENT}))
+    ops.append(Supervise(y, "u_next", u, "sup_state", "sup_count", "sup_losses", "u_hold",
+                         "sup_state_next", "sup_count_next", "sup_losses_next", "u_hold_next",
+                         "sup_hold", spec.rail_margin_codes, lim["detect"], lim["hold_min"],
+                         lim["engage"], lim["ema_shift"]))
+    for a in real.deltas:
+        init = f"{a}_init" if f"{a}_init" in nodes else 0
+        add(f"{a}_upd", NodeKind.COMB, nodes[a].fmt.frac_bits, nodes[a].fmt.int_bits)
+        ops.append(Select(f"{a}_upd", "sup_hold", init, f"{a}_next"))
+        upd[a] = f"{a}_upd"
+
+
 def _unit_key(name: str) -> str:
-    return name[:-5] if name.endswith("_next") else "u" if name == "u_next" else name
+    for suffix in ("_next", "_upd", "_init"):
+        if name.endswith(suffix):
+            return name[:-len(suffix)]
+    return name
 
 
 def _dot(real, dst, base, nodes, wl, row=None, terms=None, rename=None) -> Dot:

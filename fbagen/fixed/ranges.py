@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .datapath import Datapath, Dot, Gate, Integrate, Requant
+from .datapath import Datapath, Dot, Gate, Integrate, Requant, Select, Supervise
 from .linear import LinearLoop, LoopInput
 from .qformat import QFormat, Rounding
 
@@ -99,7 +99,7 @@ def peak_gains(loop: LinearLoop, max_samples: int = PEAK_SAMPLES,
 
 def rounding_error_bound(op, dp: Datapath) -> float:
     """Largest rounding error an operation can add, in its destination's units."""
-    if isinstance(op, (Integrate, Gate)):    # a gate passes its source unchanged in the envelope
+    if isinstance(op, (Integrate, Gate, Select, Supervise)):   # exact (in the envelope)
         return 0.0
     lsb = 2.0 ** -dp.fmt(op.dst).frac_bits
     if isinstance(op, Requant):

@@ -48,6 +48,8 @@ class Realisation:
     deltas : tuple of str
         The observer states, each updated as ``x' = x + row``.
     n, ell : int
+    plant_tau_samples : float
+        The slowest time constant of the design model's plant (``1/(zeta omega_n)``), in samples.
     """
 
     rows: dict
@@ -58,6 +60,7 @@ class Realisation:
     inputs: tuple[str, ...]
     n: int
     ell: int
+    plant_tau_samples: float = 0.0
 
 
 def state_names(n: int, ell: int) -> tuple[list[str], list[str], list[str], list[str]]:
@@ -153,8 +156,19 @@ def realise(design: ControllerDesign, adc_lsb: float, dac_lsb: float) -> Realisa
             put(accel[i], alpha[j], mu_alpha[i, j])
         for j in range(n):
             put(accel[i], inputs[j], mu_y[i, j])
+    # The observer's re-initial value of mu1 from a settled measurement (the coil held):
+    # X = G0 mu1, with G0 the model's static gain from mu1 to X.
+    app, apm = a_hat[:2 * n, :2 * n], a_hat[:2 * n, 2 * n:]
+    g0 = np.linalg.solve(np.eye(2 * n) - app, apm)[:n]
+    for i in range(n):
+        init = f"{alpha[2 * n + i]}_init"
+        units[init] = units[alpha[2 * n + i]]
+        if g0[i, i] != 0:
+            put(init, inputs[i], 1.0 / g0[i, i])
+    rho = float(np.max(np.abs(np.linalg.eigvals(app))))
+    tau = -1.0 / np.log(rho) if 0 < rho < 1 else 0.0
     return Realisation(_prune(rows), units, tuple(alpha), tuple(buf), tuple(integ),
-                       tuple(inputs), n, ell)
+                       tuple(inputs), n, ell, tau)
 
 
 def _prune(rows: dict, rel: float = 1e-12) -> dict:

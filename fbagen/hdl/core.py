@@ -24,7 +24,7 @@ from amaranth.lib.wiring import In, Out
 
 from ..config import Architecture
 from ..fixed.bittrue import COUNTER_BITS
-from ..fixed.datapath import Datapath, Dot, Gate, Integrate, Requant
+from ..fixed.datapath import Datapath, Dot, Gate, Integrate, Requant, Select, Supervise
 from ..fixed.qformat import Overflow
 from . import arith
 from .arith import Bounded
@@ -210,16 +210,21 @@ class ControllerCore(wiring.Component):
                 _requant(ctx, k, op)
             elif isinstance(op, Gate):
                 _gate(ctx, k, op)
+            elif isinstance(op, Select):
+                _select(ctx, k, op)
+            elif isinstance(op, Supervise):
+                _supervise(ctx, k, op)
 
         # Commit: every state takes its update; flags and counter, as BitTrue._flag.
-        flags = Signal(len(hits), name="flags")
+        flag_hits = [hits[k] for k in dp.flag_ops()]
+        flags = Signal(len(flag_hits), name="flags")
         count = Signal(COUNTER_BITS, name="count")
         top = (1 << COUNTER_BITS) - 1
-        n_hit = arith.tree_sum([h.as_unsigned() for h in hits])
+        n_hit = arith.tree_sum([h.as_unsigned() for h in flag_hits])
         total = count + n_hit
         with m.If(busy & (t == sch.commit_cycle)):
             m.d.sync += [env[s].value.eq(env[src].value) for s, src in dp.updates]
-            m.d.sync += flags.eq(flags | Cat(*hits))
+            m.d.sync += flags.eq(flags | Cat(*flag_hits))
             m.d.sync += count.eq(Mux(total > top, top, total))
         m.d.sync += [self.dac_valid.eq(busy & (t == sch.dac_cycle - 1)),
                      self.accel_valid.eq(busy & (t == sch.accel_cycle - 1))]
@@ -269,6 +274,10 @@ def _integrate(ctx: _Context, k: int, op: Integrate) -> None:
     state = ctx.env[op.state]
     s = arith.add(state, ctx.env[op.src])
     dst, hit = arith.overflow(s, ctx.dp.fmt(op.dst), Overflow.SATURATE)
+    if op.hold is not None:                 # the supervisor holds the coil: no saturation
+        held, hv = ctx.env[op.hold].value != 0, ctx.env[op.hold_value]
+        dst = Bounded(Mux(held, hv.value, dst.value), min(dst.lo, hv.lo), max(dst.hi, hv.hi))
+        hit = ~held & hit
     ctx.write(k, op.dst, dst, hit, tm.start)
     ctx.write(k, op.delta, arith.sub(dst, state), None, tm.start)
 
@@ -293,6 +302,52 @@ def _gate(ctx: _Context, k: int, op: Gate) -> None:
     railed = (v <= Const(lo, arith.shape_for(lo, lo))) | (v >= Const(hi, arith.shape_for(hi, hi)))
     out = Bounded(Mux(railed, alt.value, v), min(src.lo, alt.lo), max(src.hi, alt.hi))
     ctx.write(k, op.dst, out, railed, tm.start)
+
+
+def _operand(ctx: _Context, v) -> Bounded:
+    return ctx.env[v] if isinstance(v, str) else arith.const(v)
+
+
+def _select(ctx: _Context, k: int, op: Select) -> None:
+    tm = ctx.sch.ops[k]
+    a, b = _operand(ctx, op.a), _operand(ctx, op.b)
+    out = Bounded(Mux(ctx.env[op.cond].value != 0, a.value, b.value), min(a.lo, b.lo),
+                  max(a.hi, b.hi))
+    ctx.write(k, op.dst, out, None, tm.start)
+
+
+def _c(v: int) -> Const:
+    return Const(v, arith.shape_for(v, v))
+
+
+def _supervise(ctx: _Context, k: int, op: Supervise) -> None:
+    """The lock supervisor's step (:class:`~fbagen.fixed.datapath.Supervise`), one cycle."""
+    tm = ctx.sch.ops[k]
+    env, dp = ctx.env, ctx.dp
+    af, df = dp.fmt(op.adc), dp.fmt(op.dac_src)
+    adc, dac = env[op.adc].value, env[op.dac_src].value
+    state, count = env[op.state].value, env[op.count].value
+    losses, uh, u = env[op.losses].value, env[op.u_hold].value, env[op.u].value
+    railed = (adc <= _c(af.min_code + op.margin)) | (adc >= _c(af.max_code - op.margin))
+    bad = railed | (dac <= _c(df.min_code)) | (dac >= _c(df.max_code))
+    locked = state == 0
+    cnt_l = Mux(bad, Mux(count >= _c(op.detect), _c(op.detect), count + 1), _c(0))
+    lost = bad & (cnt_l == _c(op.detect))
+    cnt_a = Mux(count >= _c(op.hold_min), _c(op.hold_min), count + 1)
+    mag = Mux(adc < 0, -adc, adc)
+    engage = (cnt_a == _c(op.hold_min)) & ~railed & (mag <= _c(op.engage_codes))
+    top = dp.fmt(op.losses).max_code
+    nxt_state = Mux(locked, lost, ~engage)
+    values = {
+        op.state_next: nxt_state,
+        op.count_next: Mux(locked, Mux(lost, _c(0), cnt_l), Mux(engage, _c(0), cnt_a)),
+        op.losses_next: Mux(locked & lost, Mux(losses >= _c(top), _c(top), losses + 1), losses),
+        op.u_hold_next: Mux(locked & ~bad, uh + ((u - uh) >> op.ema_shift), uh),
+        op.hold: nxt_state,
+    }
+    for name, v in values.items():
+        fmt = dp.fmt(name)
+        ctx.write(k, name, Bounded(v, fmt.min_code, fmt.max_code), None, tm.start)
 
 
 def _requant(ctx: _Context, k: int, op: Requant) -> None:

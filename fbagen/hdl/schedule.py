@@ -39,7 +39,7 @@ import math
 from dataclasses import dataclass
 
 from ..config import Architecture
-from ..fixed.datapath import Datapath, Dot, Gate, Integrate, NodeKind, Requant
+from ..fixed.datapath import Datapath, Dot, Gate, Integrate, NodeKind, Requant, Select, Supervise
 from ..fixed.qformat import Overflow, shift_round
 
 __all__ = ["Term", "OpTiming", "Slot", "Schedule", "schedule", "dot_terms", "op_sources",
@@ -140,14 +140,21 @@ def op_sources(op) -> tuple[str, ...]:
     if isinstance(op, Dot):
         return tuple(op.srcs) + ((op.base,) if op.base is not None else ())
     if isinstance(op, Integrate):
-        return (op.state, op.src)
+        hold = (op.hold, op.hold_value) if op.hold is not None else ()
+        return (op.state, op.src) + hold
     if isinstance(op, Gate):
         return (op.src, op.alt)
+    if isinstance(op, Select):
+        return (op.cond,) + tuple(v for v in (op.a, op.b) if isinstance(v, str))
+    if isinstance(op, Supervise):
+        return op.sources
     return (op.src,)
 
 
 def op_results(op) -> tuple[str, ...]:
     """Every node an operation writes."""
+    if isinstance(op, Supervise):
+        return op.results
     return (op.dst, op.delta) if isinstance(op, Integrate) else (op.dst,)
 
 
@@ -172,8 +179,9 @@ def check_datapath(dp: Datapath) -> None:
     kinds = {n.name: n.kind for n in dp.nodes}
     known = {n for n, k in kinds.items() if k in (NodeKind.INPUT, NodeKind.STATE)}
     for k, op in enumerate(dp.ops):
-        if not isinstance(op, (Dot, Integrate, Requant, Gate)):
-            raise ValueError(f"datapath.ops[{k}] must be a Dot, Integrate, Requant or Gate, "
+        if not isinstance(op, (Dot, Integrate, Requant, Gate, Select, Supervise)):
+            raise ValueError(f"datapath.ops[{k}] must be a Dot, Integrate, Requant, Gate, Select "
+                             f"or Supervise, "
                              f"not {type(op).__name__}")
         if isinstance(op, Dot) and not len(op.srcs) == len(op.coefs) == len(op.coef_fracs):
             raise ValueError(f"datapath.ops[{k}] ({op.dst}) must have one coefficient and one "
@@ -302,7 +310,14 @@ def op_ranges(op, dp: Datapath, rng: dict) -> dict[str, tuple[int, int]]:
     if isinstance(op, Integrate):
         (sl, sh_), (rl, rh) = rng[op.state], rng[op.src]
         lo, hi = _clamp(sl + rl, sh_ + rh, dst)
+        if op.hold is not None:
+            lo, hi = min(lo, rng[op.hold_value][0]), max(hi, rng[op.hold_value][1])
         return {op.dst: (lo, hi), op.delta: (lo - sh_, hi - sl)}
+    if isinstance(op, Select):
+        vals = [rng[v] if isinstance(v, str) else (v, v) for v in (op.a, op.b)]
+        return {op.dst: (min(v[0] for v in vals), max(v[1] for v in vals))}
+    if isinstance(op, Supervise):
+        return {r: (dp.fmt(r).min_code, dp.fmt(r).max_code) for r in op.results}
     if isinstance(op, Gate):
         shift = dp.fmt(op.alt).frac_bits - dst.frac_bits
         alt = _clamp(shift_round(rng[op.alt][0], shift, op.rounding),
