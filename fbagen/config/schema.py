@@ -192,9 +192,10 @@ class SupervisorSpec:
         rail codes themselves). It must leave the proved range of the ADC code
         ungated.
     detect_samples : int or None
-        Lock is lost after this many consecutive samples with the ADC railed or
-        the DAC saturated (None: the loop delay in samples; inside the envelope
-        neither happens, so the supervisor never acts there).
+        Lock is lost after this many consecutive samples with the DAC
+        saturated (None: the loop delay in samples; inside the envelope it never
+        saturates, so the supervisor never acts there). A railed ADC alone is
+        gated, not a loss.
     hold_samples : int or None
         Samples the coil is held (at the slow average of U before the loss) and
         the observer re-initialised from the measurement before the controller

@@ -63,12 +63,12 @@ def supervise(op: Supervise, values, adc_fmt, dac_fmt, losses_max: int) -> tuple
     """
     adc, dac, u, state, count, losses, u_hold = values
     railed = adc <= adc_fmt.min_code + op.margin or adc >= adc_fmt.max_code - op.margin
-    bad = railed or dac <= dac_fmt.min_code or dac >= dac_fmt.max_code
+    saturated = dac <= dac_fmt.min_code or dac >= dac_fmt.max_code
     if state == LockState.LOCKED:
-        count = min(count + 1, op.detect) if bad else 0
+        count = min(count + 1, op.detect) if saturated else 0
         if count == op.detect:
             state, count, losses = LockState.ACQUIRE, 0, min(losses + 1, losses_max)
-        elif not bad:
+        elif not (saturated or railed):
             u_hold += (u - u_hold) >> op.ema_shift
     else:
         count = min(count + 1, op.hold_min)
@@ -195,10 +195,11 @@ class BitTrue:
                 hit = False
             elif kind is _SUP:
                 _, op, srcs, dsts, adc_fmt, dac_fmt, top = prog
+                was = env[srcs[3]]
                 for i, v in zip(dsts, supervise(op, [env[i] for i in srcs], adc_fmt, dac_fmt,
                                                 top)):
                     env[i] = v
-                hit = False
+                hit = env[dsts[0]] and not was          # lock lost this sample
             elif kind is _GATE:
                 _, d, src, alt, shift, rnd, fmt, lo, hi = prog
                 v = env[src]
@@ -218,4 +219,4 @@ class BitTrue:
     def _flag(self, k: int) -> None:
         self.flags |= 1 << self._flag_bit[k]
         self.count = min(self.count + 1, (1 << COUNTER_BITS) - 1)
-        self.events[self._flag_names[k]] += 1
+        self.events[self._flag_names[self._flag_bit[k]]] += 1

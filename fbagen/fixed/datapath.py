@@ -168,17 +168,21 @@ class Supervise:
     within ``margin`` of a rail of ``adc``'s format) and ``saturated`` the node
     ``dac_src`` at a rail of its format::
 
-        LOCKED:  count' = min(count + 1, detect) if railed or saturated else 0
+        LOCKED:  count' = min(count + 1, detect) if saturated else 0
                  lost when count' == detect: state' = ACQUIRE, count' = 0,
                  losses' = min(losses + 1, losses.max_code)
-                 else, when neither: u_hold' = u_hold + ((u - u_hold) >> ema_shift)
+                 else, when neither saturated nor railed:
+                 u_hold' = u_hold + ((u - u_hold) >> ema_shift)
         ACQUIRE: count' = min(count + 1, hold_min)
                  engage when count' == hold_min, not railed and |adc| <= engage_codes:
                  state' = LOCKED, count' = 0
         hold = state'  (1: the observer is re-initialised from the measurement)
 
+    A railed ADC alone is not a loss of lock: the :class:`Gate` predicts
+    through it; a DAC saturated for ``detect`` samples is.
     Every other register keeps its value. ``u_hold`` (the slow average of the
     integrator while locked, in its format) is what the coil holds in ACQUIRE.
+    Its status flag (and one event of the counter) is a loss of lock.
     """
 
     adc: str
@@ -276,19 +280,20 @@ class Datapath:
     def saturating_ops(self) -> tuple[str, ...]:
         """Nodes whose operation can hit its range (for the status flags), in op order.
 
-        A :class:`Gate`'s flag is its source at a rail; the supervisor's own
-        operations (:class:`Select`, :class:`Supervise`) never saturate.
+        A :class:`Gate`'s flag is its source at a rail; :class:`Supervise`'s is
+        a loss of lock (each loss is one event of the counter); a
+        :class:`Select` never saturates.
         """
         return tuple(self.ops[k].dst for k in self.flag_ops())
 
     def flag_ops(self) -> tuple[int, ...]:
         """Indices of the operations with a status flag (:meth:`saturating_ops`), in op order.
 
-        Not the supervisor's :class:`Select` and :class:`Supervise`, nor the
-        re-initial values of the estimates (their formats hold any ADC code).
+        Not a :class:`Select`, nor the re-initial values of the estimates
+        (their formats hold any ADC code).
         """
         return tuple(k for k, op in enumerate(self.ops)
-                     if not isinstance(op, (Select, Supervise))
+                     if not isinstance(op, Select)
                      and self.node(op.dst).role is not NodeRole.ESTIMATE_INIT)
 
     def acc_frac(self, op: Dot) -> int:

@@ -132,7 +132,7 @@ def build_datapath(real: Realisation, wl: WordLengths, adc_bits: int, dac_bits: 
     add("u_next", NodeKind.COMB, fr["u"], dac_bits, NodeRole.INTEGRATOR_NEXT)
     add("du_eff", NodeKind.COMB, fr["u"], dac_bits + 1, NodeRole.APPLIED_INCREMENT)
     if supervisor.enable:
-        ops.append(Integrate("u_next", u, "du", "du_eff", "sup_state", "u_hold"))
+        ops.append(Integrate("u_next", u, "du", "du_eff", "lock", "u_hold"))
     else:
         ops.append(Integrate("u_next", u, "du", "du_eff"))
     add("dac", NodeKind.COMB, 0, dac_bits, NodeRole.DAC)
@@ -156,8 +156,8 @@ def build_datapath(real: Realisation, wl: WordLengths, adc_bits: int, dac_bits: 
     updates += [(buf[j], buf[j + 1]) for j in range(len(buf) - 1)]
     updates += [(buf[-1], "du_eff"), (u, "u_next")]
     if supervisor.enable:
-        updates += [("sup_state", "sup_state_next"), ("sup_count", "sup_count_next"),
-                    ("sup_losses", "sup_losses_next"), ("u_hold", "u_hold_next")]
+        updates += [("lock", "lock_next"), ("lock_count", "lock_count_next"),
+                    ("lock_losses", "lock_losses_next"), ("u_hold", "u_hold_next")]
     return Datapath(tuple(nodes.values()), tuple(ops), tuple(updates), (y,),
                     (("dac", "dac"), ("accel", "accel")))
 
@@ -172,13 +172,13 @@ def _supervisor_ops(real, wl, adc_bits, spec, nodes, ops, upd, add, y, u) -> Non
 
     count_fmt = QFormat(max(lim["detect"], lim["hold_min"]).bit_length(), 0, signed=False)
     for suffix, kind in (("", NodeKind.STATE), ("_next", NodeKind.COMB)):
-        reg(f"sup_state{suffix}", kind, QFormat(1, 0, signed=False),
+        reg(f"lock{suffix}", kind, QFormat(1, 0, signed=False),
             NodeRole.LOCK_STATE if not suffix else None)
-        reg(f"sup_count{suffix}", kind, count_fmt)
-        reg(f"sup_losses{suffix}", kind, QFormat(LOSS_BITS, 0, signed=False),
+        reg(f"lock_count{suffix}", kind, count_fmt)
+        reg(f"lock_losses{suffix}", kind, QFormat(LOSS_BITS, 0, signed=False),
             NodeRole.LOSSES if not suffix else None)
         reg(f"u_hold{suffix}", kind, un.fmt, unit=(un.unit, un.unit_name))
-    reg("sup_hold", NodeKind.COMB, QFormat(1, 0, signed=False))
+    reg("lock_hold", NodeKind.COMB, QFormat(1, 0, signed=False))
     # The re-initial estimates: X from the measurement, X' zero, mu1 = X / G0.
     x, _, mu = real.deltas
     add(f"{x}_init", NodeKind.COMB, nodes[x].fmt.frac_bits, nodes[x].fmt.int_bits,
@@ -187,14 +187,14 @@ def _supervisor_ops(real, wl, adc_bits, spec, nodes, ops, upd, add, y, u) -> Non
     add(f"{mu}_init", NodeKind.COMB, nodes[mu].fmt.frac_bits, nodes[mu].fmt.int_bits,
         NodeRole.ESTIMATE_INIT)
     ops.append(_dot(real, f"{mu}_init", None, nodes, wl, rename={y: MEASUREMENT}))
-    ops.append(Supervise(y, "u_next", u, "sup_state", "sup_count", "sup_losses", "u_hold",
-                         "sup_state_next", "sup_count_next", "sup_losses_next", "u_hold_next",
-                         "sup_hold", spec.rail_margin_codes, lim["detect"], lim["hold_min"],
+    ops.append(Supervise(y, "u_next", u, "lock", "lock_count", "lock_losses", "u_hold",
+                         "lock_next", "lock_count_next", "lock_losses_next", "u_hold_next",
+                         "lock_hold", spec.rail_margin_codes, lim["detect"], lim["hold_min"],
                          lim["engage"], lim["ema_shift"]))
     for a in real.deltas:
         init = f"{a}_init" if f"{a}_init" in nodes else 0
         add(f"{a}_upd", NodeKind.COMB, nodes[a].fmt.frac_bits, nodes[a].fmt.int_bits)
-        ops.append(Select(f"{a}_upd", "sup_hold", init, f"{a}_next"))
+        ops.append(Select(f"{a}_upd", "lock_hold", init, f"{a}_next"))
         upd[a] = f"{a}_upd"
 
 

@@ -329,10 +329,10 @@ def _supervise(ctx: _Context, k: int, op: Supervise) -> None:
     state, count = env[op.state].value, env[op.count].value
     losses, uh, u = env[op.losses].value, env[op.u_hold].value, env[op.u].value
     railed = (adc <= _c(af.min_code + op.margin)) | (adc >= _c(af.max_code - op.margin))
-    bad = railed | (dac <= _c(df.min_code)) | (dac >= _c(df.max_code))
+    saturated = (dac <= _c(df.min_code)) | (dac >= _c(df.max_code))
     locked = state == 0
-    cnt_l = Mux(bad, Mux(count >= _c(op.detect), _c(op.detect), count + 1), _c(0))
-    lost = bad & (cnt_l == _c(op.detect))
+    cnt_l = Mux(saturated, Mux(count >= _c(op.detect), _c(op.detect), count + 1), _c(0))
+    lost = saturated & (cnt_l == _c(op.detect))
     cnt_a = Mux(count >= _c(op.hold_min), _c(op.hold_min), count + 1)
     mag = Mux(adc < 0, -adc, adc)
     engage = (cnt_a == _c(op.hold_min)) & ~railed & (mag <= _c(op.engage_codes))
@@ -342,12 +342,14 @@ def _supervise(ctx: _Context, k: int, op: Supervise) -> None:
         op.state_next: nxt_state,
         op.count_next: Mux(locked, Mux(lost, _c(0), cnt_l), Mux(engage, _c(0), cnt_a)),
         op.losses_next: Mux(locked & lost, Mux(losses >= _c(top), _c(top), losses + 1), losses),
-        op.u_hold_next: Mux(locked & ~bad, uh + ((u - uh) >> op.ema_shift), uh),
+        op.u_hold_next: Mux(locked & ~lost & ~saturated & ~railed,
+                            uh + ((u - uh) >> op.ema_shift), uh),
         op.hold: nxt_state,
     }
     for name, v in values.items():
         fmt = dp.fmt(name)
-        ctx.write(k, name, Bounded(v, fmt.min_code, fmt.max_code), None, tm.start)
+        ctx.write(k, name, Bounded(v, fmt.min_code, fmt.max_code),
+                  locked & lost if name == op.state_next else None, tm.start)
 
 
 def _requant(ctx: _Context, k: int, op: Requant) -> None:

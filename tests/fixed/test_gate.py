@@ -31,8 +31,8 @@ HARDWARE_TOML = Path(__file__).resolve().parents[2] / "examples" / "hardware.tom
 K0, SAMPLES = 1000, 2500
 
 
-def ungated(fd):
-    """The same datapath without the gate (every other format and coefficient equal)."""
+def unsupervised(fd):
+    """The same datapath without the supervisor (every other format and coefficient equal)."""
     dp = fd.datapath
     ib = {n.name: n.fmt.int_bits for n in dp.nodes}
     return build_datapath(fd.realisation, fd.word_lengths, fd.adc_bits, fd.dac_bits, ib,
@@ -90,7 +90,7 @@ def test_a_rail_glitch_keeps_lock(hw, n, high):
 def test_without_the_gate_one_railed_sample_loses_lock(hw):
     """The same glitch through the ungated datapath: a limit cycle at the DAC rails."""
     cfg, _, fd, _, truth = hw
-    dp = ungated(fd)
+    dp = unsupervised(fd)
     y = dp.fmt(dp.inputs[0])
     run = sine_run(cfg, fd, truth, dp, *glitch(1, y.max_code))
     assert recovery(run.x, K0, K0 + 1, window=500).samples is None
@@ -101,7 +101,7 @@ def test_without_the_gate_one_railed_sample_loses_lock(hw):
 def test_inside_the_envelope_the_gate_changes_nothing(hw):
     """Every scenario of the example (its first 3000 samples, with ADC noise): equal DAC codes."""
     cfg, _, fd, _, truth = hw
-    plain = ungated(fd)
+    plain = unsupervised(fd)
     for sc in cfg.scenarios:
         f0, f1 = stimulus(sc, cfg.t0, 1, cfg.base_dir)
         f0, f1 = f0[:3000], f1[:3000]
