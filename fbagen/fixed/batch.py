@@ -34,7 +34,7 @@ import numpy as np
 
 from ..model.truth import TruthPlant, drive_terms, plant_step_terms
 from .bittrue import COUNTER_BITS
-from .datapath import Datapath, Dot, Integrate, Requant
+from .datapath import Datapath, Dot, Gate, Integrate, Requant, Select, Supervise
 from .qformat import Overflow, overflow, shift_round
 from .ranges import format_magnitude
 
@@ -234,14 +234,25 @@ def _dot(op: Dot, cx: Compiler) -> SampleFn:
 def _integrate(op: Integrate, cx: Compiler) -> SampleFn:
     fmt = cx.dp.fmt(op.dst)
     _overflow_bound(cx, cx.magnitude(op.state) + cx.magnitude(op.src), op.dst, Overflow.SATURATE)
-    cx.produces(op.delta, format_magnitude(fmt) + cx.magnitude(op.state))
+    if op.hold is not None:              # held: the hold value, not brought into the format
+        cx.produces(op.dst, cx.magnitude(op.hold_value))
+    cx.produces(op.delta, cx.magnitude(op.dst) + cx.magnitude(op.state))
     d, st, src, delta = cx.slot(op.dst), cx.slot(op.state), cx.slot(op.src), cx.slot(op.delta)
+    if op.hold is None:
+        def run(env):
+            env[d], hit = overflow(env[st] + env[src], fmt, Overflow.SATURATE)
+            env[delta] = env[d] - env[st]
+            return hit
+        return run
+    hold, value = cx.slot(op.hold), cx.slot(op.hold_value)
 
-    def run(env):
-        env[d], hit = overflow(env[st] + env[src], fmt, Overflow.SATURATE)
+    def run_held(env):
+        code, hit = overflow(env[st] + env[src], fmt, Overflow.SATURATE)
+        held = env[hold] != 0
+        env[d] = np.where(held, env[value], code)
         env[delta] = env[d] - env[st]
-        return hit
-    return run
+        return hit & ~held                # no saturation event while held
+    return run_held
 
 
 @kernel(Requant)
@@ -257,6 +268,99 @@ def _requant(op: Requant, cx: Compiler) -> SampleFn:
     def run(env):
         env[d], hit = overflow(shift_round(env[src], shift, rnd), dst, mode)
         return hit
+    return run
+
+
+@kernel(Gate)
+def _gate(op: Gate, cx: Compiler) -> SampleFn:
+    dp = cx.dp
+    dst, src_fmt = dp.fmt(op.dst), dp.fmt(op.src)
+    shift = dp.fmt(op.alt).frac_bits - dst.frac_bits
+    r = _shift_bound(cx.magnitude(op.alt), shift)
+    cx.need(r)
+    _overflow_bound(cx, r, op.dst, Overflow.SATURATE)
+    lo, hi = src_fmt.min_code + op.margin, src_fmt.max_code - op.margin
+    cx.need(max(abs(lo), abs(hi)))
+    cx.produces(op.dst, cx.magnitude(op.src))            # not railed: the code itself
+    d, src, alt, rnd = cx.slot(op.dst), cx.slot(op.src), cx.slot(op.alt), op.rounding
+
+    def run(env):
+        v = env[src]
+        railed = (v <= lo) | (v >= hi)
+        predicted = overflow(shift_round(env[alt], shift, rnd), dst, Overflow.SATURATE)[0]
+        env[d] = np.where(railed, predicted, v)
+        return railed
+    return run
+
+
+@kernel(Select)
+def _select(op: Select, cx: Compiler) -> SampleFn:
+    def operand(v):
+        if isinstance(v, str):
+            return cx.slot(v), None, cx.magnitude(v)
+        cx.need(abs(int(v)))
+        return None, int(v), abs(int(v))
+    a_slot, a_code, a_mag = operand(op.a)
+    b_slot, b_code, b_mag = operand(op.b)
+    cx.produces(op.dst, max(a_mag, b_mag))               # no range: either operand as it is
+    d, cond = cx.slot(op.dst), cx.slot(op.cond)
+
+    def run(env):
+        a = env[a_slot] if a_slot is not None else a_code
+        b = env[b_slot] if b_slot is not None else b_code
+        env[d] = np.where(env[cond] != 0, a, b)
+        return None
+    return run
+
+
+@kernel(Supervise)
+def _supervise(op: Supervise, cx: Compiler) -> SampleFn:
+    """:func:`~fbagen.fixed.bittrue.supervise` on arrays: both branches, then selected."""
+    dp = cx.dp
+    if op.ema_shift < 0:
+        raise BatchRefused(f"batch engine: node {op.dst!r}: ema_shift must be >= 0, not "
+                           f"{op.ema_shift}; run the interpreter (fbagen.fixed.bittrue)",
+                           node=op.dst, width=None, op_type="Supervise")
+    adc_fmt, dac_fmt = dp.fmt(op.adc), dp.fmt(op.dac_src)
+    lo, hi = adc_fmt.min_code + op.margin, adc_fmt.max_code - op.margin
+    top = dp.fmt(op.losses).max_code
+    detect, hold_min, engage = op.detect, op.hold_min, op.engage_codes
+    for c in (lo, hi, detect, hold_min, engage, top):
+        cx.need(abs(c))
+    m = {n: cx.magnitude(n) for n in op.sources}
+    cx.need(m[op.count] + 1)
+    cx.need(m[op.losses] + 1)
+    cx.need(m[op.u] + m[op.u_hold])                      # u - u_hold
+    # A result is an input, a constant, or between them (the average lies between
+    # u_hold and u): bounds that do not grow through the state updates.
+    state_mag = max(m[op.state], 1)
+    cx.produces(op.state_next, state_mag)
+    cx.produces(op.hold, state_mag)
+    cx.produces(op.count_next, max(abs(detect), abs(hold_min), m[op.count] - 1, 0))
+    cx.produces(op.losses_next, max(m[op.losses], abs(top)))
+    cx.produces(op.u_hold_next, max(m[op.u], m[op.u_hold]))
+    srcs = [cx.slot(n) for n in op.sources]
+    s_next, c_next, l_next, uh_next, hold = (cx.slot(n) for n in op.results)
+    shift = min(op.ema_shift, 63)          # (|d| < 2**63: d >> 63 is Python's d >> any more)
+    dlo, dhi = dac_fmt.min_code, dac_fmt.max_code
+
+    def run(env):
+        adc, dac, u, state, count, losses, u_hold = (env[i] for i in srcs)
+        railed = (adc <= lo) | (adc >= hi)
+        saturated = (dac <= dlo) | (dac >= dhi)
+        locked = state == 0
+        count_locked = np.where(saturated, np.minimum(count + 1, detect), 0)
+        lost = locked & (count_locked == detect)
+        count_acq = np.minimum(count + 1, hold_min)
+        engaged = ~locked & (count_acq == hold_min) & ~railed & (np.abs(adc) <= engage)
+        new_state = np.where(lost, 1, np.where(engaged, 0, state))
+        new_count = np.where(lost | engaged, 0, np.where(locked, count_locked, count_acq))
+        new_losses = np.where(lost, np.minimum(losses + 1, top), losses)
+        average = locked & ~lost & ~(saturated | railed)
+        new_u_hold = np.where(average, u_hold + ((u - u_hold) >> shift), u_hold)
+        env[s_next], env[c_next], env[l_next] = new_state, new_count, new_losses
+        env[uh_next], env[hold] = new_u_hold, new_state
+        return lost                        # a loss of lock: the flag, one event
     return run
 
 
@@ -282,10 +386,12 @@ class BatchBitTrue:
         if isinstance(batch, bool) or not isinstance(batch, (int, np.integer)) or batch < 1:
             raise ValueError(f"batch must be a positive integer, not {batch!r}")
         dp = datapath
-        if len(dp.ops) > 63:          # flag bit k is 1 << k; bit 63 is int64's sign
-            raise BatchRefused(f"batch engine: {len(dp.ops)} status flags do not fit an int64 "
+        flag_ops = dp.flag_ops()
+        if len(flag_ops) > 63:        # flag bit k is 1 << k; bit 63 is int64's sign
+            raise BatchRefused(f"batch engine: {len(flag_ops)} status flags do not fit an int64 "
                                f"word (at most 63); run the interpreter (fbagen.fixed.bittrue)",
-                               node=dp.ops[-1].dst, width=len(dp.ops), op_type="status")
+                               node=dp.ops[flag_ops[-1]].dst, width=len(flag_ops),
+                               op_type="status")
         self.dp, self.batch = dp, int(batch)
         self._prog, cx = compile_datapath(dp, int(input_magnitude or 0))
         #: ``{node: signed width of the widest intermediate of its operation}`` (all <= 64).
@@ -298,7 +404,10 @@ class BatchBitTrue:
         self._dac = cx.slot(dp.output("dac"))
         self._accel = cx.slot(dp.output("accel"))
         self._n_nodes = len(dp.nodes)
-        self._flag_bits = np.array([1 << k for k in range(len(self._prog))], dtype=np.int64)
+        # Op k's hits go to row _flag_row[k] (its flag bit); an op without a flag has none.
+        row = {k: i for i, k in enumerate(flag_ops)}
+        self._flag_row = [row.get(k) for k in range(len(self._prog))]
+        self._flag_bits = np.array([1 << i for i in range(len(flag_ops))], dtype=np.int64)
         self.reset()
 
     def reset(self) -> None:
@@ -306,8 +415,8 @@ class BatchBitTrue:
         self.env = np.zeros((self._n_nodes, self.batch), dtype=np.int64)
         self.flags = np.zeros(self.batch, dtype=np.int64)
         self.count = np.zeros(self.batch, dtype=np.int64)
-        self.events = np.zeros((len(self._prog), self.batch), dtype=np.int64)
-        self._hits = np.zeros((len(self._prog), self.batch), dtype=np.int64)
+        self.events = np.zeros((len(self._flag_bits), self.batch), dtype=np.int64)
+        self._hits = np.zeros((len(self._flag_bits), self.batch), dtype=np.int64)
 
     def states(self) -> np.ndarray:
         """The state registers' codes, ``(batch, states)`` in :meth:`Datapath.states` order."""
@@ -322,10 +431,10 @@ class BatchBitTrue:
         """
         env, hits = self.env, self._hits
         env[self._inputs] = adc
-        for k, run in enumerate(self._prog):
+        for run, row in zip(self._prog, self._flag_row):
             hit = run(env)
-            if hit is not None:
-                hits[k] = hit
+            if hit is not None and row is not None:
+                hits[row] = hit
         if hits.any():           # the status, once per sample for every op
             self.flags |= self._flag_bits @ hits
             self.events += hits
@@ -396,6 +505,9 @@ class BatchRun:
     state_names : tuple of str
     final_states : ndarray of int64, (batch, states)
         The controller's state registers after the last sample.
+    states : ndarray of int64, (batch, samples, states), or None
+        The state registers before each sample (as :attr:`FixedRun.states`),
+        with ``record_states``: the lock state and its counters among them.
     """
 
     adc: np.ndarray
@@ -408,6 +520,7 @@ class BatchRun:
     events: np.ndarray
     state_names: tuple[str, ...]
     final_states: np.ndarray
+    states: np.ndarray | None = None
 
     @property
     def batch(self) -> int:
@@ -446,7 +559,10 @@ def _plant_terms(plants: Sequence[TruthPlant]):
 def run_batch_loop(dp: Datapath, truth: TruthPlant | Sequence[TruthPlant], adc_lsb: float,
                    adc_bits: int, dac_lsb: float, f0: np.ndarray, f1: np.ndarray,
                    noise: np.ndarray | None = None, x0: np.ndarray | None = None,
-                   block: int = 4096) -> BatchRun:
+                   block: int = 4096, *,
+                   adc_override: tuple[np.ndarray, np.ndarray] | None = None,
+                   record_states: bool = False,
+                   progress: Callable[[int, int], object] | None = None) -> BatchRun:
     """Run a batch of bit-true closed loops against the truth plant (one axis).
 
     Row ``b`` of the result equals :func:`~fbagen.fixed.loop.run_fixed_loop`
@@ -469,6 +585,14 @@ def run_batch_loop(dp: Datapath, truth: TruthPlant | Sequence[TruthPlant], adc_l
         Initial plant state ``[X, X']``.
     block : int
         Samples of the plant's drive term computed at a time (memory).
+    adc_override : (ndarray of bool, ndarray of int), each (batch, samples), optional
+        ``(mask, code)``: where ``mask[b, k]``, run ``b``'s ADC returns
+        ``code[b, k]`` whatever ``X`` (a stuck or railed converter), as for
+        :func:`~fbagen.fixed.loop.run_fixed_loop`.
+    record_states : bool
+        Keep the state registers before every sample (:attr:`BatchRun.states`).
+    progress : callable, optional
+        Called as ``progress(done, total)`` every 10 000 samples (of every run).
 
     Raises
     ------
@@ -493,7 +617,18 @@ def run_batch_loop(dp: Datapath, truth: TruthPlant | Sequence[TruthPlant], adc_l
         xa = np.broadcast_to(np.asarray(x0, dtype=float), (batch, 2))
         x = [xa[:, 0].copy(), xa[:, 1].copy()]
     top = 1 << (adc_bits - 1)
-    eng = BatchBitTrue(dp, batch, input_magnitude=top)
+    mag = top
+    if adc_override is not None:
+        mask = np.asarray(adc_override[0], dtype=bool)
+        forced = _codes_array("adc_override code", adc_override[1])
+        if mask.shape != (batch, n) or forced.shape != (batch, n):
+            raise ValueError(f"adc_override must be two arrays of shape {(batch, n)}, not "
+                             f"{mask.shape} and {forced.shape}")
+        mask_t, forced_t = np.ascontiguousarray(mask.T), np.ascontiguousarray(forced.T)
+        mag = max(top, int(np.abs(forced[mask]).max(initial=0)))
+    eng = BatchBitTrue(dp, batch, input_magnitude=mag)
+    states = np.empty((n, len(eng._state_slots), batch), dtype=np.int64) \
+        if record_states else None
     phi, gam_old, gam_new, psi0, psi1 = _plant_terms(plants)
     lt = np.array([p.delay.samples for p in plants])
     depth = int(lt.max()) + 1
@@ -515,6 +650,10 @@ def run_batch_loop(dp: Datapath, truth: TruthPlant | Sequence[TruthPlant], adc_l
             # adc_code: round half to even (as Python's round), clipped to the code range
             q = np.rint((x[0] + vt[k]) / adc_lsb)
             code = np.minimum(np.maximum(q, -top), top - 1).astype(np.int64)
+            if adc_override is not None:
+                code = np.where(mask_t[k], forced_t[k], code)
+            if states is not None:
+                states[k] = eng.env[eng._state_slots]
             dac, accel = eng.step(code)
             u = dac * dac_lsb
             if same_delay:
@@ -527,6 +666,9 @@ def run_batch_loop(dp: Datapath, truth: TruthPlant | Sequence[TruthPlant], adc_l
                                  [wx[0][k - k0], wx[1][k - k0]])
             out_i["adc"][k], out_i["dac"][k], out_i["accel"][k] = code, dac, accel
             out_i["flags"][k], out_i["count"][k] = eng.flags, eng.count
+            if progress is not None and (k + 1) % 10_000 == 0:
+                progress(k + 1, n)
     return BatchRun(**{k: a.T for k, a in out_i.items()}, x=xs.T,
                     event_names=tuple(dp.saturating_ops()), events=eng.events.T.copy(),
-                    state_names=tuple(s.name for s in dp.states()), final_states=eng.states())
+                    state_names=tuple(s.name for s in dp.states()), final_states=eng.states(),
+                    states=None if states is None else states.transpose(2, 0, 1))

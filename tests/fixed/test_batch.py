@@ -11,9 +11,11 @@ from hypothesis import strategies as st
 
 from fbagen.fixed.batch import BatchBitTrue, BatchRefused, run_batch, run_batch_loop
 from fbagen.fixed.bittrue import BitTrue
-from fbagen.fixed.datapath import Datapath, Dot, Integrate, Node, NodeKind, Requant
+from fbagen.fixed.datapath import (Datapath, Dot, Gate, Integrate, LockState, Node, NodeKind,
+                                   NodeRole, Requant, Select, Supervise)
 from fbagen.fixed.loop import run_fixed_loop
 from fbagen.fixed.qformat import Overflow, QFormat, Rounding
+from fbagen.fixed.ranges import format_magnitude
 from fbagen.model.plant import Plant
 from fbagen.model.truth import plant_step, plant_step_terms, truth_plant
 
@@ -127,7 +129,9 @@ def _assert_every_node_matches(dp: Datapath, adc: np.ndarray, count: int = 0) ->
 
 @st.composite
 def datapaths(draw):
-    """Random datapaths: Dots (with and without a base), Requants both ways, an Integrate;
+    """Random datapaths: Dots (with and without a base), Requants both ways, Integrates
+    (with and without a hold), Gates, Selects (nodes and codes), a re-initial estimate
+    (no flag) and a lock supervisor (:class:`Supervise`) over its own state registers;
     every rounding and overflow mode; formats and coefficients up to the int64 limit."""
     def fmt(frac=None):
         width = draw(st.integers(2, 40))
@@ -139,12 +143,42 @@ def datapaths(draw):
     nodes += [Node(f"s{i}", fmt(), NodeKind.STATE, 1.0, "u") for i in range(n_states)]
     readable = [n.name for n in nodes]
     ops = []
-    for i in range(draw(st.integers(1, 5))):
+    sup_updates = ()
+    in_format = ["y"]               # nodes always within their formats
+    for i in range(draw(st.integers(1, 7))):
         dst = f"c{i}"
-        kind = draw(st.sampled_from(["dot", "dot", "requant", "integrate"]))
+        kind = draw(st.sampled_from(["dot", "dot", "requant", "integrate", "hold", "gate",
+                                     "select", "init", "supervise"]))
         rnd = draw(st.sampled_from(list(Rounding)))
         mode = draw(st.sampled_from(list(Overflow)))
-        if kind == "integrate":
+        if kind == "supervise" and sup_updates:
+            kind = "dot"
+        if kind == "supervise":
+            sup_updates = _supervisor(draw, dst, nodes, readable, ops)
+            continue
+        if kind == "gate":          # the destination has the source's format
+            src = draw(st.sampled_from(readable))
+            nodes.append(Node(dst, nodes[readable.index(src)].fmt, NodeKind.COMB, 1.0, "u"))
+            ops.append(Gate(dst, src, draw(st.sampled_from(readable)), draw(st.integers(0, 3)),
+                            rnd))
+            readable.append(dst)
+            continue
+        if kind == "select":
+            def operand():
+                return draw(st.sampled_from(readable) | st.integers(-(1 << 40), 1 << 40))
+            nodes.append(Node(dst, fmt(), NodeKind.COMB, 1.0, "u"))
+            ops.append(Select(dst, draw(st.sampled_from(readable)), operand(), operand()))
+            readable.append(dst)
+            continue
+        if kind == "init":          # a format that holds any code of its source: never hits
+            src = nodes[readable.index(draw(st.sampled_from(in_format)))]
+            frac = src.fmt.frac_bits + draw(st.integers(-3, 3))
+            nodes.append(Node(dst, QFormat(src.fmt.int_bits + 1, frac), NodeKind.COMB, 1.0,
+                              "u", NodeRole.ESTIMATE_INIT))
+            ops.append(Requant(dst, src.name, rnd, Overflow.SATURATE))
+            readable.append(dst)
+            continue
+        if kind in ("integrate", "hold"):
             st_name = draw(st.sampled_from(readable[1:1 + n_states]))
             f_dst = fmt(nodes[readable.index(st_name)].fmt.frac_bits)
             src = f"c{i}_in"
@@ -153,7 +187,9 @@ def datapaths(draw):
             nodes += [Node(dst, f_dst, NodeKind.COMB, 1.0, "u"),
                       Node(f"{dst}_d", QFormat(f_dst.int_bits + 2, f_dst.frac_bits),
                            NodeKind.COMB, 1.0, "u")]
-            ops.append(Integrate(dst, st_name, src, f"{dst}_d"))
+            hold = (draw(st.sampled_from(readable)), draw(st.sampled_from(readable))) \
+                if kind == "hold" else (None, None)
+            ops.append(Integrate(dst, st_name, src, f"{dst}_d", *hold))
             readable += [src, dst, f"{dst}_d"]
             continue
         f_dst = fmt()
@@ -172,14 +208,43 @@ def datapaths(draw):
             ops.append(Dot(dst, tuple(srcs), tuple(coefs), tuple(fracs), 21, base, rnd, mode))
         nodes.append(Node(dst, f_dst, NodeKind.COMB, 1.0, "u"))
         readable.append(dst)
+        in_format.append(dst)
     combs = readable[1 + n_states:]
     # Sources among the states too (a shift register, in any order: updates are simultaneous).
     updates = tuple((f"s{i}", draw(st.sampled_from(readable[1:]))) for i in range(n_states))
+    updates += sup_updates
     outputs = (("dac", draw(st.sampled_from(combs))), ("accel", draw(st.sampled_from(combs))))
     return Datapath(tuple(nodes), tuple(ops), updates, ("y",), outputs)
 
 
-@settings(max_examples=60, deadline=None)
+def _supervisor(draw, name, nodes, readable, ops):
+    """A :class:`Supervise` over new state registers (lock, counter, losses, held U);
+    returns their updates. Its thresholds are small, so that 40 samples lose and re-engage."""
+    detect, hold_min = draw(st.integers(0, 5)), draw(st.integers(0, 5))
+    u = draw(st.sampled_from(readable))
+    u_fmt = nodes[readable.index(u)].fmt
+    fmts = {"s": QFormat(1, 0, signed=False),
+            "c": QFormat(max(detect, hold_min, 1).bit_length(), 0, signed=False),
+            "l": QFormat(draw(st.integers(1, 8)), 0, signed=False),
+            "uh": draw(st.sampled_from([u_fmt, QFormat(u_fmt.int_bits - 1, u_fmt.frac_bits)]))}
+    regs = {}
+    for key, f in fmts.items():
+        regs[key], regs[key + "_next"] = f"{name}_{key}", f"{name}_{key}_next"
+        nodes += [Node(regs[key], f, NodeKind.STATE, 1.0, ""),
+                  Node(regs[key + "_next"], f, NodeKind.COMB, 1.0, "")]
+    hold = f"{name}_hold"
+    nodes.append(Node(hold, fmts["s"], NodeKind.COMB, 1.0, ""))
+    adc = draw(st.sampled_from(readable))
+    engage = draw(st.integers(0, format_magnitude(nodes[readable.index(adc)].fmt)))
+    ops.append(Supervise(adc, draw(st.sampled_from(readable)), u, regs["s"], regs["c"],
+                         regs["l"], regs["uh"], regs["s_next"], regs["c_next"], regs["l_next"],
+                         regs["uh_next"], hold, draw(st.integers(0, 3)), detect, hold_min,
+                         engage, draw(st.sampled_from([0, 1, 3, 12, 70]))))
+    readable += [regs[k] for k in fmts] + [regs[k + "_next"] for k in fmts] + [hold]
+    return tuple((regs[k], regs[k + "_next"]) for k in fmts)
+
+
+@settings(max_examples=80, deadline=None)
 @given(dp=datapaths(), seed=st.integers(0, 2 ** 32 - 1))
 def test_random_datapaths_match_the_interpreter(dp, seed):
     """Every node of random datapaths, on random codes with stretches at the input's rails
@@ -229,7 +294,7 @@ def test_refusal_names_the_node_and_its_width(hw):
 
 
 @dataclasses.dataclass(frozen=True)
-class Supervise:
+class Calibrate:
     """An operation type the engine has no kernel for."""
 
     dst: str
@@ -239,10 +304,10 @@ def test_unknown_operation_type_is_refused_by_name(hw):
     _, _, fd, _, _ = hw
     dp = fd.datapath
     with pytest.raises(BatchRefused) as info:
-        BatchBitTrue(dataclasses.replace(dp, ops=dp.ops + (Supervise("dac"),)), 4)
-    assert str(info.value) == ("batch engine: no kernel for operation type 'Supervise' "
+        BatchBitTrue(dataclasses.replace(dp, ops=dp.ops + (Calibrate("dac"),)), 4)
+    assert str(info.value) == ("batch engine: no kernel for operation type 'Calibrate' "
                                "(node 'dac'); run the interpreter (fbagen.fixed.bittrue)")
-    assert (info.value.width, info.value.op_type) == (None, "Supervise")
+    assert (info.value.width, info.value.op_type) == (None, "Calibrate")
 
 
 def test_the_plant_step_is_the_matrix_step(hw):
