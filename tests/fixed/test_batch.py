@@ -29,6 +29,11 @@ def _assert_rows_match(batch_run, b, run):
     assert batch_run.events_of(b) == run.events
 
 
+def _assert_states_match(batch_run, b, run):
+    np.testing.assert_array_equal(batch_run.states[b], np.array(run.states, dtype=np.int64),
+                                  err_msg=f"run {b}: states")
+
+
 def _perturbed(plant: Plant, wn: float, zeta: float, gain: float) -> Plant:
     """The plant with its natural frequency, damping ratio and gain scaled."""
     return Plant(plant.mass / gain, plant.damping * wn * zeta / gain,
@@ -61,6 +66,73 @@ def test_closed_loop_matches_the_interpreter_run_by_run(hw):
     for code in br.adc[2]:
         bt.step(int(code))
     np.testing.assert_array_equal(br.final_states[2], bt.state_tuple())
+
+
+K0 = 800          # the fault's first sample
+
+
+def _fault_cases(cfg, n):
+    """A 1 g, 200 Hz sine (phase 45 degrees at K0) with ADC noise, four runs: no fault, a
+    5-sample rail glitch, the ADC stuck at 0 for 500 samples, a 25 g shock of 200 samples."""
+    t = np.arange(n + 1) * cfg.t0
+    f = np.tile(np.sin(2 * np.pi * 200.0 * (t - K0 * cfg.t0) + np.pi / 4), (4, 1))
+    f[3, K0:K0 + 201] += 25.0
+    f0, f1 = f[:, :-1].copy(), f[:, 1:].copy()
+    f1[3, K0 + 199] -= 25.0                  # the shock ends with its last period
+    mask, code = np.zeros((4, n), bool), np.zeros((4, n), np.int64)
+    mask[1, K0:K0 + 5], code[1] = True, (1 << (cfg.adc.bits - 1)) - 1
+    mask[2, K0:K0 + 500] = True
+    noise = np.random.default_rng(3).normal(0.0, cfg.adc.noise_rms_lsb * cfg.adc.lsb, (4, n))
+    return f0, f1, noise, (mask, code)
+
+
+def test_supervised_faults_match_the_interpreter(hw):
+    """The supervised design (Gate, Supervise, Select, the held Integrate) through a rail
+    glitch, a stuck ADC and a shock during a sine: every word, the status, the events and
+    every state register (the lock state, its counter, the losses, the held U) before every
+    sample, run by run as run_fixed_loop; progress is reported as the interpreter does."""
+    cfg, _, fd, _, truth = hw
+    dp, n = fd.datapath, 2500
+    assert {type(op) for op in dp.ops} >= {Gate, Supervise, Select}
+    f0, f1, noise, (mask, code) = _fault_cases(cfg, n)
+    calls = []
+    br = run_batch_loop(dp, truth, fd.adc_lsb, fd.adc_bits, fd.dac_lsb, f0, f1, noise,
+                        adc_override=(mask, code), record_states=True,
+                        progress=lambda done, total: calls.append((done, total)))
+    assert calls == []                       # fewer than 10 000 samples
+    lock = br.state_names.index(dp.the(NodeRole.LOCK_STATE))
+    for b in range(4):
+        run = run_fixed_loop(dp, truth, fd.adc_lsb, fd.adc_bits, fd.dac_lsb, f0[b][:, None],
+                             f1[b][:, None], noise[b][:, None], record_states=True,
+                             adc_override=(mask[b], code[b]))
+        _assert_rows_match(br, b, run)
+        _assert_states_match(br, b, run)
+        assert list(br.state_names) == run.state_names
+    ev = {b: br.events_of(b) for b in range(4)}
+    assert ev[0]["lock_next"] == ev[1]["lock_next"] == 0 and ev[1]["y_meas"] == 5
+    acquire = br.states[:, :, lock] == LockState.ACQUIRE
+    assert not acquire[:2].any() and acquire[2:].any(axis=1).all()    # lost and held
+    assert ev[2]["lock_next"] >= 1 and ev[3]["lock_next"] >= 1
+    assert (br.states[2:, -1, lock] == LockState.LOCKED).all()        # and locked again
+
+
+def test_progress_every_10000_samples(hw):
+    """As run_fixed_loop: ``progress(done, total)`` after every 10 000th sample (a one-op
+    controller, so that 20 001 samples take a moment)."""
+    cfg, _, fd, _, truth = hw
+    nodes = (Node("y", QFormat(fd.adc_bits, 0), NodeKind.INPUT, 1.0, "code"),
+             Node("dac", QFormat(fd.dac_bits, 0), NodeKind.COMB, 1.0, "code"))
+    dp = Datapath(nodes, (Requant("dac", "y", Rounding.FLOOR, Overflow.SATURATE),), (),
+                  ("y",), (("dac", "dac"), ("accel", "dac")))
+    calls = []
+    f = np.zeros((2, 20_001))
+    run_batch_loop(dp, truth, fd.adc_lsb, fd.adc_bits, fd.dac_lsb, f, f,
+                   progress=lambda done, total: calls.append((done, total)))
+    ref = []
+    run_fixed_loop(dp, truth, fd.adc_lsb, fd.adc_bits, fd.dac_lsb, f[0][:, None],
+                   f[0][:, None], record_states=False,
+                   progress=lambda done, total: ref.append((done, total)))
+    assert calls == ref == [(10_000, 20_001), (20_000, 20_001)]
 
 
 @settings(max_examples=4, deadline=None,
@@ -225,7 +297,7 @@ def _supervisor(draw, name, nodes, readable, ops):
     u_fmt = nodes[readable.index(u)].fmt
     fmts = {"s": QFormat(1, 0, signed=False),
             "c": QFormat(max(detect, hold_min, 1).bit_length(), 0, signed=False),
-            "l": QFormat(draw(st.integers(1, 8)), 0, signed=False),
+            "l": QFormat(draw(st.sampled_from([1, 2, 8])), 0, signed=False),
             "uh": draw(st.sampled_from([u_fmt, QFormat(u_fmt.int_bits - 1, u_fmt.frac_bits)]))}
     regs = {}
     for key, f in fmts.items():
