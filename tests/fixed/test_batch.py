@@ -334,6 +334,42 @@ def test_random_datapaths_match_the_interpreter(dp, seed):
     _assert_every_node_matches(dp, adc)
 
 
+def _small_supervised(ema_shift: int = 1) -> Datapath:
+    """A gate, the held integrator and a supervisor that loses lock on one sample at a rail
+    of ``y`` (it is the DAC too) and re-engages on the next in range; a 1-bit loss counter."""
+    def node(name, fmt, kind=NodeKind.COMB):
+        return Node(name, fmt, kind, 1.0, "")
+    q8, q6, bit = QFormat(8, 0), QFormat(6, 0), QFormat(1, 0, signed=False)
+    regs = {"s": bit, "c": QFormat(2, 0, signed=False), "l": bit, "uh": q6}
+    nodes = [node("y", q8, NodeKind.INPUT), node("ym", q8), node("u", q6, NodeKind.STATE),
+             node("du", q6), node("un", q6), node("de", QFormat(7, 0)), node("h", bit)]
+    nodes += [node(r, f, NodeKind.STATE) for r, f in regs.items()]
+    nodes += [node(r + "_n", f) for r, f in regs.items()]
+    ops = (Gate("ym", "y", "u", 0, Rounding.CONVERGENT),
+           Requant("du", "ym", Rounding.FLOOR, Overflow.SATURATE),
+           Integrate("un", "u", "du", "de", "s", "uh"),
+           Supervise("y", "y", "un", "s", "c", "l", "uh", "s_n", "c_n", "l_n", "uh_n", "h",
+                     margin=0, detect=1, hold_min=1, engage_codes=10, ema_shift=ema_shift))
+    updates = (("u", "un"),) + tuple((r, r + "_n") for r in regs)
+    return Datapath(tuple(nodes), ops, updates, ("y",), (("dac", "un"), ("accel", "ym")))
+
+
+def test_the_supervisor_at_its_counters_top_matches_the_interpreter():
+    """Ten losses of lock in twenty samples (a rail, then a code near zero): the 1-bit loss
+    counter saturates, the coil holds the average, the gate predicts; every node as BitTrue."""
+    dp = _small_supervised()
+    rng = np.random.default_rng(2)
+    adc = np.stack([np.tile([127, 0], 10), np.tile([-128, 5], 10),
+                    rng.integers(-128, 128, 20)])
+    adc[:2, 12:] = rng.integers(-30, 30, (2, 8))
+    _assert_every_node_matches(dp, adc)
+    _assert_every_node_matches(_small_supervised(70), adc)
+    bt = BitTrue(dp)
+    for code in adc[0]:
+        bt.step(int(code))
+    assert bt.events["s_n"] == 6 and bt.events["ym"] == 6 and bt.env["l"] == 1
+
+
 def _one_dot(coef: int, frac_in: int, src_width: int = 20) -> Datapath:
     """``acc = coef * y`` shifted left by ``frac_in``: bound ``|coef| 2**(frac_in + w - 1)``."""
     nodes = (Node("y", QFormat(src_width, 0), NodeKind.INPUT, 1.0, "code"),
