@@ -68,7 +68,7 @@ def supervise(op: Supervise, values, adc_fmt, dac_fmt, losses_max: int) -> tuple
         count = min(count + 1, op.detect) if saturated else 0
         if count == op.detect:
             state, count, losses = LockState.ACQUIRE, 0, min(losses + 1, losses_max)
-        elif not (saturated or railed):
+        elif not saturated:
             u_hold += (u - u_hold) >> op.ema_shift
     else:
         count = min(count + 1, op.hold_min)

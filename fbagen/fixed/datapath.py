@@ -171,7 +171,7 @@ class Supervise:
         LOCKED:  count' = min(count + 1, detect) if saturated else 0
                  lost when count' == detect: state' = ACQUIRE, count' = 0,
                  losses' = min(losses + 1, losses.max_code)
-                 else, when neither saturated nor railed:
+                 else, when not saturated:
                  u_hold' = u_hold + ((u - u_hold) >> ema_shift)
         ACQUIRE: count' = min(count + 1, hold_min)
                  engage when count' == hold_min, not railed and |adc| <= engage_codes:

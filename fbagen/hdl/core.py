@@ -342,7 +342,7 @@ def _supervise(ctx: _Context, k: int, op: Supervise) -> None:
         op.state_next: nxt_state,
         op.count_next: Mux(locked, Mux(lost, _c(0), cnt_l), Mux(engage, _c(0), cnt_a)),
         op.losses_next: Mux(locked & lost, Mux(losses >= _c(top), _c(top), losses + 1), losses),
-        op.u_hold_next: Mux(locked & ~lost & ~saturated & ~railed,
+        op.u_hold_next: Mux(locked & ~saturated,
                             uh + ((u - uh) >> op.ema_shift), uh),
         op.hold: nxt_state,
     }

@@ -192,6 +192,8 @@ def test_every_fault_is_bit_exact(setup, name, backend):
         dac = fd.datapath.fmt("dac")
         assert {hi, lo} & set(got.adc[f.k0:].tolist())
         assert {dac.max_code, dac.min_code} & set(got.dac[f.k0:].tolist())
+        lost = fd.datapath.saturating_ops().index("lock_next")
+        assert got.flags[-1] >> lost & 1                     # the supervisor lost lock
         return                                               # recovery: the long run below
     if f.kind is FaultKind.DROP:
         assert got.dac[f.k0] == got.dac[f.k0 - 1] and got.accel[f.k0] == got.accel[f.k0 - 1]
@@ -301,6 +303,27 @@ def test_a_one_sample_rail_glitch_recovers(setup, high):
           f"{int(count[-1] - count[K0 - 1])} saturation events")
     assert recovery(res.x, f.k0, f.end, window=window).samples == 0
     assert count[-1] - count[K0 - 1] == 1            # the gate's own event, nothing saturates
+
+
+@pytest.mark.parametrize("backend", [pytest.param(VLT, marks=need_verilator),
+                                     pytest.param(Backend.ICARUS, marks=need_icarus)],
+                         ids=["verilator", "icarus"])
+def test_the_supervisor_relocks_bit_exact(setup, backend):
+    """25 g for 2 ms on the sine: lock lost, the coil held, the observer re-initialised, re-lock.
+
+    Every word of every sample equals the bit-true model's through the whole
+    acquisition, and the loop is back within 20 ms of the shock's end.
+    """
+    cfg, fd, core, settle, window = setup
+    f = Fault.shock(K0, 200, 10 * cfg.fixed.input_full_scale)
+    res = run(setup, (f,), K0 + 200 + 2300, backend)
+    assert_every_word(res, core)
+    lost = fd.datapath.saturating_ops().index("lock_next")
+    assert res.expected.flags[-1] >> lost & 1
+    rec = recovery(res.x, f.k0, f.end, window=window)
+    print(f"\nsupervisor ({backend.value}): peak {rec.peak:.4g} um, recovery {rec.samples} samples")
+    assert rec.samples is not None and rec.samples <= round(20e-3 / cfg.t0)
+    assert res.expected.count[-1] == res.expected.count[-300]   # locked again, nothing saturates
 
 
 @need_icarus

@@ -119,7 +119,7 @@ def test_supervise_steps():
     st = (LockState.LOCKED, 0, 0, 0)
     st = step(st, 0, 0, u=8)
     assert st == (0, 0, 0, 2)                                 # the average: 0 + (8 - 0) >> 2
-    assert step(st, 127, 0, u=99) == (0, 0, 0, 2)             # railed: no loss, no average
+    assert step(st, 127, 0, u=10) == (0, 0, 0, 4)             # railed: no loss (gated)
     st = step(step(st, 0, 31), 127, -32)                      # saturated DAC
     assert st == (0, 2, 0, 2)
     st = step(st, 0, 0)
