@@ -78,15 +78,17 @@ k0 (n samples)  ``dac_valid`` nor             flags, counter unchanged;    perio
                 unchanged
 ==============  ============================  ===========================  ==========================
 
-*Lock lost*: a one-sample ADC rail glitch (+FS or -FS), a stuck ADC of 50
-samples or a 2 ms shock (the last two measured at sample 1500) throws this
-design into a limit cycle at the DAC rails (``|X|`` about 255 um, five ADC
-full scales; every sample saturates, 6500 events per 1000 samples) that it
-does not leave within the runs (up to 85 ms); the hardware still
-matches the model word for word. The loop's recovery depends on the fault's
-length and phase, not monotonically (2 samples railed recover, 1 and 3 do
-not). ``test_a_one_sample_rail_glitch_recovers`` is a strict xfail that
-records it: a design that fixes it will make that test fail, to be updated.
+*Lock* (issue 11): a railed ADC code is gated (the observer predicts
+instead), so a rail glitch of 1 to 5 samples is not seen at all and one of 50
+recovers in ~40 samples; a DAC saturated for the loop delay loses lock, and
+the lock supervisor (:class:`~fbagen.fixed.datapath.Supervise`) holds the
+coil, re-initialises the observer from the measurement and re-engages near
+X = 0: the 25 g / 1 ms shock at rest above recovers in 530 samples, and every
+case of the issue's grid within 20 ms (README, "Overload"). Before, a
+one-sample rail glitch, a stuck ADC of 50 samples or a 2 ms shock threw the
+loop into a limit cycle at the DAC rails for good; the strict xfail that
+recorded it is now ``test_a_one_sample_rail_glitch_recovers``. The figures in
+the table above for the ADC rails and the shock are from before the gate.
 
 The reset is asserted between samples, in the core's idle cycles (a real
 sample period has 1000 cycles and the core needs 10), and the co-simulation

@@ -11,12 +11,10 @@ not to a bare number. The stimulus is a 1 g, 200 Hz sine (X envelope about
 
 Measured on examples/hardware.toml (parallel core; run ``pytest -s`` to print
 them): settling 59 samples; ADC stuck at 0 for 20 samples: recovery 33; railed
-+FS / -FS for 2 samples: 47 / 47; reset (1 or 3 cycles): 31; dropped sample: 0
-(never leaves the envelope); 10x shock (25 g, 1 ms) at rest: see its test. A railed
-glitch of 1 sample (or 3, or -FS for 4), a stuck ADC of 50 samples or a 2 ms
-shock makes the loop lose lock for good (a limit cycle at the DAC rails,
-|X| about 255 um): ``test_a_one_sample_rail_glitch_recovers`` is a strict
-xfail that records it.
++FS / -FS for 1 or 2 samples: 0 (the gate: a railed code is not a measurement);
+reset (1 or 3 cycles): 31; dropped sample: 0 (never leaves the envelope); 10x
+shock (25 g, 1 ms) at rest: 530, lock lost and re-acquired by the supervisor;
+25 g for 2 ms on the sine: 936 (Verilator and Icarus, every word bit-exact).
 """
 
 import os

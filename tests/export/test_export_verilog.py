@@ -62,8 +62,8 @@ def test_the_json_gives_ports_scaling_and_latency(generated, hardware):
     assert ports["adc_data"]["width"] == cfg.adc.bits and ports["adc_data"]["signed"]
     assert ports["dac_data"]["width"] == cfg.dac.bits
     status = ports["status"]
-    assert status["width"] == len(fd.datapath.ops) + 16
-    assert status["fields"][-1]["bits"] == [len(fd.datapath.ops), len(fd.datapath.ops) + 15]
+    assert status["width"] == len(fd.datapath.saturating_ops()) + 16
+    assert status["fields"][-1]["bits"] == [len(fd.datapath.saturating_ops()), len(fd.datapath.saturating_ops()) + 15]
     assert d["resources"] is None and d["lint"] is None
 
 

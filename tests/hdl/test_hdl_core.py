@@ -46,7 +46,7 @@ def test_ports_are_flat_and_sized_by_the_formats(hardware):
     assert m["adc_data"].shape == signed(cfg.adc.bits)
     assert m["dac_data"].shape == signed(cfg.dac.bits)
     assert m["accel"].shape == signed(dp.fmt("accel").width)
-    assert m["status"].shape == unsigned(len(dp.ops) + COUNTER_BITS)
+    assert m["status"].shape == unsigned(len(dp.saturating_ops()) + COUNTER_BITS)
     assert {n for n in m} == {"adc_data", "adc_valid", "dac_data", "dac_valid", "accel",
                               "accel_valid", "status"}
     assert core.flag_names == dp.saturating_ops()
