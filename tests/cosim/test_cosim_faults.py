@@ -11,12 +11,10 @@ not to a bare number. The stimulus is a 1 g, 200 Hz sine (X envelope about
 
 Measured on examples/hardware.toml (parallel core; run ``pytest -s`` to print
 them): settling 59 samples; ADC stuck at 0 for 20 samples: recovery 33; railed
-+FS / -FS for 2 samples: 47 / 47; reset (1 or 3 cycles): 31; dropped sample: 0
-(never leaves the envelope); 10x shock (25 g, 1 ms) at rest: see its test. A railed
-glitch of 1 sample (or 3, or -FS for 4), a stuck ADC of 50 samples or a 2 ms
-shock makes the loop lose lock for good (a limit cycle at the DAC rails,
-|X| about 255 um): ``test_a_one_sample_rail_glitch_recovers`` is a strict
-xfail that records it.
++FS / -FS for 1 or 2 samples: 0 (the gate: a railed code is not a measurement);
+reset (1 or 3 cycles): 31; dropped sample: 0 (never leaves the envelope); 10x
+shock (25 g, 1 ms) at rest: 530, lock lost and re-acquired by the supervisor;
+25 g for 2 ms on the sine: 936 (Verilator and Icarus, every word bit-exact).
 """
 
 import os
@@ -192,6 +190,8 @@ def test_every_fault_is_bit_exact(setup, name, backend):
         dac = fd.datapath.fmt("dac")
         assert {hi, lo} & set(got.adc[f.k0:].tolist())
         assert {dac.max_code, dac.min_code} & set(got.dac[f.k0:].tolist())
+        lost = fd.datapath.saturating_ops().index("lock_next")
+        assert got.flags[-1] >> lost & 1                     # the supervisor lost lock
         return                                               # recovery: the long run below
     if f.kind is FaultKind.DROP:
         assert got.dac[f.k0] == got.dac[f.k0 - 1] and got.accel[f.k0] == got.accel[f.k0 - 1]
@@ -301,6 +301,27 @@ def test_a_one_sample_rail_glitch_recovers(setup, high):
           f"{int(count[-1] - count[K0 - 1])} saturation events")
     assert recovery(res.x, f.k0, f.end, window=window).samples == 0
     assert count[-1] - count[K0 - 1] == 1            # the gate's own event, nothing saturates
+
+
+@pytest.mark.parametrize("backend", [pytest.param(VLT, marks=need_verilator),
+                                     pytest.param(Backend.ICARUS, marks=need_icarus)],
+                         ids=["verilator", "icarus"])
+def test_the_supervisor_relocks_bit_exact(setup, backend):
+    """25 g for 2 ms on the sine: lock lost, the coil held, the observer re-initialised, re-lock.
+
+    Every word of every sample equals the bit-true model's through the whole
+    acquisition, and the loop is back within 20 ms of the shock's end.
+    """
+    cfg, fd, core, settle, window = setup
+    f = Fault.shock(K0, 200, 10 * cfg.fixed.input_full_scale)
+    res = run(setup, (f,), K0 + 200 + 2300, backend)
+    assert_every_word(res, core)
+    lost = fd.datapath.saturating_ops().index("lock_next")
+    assert res.expected.flags[-1] >> lost & 1
+    rec = recovery(res.x, f.k0, f.end, window=window)
+    print(f"\nsupervisor ({backend.value}): peak {rec.peak:.4g} um, recovery {rec.samples} samples")
+    assert rec.samples is not None and rec.samples <= round(20e-3 / cfg.t0)
+    assert res.expected.count[-1] == res.expected.count[-300]   # locked again, nothing saturates
 
 
 @need_icarus
