@@ -356,7 +356,7 @@ def _supervise(op: Supervise, cx: Compiler) -> SampleFn:
         new_state = np.where(lost, 1, np.where(engaged, 0, state))
         new_count = np.where(lost | engaged, 0, np.where(locked, count_locked, count_acq))
         new_losses = np.where(lost, np.minimum(losses + 1, top), losses)
-        average = locked & ~lost & ~(saturated | railed)
+        average = locked & ~lost & ~saturated
         new_u_hold = np.where(average, u_hold + ((u - u_hold) >> shift), u_hold)
         env[s_next], env[c_next], env[l_next] = new_state, new_count, new_losses
         env[uh_next], env[hold] = new_u_hold, new_state
