@@ -16,6 +16,12 @@ engine refuses with :class:`BatchRefused`, naming the node and the width it
 needs; the caller runs the interpreter instead. It also refuses an operation
 type it has no kernel for.
 
+Kernels exist for every operation of the supervised design: ``Dot``,
+``Requant``, ``Integrate`` (with its hold), ``Gate``, ``Select`` and
+``Supervise`` (both branches of the state machine computed, then selected
+per run). Only the flagged operations (:meth:`Datapath.flag_ops`) own a
+status bit, as in the interpreter.
+
 Adding an operation type is one function registered with :func:`kernel`:
 given the op and a :class:`Compiler`, it declares the bounds of its
 intermediates (:meth:`Compiler.need`) and returns the sample function.
