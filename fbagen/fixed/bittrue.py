@@ -209,7 +209,7 @@ class BitTrue:
             else:
                 _, d, src, shift, rnd, fmt, mode = prog
                 env[d], hit = overflow(shift_round(env[src], shift, rnd), fmt, mode)
-            if hit:
+            if hit and k in self._flag_bit:   # the estimates' re-init values carry no flag
                 self._flag(k)
         new = [env[src] for _, src in self._updates]
         for (s, _), v in zip(self._updates, new):

@@ -290,7 +290,7 @@ class Datapath:
         """Indices of the operations with a status flag (:meth:`saturating_ops`), in op order.
 
         Not a :class:`Select`, nor the re-initial values of the estimates
-        (their formats hold any ADC code).
+        (used only while acquiring; they carry no status event).
         """
         return tuple(k for k, op in enumerate(self.ops)
                      if not isinstance(op, Select)

@@ -14,7 +14,7 @@ import math
 from dataclasses import dataclass, field, replace
 
 from ..config.schema import FRAC_GROUPS, SupervisorSpec
-from .datapath import (Datapath, Dot, Gate, Integrate, LockState, Node, NodeKind, NodeRole,
+from .datapath import (Datapath, Dot, Gate, Integrate, Node, NodeKind, NodeRole,
                        Requant, Select, Supervise)
 from .qformat import Overflow, QFormat, Rounding
 from .realise import Realisation

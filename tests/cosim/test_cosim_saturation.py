@@ -33,7 +33,7 @@ def test_a_shock_far_beyond_full_scale_in_closed_loop(hardware, support, arch):
 
 @pytest.mark.parametrize("pattern", ["stuck_high", "stuck_low", "alternating", "random"])
 def test_saturated_adc_codes_open_loop(hardware, arch, pattern):
-    """A stuck or saturated ADC drives every node to its rails; the status words agree."""
+    """A stuck, railed or random ADC: the status words agree with the bit-true model."""
     cfg, fd = hardware
     top = 2 ** (cfg.adc.bits - 1)
     n = 120
@@ -46,7 +46,9 @@ def test_saturated_adc_codes_open_loop(hardware, arch, pattern):
     assert res.bit_exact, str(res.comparison.first)
     np.testing.assert_array_equal(res.trace.vectors.flags, want.flags)
     np.testing.assert_array_equal(res.trace.vectors.count, want.count)
-    assert want.count[-1] > n            # more than one node saturates per sample
+    # a railed code is gated (one event per sample, the observer predicts); random codes
+    # saturate several nodes per sample
+    assert want.count[-1] > n if pattern == "random" else want.count[-1] >= n
 
 
 @pytest.mark.parametrize("architecture", list(Architecture), ids=lambda a: a.value)
