@@ -30,9 +30,7 @@ def cmd_overload(args) -> int:
     cases = default_grid(cfg)
 
     def progress(i: int, n: int) -> None:
-        c = cases[i - 1]
-        print(f"fbagen: overload {i}/{n}: {c.name} ({c.background.value}"
-              f"{'' if c.phase_deg is None else f' {c.phase_deg:.0f} deg'})", file=sys.stderr)
+        print(f"fbagen: overload: {i}/{n} cases run", file=sys.stderr)
 
     def spot_progress(chosen) -> None:
         print(f"fbagen: overload: co-simulating {len(chosen)} rows on {spot.value}",

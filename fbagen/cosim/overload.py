@@ -38,8 +38,13 @@ Batch engines
 Every case's loop runs through one call site, :func:`run_cases` ->
 ``engine(dp, truth, adc_lsb, adc_bits, dac_lsb, inputs, progress)``, which
 returns one :class:`~fbagen.fixed.loop.FixedRun` per :class:`LoopInput`.
-:func:`per_case_engine` (the default) calls ``run_fixed_loop`` for each; a
-batch engine with the same signature replaces it.
+:func:`batch_engine` (the default) runs the cases as rows of a few
+:func:`~fbagen.fixed.batch.run_batch_loop` calls (cases of similar length
+together, each padded to its group's longest and cut back: the loop is
+causal); if the batch engine refuses the datapath
+(:class:`~fbagen.fixed.batch.BatchRefused`), :func:`run_cases` runs
+:func:`per_case_engine` (one ``run_fixed_loop`` per case) instead. The two
+give the same runs word for word, so the same table.
 """
 
 from __future__ import annotations
@@ -55,6 +60,7 @@ import numpy as np
 from ..config import DesignConfig, Scenario
 from ..config.schema import ScenarioKind
 from ..errors import DesignError
+from ..fixed.batch import BatchRefused, run_batch_loop
 from ..fixed.loop import FixedRun, run_fixed_loop
 from ..hdl.hardware import build_core
 from ..model.truth import truth_plant
@@ -64,7 +70,8 @@ from .front import Backend, cosimulate, scenario_inputs
 
 __all__ = ["LockCriterion", "Relock", "default_criterion", "tracking_error", "lock_recovery",
            "Background", "OverloadCase", "LoopInput", "OverloadRow", "OverloadTable",
-           "default_grid", "case_input", "per_case_engine", "run_cases", "overload_table",
+           "default_grid", "case_input", "per_case_engine", "batch_engine", "length_groups",
+           "run_cases", "overload_table",
            "SpotCheck", "spot_check", "SINE_HZ", "SINE_G"]
 
 #: The background sine of the grid: 1 g (input units) at 200 Hz.
@@ -300,16 +307,90 @@ def per_case_engine(dp, truth, adc_lsb: float, adc_bits: int, dac_lsb: float,
     return out
 
 
+#: A group's runs are padded to at most this factor of its shortest run.
+PAD_RATIO = 1.25
+
+
+def length_groups(lengths: Sequence[int], ratio: float = PAD_RATIO) -> list[list[int]]:
+    """Indices of ``lengths`` in groups whose longest is at most ``ratio`` times the shortest."""
+    order = sorted(range(len(lengths)), key=lambda i: lengths[i])
+    groups: list[list[int]] = []
+    for i in order:
+        if groups and lengths[i] <= ratio * lengths[groups[-1][0]]:
+            groups[-1].append(i)
+        else:
+            groups.append([i])
+    return groups
+
+
+def _pad(a: np.ndarray, n: int) -> np.ndarray:
+    return np.concatenate([a, np.zeros(n - len(a), dtype=a.dtype)]) if len(a) < n else a
+
+
+def batch_engine(dp, truth, adc_lsb: float, adc_bits: int, dac_lsb: float,
+                 inputs: Sequence[LoopInput], progress=None) -> list[FixedRun]:
+    """The inputs as rows of :func:`~fbagen.fixed.batch.run_batch_loop` calls (see the module).
+
+    ``progress(i, n)`` is called after each group with the cases run so far.
+
+    Raises
+    ------
+    BatchRefused
+        If the batch engine cannot run ``dp`` exactly (the caller runs
+        :func:`per_case_engine`).
+    """
+    out: list[FixedRun | None] = [None] * len(inputs)
+    done = 0
+    for group in length_groups([len(li.f0) for li in inputs]):
+        n = max(len(inputs[i].f0) for i in group)
+        rows = [inputs[i] for i in group]
+        br = run_batch_loop(
+            dp, truth, adc_lsb, adc_bits, dac_lsb,
+            np.stack([_pad(li.f0[:, 0], n) for li in rows]),
+            np.stack([_pad(li.f1[:, 0], n) for li in rows]),
+            np.stack([_pad(li.noise[:, 0], n) for li in rows]),
+            adc_override=(np.stack([_pad(np.asarray(li.override[0], dtype=bool), n)
+                                    for li in rows]),
+                          np.stack([_pad(np.asarray(li.override[1], dtype=np.int64), n)
+                                    for li in rows])),
+            record_hits=True)
+        names = list(br.state_names)
+        for b, i in enumerate(group):
+            m = len(inputs[i].f0)
+            per_node = br.node_hits[b, :m]            # the run's own samples, not the padding
+            hits = per_node.sum(axis=1, dtype=np.int64)
+            ev = {name: int(c) for name, c in zip(br.event_names, per_node.sum(axis=0))}
+            out[i] = FixedRun(br.adc[b, :m], br.dac[b, :m], br.accel[b, :m], br.flags[b, :m],
+                              br.count[b, :m], br.x[b, :m], names, [], ev, hits)
+        done += len(group)
+        if progress is not None:
+            progress(done, len(inputs))
+    return out
+
+
 def run_cases(cfg: DesignConfig, fd, cases: Sequence[OverloadCase], *,
-              engine: Engine = per_case_engine, progress=None,
+              engine: Engine | None = None, progress=None,
               inputs: Sequence[LoopInput] | None = None) -> list[FixedRun]:
     """Every case's bit-true closed-loop run (the one call site of the engine).
 
-    ``inputs`` are the cases' :func:`case_input` if already built.
+    ``engine`` None: :func:`batch_engine`, or :func:`per_case_engine` if the
+    batch engine refuses the datapath. ``inputs`` are the cases'
+    :func:`case_input` if already built.
     """
+    return _run_cases(cfg, fd, cases, engine=engine, progress=progress, inputs=inputs)[0]
+
+
+def _run_cases(cfg, fd, cases, *, engine, progress, inputs):
     truth = truth_plant(cfg.plant, cfg.delay_s, cfg.t0)
     inputs = [case_input(cfg, c) for c in cases] if inputs is None else list(inputs)
-    return engine(fd.datapath, truth, cfg.adc.lsb, cfg.adc.bits, cfg.dac.lsb, inputs, progress)
+    args = (fd.datapath, truth, cfg.adc.lsb, cfg.adc.bits, cfg.dac.lsb, inputs, progress)
+    if engine is not None:
+        name = "interpreter" if engine is per_case_engine else getattr(engine, "__name__", "custom")
+        return engine(*args), "batch" if engine is batch_engine else name
+    try:
+        return batch_engine(*args), "batch"
+    except BatchRefused:
+        return per_case_engine(*args), "interpreter"
 
 
 # ------------------------------------------------------------------ the table
@@ -345,6 +426,7 @@ class OverloadTable:
     samples: int
     wall_s: float
     spot_checks: tuple = field(default=())
+    engine: str = "batch"        #: which engine ran the grid ("batch", "interpreter", ...)
 
     @property
     def samples_per_s(self) -> float:
@@ -385,7 +467,7 @@ class OverloadTable:
                               "factor": c.factor, "hold_samples": c.hold, "floor": c.floor},
                 "cases": len(self.rows), "relocked": self.relocked,
                 "worst_recovery_ms": self.worst_recovery_ms,
-                "samples": self.samples, "wall_s": self.wall_s,
+                "samples": self.samples, "wall_s": self.wall_s, "engine": self.engine,
                 "samples_per_s": self.samples_per_s,
                 "groups": self.groups(), "rows": [r.as_dict() for r in self.rows],
                 "spot_checks": [s.as_dict() for s in self.spot_checks]}
@@ -406,12 +488,13 @@ def row_of(cfg: DesignConfig, case: OverloadCase, li: LoopInput, run: FixedRun,
 
 
 def overload_table(cfg: DesignConfig, fd, cases: Sequence[OverloadCase] | None = None, *,
-                   criterion: LockCriterion | None = None, engine: Engine = per_case_engine,
+                   criterion: LockCriterion | None = None, engine: Engine | None = None,
                    progress=None, spot: Backend | None = None,
                    spot_progress=None) -> tuple[OverloadTable, list[FixedRun]]:
     """Run ``cases`` (default :func:`default_grid`) and judge each with :func:`lock_recovery`.
 
-    With ``spot`` a backend, :func:`spot_cases` of them are co-simulated there
+    ``engine`` None: :func:`batch_engine` (the interpreter if it refuses; see
+    :func:`run_cases`). With ``spot`` a backend, :func:`spot_cases` of them are co-simulated there
     (:func:`spot_check`). Returns the table and the runs (in ``cases``' order).
     """
     cases = default_grid(cfg) if cases is None else list(cases)
@@ -419,7 +502,7 @@ def overload_table(cfg: DesignConfig, fd, cases: Sequence[OverloadCase] | None =
     ell = truth_plant(cfg.plant, cfg.delay_s, cfg.t0).delay.samples
     t = time.perf_counter()
     inputs = [case_input(cfg, c) for c in cases]
-    runs = run_cases(cfg, fd, cases, engine=engine, progress=progress, inputs=inputs)
+    runs, used = _run_cases(cfg, fd, cases, engine=engine, progress=progress, inputs=inputs)
     wall = time.perf_counter() - t
     rows = tuple(row_of(cfg, c, li, r, crit, ell) for c, li, r in zip(cases, inputs, runs))
     checks: list = []
@@ -429,7 +512,8 @@ def overload_table(cfg: DesignConfig, fd, cases: Sequence[OverloadCase] | None =
         if spot_progress is not None:
             spot_progress(chosen)
         checks = spot_check(cfg, fd, chosen, [by_id[id(c)] for c in chosen], backend=spot)
-    return OverloadTable(rows, crit, sum(c.samples for c in cases), wall, tuple(checks)), runs
+    return OverloadTable(rows, crit, sum(c.samples for c in cases), wall, tuple(checks),
+                         used), runs
 
 
 # ------------------------------------------------------------------ the hardware, spot-checked

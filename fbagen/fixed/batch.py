@@ -428,12 +428,14 @@ class BatchBitTrue:
         """The state registers' codes, ``(batch, states)`` in :meth:`Datapath.states` order."""
         return self.env[self._state_slots].T.copy()
 
-    def step(self, adc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def step(self, adc: np.ndarray, hits_out: np.ndarray | None = None
+             ) -> tuple[np.ndarray, np.ndarray]:
         """One sample of every run.
 
         ``adc`` is ``(batch,)`` codes (one input) or ``(inputs, batch)``.
         Returns the DAC and accel words, ``(batch,)`` each: views that the
         next step overwrites. :attr:`flags` and :attr:`count` are updated in place.
+        ``hits_out`` (zeros, ``(flags, batch)``) receives the sample's events per flagged node.
         """
         env, hits = self.env, self._hits
         env[self._inputs] = adc
@@ -442,6 +444,8 @@ class BatchBitTrue:
             if hit is not None and row is not None:
                 hits[row] = hit
         if hits.any():           # the status, once per sample for every op
+            if hits_out is not None:
+                hits_out[...] = hits
             self.flags |= self._flag_bits @ hits
             self.events += hits
             np.minimum(self.count + hits.sum(axis=0), (1 << COUNTER_BITS) - 1, out=self.count)
@@ -514,6 +518,9 @@ class BatchRun:
     states : ndarray of int64, (batch, samples, states), or None
         The state registers before each sample (as :attr:`FixedRun.states`),
         with ``record_states``: the lock state and its counters among them.
+    node_hits : ndarray of bool, (batch, samples, len(event_names)), or None
+        With ``record_hits``: which nodes saturated in each sample (the events
+        of a sample are its row's sum, uncapped by the counter).
     """
 
     adc: np.ndarray
@@ -527,6 +534,7 @@ class BatchRun:
     state_names: tuple[str, ...]
     final_states: np.ndarray
     states: np.ndarray | None = None
+    node_hits: np.ndarray | None = None
 
     @property
     def batch(self) -> int:
@@ -567,7 +575,7 @@ def run_batch_loop(dp: Datapath, truth: TruthPlant | Sequence[TruthPlant], adc_l
                    noise: np.ndarray | None = None, x0: np.ndarray | None = None,
                    block: int = 4096, *,
                    adc_override: tuple[np.ndarray, np.ndarray] | None = None,
-                   record_states: bool = False,
+                   record_states: bool = False, record_hits: bool = False,
                    progress: Callable[[int, int], object] | None = None) -> BatchRun:
     """Run a batch of bit-true closed loops against the truth plant (one axis).
 
@@ -597,6 +605,8 @@ def run_batch_loop(dp: Datapath, truth: TruthPlant | Sequence[TruthPlant], adc_l
         :func:`~fbagen.fixed.loop.run_fixed_loop`.
     record_states : bool
         Keep the state registers before every sample (:attr:`BatchRun.states`).
+    record_hits : bool
+        Keep each sample's saturation events per node (:attr:`BatchRun.node_hits`).
     progress : callable, optional
         Called as ``progress(done, total)`` every 10 000 samples (of every run).
 
@@ -635,6 +645,7 @@ def run_batch_loop(dp: Datapath, truth: TruthPlant | Sequence[TruthPlant], adc_l
     eng = BatchBitTrue(dp, batch, input_magnitude=mag)
     states = np.empty((n, len(eng._state_slots), batch), dtype=np.int64) \
         if record_states else None
+    node_hits = np.zeros((n, len(eng._flag_bits), batch), dtype=bool) if record_hits else None
     phi, gam_old, gam_new, psi0, psi1 = _plant_terms(plants)
     lt = np.array([p.delay.samples for p in plants])
     depth = int(lt.max()) + 1
@@ -660,7 +671,7 @@ def run_batch_loop(dp: Datapath, truth: TruthPlant | Sequence[TruthPlant], adc_l
                 code = np.where(mask_t[k], forced_t[k], code)
             if states is not None:
                 states[k] = eng.env[eng._state_slots]
-            dac, accel = eng.step(code)
+            dac, accel = eng.step(code, None if node_hits is None else node_hits[k])
             u = dac * dac_lsb
             if same_delay:
                 ring[(k + int(lt[0])) % depth] = u
@@ -677,4 +688,5 @@ def run_batch_loop(dp: Datapath, truth: TruthPlant | Sequence[TruthPlant], adc_l
     return BatchRun(**{k: a.T for k, a in out_i.items()}, x=xs.T,
                     event_names=tuple(dp.saturating_ops()), events=eng.events.T.copy(),
                     state_names=tuple(s.name for s in dp.states()), final_states=eng.states(),
-                    states=None if states is None else states.transpose(2, 0, 1))
+                    states=None if states is None else states.transpose(2, 0, 1),
+                    node_hits=None if node_hits is None else node_hits.transpose(2, 0, 1))

@@ -94,7 +94,7 @@ def run_fixed_loop(dp: Datapath, truth: TruthPlant, adc_lsb: float, adc_bits: in
         hist = [u] + hist[:-1]
         cols["adc"][k], cols["dac"][k], cols["accel"][k] = code, o.dac, o.accel
         cols["flags"][k], cols["count"][k] = o.status.flags, o.status.count
-        if o.status.count != total:     # the counter, or past its top the events themselves
+        if o.status.count != total or total >= _COUNT_TOP:   # past its top: the events
             now = o.status.count if o.status.count < _COUNT_TOP else sum(bt.events.values())
             cols["hits"][k], total = now - total, now
         if progress is not None and (k + 1) % 10_000 == 0:

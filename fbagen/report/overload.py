@@ -37,7 +37,8 @@ def overload_text(table: OverloadTable, *, unit: str = "g", x_unit: str = "um",
                      f"{100 * g['flagged_min']:>10.0f} % {g['peak_x']:>9.4g} {x_unit}")
     lines.append(f"re-locked: {table.relocked}/{len(table.rows)} cases; worst recovery "
                  f"{_ms(table.worst_recovery_ms)}; {table.samples} samples in "
-                 f"{table.wall_s:.1f} s ({table.samples_per_s:.0f} samples/s, bit-true)")
+                 f"{table.wall_s:.1f} s ({table.samples_per_s:.0f} samples/s, bit-true, "
+                 f"{table.engine} engine)")
     for s in table.spot_checks:
         lines.append(f"co-simulated ({s.backend}): {s.name} ({s.background}), {s.samples} "
                      f"samples: {'bit-exact' if s.bit_exact else 'NOT BIT-EXACT'}, DAC codes "

@@ -14,11 +14,13 @@ from fbagen.cli.app import main
 from fbagen.cosim.check import bittrue_vectors
 from fbagen.cosim.faults import Fault, FaultKind, apply_shocks
 from fbagen.cosim.front import Backend
-from fbagen.cosim.overload import (Background, LockCriterion, OverloadCase, case_input,
-                                   default_criterion, default_grid, lock_recovery,
-                                   overload_table, per_case_engine, run_cases, spot_check,
-                                   tracking_error)
+import fbagen.cosim.overload as overload
+from fbagen.cosim.overload import (Background, LockCriterion, OverloadCase, batch_engine,
+                                   case_input, default_criterion, default_grid, length_groups,
+                                   lock_recovery, overload_table, per_case_engine, run_cases,
+                                   spot_check, tracking_error)
 from fbagen.errors import DesignError
+from fbagen.fixed.batch import BatchRefused
 from fbagen.fixed.bittrue import COUNTER_BITS
 from fbagen.fixed.loop import run_fixed_loop
 from fbagen.model.truth import truth_plant
@@ -168,6 +170,45 @@ def test_a_batch_engine_replaces_the_per_case_loop_at_one_call_site(hardware):
     plain = run_cases(cfg, fd, cases)
     for a, b in zip(runs, plain):
         np.testing.assert_array_equal(a.dac, b.dac)
+
+
+def test_cases_of_similar_length_share_a_batch():
+    assert length_groups([800, 5000, 700, 875, 4100]) == [[2, 0, 3], [4, 1]]
+    assert length_groups([]) == []
+
+
+def test_the_batch_engine_gives_the_interpreters_rows(hardware):
+    """Cases of three lengths in two batches (one padded): rows, words, hits and events equal."""
+    cfg, fd = hardware
+    crit = LockCriterion(window=100, factor=2.0, hold=100, floor=2 * cfg.dac.lsb)
+    cases = [_short(cfg, (Fault.rail(300, 2),), 700),
+             _short(cfg, (Fault.overrange(300, 300, 40.0),), 800),
+             _short(cfg, (Fault.shock(300, 100, 100.0),), 900, Background.REST),
+             _short(cfg, (Fault.stuck(300, 50, 0),), 2000)]
+    tb, rb = overload_table(cfg, fd, cases, criterion=crit)
+    ti, ri = overload_table(cfg, fd, cases, criterion=crit, engine=per_case_engine)
+    assert (tb.engine, ti.engine) == ("batch", "interpreter")
+    assert tb.rows == ti.rows
+    assert not tb.rows[1].relocked and tb.rows[1].events > 0   # padded, and saturating
+    for a, b in zip(rb, ri):
+        for k in ("adc", "dac", "accel", "flags", "count", "hits", "x"):
+            np.testing.assert_array_equal(getattr(a, k), getattr(b, k))
+        assert a.events == b.events
+
+
+def test_the_interpreter_runs_the_grid_when_the_batch_engine_refuses(hardware, monkeypatch):
+    cfg, fd = hardware
+
+    def refuse(*args, **kwargs):
+        raise BatchRefused("no", node="u", width=70, op_type="Dot")
+
+    monkeypatch.setattr(overload, "run_batch_loop", refuse)
+    case = _short(cfg, (Fault.rail(300, 2),), 500)
+    table, _ = overload_table(cfg, fd, [case], criterion=LockCriterion(100, 2.0, 50, 1e-3))
+    assert table.engine == "interpreter" and table.summary()["engine"] == "interpreter"
+    with pytest.raises(BatchRefused):
+        batch_engine(fd.datapath, truth_plant(cfg.plant, cfg.delay_s, cfg.t0), cfg.adc.lsb,
+                     cfg.adc.bits, cfg.dac.lsb, [case_input(cfg, case)])
 
 
 def test_the_hardware_spot_check_matches_the_table_run(hardware):
