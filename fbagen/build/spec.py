@@ -36,7 +36,7 @@ def build_cases(cfg: DesignConfig) -> list[OverloadCase]:
 
 
 def spec_stage(cfg: DesignConfig, fd: FixedDesign, f_hat_bandwidth_hz: float | None) -> SpecSheet:
-    """The spec sheet with its short recovery table (a few seconds on the interpreter)."""
+    """The spec sheet with its short recovery table (a few seconds)."""
     sheet = spec_sheet(cfg, fd, bandwidth_f_hat_hz=f_hat_bandwidth_hz)
     table, _ = overload_table(cfg, fd, build_cases(cfg))
     rec = {"rows": [{"name": r.name, "background": r.background, "relocked": r.relocked,

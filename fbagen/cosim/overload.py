@@ -41,7 +41,8 @@ returns one :class:`~fbagen.fixed.loop.FixedRun` per :class:`LoopInput`.
 :func:`batch_engine` (the default) runs the cases as rows of a few
 :func:`~fbagen.fixed.batch.run_batch_loop` calls (cases of similar length
 together, each padded to its group's longest and cut back: the loop is
-causal); if the batch engine refuses the datapath
+causal; a group of fewer than :data:`MIN_BATCH` cases one by one, faster
+there); if the batch engine refuses the datapath
 (:class:`~fbagen.fixed.batch.BatchRefused`), :func:`run_cases` runs
 :func:`per_case_engine` (one ``run_fixed_loop`` per case) instead. The two
 give the same runs word for word, so the same table.
@@ -309,6 +310,10 @@ def per_case_engine(dp, truth, adc_lsb: float, adc_bits: int, dac_lsb: float,
 
 #: A group's runs are padded to at most this factor of its shortest run.
 PAD_RATIO = 1.25
+#: A group of fewer runs goes through the interpreter: a batch step costs about
+#: as much as eight interpreter samples (numpy's per-call overhead), so a small
+#: batch of long runs (the grid's two sustained cases) is faster one by one.
+MIN_BATCH = 8
 
 
 def length_groups(lengths: Sequence[int], ratio: float = PAD_RATIO) -> list[list[int]]:
@@ -331,6 +336,8 @@ def batch_engine(dp, truth, adc_lsb: float, adc_bits: int, dac_lsb: float,
                  inputs: Sequence[LoopInput], progress=None) -> list[FixedRun]:
     """The inputs as rows of :func:`~fbagen.fixed.batch.run_batch_loop` calls (see the module).
 
+    A group of fewer than :data:`MIN_BATCH` runs goes through
+    :func:`per_case_engine` (the same runs, word for word).
     ``progress(i, n)`` is called after each group with the cases run so far.
 
     Raises
@@ -344,6 +351,14 @@ def batch_engine(dp, truth, adc_lsb: float, adc_bits: int, dac_lsb: float,
     for group in length_groups([len(li.f0) for li in inputs]):
         n = max(len(inputs[i].f0) for i in group)
         rows = [inputs[i] for i in group]
+        if len(group) < MIN_BATCH:
+            for i, run in zip(group, per_case_engine(dp, truth, adc_lsb, adc_bits, dac_lsb,
+                                                     rows)):
+                out[i] = run
+            done += len(group)
+            if progress is not None:
+                progress(done, len(inputs))
+            continue
         br = run_batch_loop(
             dp, truth, adc_lsb, adc_bits, dac_lsb,
             np.stack([_pad(li.f0[:, 0], n) for li in rows]),

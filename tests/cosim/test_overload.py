@@ -20,7 +20,7 @@ from fbagen.cosim.overload import (Background, LockCriterion, OverloadCase, batc
                                    lock_recovery, overload_table, per_case_engine, run_cases,
                                    spot_check, tracking_error)
 from fbagen.errors import DesignError
-from fbagen.fixed.batch import BatchRefused
+from fbagen.fixed.batch import BatchRefused, run_batch_loop
 from fbagen.fixed.bittrue import COUNTER_BITS
 from fbagen.fixed.loop import run_fixed_loop
 from fbagen.model.truth import truth_plant
@@ -177,16 +177,31 @@ def test_cases_of_similar_length_share_a_batch():
     assert length_groups([]) == []
 
 
-def test_the_batch_engine_gives_the_interpreters_rows(hardware):
-    """Cases of three lengths in two batches (one padded): rows, words, hits and events equal."""
+def test_the_batch_engine_gives_the_interpreters_rows(hardware, monkeypatch):
+    """Eight cases of 700-850 samples in one batch (padded), one alone (the interpreter):
+    rows, words, hits and events equal to the interpreter's."""
     cfg, fd = hardware
+    sizes = []
+
+    def spy(dp, truth, adc_lsb, adc_bits, dac_lsb, f0, *args, **kwargs):
+        sizes.append(f0.shape)
+        return run_batch_loop(dp, truth, adc_lsb, adc_bits, dac_lsb, f0, *args, **kwargs)
+
+    monkeypatch.setattr(overload, "run_batch_loop", spy)
     crit = LockCriterion(window=100, factor=2.0, hold=100, floor=2 * cfg.dac.lsb)
+    rest = Background.REST
     cases = [_short(cfg, (Fault.rail(300, 2),), 700),
              _short(cfg, (Fault.overrange(300, 300, 40.0),), 800),
-             _short(cfg, (Fault.shock(300, 100, 100.0),), 900, Background.REST),
-             _short(cfg, (Fault.stuck(300, 50, 0),), 2000)]
+             _short(cfg, (Fault.shock(300, 100, 100.0),), 850, rest),
+             _short(cfg, (Fault.stuck(300, 50, 0),), 2000),
+             _short(cfg, (Fault.stuck(300, 50, 0),), 750),
+             _short(cfg, (Fault.rail(300, 50, high=False),), 700, rest),
+             _short(cfg, (Fault.shock(320, 100, 25.0),), 820),
+             _short(cfg, (Fault.overrange(300, 200, 5.0),), 760),
+             _short(cfg, (Fault.shock(300, 20, 5.0),), 780, rest)]
     tb, rb = overload_table(cfg, fd, cases, criterion=crit)
     ti, ri = overload_table(cfg, fd, cases, criterion=crit, engine=per_case_engine)
+    assert sizes == [(8, 850)] and overload.MIN_BATCH == 8
     assert (tb.engine, ti.engine) == ("batch", "interpreter")
     assert tb.rows == ti.rows
     assert not tb.rows[1].relocked and tb.rows[1].events > 0   # padded, and saturating
@@ -204,11 +219,12 @@ def test_the_interpreter_runs_the_grid_when_the_batch_engine_refuses(hardware, m
 
     monkeypatch.setattr(overload, "run_batch_loop", refuse)
     case = _short(cfg, (Fault.rail(300, 2),), 500)
-    table, _ = overload_table(cfg, fd, [case], criterion=LockCriterion(100, 2.0, 50, 1e-3))
+    table, _ = overload_table(cfg, fd, [case] * overload.MIN_BATCH,
+                              criterion=LockCriterion(100, 2.0, 50, 1e-3))
     assert table.engine == "interpreter" and table.summary()["engine"] == "interpreter"
     with pytest.raises(BatchRefused):
         batch_engine(fd.datapath, truth_plant(cfg.plant, cfg.delay_s, cfg.t0), cfg.adc.lsb,
-                     cfg.adc.bits, cfg.dac.lsb, [case_input(cfg, case)])
+                     cfg.adc.bits, cfg.dac.lsb, [case_input(cfg, case)] * overload.MIN_BATCH)
 
 
 def test_the_hardware_spot_check_matches_the_table_run(hardware):
