@@ -5,7 +5,7 @@ import math
 
 import pytest
 
-from fbagen.fixed.datapath import Datapath, Dot, NodeKind, Requant
+from fbagen.fixed.datapath import Datapath, Dot, NodeKind, NodeRole, Requant
 from fbagen.fixed.qformat import Overflow, Rounding
 from fbagen.hdl.schedule import (MAC_DEPTH, check_datapath, dot_terms, is_input_gate, node_ranges,
                                  op_results, op_sources, schedule)
@@ -101,7 +101,9 @@ def test_node_ranges_hold_formats_and_the_exact_delta(hardware):
     rng = node_ranges(dp)
     for n in dp.nodes:
         lo, hi = rng[n.name]
-        if n.name != "du_eff":
+        if n.role is NodeRole.ESTIMATE_INIT:      # an exact left shift of the measurement
+            assert n.fmt.min_code <= lo <= hi <= n.fmt.max_code
+        elif n.name != "du_eff":
             assert (lo, hi) == (n.fmt.min_code, n.fmt.max_code) or n.kind is NodeKind.STATE
     u = dp.fmt("u")
     assert rng["du_eff"] == (u.min_code - u.max_code, u.max_code - u.min_code)
