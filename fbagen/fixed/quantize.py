@@ -184,9 +184,10 @@ def _supervisor_ops(real, wl, adc_bits, spec, nodes, ops, upd, add, y, u) -> Non
     add(f"{x}_init", NodeKind.COMB, nodes[x].fmt.frac_bits, nodes[x].fmt.int_bits,
         NodeRole.ESTIMATE_INIT)
     ops.append(Requant(f"{x}_init", MEASUREMENT, wl.rounding, Overflow.SATURATE))
-    add(f"{mu}_init", NodeKind.COMB, nodes[mu].fmt.frac_bits, nodes[mu].fmt.int_bits,
-        NodeRole.ESTIMATE_INIT)
-    ops.append(_dot(real, f"{mu}_init", None, nodes, wl, rename={y: MEASUREMENT}))
+    if f"{mu}_init" in real.rows:          # else the model has no static gain: mu1 from 0
+        add(f"{mu}_init", NodeKind.COMB, nodes[mu].fmt.frac_bits, nodes[mu].fmt.int_bits,
+            NodeRole.ESTIMATE_INIT)
+        ops.append(_dot(real, f"{mu}_init", None, nodes, wl, rename={y: MEASUREMENT}))
     ops.append(Supervise(y, "u_next", u, "lock", "lock_count", "lock_losses", "u_hold",
                          "lock_next", "lock_count_next", "lock_losses_next", "u_hold_next",
                          "lock_hold", spec.rail_margin_codes, lim["detect"], lim["hold_min"],
