@@ -19,7 +19,8 @@ from .table import show
 
 __all__ = ["GainMethod", "ObserverMode", "Rounding", "Architecture", "ScenarioKind",
            "MpcConfig", "ObserverConfig", "AdcConfig", "DacConfig", "Scenario",
-           "AnalysisConfig", "FixedSpec", "HdlConfig", "DesignConfig", "FRAC_GROUPS",
+           "AnalysisConfig", "FixedSpec", "SupervisorSpec", "HdlConfig", "DesignConfig",
+           "FRAC_GROUPS",
            "INPUT_UNITS", "DISPLACEMENT_UNITS", "MAX_DELAY_SAMPLES", "MAX_HORIZON",
            "BATCH_BUDGET_BYTES", "MAX_SCENARIO_SAMPLES", "MAX_LANES"]
 
@@ -176,6 +177,47 @@ class FixedSpec:
 
 
 @dataclass(frozen=True)
+class SupervisorSpec:
+    """What the controller does outside its linear envelope (the ``[supervisor]`` table).
+
+    Attributes
+    ----------
+    enable : bool
+        Gate the measurement: an ADC code at either rail is not used as a
+        measurement of X; the observer predicts with the increment actually
+        applied instead. Within the envelope (the proved range of X is inside
+        the ADC's) nothing changes, bit for bit.
+    rail_margin_codes : int
+        Codes within this many of either rail count as railed (0: only the two
+        rail codes themselves). It must leave the proved range of the ADC code
+        ungated.
+    detect_samples : int or None
+        Lock is lost after this many consecutive samples with the DAC
+        saturated (None: the loop delay in samples; inside the envelope it never
+        saturates, so the supervisor never acts there). A railed ADC alone is
+        gated, not a loss.
+    hold_samples : int or None
+        Samples the coil is held (at the slow average of U before the loss) and
+        the observer re-initialised from the measurement before the controller
+        may re-engage (None: the loop delay + 3, so the held value has reached
+        the plant and the observer has seen three samples of it).
+    engage_codes : int or None
+        The controller re-engages once ``|ADC code|`` is within this (None: a
+        tenth of the ADC range).
+    ema_shift : int or None
+        The slow average of U spans ``2**ema_shift`` samples (None: at least 30
+        time constants ``1/(zeta omega_n)`` of the plant).
+    """
+
+    enable: bool = True
+    rail_margin_codes: int = 0
+    detect_samples: int | None = None
+    hold_samples: int | None = None
+    engage_codes: int | None = None
+    ema_shift: int | None = None
+
+
+@dataclass(frozen=True)
 class HdlConfig:
     """The hardware parameters of a design (the ``[hdl]`` design-file table).
 
@@ -228,6 +270,7 @@ class DesignConfig:
     fixed: FixedSpec = FixedSpec()
     base_dir: Path = Path(".")
     hdl: HdlConfig = HdlConfig()
+    supervisor: SupervisorSpec = SupervisorSpec()
 
     @property
     def t0(self) -> float:

@@ -13,13 +13,14 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, replace
 
-from ..config.schema import FRAC_GROUPS
-from .datapath import Datapath, Dot, Integrate, Node, NodeKind, NodeRole, Requant
+from ..config.schema import FRAC_GROUPS, SupervisorSpec
+from .datapath import (Datapath, Dot, Gate, Integrate, Node, NodeKind, NodeRole,
+                       Requant, Select, Supervise)
 from .qformat import Overflow, QFormat, Rounding
 from .realise import Realisation
 
 __all__ = ["WordLengths", "GROUPS", "group_of", "build_datapath", "quantize_coef",
-           "PROVISIONAL_INT_BITS"]
+           "PROVISIONAL_INT_BITS", "MEASUREMENT", "LOSS_BITS", "supervisor_limits"]
 
 #: Fraction groups: every node takes the fraction bits of its group (the schema's list).
 GROUPS = FRAC_GROUPS
@@ -61,8 +62,29 @@ def quantize_coef(c: float, coef_bits: int) -> tuple[int, int]:
     return code, frac
 
 
+#: The gated ADC code (the measurement the controller uses).
+MEASUREMENT = "y_meas"
+#: Width of the loss-of-lock counter (it saturates).
+LOSS_BITS = 8
+
+
+def supervisor_limits(real: Realisation, adc_bits: int, spec: SupervisorSpec) -> dict:
+    """The supervisor's thresholds: the design file's, or the defaults derived from the design.
+
+    ``detect``: the loop delay in samples; ``hold_min``: the loop delay + 3;
+    ``engage``: a tenth of the ADC range; ``ema_shift``: ``2**s`` samples at
+    least 30 plant time constants.
+    """
+    tau = max(real.plant_tau_samples, 1.0)
+    return {"detect": spec.detect_samples or real.ell,
+            "hold_min": spec.hold_samples or real.ell + 3,
+            "engage": spec.engage_codes or ((1 << (adc_bits - 1)) - 1) // 10,
+            "ema_shift": spec.ema_shift or max(1, math.ceil(math.log2(30 * tau)))}
+
+
 def build_datapath(real: Realisation, wl: WordLengths, adc_bits: int, dac_bits: int,
-                   int_bits: dict | None = None) -> Datapath:
+                   int_bits: dict | None = None,
+                   supervisor: SupervisorSpec = SupervisorSpec()) -> Datapath:
     """The datapath for given fraction bits and (once proved) integer bits.
 
     Parameters
@@ -71,6 +93,11 @@ def build_datapath(real: Realisation, wl: WordLengths, adc_bits: int, dac_bits: 
         ``{node: integer bits}`` from the range analysis; nodes missing here get
         :data:`PROVISIONAL_INT_BITS`. The integrator, the DAC code and the
         ADC code take their converters' widths regardless.
+    supervisor : SupervisorSpec
+        With ``enable``, a :class:`~fbagen.fixed.datapath.Gate` (the first
+        operation) turns the ADC code into the measurement ``y_meas`` every
+        other operation reads: the code itself, or the predicted ``X_hat``
+        when the code is at a rail.
     """
     if real.n != 1:
         raise ValueError("the fixed-point datapath supports one axis per core")
@@ -92,11 +119,22 @@ def build_datapath(real: Realisation, wl: WordLengths, adc_bits: int, dac_bits: 
         add(b, NodeKind.STATE, fr["u"], role=NodeRole.BUFFER)
     add(u, NodeKind.STATE, fr["u"], dac_bits, NodeRole.INTEGRATOR)
     ops = []
+    rename = {}
+    if supervisor.enable:
+        yn = nodes[y]
+        nodes[MEASUREMENT] = Node(MEASUREMENT, yn.fmt, NodeKind.COMB, yn.unit, yn.unit_name,
+                                  NodeRole.MEASUREMENT)
+        ops.append(Gate(MEASUREMENT, y, real.deltas[0], supervisor.rail_margin_codes,
+                        wl.rounding))
+        rename = {y: MEASUREMENT}
     add("du", NodeKind.COMB, fr["u"], role=NodeRole.INCREMENT)
-    ops.append(_dot(real, "du", None, nodes, wl))
+    ops.append(_dot(real, "du", None, nodes, wl, rename=rename))
     add("u_next", NodeKind.COMB, fr["u"], dac_bits, NodeRole.INTEGRATOR_NEXT)
     add("du_eff", NodeKind.COMB, fr["u"], dac_bits + 1, NodeRole.APPLIED_INCREMENT)
-    ops.append(Integrate("u_next", u, "du", "du_eff"))
+    if supervisor.enable:
+        ops.append(Integrate("u_next", u, "du", "du_eff", "lock", "u_hold"))
+    else:
+        ops.append(Integrate("u_next", u, "du", "du_eff"))
     add("dac", NodeKind.COMB, 0, dac_bits, NodeRole.DAC)
     ops.append(Requant("dac", "u_next", wl.rounding, Overflow.SATURATE))
     for ref, held in real.references:     # U(k - d), and the DAC code it was at k - d
@@ -105,34 +143,80 @@ def build_datapath(real: Realisation, wl: WordLengths, adc_bits: int, dac_bits: 
         add(held, NodeKind.COMB, 0, dac_bits)
         ops.append(Requant(held, ref, wl.rounding, Overflow.SATURATE))
     add("accel", NodeKind.COMB, fr["u"], role=NodeRole.ACCEL)
-    ops.append(_dot(real, "accel", None, nodes, wl))
+    ops.append(_dot(real, "accel", None, nodes, wl, rename=rename))
     for a in real.deltas:
         add(f"{a}_next", NodeKind.COMB, fr[group_of(a)], nodes[a].fmt.int_bits,
             NodeRole.ESTIMATE_NEXT)
         if wl.delta_form:
-            ops.append(_dot(real, f"{a}_next", a, nodes, wl, row=a))
+            ops.append(_dot(real, f"{a}_next", a, nodes, wl, row=a, rename=rename))
         else:   # direct form: the coefficient on the state itself is 1 + (A - I)_aa
             row = dict(real.rows[a])
             row[a] = row.get(a, 0.0) + 1.0
-            ops.append(_dot(real, f"{a}_next", None, nodes, wl, terms=row))
-    updates = [(a, f"{a}_next") for a in real.deltas]
+            ops.append(_dot(real, f"{a}_next", None, nodes, wl, terms=row, rename=rename))
+    upd = {a: f"{a}_next" for a in real.deltas}
+    if supervisor.enable:
+        _supervisor_ops(real, wl, adc_bits, supervisor, nodes, ops, upd, add, y, u)
+    updates = [(a, upd[a]) for a in real.deltas]
     buf = list(real.buffer)                      # oldest first
     updates += [(buf[j], buf[j + 1]) for j in range(len(buf) - 1)]
     updates += [(buf[-1], "du_eff"), (u, "u_next")]
+    if supervisor.enable:
+        updates += [("lock", "lock_next"), ("lock_count", "lock_count_next"),
+                    ("lock_losses", "lock_losses_next"), ("u_hold", "u_hold_next")]
     return Datapath(tuple(nodes.values()), tuple(ops), tuple(updates), (y,),
                     (("dac", "dac"), ("accel", "accel")))
 
 
+def _supervisor_ops(real, wl, adc_bits, spec, nodes, ops, upd, add, y, u) -> None:
+    """The lock supervisor: its state registers, :class:`Supervise` and the observer's re-init."""
+    lim = supervisor_limits(real, adc_bits, spec)
+    un = nodes[u]
+
+    def reg(name, kind, fmt, role=None, unit=(1.0, "")):
+        nodes[name] = Node(name, fmt, kind, unit[0], unit[1], role)
+
+    count_fmt = QFormat(max(lim["detect"], lim["hold_min"]).bit_length(), 0, signed=False)
+    for suffix, kind in (("", NodeKind.STATE), ("_next", NodeKind.COMB)):
+        reg(f"lock{suffix}", kind, QFormat(1, 0, signed=False),
+            NodeRole.LOCK_STATE if not suffix else None)
+        reg(f"lock_count{suffix}", kind, count_fmt)
+        reg(f"lock_losses{suffix}", kind, QFormat(LOSS_BITS, 0, signed=False),
+            NodeRole.LOSSES if not suffix else None)
+        reg(f"u_hold{suffix}", kind, un.fmt, unit=(un.unit, un.unit_name))
+    reg("lock_hold", NodeKind.COMB, QFormat(1, 0, signed=False))
+    # The re-initial estimates: X from the measurement, X' zero, mu1 = X / G0.
+    x, _, mu = real.deltas
+    add(f"{x}_init", NodeKind.COMB, nodes[x].fmt.frac_bits, nodes[x].fmt.int_bits,
+        NodeRole.ESTIMATE_INIT)
+    ops.append(Requant(f"{x}_init", MEASUREMENT, wl.rounding, Overflow.SATURATE))
+    if f"{mu}_init" in real.rows:          # else the model has no static gain: mu1 from 0
+        add(f"{mu}_init", NodeKind.COMB, nodes[mu].fmt.frac_bits, nodes[mu].fmt.int_bits,
+            NodeRole.ESTIMATE_INIT)
+        ops.append(_dot(real, f"{mu}_init", None, nodes, wl, rename={y: MEASUREMENT}))
+    ops.append(Supervise(y, "u_next", u, "lock", "lock_count", "lock_losses", "u_hold",
+                         "lock_next", "lock_count_next", "lock_losses_next", "u_hold_next",
+                         "lock_hold", spec.rail_margin_codes, lim["detect"], lim["hold_min"],
+                         lim["engage"], lim["ema_shift"]))
+    for a in real.deltas:
+        init = f"{a}_init" if f"{a}_init" in nodes else 0
+        add(f"{a}_upd", NodeKind.COMB, nodes[a].fmt.frac_bits, nodes[a].fmt.int_bits)
+        ops.append(Select(f"{a}_upd", "lock_hold", init, f"{a}_next"))
+        upd[a] = f"{a}_upd"
+
+
 def _unit_key(name: str) -> str:
-    return name[:-5] if name.endswith("_next") else "u" if name == "u_next" else name
+    for suffix in ("_next", "_upd", "_init"):
+        if name.endswith(suffix):
+            return name[:-len(suffix)]
+    return name
 
 
-def _dot(real, dst, base, nodes, wl, row=None, terms=None) -> Dot:
+def _dot(real, dst, base, nodes, wl, row=None, terms=None, rename=None) -> Dot:
     terms = real.rows[row or dst] if terms is None else terms
     srcs, coefs, cfs, floats = [], [], [], []
     for src, c in terms.items():
         code, cf = quantize_coef(c, wl.coef_bits)
-        srcs.append(src)
+        srcs.append((rename or {}).get(src, src))
         coefs.append(code)
         cfs.append(cf)
         floats.append(c)

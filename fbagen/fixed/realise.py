@@ -55,6 +55,8 @@ class Realisation:
     references : tuple of (str, str)
         ``(U(k - d) node, its DAC-code node)`` for each delay ``d`` of ``U_ref``;
         the accel row reads the DAC-code nodes.
+    plant_tau_samples : float
+        The slowest time constant of the design model's plant (``1/(zeta omega_n)``), in samples.
     """
 
     rows: dict
@@ -66,6 +68,7 @@ class Realisation:
     n: int
     ell: int
     references: tuple[tuple[str, str], ...] = ()
+    plant_tau_samples: float = 0.0
 
 
 def state_names(n: int, ell: int) -> tuple[list[str], list[str], list[str], list[str]]:
@@ -168,8 +171,19 @@ def realise(design: ControllerDesign, adc_lsb: float, dac_lsb: float) -> Realisa
             put(accel[i], alpha[j], mu_alpha[i, j])
         for j in range(n):
             put(accel[i], inputs[j], mu_y[i, j])
+    # The observer's re-initial value of mu1 from a settled measurement (the coil held):
+    # X = G0 mu1, with G0 the model's static gain from mu1 to X.
+    app, apm = a_hat[:2 * n, :2 * n], a_hat[:2 * n, 2 * n:]
+    g0 = np.linalg.solve(np.eye(2 * n) - app, apm)[:n]
+    for i in range(n):
+        init = f"{alpha[2 * n + i]}_init"
+        units[init] = units[alpha[2 * n + i]]
+        if g0[i, i] != 0:
+            put(init, inputs[i], 1.0 / g0[i, i])
+    rho = float(np.max(np.abs(np.linalg.eigvals(app))))
+    tau = -1.0 / np.log(rho) if 0 < rho < 1 else 0.0
     return Realisation(_prune(rows), units, tuple(alpha), tuple(buf), tuple(integ),
-                       tuple(inputs), n, ell, tuple(refs))
+                       tuple(inputs), n, ell, tuple(refs), tau)
 
 
 def _prune(rows: dict, rel: float = 1e-12) -> dict:

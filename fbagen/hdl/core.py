@@ -18,18 +18,18 @@ model. ``adc_valid`` while the core is busy is ignored.
 
 from __future__ import annotations
 
-from amaranth.hdl import Cat, Module, Mux, Signal, unsigned
+from amaranth.hdl import Cat, Const, Module, Mux, Signal, unsigned
 from amaranth.lib import wiring
 from amaranth.lib.wiring import In, Out
 
 from ..config import Architecture
 from ..fixed.bittrue import COUNTER_BITS
-from ..fixed.datapath import Datapath, Dot, Integrate, Requant
+from ..fixed.datapath import Datapath, Dot, Gate, Integrate, Requant, Select, Supervise
 from ..fixed.qformat import Overflow
 from . import arith
 from .arith import Bounded
 from .parallel import build_parallel_dots
-from .schedule import Schedule, node_ranges, schedule
+from .schedule import Schedule, is_input_gate, node_ranges, schedule
 from .serial import build_serial_dots
 
 __all__ = ["ControllerCore"]
@@ -186,9 +186,10 @@ class ControllerCore(wiring.Component):
                 env[node] = Bounded(sig, *self._ranges[node])
                 bound[node] = sig
         hits = [Signal(name=f"hit_{k}") for k in range(len(dp.ops))]
-        ctx = _Context(m, dp, sch, env, hits, busy, t)
-
         accept = self.adc_valid & ~busy
+        ctx = _Context(m, dp, sch, env, hits, busy, t)
+        ctx.accept, ctx.adc_data = accept, self.adc_data
+
         y = env[dp.inputs[0]]
         with m.If(accept):
             m.d.sync += [y.value.eq(self.adc_data), busy.eq(1), t.eq(1)]
@@ -207,16 +208,23 @@ class ControllerCore(wiring.Component):
                 _integrate(ctx, k, op)
             elif isinstance(op, Requant):
                 _requant(ctx, k, op)
+            elif isinstance(op, Gate):
+                _gate(ctx, k, op)
+            elif isinstance(op, Select):
+                _select(ctx, k, op)
+            elif isinstance(op, Supervise):
+                _supervise(ctx, k, op)
 
         # Commit: every state takes its update; flags and counter, as BitTrue._flag.
-        flags = Signal(len(hits), name="flags")
+        flag_hits = [hits[k] for k in dp.flag_ops()]
+        flags = Signal(len(flag_hits), name="flags")
         count = Signal(COUNTER_BITS, name="count")
         top = (1 << COUNTER_BITS) - 1
-        n_hit = arith.tree_sum([h.as_unsigned() for h in hits])
+        n_hit = arith.tree_sum([h.as_unsigned() for h in flag_hits])
         total = count + n_hit
         with m.If(busy & (t == sch.commit_cycle)):
             m.d.sync += [env[s].value.eq(env[src].value) for s, src in dp.updates]
-            m.d.sync += flags.eq(flags | Cat(*hits))
+            m.d.sync += flags.eq(flags | Cat(*flag_hits))
             m.d.sync += count.eq(Mux(total > top, top, total))
         m.d.sync += [self.dac_valid.eq(busy & (t == sch.dac_cycle - 1)),
                      self.accel_valid.eq(busy & (t == sch.accel_cycle - 1))]
@@ -237,12 +245,15 @@ class _Context:
         return self.busy & (self.t == cycle)
 
     def write(self, k: int, dst: str, value: Bounded, hit, cycle: int) -> None:
-        """Load ``dst`` and operation ``k``'s hit flag at the end of ``cycle``."""
+        """Load ``dst`` and operation ``k``'s hit flag at the end of ``cycle``.
+
+        Cycle 0 is the cycle a sample is accepted (``adc_valid`` while idle).
+        """
         reg = self.env[dst]
         if not (reg.lo <= value.lo and value.hi <= reg.hi):
             raise AssertionError(f"internal: {dst} interval [{value.lo}, {value.hi}] exceeds its "
                                  f"register [{reg.lo}, {reg.hi}]")
-        with self.m.If(self.at(cycle)):
+        with self.m.If(self.accept if cycle == 0 else self.at(cycle)):
             self.m.d.sync += reg.value.eq(value.value)
             if hit is not None:
                 self.m.d.sync += self.hits[k].eq(hit)
@@ -263,8 +274,82 @@ def _integrate(ctx: _Context, k: int, op: Integrate) -> None:
     state = ctx.env[op.state]
     s = arith.add(state, ctx.env[op.src])
     dst, hit = arith.overflow(s, ctx.dp.fmt(op.dst), Overflow.SATURATE)
+    if op.hold is not None:                 # the supervisor holds the coil: no saturation
+        held, hv = ctx.env[op.hold].value != 0, ctx.env[op.hold_value]
+        dst = Bounded(Mux(held, hv.value, dst.value), min(dst.lo, hv.lo), max(dst.hi, hv.hi))
+        hit = ~held & hit
     ctx.write(k, op.dst, dst, hit, tm.start)
     ctx.write(k, op.delta, arith.sub(dst, state), None, tm.start)
+
+
+def _gate(ctx: _Context, k: int, op: Gate) -> None:
+    """The measurement gate (:class:`~fbagen.fixed.datapath.Gate`).
+
+    On the input it reads the ``adc_data`` port in the accept cycle, so the
+    measurement is registered with the ADC code (no latency).
+    """
+    tm = ctx.sch.ops[k]
+    fmt, dst = ctx.dp.fmt(op.src), ctx.dp.fmt(op.dst)
+    if is_input_gate(op, ctx.dp):
+        src = arith.from_format(ctx.adc_data, fmt)
+    else:
+        src = ctx.env[op.src]
+    alt = arith.shift_round(ctx.env[op.alt], ctx.dp.fmt(op.alt).frac_bits - dst.frac_bits,
+                            op.rounding)
+    alt, _ = arith.overflow(alt, dst, Overflow.SATURATE)
+    lo, hi = fmt.min_code + op.margin, fmt.max_code - op.margin
+    v = src.value
+    railed = (v <= Const(lo, arith.shape_for(lo, lo))) | (v >= Const(hi, arith.shape_for(hi, hi)))
+    out = Bounded(Mux(railed, alt.value, v), min(src.lo, alt.lo), max(src.hi, alt.hi))
+    ctx.write(k, op.dst, out, railed, tm.start)
+
+
+def _operand(ctx: _Context, v) -> Bounded:
+    return ctx.env[v] if isinstance(v, str) else arith.const(v)
+
+
+def _select(ctx: _Context, k: int, op: Select) -> None:
+    tm = ctx.sch.ops[k]
+    a, b = _operand(ctx, op.a), _operand(ctx, op.b)
+    out = Bounded(Mux(ctx.env[op.cond].value != 0, a.value, b.value), min(a.lo, b.lo),
+                  max(a.hi, b.hi))
+    ctx.write(k, op.dst, out, None, tm.start)
+
+
+def _c(v: int) -> Const:
+    return Const(v, arith.shape_for(v, v))
+
+
+def _supervise(ctx: _Context, k: int, op: Supervise) -> None:
+    """The lock supervisor's step (:class:`~fbagen.fixed.datapath.Supervise`), one cycle."""
+    tm = ctx.sch.ops[k]
+    env, dp = ctx.env, ctx.dp
+    af, df = dp.fmt(op.adc), dp.fmt(op.dac_src)
+    adc, dac = env[op.adc].value, env[op.dac_src].value
+    state, count = env[op.state].value, env[op.count].value
+    losses, uh, u = env[op.losses].value, env[op.u_hold].value, env[op.u].value
+    railed = (adc <= _c(af.min_code + op.margin)) | (adc >= _c(af.max_code - op.margin))
+    saturated = (dac <= _c(df.min_code)) | (dac >= _c(df.max_code))
+    locked = state == 0
+    cnt_l = Mux(saturated, Mux(count >= _c(op.detect), _c(op.detect), count + 1), _c(0))
+    lost = saturated & (cnt_l == _c(op.detect))
+    cnt_a = Mux(count >= _c(op.hold_min), _c(op.hold_min), count + 1)
+    mag = Mux(adc < 0, -adc, adc)
+    engage = (cnt_a == _c(op.hold_min)) & ~railed & (mag <= _c(op.engage_codes))
+    top = dp.fmt(op.losses).max_code
+    nxt_state = Mux(locked, lost, ~engage)
+    values = {
+        op.state_next: nxt_state,
+        op.count_next: Mux(locked, Mux(lost, _c(0), cnt_l), Mux(engage, _c(0), cnt_a)),
+        op.losses_next: Mux(locked & lost, Mux(losses >= _c(top), _c(top), losses + 1), losses),
+        op.u_hold_next: Mux(locked & ~saturated,
+                            uh + ((u - uh) >> op.ema_shift), uh),
+        op.hold: nxt_state,
+    }
+    for name, v in values.items():
+        fmt = dp.fmt(name)
+        ctx.write(k, name, Bounded(v, fmt.min_code, fmt.max_code),
+                  locked & lost if name == op.state_next else None, tm.start)
 
 
 def _requant(ctx: _Context, k: int, op: Requant) -> None:

@@ -11,9 +11,11 @@ from hypothesis import strategies as st
 
 from fbagen.fixed.batch import BatchBitTrue, BatchRefused, run_batch, run_batch_loop
 from fbagen.fixed.bittrue import BitTrue
-from fbagen.fixed.datapath import Datapath, Dot, Integrate, Node, NodeKind, Requant
+from fbagen.fixed.datapath import (Datapath, Dot, Gate, Integrate, LockState, Node, NodeKind,
+                                   NodeRole, Requant, Select, Supervise)
 from fbagen.fixed.loop import run_fixed_loop
 from fbagen.fixed.qformat import Overflow, QFormat, Rounding
+from fbagen.fixed.ranges import format_magnitude
 from fbagen.model.plant import Plant
 from fbagen.model.truth import plant_step, plant_step_terms, truth_plant
 
@@ -25,6 +27,11 @@ def _assert_rows_match(batch_run, b, run):
         np.testing.assert_array_equal(getattr(batch_run, word)[b], getattr(run, word),
                                       err_msg=f"run {b}: {word}")
     assert batch_run.events_of(b) == run.events
+
+
+def _assert_states_match(batch_run, b, run):
+    np.testing.assert_array_equal(batch_run.states[b], np.array(run.states, dtype=np.int64),
+                                  err_msg=f"run {b}: states")
 
 
 def _perturbed(plant: Plant, wn: float, zeta: float, gain: float) -> Plant:
@@ -59,6 +66,73 @@ def test_closed_loop_matches_the_interpreter_run_by_run(hw):
     for code in br.adc[2]:
         bt.step(int(code))
     np.testing.assert_array_equal(br.final_states[2], bt.state_tuple())
+
+
+K0 = 800          # the fault's first sample
+
+
+def _fault_cases(cfg, n):
+    """A 1 g, 200 Hz sine (phase 45 degrees at K0) with ADC noise, four runs: no fault, a
+    5-sample rail glitch, the ADC stuck at 0 for 500 samples, a 25 g shock of 200 samples."""
+    t = np.arange(n + 1) * cfg.t0
+    f = np.tile(np.sin(2 * np.pi * 200.0 * (t - K0 * cfg.t0) + np.pi / 4), (4, 1))
+    f[3, K0:K0 + 201] += 25.0
+    f0, f1 = f[:, :-1].copy(), f[:, 1:].copy()
+    f1[3, K0 + 199] -= 25.0                  # the shock ends with its last period
+    mask, code = np.zeros((4, n), bool), np.zeros((4, n), np.int64)
+    mask[1, K0:K0 + 5], code[1] = True, (1 << (cfg.adc.bits - 1)) - 1
+    mask[2, K0:K0 + 500] = True
+    noise = np.random.default_rng(3).normal(0.0, cfg.adc.noise_rms_lsb * cfg.adc.lsb, (4, n))
+    return f0, f1, noise, (mask, code)
+
+
+def test_supervised_faults_match_the_interpreter(hw):
+    """The supervised design (Gate, Supervise, Select, the held Integrate) through a rail
+    glitch, a stuck ADC and a shock during a sine: every word, the status, the events and
+    every state register (the lock state, its counter, the losses, the held U) before every
+    sample, run by run as run_fixed_loop; progress is reported as the interpreter does."""
+    cfg, _, fd, _, truth = hw
+    dp, n = fd.datapath, 2500
+    assert {type(op) for op in dp.ops} >= {Gate, Supervise, Select}
+    f0, f1, noise, (mask, code) = _fault_cases(cfg, n)
+    calls = []
+    br = run_batch_loop(dp, truth, fd.adc_lsb, fd.adc_bits, fd.dac_lsb, f0, f1, noise,
+                        adc_override=(mask, code), record_states=True,
+                        progress=lambda done, total: calls.append((done, total)))
+    assert calls == []                       # fewer than 10 000 samples
+    lock = br.state_names.index(dp.the(NodeRole.LOCK_STATE))
+    for b in range(4):
+        run = run_fixed_loop(dp, truth, fd.adc_lsb, fd.adc_bits, fd.dac_lsb, f0[b][:, None],
+                             f1[b][:, None], noise[b][:, None], record_states=True,
+                             adc_override=(mask[b], code[b]))
+        _assert_rows_match(br, b, run)
+        _assert_states_match(br, b, run)
+        assert list(br.state_names) == run.state_names
+    ev = {b: br.events_of(b) for b in range(4)}
+    assert ev[0]["lock_next"] == ev[1]["lock_next"] == 0 and ev[1]["y_meas"] == 5
+    acquire = br.states[:, :, lock] == LockState.ACQUIRE
+    assert not acquire[:2].any() and acquire[2:].any(axis=1).all()    # lost and held
+    assert ev[2]["lock_next"] >= 1 and ev[3]["lock_next"] >= 1
+    assert (br.states[2:, -1, lock] == LockState.LOCKED).all()        # and locked again
+
+
+def test_progress_every_10000_samples(hw):
+    """As run_fixed_loop: ``progress(done, total)`` after every 10 000th sample (a one-op
+    controller, so that 20 001 samples take a moment)."""
+    cfg, _, fd, _, truth = hw
+    nodes = (Node("y", QFormat(fd.adc_bits, 0), NodeKind.INPUT, 1.0, "code"),
+             Node("dac", QFormat(fd.dac_bits, 0), NodeKind.COMB, 1.0, "code"))
+    dp = Datapath(nodes, (Requant("dac", "y", Rounding.FLOOR, Overflow.SATURATE),), (),
+                  ("y",), (("dac", "dac"), ("accel", "dac")))
+    calls = []
+    f = np.zeros((2, 20_001))
+    run_batch_loop(dp, truth, fd.adc_lsb, fd.adc_bits, fd.dac_lsb, f, f,
+                   progress=lambda done, total: calls.append((done, total)))
+    ref = []
+    run_fixed_loop(dp, truth, fd.adc_lsb, fd.adc_bits, fd.dac_lsb, f[0][:, None],
+                   f[0][:, None], record_states=False,
+                   progress=lambda done, total: ref.append((done, total)))
+    assert calls == ref == [(10_000, 20_001), (20_000, 20_001)]
 
 
 @settings(max_examples=4, deadline=None,
@@ -127,7 +201,9 @@ def _assert_every_node_matches(dp: Datapath, adc: np.ndarray, count: int = 0) ->
 
 @st.composite
 def datapaths(draw):
-    """Random datapaths: Dots (with and without a base), Requants both ways, an Integrate;
+    """Random datapaths: Dots (with and without a base), Requants both ways, Integrates
+    (with and without a hold), Gates, Selects (nodes and codes), a re-initial estimate
+    (no flag) and a lock supervisor (:class:`Supervise`) over its own state registers;
     every rounding and overflow mode; formats and coefficients up to the int64 limit."""
     def fmt(frac=None):
         width = draw(st.integers(2, 40))
@@ -139,12 +215,42 @@ def datapaths(draw):
     nodes += [Node(f"s{i}", fmt(), NodeKind.STATE, 1.0, "u") for i in range(n_states)]
     readable = [n.name for n in nodes]
     ops = []
-    for i in range(draw(st.integers(1, 5))):
+    sup_updates = ()
+    in_format = ["y"]               # nodes always within their formats
+    for i in range(draw(st.integers(1, 7))):
         dst = f"c{i}"
-        kind = draw(st.sampled_from(["dot", "dot", "requant", "integrate"]))
+        kind = draw(st.sampled_from(["dot", "dot", "requant", "integrate", "hold", "gate",
+                                     "select", "init", "supervise"]))
         rnd = draw(st.sampled_from(list(Rounding)))
         mode = draw(st.sampled_from(list(Overflow)))
-        if kind == "integrate":
+        if kind == "supervise" and sup_updates:
+            kind = "dot"
+        if kind == "supervise":
+            sup_updates = _supervisor(draw, dst, nodes, readable, ops)
+            continue
+        if kind == "gate":          # the destination has the source's format
+            src = draw(st.sampled_from(readable))
+            nodes.append(Node(dst, nodes[readable.index(src)].fmt, NodeKind.COMB, 1.0, "u"))
+            ops.append(Gate(dst, src, draw(st.sampled_from(readable)), draw(st.integers(0, 3)),
+                            rnd))
+            readable.append(dst)
+            continue
+        if kind == "select":
+            def operand():
+                return draw(st.sampled_from(readable) | st.integers(-(1 << 40), 1 << 40))
+            nodes.append(Node(dst, fmt(), NodeKind.COMB, 1.0, "u"))
+            ops.append(Select(dst, draw(st.sampled_from(readable)), operand(), operand()))
+            readable.append(dst)
+            continue
+        if kind == "init":          # a format that holds any code of its source: never hits
+            src = nodes[readable.index(draw(st.sampled_from(in_format)))]
+            frac = src.fmt.frac_bits + draw(st.integers(-3, 3))
+            nodes.append(Node(dst, QFormat(src.fmt.int_bits + 1, frac), NodeKind.COMB, 1.0,
+                              "u", NodeRole.ESTIMATE_INIT))
+            ops.append(Requant(dst, src.name, rnd, Overflow.SATURATE))
+            readable.append(dst)
+            continue
+        if kind in ("integrate", "hold"):
             st_name = draw(st.sampled_from(readable[1:1 + n_states]))
             f_dst = fmt(nodes[readable.index(st_name)].fmt.frac_bits)
             src = f"c{i}_in"
@@ -153,7 +259,9 @@ def datapaths(draw):
             nodes += [Node(dst, f_dst, NodeKind.COMB, 1.0, "u"),
                       Node(f"{dst}_d", QFormat(f_dst.int_bits + 2, f_dst.frac_bits),
                            NodeKind.COMB, 1.0, "u")]
-            ops.append(Integrate(dst, st_name, src, f"{dst}_d"))
+            hold = (draw(st.sampled_from(readable)), draw(st.sampled_from(readable))) \
+                if kind == "hold" else (None, None)
+            ops.append(Integrate(dst, st_name, src, f"{dst}_d", *hold))
             readable += [src, dst, f"{dst}_d"]
             continue
         f_dst = fmt()
@@ -172,14 +280,43 @@ def datapaths(draw):
             ops.append(Dot(dst, tuple(srcs), tuple(coefs), tuple(fracs), 21, base, rnd, mode))
         nodes.append(Node(dst, f_dst, NodeKind.COMB, 1.0, "u"))
         readable.append(dst)
+        in_format.append(dst)
     combs = readable[1 + n_states:]
     # Sources among the states too (a shift register, in any order: updates are simultaneous).
     updates = tuple((f"s{i}", draw(st.sampled_from(readable[1:]))) for i in range(n_states))
+    updates += sup_updates
     outputs = (("dac", draw(st.sampled_from(combs))), ("accel", draw(st.sampled_from(combs))))
     return Datapath(tuple(nodes), tuple(ops), updates, ("y",), outputs)
 
 
-@settings(max_examples=60, deadline=None)
+def _supervisor(draw, name, nodes, readable, ops):
+    """A :class:`Supervise` over new state registers (lock, counter, losses, held U);
+    returns their updates. Its thresholds are small, so that 40 samples lose and re-engage."""
+    detect, hold_min = draw(st.integers(0, 5)), draw(st.integers(0, 5))
+    u = draw(st.sampled_from(readable))
+    u_fmt = nodes[readable.index(u)].fmt
+    fmts = {"s": QFormat(1, 0, signed=False),
+            "c": QFormat(max(detect, hold_min, 1).bit_length(), 0, signed=False),
+            "l": QFormat(draw(st.sampled_from([1, 2, 8])), 0, signed=False),
+            "uh": draw(st.sampled_from([u_fmt, QFormat(u_fmt.int_bits - 1, u_fmt.frac_bits)]))}
+    regs = {}
+    for key, f in fmts.items():
+        regs[key], regs[key + "_next"] = f"{name}_{key}", f"{name}_{key}_next"
+        nodes += [Node(regs[key], f, NodeKind.STATE, 1.0, ""),
+                  Node(regs[key + "_next"], f, NodeKind.COMB, 1.0, "")]
+    hold = f"{name}_hold"
+    nodes.append(Node(hold, fmts["s"], NodeKind.COMB, 1.0, ""))
+    adc = draw(st.sampled_from(readable))
+    engage = draw(st.integers(0, format_magnitude(nodes[readable.index(adc)].fmt)))
+    ops.append(Supervise(adc, draw(st.sampled_from(readable)), u, regs["s"], regs["c"],
+                         regs["l"], regs["uh"], regs["s_next"], regs["c_next"], regs["l_next"],
+                         regs["uh_next"], hold, draw(st.integers(0, 3)), detect, hold_min,
+                         engage, draw(st.sampled_from([0, 1, 3, 12, 70]))))
+    readable += [regs[k] for k in fmts] + [regs[k + "_next"] for k in fmts] + [hold]
+    return tuple((regs[k], regs[k + "_next"]) for k in fmts)
+
+
+@settings(max_examples=80, deadline=None)
 @given(dp=datapaths(), seed=st.integers(0, 2 ** 32 - 1))
 def test_random_datapaths_match_the_interpreter(dp, seed):
     """Every node of random datapaths, on random codes with stretches at the input's rails
@@ -195,6 +332,42 @@ def test_random_datapaths_match_the_interpreter(dp, seed):
     adc = rng.integers(y.min_code, y.max_code + 1, (3, 40))
     adc[1, 5:25], adc[2, 10:30] = y.max_code, y.min_code
     _assert_every_node_matches(dp, adc)
+
+
+def _small_supervised(ema_shift: int = 1) -> Datapath:
+    """A gate, the held integrator and a supervisor that loses lock on one sample at a rail
+    of ``y`` (it is the DAC too) and re-engages on the next in range; a 1-bit loss counter."""
+    def node(name, fmt, kind=NodeKind.COMB):
+        return Node(name, fmt, kind, 1.0, "")
+    q8, q6, bit = QFormat(8, 0), QFormat(6, 0), QFormat(1, 0, signed=False)
+    regs = {"s": bit, "c": QFormat(2, 0, signed=False), "l": bit, "uh": q6}
+    nodes = [node("y", q8, NodeKind.INPUT), node("ym", q8), node("u", q6, NodeKind.STATE),
+             node("du", q6), node("un", q6), node("de", QFormat(7, 0)), node("h", bit)]
+    nodes += [node(r, f, NodeKind.STATE) for r, f in regs.items()]
+    nodes += [node(r + "_n", f) for r, f in regs.items()]
+    ops = (Gate("ym", "y", "u", 0, Rounding.CONVERGENT),
+           Requant("du", "ym", Rounding.FLOOR, Overflow.SATURATE),
+           Integrate("un", "u", "du", "de", "s", "uh"),
+           Supervise("y", "y", "un", "s", "c", "l", "uh", "s_n", "c_n", "l_n", "uh_n", "h",
+                     margin=0, detect=1, hold_min=1, engage_codes=10, ema_shift=ema_shift))
+    updates = (("u", "un"),) + tuple((r, r + "_n") for r in regs)
+    return Datapath(tuple(nodes), ops, updates, ("y",), (("dac", "un"), ("accel", "ym")))
+
+
+def test_the_supervisor_at_its_counters_top_matches_the_interpreter():
+    """Ten losses of lock in twenty samples (a rail, then a code near zero): the 1-bit loss
+    counter saturates, the coil holds the average, the gate predicts; every node as BitTrue."""
+    dp = _small_supervised()
+    rng = np.random.default_rng(2)
+    adc = np.stack([np.tile([127, 0], 10), np.tile([-128, 5], 10),
+                    rng.integers(-128, 128, 20)])
+    adc[:2, 12:] = rng.integers(-30, 30, (2, 8))
+    _assert_every_node_matches(dp, adc)
+    _assert_every_node_matches(_small_supervised(70), adc)
+    bt = BitTrue(dp)
+    for code in adc[0]:
+        bt.step(int(code))
+    assert bt.events["s_n"] == 6 and bt.events["ym"] == 6 and bt.env["l"] == 1
 
 
 def _one_dot(coef: int, frac_in: int, src_width: int = 20) -> Datapath:
@@ -229,7 +402,7 @@ def test_refusal_names_the_node_and_its_width(hw):
 
 
 @dataclasses.dataclass(frozen=True)
-class Supervise:
+class Calibrate:
     """An operation type the engine has no kernel for."""
 
     dst: str
@@ -239,10 +412,10 @@ def test_unknown_operation_type_is_refused_by_name(hw):
     _, _, fd, _, _ = hw
     dp = fd.datapath
     with pytest.raises(BatchRefused) as info:
-        BatchBitTrue(dataclasses.replace(dp, ops=dp.ops + (Supervise("dac"),)), 4)
-    assert str(info.value) == ("batch engine: no kernel for operation type 'Supervise' "
+        BatchBitTrue(dataclasses.replace(dp, ops=dp.ops + (Calibrate("dac"),)), 4)
+    assert str(info.value) == ("batch engine: no kernel for operation type 'Calibrate' "
                                "(node 'dac'); run the interpreter (fbagen.fixed.bittrue)")
-    assert (info.value.width, info.value.op_type) == (None, "Supervise")
+    assert (info.value.width, info.value.op_type) == (None, "Calibrate")
 
 
 def test_the_plant_step_is_the_matrix_step(hw):
