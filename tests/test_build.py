@@ -341,6 +341,6 @@ def test_hardware_report_renders_in_chromium(hw_builds, tmp_path):
     (a, _), _ = hw_builds
     html = (a / "report.html").read_text()
     for sid in ("verdict", "design", "bode", "scenarios", "fixed", "architectures", "cosim",
-                "paper", "files"):
+                "paper", "spec", "files"):
         assert f'<section id="{sid}">' in html
-    check_in_chromium(a / "report.html", tmp_path, 4)
+    check_in_chromium(a / "report.html", tmp_path, 5)   # + the spec sheet

@@ -142,7 +142,7 @@ def test_the_board_design_passes_synth_xilinx_for_the_part(board, top_text):
     b = load_board(board)
     wrapper = board_files(b, top_text)[f"{DESIGN_NAME}.v"]
     res = synth_estimate(for_yosys(wrapper) + top_text, DESIGN_NAME)
-    assert res.dsp48e1 == 92 and res.lut > 1000 and res.ff > 1000
+    assert res.dsp48e1 == 93 and res.lut > 1000 and res.ff > 1000
     # The buffers of the board's pins are there: 3 ADC, 6 DAC, UART, 2 LEDs, clock, reset.
     assert res.cells.get("IBUF", 0) + res.cells.get("OBUF", 0) + \
         res.cells.get("OBUFT", 0) + res.cells.get("IOBUF", 0) >= 14
