@@ -164,7 +164,7 @@ def loop_step(loop: Loop, s: np.ndarray, f0: np.ndarray, wx: np.ndarray,
         exactly in full-state mode.
     """
     n, hist = loop.n_axes, loop.history
-    t, lt, ld = loop.truth, loop.truth.delay.samples, loop.design.delay_samples
+    t, ld = loop.truth, loop.design.delay_samples
     x, h, c = s[:2 * n], s[2 * n:2 * n + hist * n], s[2 * n + hist * n:]
     past = lambda d: h[(d - 1) * n:d * n]  # noqa: E731  U(k - d), d >= 1
     y = loop.adc.convert(x[:n] + v)

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .datapath import Datapath, Dot, Gate, Integrate, LockState, Requant, Select, Supervise
+from .datapath import Datapath, Dot, Gate, Integrate, LockState, Select, Supervise
 import numpy as np
 
 from .qformat import Overflow, overflow, shift_round
