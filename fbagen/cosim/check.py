@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..fixed.bittrue import BitTrue
+from ..fixed.bittrue import BitTrue, StatusField, unpack_status
 from ..fixed.datapath import Datapath
 
 __all__ = ["Vectors", "Mismatch", "Comparison", "bittrue_vectors", "compare"]
@@ -27,14 +27,32 @@ class Vectors:
     accel: np.ndarray
     flags: np.ndarray
     count: np.ndarray
+    #: The supervisor's state and loss-of-lock counter (zeros without a supervisor).
+    lock: np.ndarray
+    lock_losses: np.ndarray
 
     def __len__(self) -> int:
         return len(self.adc)
 
     @classmethod
-    def of(cls, adc, dac, accel, flags, count) -> "Vectors":
+    def of(cls, adc, dac, accel, flags, count, lock=None, lock_losses=None) -> "Vectors":
         """Vectors from any integer sequences (for example a :class:`FixedRun`'s arrays)."""
-        return cls(_ints(adc), _ints(dac), _ints(accel), _ints(flags), _ints(count))
+        zeros = [0] * len(adc)
+        return cls(_ints(adc), _ints(dac), _ints(accel), _ints(flags), _ints(count),
+                   _ints(zeros if lock is None else lock),
+                   _ints(zeros if lock_losses is None else lock_losses))
+
+    @classmethod
+    def of_status(cls, layout: tuple[StatusField, ...], adc, dac, accel, status) -> "Vectors":
+        """Vectors from whole status words, split by ``layout`` (:func:`status_layout`)."""
+        f = [unpack_status(layout, w) for w in status]
+        return cls.of(adc, dac, accel, *([d.get(k, 0) for d in f]
+                                         for k in ("flags", "count", "lock", "lock_losses")))
+
+    def status_fields(self) -> dict[str, np.ndarray]:
+        """``{field: per-sample values}`` of the status word."""
+        return {"flags": self.flags, "count": self.count, "lock": self.lock,
+                "lock_losses": self.lock_losses}
 
 
 def _ints(v) -> np.ndarray:
@@ -99,13 +117,14 @@ def bittrue_vectors(dp: Datapath, adc, controls=None) -> Vectors:
     if controls is None:
         out = [bt.step(int(c)) for c in adc]
         return Vectors.of(adc, [o.dac for o in out], [o.accel for o in out],
-                          [o.status.flags for o in out], [o.status.count for o in out])
+                          [o.status.flags for o in out], [o.status.count for o in out],
+                          [o.status.lock for o in out], [o.status.lock_losses for o in out])
     adc = list(adc)
     controls = list(controls)
     if len(controls) != len(adc):
         raise ValueError(f"controls must have one entry per sample ({len(adc)}), not "
                          f"{len(controls)}")
-    dac, accel, flags, count = ([0] * len(adc) for _ in range(4))
+    dac, accel, flags, count, lock, losses = ([0] * len(adc) for _ in range(6))
     last_dac = last_accel = 0
     for k, (code, (valid, reset)) in enumerate(zip(adc, controls)):
         if reset:
@@ -113,8 +132,10 @@ def bittrue_vectors(dp: Datapath, adc, controls=None) -> Vectors:
         if valid:
             o = bt.step(int(code))
             last_dac, last_accel = o.dac, o.accel
-        dac[k], accel[k], flags[k], count[k] = last_dac, last_accel, bt.flags, bt.count
-    return Vectors.of(adc, dac, accel, flags, count)
+        st = bt.status
+        dac[k], accel[k], flags[k], count[k] = last_dac, last_accel, st.flags, st.count
+        lock[k], losses[k] = st.lock, st.lock_losses
+    return Vectors.of(adc, dac, accel, flags, count, lock, losses)
 
 
 def compare(dp: Datapath, expected: Vectors, got: Vectors, *, dac_cycle=None,
@@ -153,7 +174,9 @@ def compare(dp: Datapath, expected: Vectors, got: Vectors, *, dac_cycle=None,
     words = [(f"{dp.output('dac')} (dac_data)", expected.dac, got.dac),
              (f"{dp.output('accel')} (accel)", expected.accel, got.accel),
              ("status flags", expected.flags, got.flags),
-             ("status count", expected.count, got.count)]
+             ("status count", expected.count, got.count),
+             ("status lock", expected.lock, got.lock),
+             ("status lock_losses", expected.lock_losses, got.lock_losses)]
     if dac_cycle is not None:
         words.append(("dac_valid cycle", _per_sample(latency, n, "latency"),
                       np.asarray(dac_cycle)))

@@ -45,7 +45,7 @@ from ..hdl import checks as _checks
 from ..hdl import parts as _parts
 from ..resources import render
 from . import bfm as _bfm
-from .backends.icarus_core import bittrue_loop
+from .backends.icarus_core import bittrue_loop, status_words
 from .env import ClosedLoop
 from .front import scenario_inputs
 
@@ -105,10 +105,8 @@ def _loop(cfg: DesignConfig, budget, samples: int) -> ClosedLoop:
 
 def _expected_rows(core, vec, n: int, dac_cycle: int, accel_cycle: int) -> dict[str, list[int]]:
     """The first ``n`` samples of ``vec`` as the columns of an expected-vector file."""
-    nf = len(core.flag_names)
     return {"adc": [int(x) for x in vec.adc[:n]], "dac": [int(x) for x in vec.dac[:n]],
-            "accel": [int(x) for x in vec.accel[:n]],
-            "status": [int(f) | (int(c) << nf) for f, c in zip(vec.flags[:n], vec.count[:n])],
+            "accel": [int(x) for x in vec.accel[:n]], "status": status_words(core, vec)[:n],
             "dac_cycle": [dac_cycle] * n, "accel_cycle": [accel_cycle] * n}
 
 

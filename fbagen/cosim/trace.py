@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..fixed.bittrue import status_layout
 from .check import Vectors
 
 __all__ = ["CoreTrace"]
@@ -24,11 +25,9 @@ class CoreTrace:
 
     @classmethod
     def from_status(cls, core, cols: dict, wall_s: float) -> "CoreTrace":
-        """Split the raw status words into flags and counter."""
-        nf = len(core.flag_names)
-        st = [int(w) for w in cols["status"]]
-        vec = Vectors.of(cols["adc"], cols["dac"], cols["accel"],
-                         [w & ((1 << nf) - 1) for w in st], [w >> nf for w in st])
+        """Split the raw status words into their fields (:func:`status_layout`)."""
+        vec = Vectors.of_status(status_layout(core.datapath), cols["adc"], cols["dac"],
+                                cols["accel"], cols["status"])
         return cls(vec, cols["dac_cycle"], cols["accel_cycle"], wall_s)
 
     @property

@@ -26,7 +26,7 @@ from ..hdl.top import TOP_MODULE, Top
 from .board import DESIGN_NAME, board_files
 from .lint import LintResult, lint_summary, lint_verilog
 from .synth import Resources, capacity, for_yosys, overflows, skipped_estimate, synth_estimate
-from .verilog import Generated, core_description, core_verilog
+from .verilog import Generated, core_description, core_verilog, status_fields
 
 __all__ = ["top_verilog", "top_description", "generate_board"]
 
@@ -73,7 +73,8 @@ def top_description(cfg: DesignConfig, top: Top, budget: DelayBudget,
                       "decimation": tlm.decimation,
                       "tvalid_cycles_after_cnv": top.telemetry_latency,
                       "frame": "0xA5, sequence byte, accel (little-endian), status "
-                               "(little-endian), 8N1"},
+                               "(little-endian), 8N1",
+                      "status_fields": status_fields(top.core)},
         "lint": lint_summary(lint),
         "resources": None if resources is None else resources.as_dict(),
     }

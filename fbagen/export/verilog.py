@@ -18,7 +18,7 @@ from amaranth.hdl import Shape, unsigned
 
 from ..config import Architecture, DesignConfig
 from ..errors import FbagenError
-from ..fixed.bittrue import COUNTER_BITS
+from ..fixed.bittrue import COUNTER_BITS, status_layout
 from ..fixed.datapath import Datapath, Dot
 from ..hdl.core import ControllerCore
 from ..hdl.hardware import Hardware
@@ -27,7 +27,7 @@ from ..hdl.schedule import dot_terms
 from .lint import LintResult, lint_summary, lint_verilog
 from .synth import Resources, skipped_estimate, synth_estimate
 
-__all__ = ["core_verilog", "core_description", "Generated", "generate_core",
+__all__ = ["core_verilog", "core_description", "status_fields", "Generated", "generate_core",
            "multiplier_count"]
 
 
@@ -60,6 +60,25 @@ def _word(core: ControllerCore, node: str, converter_lsb: float, unit: str) -> d
             "meaning": f"value [{unit}] = code * lsb"}
 
 
+_LOCK_ROLE = ", the lock state and the loss-of-lock counter"
+
+
+def status_fields(core: ControllerCore) -> list[dict]:
+    """The fields of the core's ``status`` word, bit 0 first (:func:`status_layout`)."""
+    fields = [{"bits": [k, k], "name": f"flag {name}",
+               "meaning": f"sticky: operation {k} ({name}) went out of its range"}
+              for k, name in enumerate(core.flag_names)]
+    meaning = {"count": "saturation events (one per operation per sample), saturating "
+                        f"at {(1 << COUNTER_BITS) - 1}",
+               "lock": "the lock supervisor's state after the sample: 0 locked, 1 acquiring",
+               "lock_losses": "losses of lock since reset, saturating at"}
+    for f in status_layout(core.datapath)[1:]:
+        top = f" {(1 << f.width) - 1}" if f.name == "lock_losses" else ""
+        fields.append({"bits": [f.lo, f.lo + f.width - 1], "name": f.name,
+                       "meaning": meaning[f.name] + top})
+    return fields
+
+
 def core_description(cfg: DesignConfig, core: ControllerCore, budget: DelayBudget,
                      module: str, resources: Resources | None = None,
                      lint: LintResult | None = None) -> dict:
@@ -67,13 +86,7 @@ def core_description(cfg: DesignConfig, core: ControllerCore, budget: DelayBudge
     sig = core.signature.members
     pn = core.port_nodes
     disp, inp = cfg.plant.displacement_unit, cfg.plant.input_unit
-    nf = len(core.flag_names)
-    fields = [{"bits": [k, k], "name": f"flag {name}",
-               "meaning": f"sticky: operation {k} ({name}) went out of its range"}
-              for k, name in enumerate(core.flag_names)]
-    fields.append({"bits": [nf, nf + COUNTER_BITS - 1], "name": "count",
-                   "meaning": "saturation events (one per operation per sample), saturating "
-                              f"at {(1 << COUNTER_BITS) - 1}"})
+    fields = status_fields(core)
     ports = [
         _port("clk", "in", unsigned(1), role="clock (rising edge)"),
         _port("rst", "in", unsigned(1), role="synchronous reset, active high: "
@@ -92,7 +105,8 @@ def core_description(cfg: DesignConfig, core: ControllerCore, budget: DelayBudge
               **_word(core, pn["accel"], cfg.dac.lsb, inp)),
         _port("accel_valid", "out", sig["accel_valid"].shape,
               role=f"one-cycle strobe, {core.accel_latency} cycles after adc_valid"),
-        _port("status", "out", sig["status"].shape, role="saturation flags and counter, "
+        _port("status", "out", sig["status"].shape, role="saturation flags and counter"
+              f"{_LOCK_ROLE if fields[-1]['name'] == 'lock_losses' else ''}, "
               f"updated {core.schedule.commit_cycle + 1} cycles after adc_valid",
               fields=fields),
     ]

@@ -39,7 +39,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from ..model.truth import TruthPlant, drive_terms, plant_step_terms
-from .bittrue import COUNTER_BITS
+from .bittrue import COUNTER_BITS, lock_nodes
 from .datapath import Datapath, Dot, Gate, Integrate, Requant, Select, Supervise
 from .qformat import Overflow, overflow, shift_round
 from .ranges import format_magnitude
@@ -409,6 +409,8 @@ class BatchBitTrue:
         self._update_src = [cx.slot(src) for _, src in dp.updates]
         self._dac = cx.slot(dp.output("dac"))
         self._accel = cx.slot(dp.output("accel"))
+        lock = lock_nodes(dp)
+        self._lock = None if lock is None else (cx.slot(lock[0]), cx.slot(lock[1]))
         self._n_nodes = len(dp.nodes)
         # Op k's hits go to row _flag_row[k] (its flag bit); an op without a flag has none.
         row = {k: i for i, k in enumerate(flag_ops)}
@@ -453,6 +455,16 @@ class BatchBitTrue:
         env[self._update_dst] = env[self._update_src]      # simultaneously (a copy first)
         return env[self._dac], env[self._accel]
 
+    @property
+    def lock(self) -> np.ndarray:
+        """The status word's lock state (the supervisor's register, 0 without one), ``(batch,)``."""
+        return self.env[self._lock[0]] if self._lock else np.zeros(self.batch, dtype=np.int64)
+
+    @property
+    def lock_losses(self) -> np.ndarray:
+        """The status word's loss-of-lock counter (0 without a supervisor), ``(batch,)``."""
+        return self.env[self._lock[1]] if self._lock else np.zeros(self.batch, dtype=np.int64)
+
     def event_counts(self) -> dict[str, np.ndarray]:
         """Saturation events per node so far, ``{node: (batch,) counts}``."""
         return dict(zip(self._flag_names, self.events))
@@ -466,6 +478,8 @@ class BatchCodes:
     accel: np.ndarray
     flags: np.ndarray
     count: np.ndarray
+    lock: np.ndarray           #: the status word's lock state after each sample
+    lock_losses: np.ndarray    #: and its loss-of-lock counter
 
 
 def _codes_array(name: str, a, ndim: int = 2) -> np.ndarray:
@@ -490,10 +504,12 @@ def run_batch(dp: Datapath, adc: np.ndarray) -> BatchCodes:
     batch, n = codes.shape
     eng = BatchBitTrue(dp, batch, input_magnitude=int(np.abs(codes).max(initial=0)))
     cols = codes.T.copy()
-    out = {k: np.empty((n, batch), dtype=np.int64) for k in ("dac", "accel", "flags", "count")}
+    out = {k: np.empty((n, batch), dtype=np.int64)
+           for k in ("dac", "accel", "flags", "count", "lock", "lock_losses")}
     for k in range(n):
         out["dac"][k], out["accel"][k] = eng.step(cols[k])
         out["flags"][k], out["count"][k] = eng.flags, eng.count
+        out["lock"][k], out["lock_losses"][k] = eng.lock, eng.lock_losses
     return BatchCodes(**{k: v.T for k, v in out.items()})
 
 
@@ -503,9 +519,10 @@ class BatchRun:
 
     Attributes
     ----------
-    adc, dac, accel, flags, count : ndarray of int64, (batch, samples)
-        ADC codes in, DAC and accel words out, the sticky flags and the
-        saturation counter after each sample.
+    adc, dac, accel, flags, count, lock, lock_losses : ndarray of int64, (batch, samples)
+        ADC codes in, DAC and accel words out, the sticky flags, the
+        saturation counter, the lock state and the loss-of-lock counter after
+        each sample (the status word's fields).
     x : ndarray of float, (batch, samples)
         The true displacement ``X(k)``.
     event_names : tuple of str
@@ -528,6 +545,8 @@ class BatchRun:
     accel: np.ndarray
     flags: np.ndarray
     count: np.ndarray
+    lock: np.ndarray
+    lock_losses: np.ndarray
     x: np.ndarray
     event_names: tuple[str, ...]
     events: np.ndarray
@@ -656,7 +675,7 @@ def run_batch_loop(dp: Datapath, truth: TruthPlant | Sequence[TruthPlant], adc_l
     same_delay = bool((lt == lt[0]).all())
     rows = [(r + lt) % depth for r in range(depth)]
     out_i = {k: np.empty((n, batch), dtype=np.int64) for k in ("adc", "dac", "accel", "flags",
-                                                                 "count")}
+                                                                 "count", "lock", "lock_losses")}
     xs = np.empty((n, batch))
     f0t, f1t, vt = f0.T, f1.T, np.ascontiguousarray(v.T)
     for k0 in range(0, n, block):
@@ -683,6 +702,7 @@ def run_batch_loop(dp: Datapath, truth: TruthPlant | Sequence[TruthPlant], adc_l
                                  [wx[0][k - k0], wx[1][k - k0]])
             out_i["adc"][k], out_i["dac"][k], out_i["accel"][k] = code, dac, accel
             out_i["flags"][k], out_i["count"][k] = eng.flags, eng.count
+            out_i["lock"][k], out_i["lock_losses"][k] = eng.lock, eng.lock_losses
             if progress is not None and (k + 1) % 10_000 == 0:
                 progress(k + 1, n)
     return BatchRun(**{k: a.T for k, a in out_i.items()}, x=xs.T,

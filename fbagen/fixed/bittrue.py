@@ -15,7 +15,8 @@ import numpy as np
 
 from .qformat import Overflow, overflow, shift_round
 
-__all__ = ["Status", "SampleOut", "BitTrue", "dot_code", "supervise"]
+__all__ = ["Status", "SampleOut", "BitTrue", "dot_code", "supervise", "StatusField",
+           "lock_nodes", "status_layout", "pack_status", "unpack_status"]
 
 # Tags of the compiled operations (fixed small ints, compared by identity).
 _DOT, _INT, _REQ, _GATE, _SEL, _SUP = 0, 1, 2, 3, 4, 5
@@ -26,10 +27,60 @@ COUNTER_BITS = 16
 
 @dataclass(frozen=True)
 class Status:
-    """Sticky saturation flags (one bit per saturating node, in op order) and a counter."""
+    """Sticky saturation flags (one bit per saturating node, in op order) and a counter.
+
+    With the lock supervisor also its state after the sample (``lock``, the
+    :class:`LockState` code: 0 locked, 1 acquiring) and the loss-of-lock counter
+    (``lock_losses``); both 0 without one.
+    """
 
     flags: int
     count: int
+    lock: int = 0
+    lock_losses: int = 0
+
+
+@dataclass(frozen=True)
+class StatusField:
+    """One field of the status word: ``(word >> lo) & (2**width - 1)``."""
+
+    name: str
+    lo: int
+    width: int
+
+
+def lock_nodes(dp: Datapath) -> tuple[str, str] | None:
+    """The supervisor's state and loss-counter registers (the :class:`Supervise`'s), or None."""
+    sup = [op for op in dp.ops if isinstance(op, Supervise)]
+    return (sup[0].state, sup[0].losses) if sup else None
+
+
+def status_layout(dp: Datapath) -> tuple[StatusField, ...]:
+    """The status word of ``dp``, bit 0 first: ``flags``, ``count``, then ``lock``, ``lock_losses``.
+
+    The last two only with the lock supervisor, as wide as its state and
+    loss-counter registers.
+    """
+    widths = [("flags", len(dp.flag_ops())), ("count", COUNTER_BITS)]
+    lock = lock_nodes(dp)
+    if lock is not None:
+        widths += [("lock", dp.fmt(lock[0]).width), ("lock_losses", dp.fmt(lock[1]).width)]
+    out, lo = [], 0
+    for name, w in widths:
+        out.append(StatusField(name, lo, w))
+        lo += w
+    return tuple(out)
+
+
+def pack_status(layout: tuple[StatusField, ...], **values: int) -> int:
+    """The status word of the fields' values (a field not given is 0)."""
+    return sum((int(values.get(f.name, 0)) & ((1 << f.width) - 1)) << f.lo for f in layout)
+
+
+def unpack_status(layout: tuple[StatusField, ...], word: int) -> dict[str, int]:
+    """``{field: value}`` of a status word."""
+    word = int(word)
+    return {f.name: (word >> f.lo) & ((1 << f.width) - 1) for f in layout}
 
 
 @dataclass(frozen=True)
@@ -104,6 +155,8 @@ class BitTrue:
         self._prog = [self._compile(op) for op in datapath.ops]
         self._dac = self._slot[datapath.output("dac")]
         self._accel = self._slot[datapath.output("accel")]
+        lock = lock_nodes(datapath)
+        self._lock = None if lock is None else (self._slot[lock[0]], self._slot[lock[1]])
         self.reset()
 
     def _compile(self, op):
@@ -214,7 +267,14 @@ class BitTrue:
         new = [env[src] for _, src in self._updates]
         for (s, _), v in zip(self._updates, new):
             env[s] = v
-        return SampleOut(env[self._dac], env[self._accel], Status(self.flags, self.count))
+        return SampleOut(env[self._dac], env[self._accel], self.status)
+
+    @property
+    def status(self) -> Status:
+        """The status word's fields now (after the last sample's update)."""
+        if self._lock is None:
+            return Status(self.flags, self.count)
+        return Status(self.flags, self.count, self._env[self._lock[0]], self._env[self._lock[1]])
 
     def _flag(self, k: int) -> None:
         self.flags |= 1 << self._flag_bit[k]

@@ -13,7 +13,9 @@ translated from its :mod:`fbagen.fixed.datapath` definition with
 ``status`` is ``Cat(flags, count)``: bit ``k`` of the flags is sticky and set
 when operation ``k`` (in datapath order) went out of its range; the 16-bit
 counter above them counts those events and saturates, as in the bit-true
-model. ``adc_valid`` while the core is busy is ignored.
+model. With the lock supervisor the word goes on with its state register
+(``lock``, 0 locked) and the loss-of-lock counter (``lock_losses``), as
+:func:`~fbagen.fixed.bittrue.status_layout`. ``adc_valid`` while the core is busy is ignored.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from amaranth.lib import wiring
 from amaranth.lib.wiring import In, Out
 
 from ..config import Architecture
-from ..fixed.bittrue import COUNTER_BITS
+from ..fixed.bittrue import COUNTER_BITS, lock_nodes, status_layout
 from ..fixed.datapath import Datapath, Dot, Gate, Integrate, Requant, Select, Supervise
 from ..fixed.qformat import Overflow
 from . import arith
@@ -108,7 +110,7 @@ class ControllerCore(wiring.Component):
             "dac_valid": Out(1),
             "accel": Out(shapes["accel"]),
             "accel_valid": Out(1),
-            "status": Out(unsigned(len(self._flag_names) + COUNTER_BITS)),
+            "status": Out(unsigned(sum(f.width for f in status_layout(datapath)))),
         })
 
     @classmethod
@@ -228,7 +230,12 @@ class ControllerCore(wiring.Component):
             m.d.sync += count.eq(Mux(total > top, top, total))
         m.d.sync += [self.dac_valid.eq(busy & (t == sch.dac_cycle - 1)),
                      self.accel_valid.eq(busy & (t == sch.accel_cycle - 1))]
-        m.d.comb += self.status.eq(Cat(flags, count))
+        fields = [flags, count]
+        for node in lock_nodes(dp) or ():       # the supervisor's registers, at their widths
+            field = Signal(dp.fmt(node).width, name=f"status_{node}")
+            m.d.comb += field.eq(env[node].value)
+            fields.append(field)
+        m.d.comb += self.status.eq(Cat(*fields))
         m.d.comb += [port.eq(reg) for port, reg in aliases]
         return m
 

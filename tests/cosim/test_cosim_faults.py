@@ -319,6 +319,10 @@ def test_the_supervisor_relocks_bit_exact(setup, backend):
     assert_every_word(res, core)
     lost = fd.datapath.saturating_ops().index("lock_next")
     assert res.expected.flags[-1] >> lost & 1
+    got = res.trace.vectors                   # the status word's lock fields, from the HDL
+    np.testing.assert_array_equal(got.lock, res.expected.lock)
+    np.testing.assert_array_equal(got.lock_losses, res.expected.lock_losses)
+    assert got.lock.max() == 1 and got.lock[-1] == 0 and got.lock_losses[-1] >= 1
     rec = recovery(res.x, f.k0, f.end, window=window)
     print(f"\nsupervisor ({backend.value}): peak {rec.peak:.4g} um, recovery {rec.samples} samples")
     assert rec.samples is not None and rec.samples <= round(20e-3 / cfg.t0)

@@ -62,8 +62,11 @@ def test_the_json_gives_ports_scaling_and_latency(generated, hardware):
     assert ports["adc_data"]["width"] == cfg.adc.bits and ports["adc_data"]["signed"]
     assert ports["dac_data"]["width"] == cfg.dac.bits
     status = ports["status"]
-    assert status["width"] == len(fd.datapath.saturating_ops()) + 16
-    assert status["fields"][-1]["bits"] == [len(fd.datapath.saturating_ops()), len(fd.datapath.saturating_ops()) + 15]
+    nf = len(fd.datapath.saturating_ops())
+    assert status["width"] == nf + 16 + 1 + 8
+    assert [(f["name"], f["bits"]) for f in status["fields"][-3:]] == \
+        [("count", [nf, nf + 15]), ("lock", [nf + 16, nf + 16]),
+         ("lock_losses", [nf + 17, nf + 24])]
     assert d["resources"] is None and d["lint"] is None
 
 

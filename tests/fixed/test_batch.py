@@ -108,6 +108,10 @@ def test_supervised_faults_match_the_interpreter(hw):
         _assert_rows_match(br, b, run)
         _assert_states_match(br, b, run)
         assert list(br.state_names) == run.state_names
+    # the status word's lock fields: the registers after each sample (before the next)
+    losses = br.state_names.index(dp.the(NodeRole.LOSSES))
+    np.testing.assert_array_equal(br.lock[:, :-1], br.states[:, 1:, lock])
+    np.testing.assert_array_equal(br.lock_losses[:, :-1], br.states[:, 1:, losses])
     ev = {b: br.events_of(b) for b in range(4)}
     assert ev[0]["lock_next"] == ev[1]["lock_next"] == 0 and ev[1]["y_meas"] == 5
     acquire = br.states[:, :, lock] == LockState.ACQUIRE
@@ -368,6 +372,13 @@ def test_the_supervisor_at_its_counters_top_matches_the_interpreter():
     for code in adc[0]:
         bt.step(int(code))
     assert bt.events["s_n"] == 6 and bt.events["ym"] == 6 and bt.env["l"] == 1
+    out = run_batch(dp, adc)                 # the status word's lock fields, every sample
+    for b in range(len(adc)):
+        bt = BitTrue(dp)
+        st = [bt.step(int(c)).status for c in adc[b]]
+        np.testing.assert_array_equal(out.lock[b], [o.lock for o in st])
+        np.testing.assert_array_equal(out.lock_losses[b], [o.lock_losses for o in st])
+    assert out.lock.max() == 1 and out.lock_losses[0, -1] == 1     # lost; the counter's top
 
 
 def _one_dot(coef: int, frac_in: int, src_width: int = 20) -> Datapath:

@@ -46,7 +46,8 @@ def test_ports_are_flat_and_sized_by_the_formats(hardware):
     assert m["adc_data"].shape == signed(cfg.adc.bits)
     assert m["dac_data"].shape == signed(cfg.dac.bits)
     assert m["accel"].shape == signed(dp.fmt("accel").width)
-    assert m["status"].shape == unsigned(len(dp.saturating_ops()) + COUNTER_BITS)
+    # flags, counter, then the supervisor's 1-bit lock state and 8-bit loss counter
+    assert m["status"].shape == unsigned(len(dp.saturating_ops()) + COUNTER_BITS + 1 + 8)
     assert {n for n in m} == {"adc_data", "adc_valid", "dac_data", "dac_valid", "accel",
                               "accel_valid", "status"}
     assert core.flag_names == dp.saturating_ops()
@@ -148,7 +149,9 @@ def test_reset_mid_run_matches_a_bittrue_reset(hardware):
         if k == 17:
             bt.reset()
         o = bt.step(code)
-        want.append((o.dac, o.status.flags | o.status.count << nf))
+        s = o.status
+        want.append((o.dac, s.flags | s.count << nf | s.lock << (nf + COUNTER_BITS)
+                     | s.lock_losses << (nf + COUNTER_BITS + 1)))
     assert want[16][1] != 0 and want[17][1] < want[16][1]      # the reset cleared the status
     np.testing.assert_array_equal(got, want)
 

@@ -111,5 +111,6 @@ class AmaranthBackend:
         """The whole pipeline at its pins, with the converters' bus-functional models."""
         rec, wall = run_top_amaranth(top, env, clock_hz, wave=self.wave)
         c = rec.columns()
-        vec = Vectors.of(c["adc"], c["dac"], c["accel"], c["flags"], c["count"])
+        vec = Vectors.of(c["adc"], c["dac"], c["accel"], c["flags"], c["count"], c.get("lock"),
+                         c.get("lock_losses"))
         return CoreTrace(vec, c["dac_cycle"], c["accel_cycle"], wall, rec.telemetry_check())

@@ -24,6 +24,7 @@ import numpy as np
 
 from amaranth.sim import Simulator
 
+from ...fixed.bittrue import status_layout, unpack_status
 from ...hdl.parts import AD4003, AD5791
 from ..bfm import Ad4003Model, Ad5791Model, UartRxModel, controller_code, decode_telemetry
 
@@ -94,11 +95,12 @@ class TopRecorder:
 
     def columns(self) -> dict:
         """Per-sample columns for :class:`~fbagen.cosim.trace.CoreTrace`."""
-        n, aw, nf = self.n, self._aw, len(self.top.core.flag_names)
+        n, aw = self.n, self._aw
         accel = [_signed(w & ((1 << aw) - 1), aw) for w in self.words[:n]]
-        status = [w >> aw for w in self.words[:n]]
+        layout = status_layout(self.top.core.datapath)
+        status = [unpack_status(layout, w >> aw) for w in self.words[:n]]
         return {"adc": self.codes[:n], "dac": self.dac_codes[:n], "accel": accel,
-                "flags": [s & ((1 << nf) - 1) for s in status], "count": [s >> nf for s in status],
+                **{f.name: [s[f.name] for s in status] for f in layout},
                 "dac_cycle": np.asarray(self.dac_cycles[:n], dtype=np.int64),
                 "accel_cycle": np.asarray(self.word_cycles[:n], dtype=np.int64)}
 

@@ -46,7 +46,7 @@ from amaranth.hdl import Shape
 from ...errors import DesignError
 from ...export.lint import lint_sources
 from ...export.verilog import core_verilog
-from ...fixed.bittrue import BitTrue
+from ...fixed.bittrue import BitTrue, pack_status, status_layout
 from ...resources import render
 from ..check import Vectors
 from ..faults import NO_CONTROL, controls_of, expected_cycles
@@ -97,9 +97,9 @@ def bench_layout(core, controls: bool = False) -> Layout:
 
 
 def status_words(core, vec: Vectors) -> list[int]:
-    """``Cat(flags, count)`` of every sample, as the core's ``status`` port."""
-    nf = len(core.flag_names)
-    return [int(f) | (int(c) << nf) for f, c in zip(vec.flags, vec.count)]
+    """The status word of every sample, as the core's ``status`` port (:func:`status_layout`)."""
+    layout, fields = status_layout(core.datapath), vec.status_fields()
+    return [pack_status(layout, **{k: v[i] for k, v in fields.items()}) for i in range(len(vec))]
 
 
 @dataclass(frozen=True)
@@ -318,7 +318,7 @@ def bittrue_loop(core, env) -> Vectors:
     bt = BitTrue(core.datapath)
     n = env.samples
     controls = controls_of(env)
-    adc, dac, accel, flags, count = ([0] * n for _ in range(5))
+    adc, dac, accel, flags, count, lock, losses = ([0] * n for _ in range(7))
     last_dac = last_accel = 0
     for k in range(n):
         valid, resets = controls[k]
@@ -330,8 +330,9 @@ def bittrue_loop(core, env) -> Vectors:
             last_dac, last_accel = out.dac, out.accel
         env.settle(k, last_dac)
         dac[k], accel[k] = last_dac, last_accel
-        flags[k], count[k] = bt.flags, bt.count
-    return Vectors.of(adc, dac, accel, flags, count)
+        st = bt.status
+        flags[k], count[k], lock[k], losses[k] = st.flags, st.count, st.lock, st.lock_losses
+    return Vectors.of(adc, dac, accel, flags, count, lock, losses)
 
 
 def trace_of(core, sim: SimRun) -> CoreTrace:
