@@ -95,7 +95,11 @@ sample period has 1000 cycles and the core needs 10), and the co-simulation
 inserts its cycles without moving the sampling instants; a reset in the
 middle of a sample's computation is not a scenario here. At the top level
 (:func:`fbagen.cosim.front.cosimulate_top`) the ADC and input faults apply
-(Amaranth, Icarus); a reset or a dropped sample there is refused.
+(Amaranth, Verilator, Icarus), and a dropped sample is what the pins can
+show of one: the AD4003 misses the CNV edge (no conversion), the reader still
+clocks its 18 bits out and gets the part's previous result again, so the core
+steps on a repeated code (``FaultyEnvironment(at_pins=True)``; the bit-true
+model steps on the same codes). A reset there is refused.
 """
 
 from __future__ import annotations
@@ -345,6 +349,13 @@ class FaultyEnvironment:
         :func:`apply_shocks`).
     adc_bits : int
         The ADC's word length (the rail codes).
+    at_pins : bool
+        The faults of the top level at its pins (:func:`~fbagen.cosim.front.cosimulate_top`):
+        a dropped sample is then a conversion the AD4003 missed (it ignored the CNV
+        edge), so the reader clocks out the part's previous result again (0 before
+        the first conversion) and the core steps on that repeated code: every
+        sample is valid, :meth:`sample` returns the repeat, and the bit-true model
+        agrees by stepping on the codes the ADC gave.
 
     Attributes
     ----------
@@ -352,8 +363,9 @@ class FaultyEnvironment:
         The codes the core was given (after the faults), filled as it runs.
     """
 
-    def __init__(self, inner, faults, adc_bits: int):
+    def __init__(self, inner, faults, adc_bits: int, *, at_pins: bool = False):
         self.inner = inner
+        self.at_pins = bool(at_pins)
         self.samples = inner.samples
         self.faults = check_faults(faults, inner.samples, adc_bits)
         self.adc_bits = adc_bits
@@ -377,6 +389,8 @@ class FaultyEnvironment:
         code = self.inner.sample(k)
         if self._override[k]:
             code = int(self._code[k])
+        if self.at_pins and not self._valid[k]:        # a missed conversion: the last again
+            code = int(self.adc[k - 1]) if k else 0
         self.adc[k] = code
         return code
 
@@ -384,8 +398,13 @@ class FaultyEnvironment:
         self.inner.settle(k, dac_code)
 
     def control(self, k: int) -> Control:
-        """Sample ``k``'s controls."""
-        return Control(bool(self._valid[k]), int(self._reset[k]))
+        """Sample ``k``'s controls (at the pins every sample is valid: see ``at_pins``)."""
+        return Control(bool(self._valid[k]) or self.at_pins, int(self._reset[k]))
+
+    @property
+    def missed(self) -> np.ndarray:
+        """Per sample: a dropped sample (at the pins: a conversion the part missed)."""
+        return ~self._valid
 
     @property
     def overrides(self) -> tuple[np.ndarray, np.ndarray]:
@@ -398,11 +417,11 @@ class FaultyEnvironment:
         return getattr(self.inner, "x", None)
 
 
-def with_faults(env, faults, adc_bits: int):
+def with_faults(env, faults, adc_bits: int, *, at_pins: bool = False):
     """``env`` wrapped in a :class:`FaultyEnvironment` when any fault acts on it, else ``env``."""
     faults = check_faults(faults, env.samples, adc_bits)
     if any(f.kind not in INPUT_KINDS for f in faults):
-        return FaultyEnvironment(env, faults, adc_bits)
+        return FaultyEnvironment(env, faults, adc_bits, at_pins=at_pins)
     return env
 
 

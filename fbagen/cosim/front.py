@@ -30,7 +30,7 @@ from .check import Comparison, Vectors, bittrue_vectors, compare
 from ..hdl.hardware import Hardware, build_hardware
 from ..hdl.pipeline import check_delay
 from .env import ClosedLoop, Environment, Replay
-from .faults import (INPUT_KINDS, FaultKind, apply_shocks, check_faults, controls_of,
+from .faults import (FaultKind, apply_shocks, check_faults, controls_of,
                      expected_cycles, with_faults)
 from .registry import Backend, get_backend, registered_backends
 from .trace import CoreTrace
@@ -217,11 +217,13 @@ def cosimulate_top(cfg: DesignConfig, fixed_design, scenario: Scenario, *,
     :func:`cosimulate`.
 
     ``faults`` (:mod:`fbagen.cosim.faults`) at the pins: the ADC faults (the
-    AD4003 model converts the stuck or rail code) and the input faults (shock,
-    over-range), on the backends that run the loop in Python (amaranth,
-    icarus). A reset or a dropped sample is a core-level fault: at the pins the
-    timer, the DAC's initialisation and the sampling instants restart with
-    ``rst``, which the top-level models do not follow yet.
+    AD4003 model converts the stuck or rail code; the Verilator harness's C++
+    model too), the input faults (shock, over-range) and a dropped sample (a
+    conversion the AD4003 missed: the reader gets its previous result again,
+    :class:`~fbagen.cosim.faults.FaultyEnvironment` ``at_pins``), on every
+    backend. A reset is a core-level fault: at the pins the timer, the DAC's
+    initialisation and the sampling instants restart with ``rst``, which the
+    top-level models do not follow yet.
 
     Raises
     ------
@@ -246,18 +248,13 @@ def cosimulate_top(cfg: DesignConfig, fixed_design, scenario: Scenario, *,
         budget = check_delay(cfg, top.core.schedule)
     f0, f1, v = scenario_inputs(cfg, scenario, samples)
     faults = check_faults(faults, f0.shape[0], cfg.adc.bits)
-    control = next((f for f in faults if f.kind in (FaultKind.RESET, FaultKind.DROP)), None)
+    control = next((f for f in faults if f.kind is FaultKind.RESET), None)
     if control is not None:
-        raise DesignError(f"fault {control}: a reset or a dropped sample is a core-level "
-                          f"fault; at the top level only ADC and input faults apply (leave "
-                          f"out --top)")
-    if faults and backend is Backend.VERILATOR and any(f.kind not in INPUT_KINDS
-                                                       for f in faults):
-        raise DesignError("the verilator top level runs its plant and ADC in C++: ADC faults "
-                          "at the pins need the amaranth or icarus backend")
+        raise DesignError(f"fault {control}: a reset is a core-level fault; at the top "
+                          f"level ADC, input and dropped-sample faults apply (leave out --top)")
     f0, f1 = apply_shocks(faults, f0, f1)
     env = with_faults(ClosedLoop.for_hardware(cfg, budget.total_delay_s, f0, f1, v), faults,
-                      cfg.adc.bits)
+                      cfg.adc.bits, at_pins=True)
     with _raw_wave(wave) as raw:
         runner.wave = raw
         trace = runner.run_top(top, env, cfg.hdl.clock_hz)

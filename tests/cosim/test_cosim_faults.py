@@ -17,6 +17,7 @@ shock (25 g, 1 ms) at rest: 530, lock lost and re-acquired by the supervisor;
 25 g for 2 ms on the sine: 936 (Verilator and Icarus, every word bit-exact).
 """
 
+import dataclasses
 import os
 import shutil
 
@@ -32,6 +33,8 @@ from fbagen.cosim.faults import (NO_CONTROL, Control, Fault, FaultKind, FaultyEn
 from fbagen.cosim.front import Backend, cosimulate, cosimulate_top
 from fbagen.errors import DesignError
 from fbagen.export.lint import verilator_command
+from fbagen.fixed.bittrue import BitTrue
+from fbagen.fixed.pipeline import fixed_design
 from fbagen.hdl.hardware import build_core
 
 AMA, VLT, ICA = Backend.AMARANTH, Backend.VERILATOR, Backend.ICARUS
@@ -68,7 +71,7 @@ def assert_every_word(res, core):
     """Every word of every sample, and every valid cycle, as the bit-true model under faults."""
     got, want = res.trace.vectors, res.expected
     assert res.bit_exact, str(res.comparison.first)
-    for word in ("adc", "dac", "accel", "flags", "count"):
+    for word in ("adc", "dac", "accel", "flags", "count", "lock", "lock_losses"):
         np.testing.assert_array_equal(getattr(got, word), getattr(want, word), err_msg=word)
     env_ctl = [Control(True, 0)] * len(got)
     for f in res.faults:
@@ -329,6 +332,39 @@ def test_the_supervisor_relocks_bit_exact(setup, backend):
     assert res.expected.count[-1] == res.expected.count[-300]   # locked again, nothing saturates
 
 
+#: One ADC sample stuck one code below the positive rail (not gated, so a measurement):
+#: the DAC saturates for the loop delay, lock is lost, and the supervisor re-engages.
+LOCK_K0, LOCK_SAMPLES = 3, 40
+BACKENDS = [AMA, pytest.param(VLT, marks=need_verilator), pytest.param(ICA, marks=need_icarus)]
+BACKEND_IDS = ["amaranth", "verilator", "icarus"]
+
+
+def assert_lock_lost_and_regained(res, dp):
+    """The status word's lock state and loss counter, every sample, as the bit-true model's."""
+    got = res.trace.vectors
+    bt = BitTrue(dp)
+    want = [bt.step(int(c)).status for c in got.adc]         # the model on the very codes
+    np.testing.assert_array_equal(got.lock, [s.lock for s in want])
+    np.testing.assert_array_equal(got.lock_losses, [s.lock_losses for s in want])
+    np.testing.assert_array_equal(got.lock, res.expected.lock)
+    np.testing.assert_array_equal(got.lock_losses, res.expected.lock_losses)
+    lost = np.flatnonzero(got.lock)
+    assert lost.size and got.lock[lost[-1] + 1:].size and not got.lock[lost[-1] + 1:].any()
+    assert got.lock_losses[lost[0] - 1] == 0 and got.lock_losses[-1] == 1   # one loss
+    return int(lost[0]), int(lost[-1] + 1)
+
+
+@pytest.mark.parametrize("backend", BACKENDS, ids=BACKEND_IDS)
+def test_lock_lost_and_regained_in_the_status_word(setup, backend):
+    """The lock fields of the status word (bits 27 and 28..35) through a loss and a re-lock."""
+    cfg, fd, core, _, _ = setup
+    hi, _ = rail_codes(cfg)
+    res = run(setup, (Fault.stuck(LOCK_K0, 1, hi - 1),), LOCK_SAMPLES, backend)
+    assert_every_word(res, core)
+    lost, back = assert_lock_lost_and_regained(res, fd.datapath)
+    print(f"\nlock ({backend.value}): lost at sample {lost}, locked again at {back}")
+
+
 @need_icarus
 def test_icarus_and_amaranth_agree_under_every_fault(setup):
     """Every kind at once, resets and dropped samples included: the same words and cycles."""
@@ -362,13 +398,17 @@ def test_the_icarus_bench_checks_the_dropped_samples_valids(setup):
 TOP_SAMPLES = 14
 
 
-@pytest.mark.parametrize("backend", [AMA, pytest.param(ICA, marks=need_icarus)],
-                         ids=["amaranth", "icarus"])
+@pytest.mark.parametrize("backend", BACKENDS, ids=BACKEND_IDS)
 def test_adc_and_input_faults_at_the_pins_are_bit_exact(hardware, backend):
-    """The AD4003 model converts the rail and stuck codes; a shock moves the plant."""
+    """The AD4003 model converts the rail and stuck codes; a shock moves the plant.
+
+    A dropped sample at the pins is a conversion the part missed: the reader clocks
+    out its previous result again, and the core steps on the repeated code.
+    """
     cfg, fd = hardware
     hi, lo = rail_codes(cfg)
-    faults = (Fault.rail(4, 2), Fault.stuck(8, 2, 777), Fault.shock(10, 3, 25.0))
+    faults = (Fault.rail(4, 2), Fault.stuck(8, 2, 777), Fault.shock(10, 3, 25.0),
+              Fault.drop(2), Fault.drop(6))
     res = cosimulate_top(cfg, fd, sine(cfg, TOP_SAMPLES), samples=TOP_SAMPLES, backend=backend,
                          faults=faults)
     assert res.bit_exact, str(res.comparison.first)
@@ -376,14 +416,46 @@ def test_adc_and_input_faults_at_the_pins_are_bit_exact(hardware, backend):
     got = res.trace.vectors
     np.testing.assert_array_equal(got.adc[4:6], [hi, hi])
     np.testing.assert_array_equal(got.adc[8:10], [777, 777])
+    assert got.adc[2] == got.adc[1] != got.adc[3] and got.adc[6] == hi     # missed: repeated
+    np.testing.assert_array_equal(res.trace.dac_cycle, res.latency_cycles)  # every sample runs
     assert got.count[3] == 0 < got.count[-1]
     want = bittrue_vectors(fd.datapath, got.adc)
-    for w in ("dac", "accel", "flags", "count"):
+    for w in ("dac", "accel", "flags", "count", "lock", "lock_losses"):
         np.testing.assert_array_equal(getattr(got, w), getattr(want, w), err_msg=w)
+    assert res.trace.extra["uart_mismatches"] == 0 and res.trace.extra["uart_frames"] >= 4
+
+
+@pytest.fixture(scope="module")
+def quick_lock(support):
+    """examples/hardware.toml with a 2-sample detect and hold: a lock loss in a few samples.
+
+    The Amaranth top costs a Python call per clock cycle (1000 per sample), so its
+    run is short: the supervisor's thresholds, not its logic, differ.
+    """
+    cfg, ctl = support.hardware_controller()
+    cfg = dataclasses.replace(cfg, supervisor=dataclasses.replace(
+        cfg.supervisor, detect_samples=2, hold_samples=2))
+    return cfg, fixed_design(cfg, ctl)[0]
+
+
+@pytest.mark.parametrize("backend", BACKENDS, ids=BACKEND_IDS)
+def test_lock_lost_and_regained_at_the_pins(hardware, quick_lock, backend):
+    """The lock fields in the AXI4-Stream word and the UART frames, through a loss and re-lock."""
+    cfg, fd = quick_lock if backend is AMA else hardware
+    samples = 12 if backend is AMA else LOCK_SAMPLES
+    hi, _ = rail_codes(cfg)
+    res = cosimulate_top(cfg, fd, sine(cfg, samples), samples=samples, backend=backend,
+                         faults=(Fault.stuck(LOCK_K0 - (backend is AMA), 1, hi - 1),))
+    assert res.bit_exact, str(res.comparison.first)
+    lost, back = assert_lock_lost_and_regained(res, fd.datapath)
+    assert res.trace.extra["uart_mismatches"] == 0           # the 11-byte frames carry them
+    print(f"\nlock at the pins ({backend.value}): lost at sample {lost}, locked again at {back}")
 
 
 def test_a_reset_at_the_pins_is_refused_in_one_line(hardware):
     cfg, fd = hardware
     with pytest.raises(DesignError, match=r"^fault reset of 1 cycle\(s\) before sample 3: a "
-                                          r"reset or a dropped sample is a core-level fault"):
+                                          r"reset is a core-level fault; at the top level ADC, "
+                                          r"input and dropped-sample faults apply \(leave out "
+                                          r"--top\)$"):
         cosimulate_top(cfg, fd, sine(cfg, 6), samples=6, faults=(Fault.reset(3),))

@@ -56,11 +56,12 @@ from ...hdl.parts import AD4003, AD5791, cycles
 from ...resources import render
 from ..bfm import ProtocolError
 from ..env import ClosedLoop, Replay
+from ..faults import FaultyEnvironment
 from ..trace import CoreTrace
 from .verilator_core import RunInfo, wave_vars
 from .verilator_harness import (SIM_HEADERS, build_harness, read_trace, run_harness,
                                 trace_columns, trace_flags, traced_build, wave_env,
-                                write_codes_file)
+                                write_codes_file, write_controls_file)
 
 __all__ = ["DUT", "MODULE", "TEMPLATE", "sim_wrapper", "HEADERS", "BFM_HEADER", "bfm_header",
            "harness_source", "cycle_matrices",
@@ -305,6 +306,12 @@ def _uart(stdout: str, decimation: int) -> dict:
 def run_top(backend, top, env, clock_hz: float) -> CoreTrace:
     """Run ``top`` against ``env`` (a fresh :class:`ClosedLoop` or a :class:`Replay`).
 
+    ``env`` may be a :class:`~fbagen.cosim.faults.FaultyEnvironment` around one:
+    its ADC code rewrites and missed conversions (``at_pins``) go to the harness
+    in a controls file (:func:`write_controls_file`), and the AD4003 model
+    converts the rewritten (or the previous) code at the CNV edge, as the Python
+    models do.
+
     Sets ``backend.last`` (a :class:`~fbagen.cosim.backends.verilator_core.RunInfo`)
     and, for a ``ClosedLoop``, fills its ``adc`` and ``x`` arrays.
 
@@ -316,6 +323,7 @@ def run_top(backend, top, env, clock_hz: float) -> CoreTrace:
     RuntimeError
         If the samples are not through after two periods per sample and two more.
     """
+    faulty, env = (env, env.inner) if isinstance(env, FaultyEnvironment) else (None, env)
     if not isinstance(env, (ClosedLoop, Replay)):
         raise DesignError(f"the Verilator backend runs a ClosedLoop or a Replay, not "
                           f"{type(env).__name__}")
@@ -334,10 +342,17 @@ def run_top(backend, top, env, clock_hz: float) -> CoreTrace:
             write_cycle_plant_file(inp, env, period=top.period, analog=analog,
                                    clock_hz=clock_hz)
             mode = "plant"
-        proc = run_harness(build, [mode, str(inp), str(out)], errors=_ERRORS,
-                           env=wave_env(wave))
+        args = [mode, str(inp), str(out)]
+        if faulty is not None:
+            mask, code = faulty.overrides
+            write_controls_file(Path(d) / "controls.bin", override=mask, code=code,
+                                valid=~faulty.missed, reset=np.zeros(env.samples, np.int64))
+            args.append(str(Path(d) / "controls.bin"))
+        proc = run_harness(build, args, errors=_ERRORS, env=wave_env(wave))
         trace = read_trace(out)
     cols = trace_columns(trace, env)
+    if faulty is not None:
+        faulty.adc[:] = cols["adc"]
     backend.last = RunInfo(build, trace.samples, trace.cycles, trace.sim_s, proc.wall_s)
     res = CoreTrace.from_status(top.core, cols, proc.wall_s)
     extra.update(_uart(proc.stdout, top.telemetry.decimation))
