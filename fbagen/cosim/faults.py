@@ -117,7 +117,7 @@ from ..errors import DesignError
 
 __all__ = ["FaultKind", "Fault", "Control", "NO_CONTROL", "FaultyEnvironment", "check_faults",
            "apply_shocks", "with_faults", "controls_of", "expected_cycles", "Recovery",
-           "recovery", "settling_samples", "INPUT_KINDS"]
+           "recovery", "settling_samples", "INPUT_KINDS", "pin_resets", "telemetry_schedule"]
 
 
 class FaultKind(enum.Enum):
@@ -437,6 +437,41 @@ def expected_cycles(controls, latency: int) -> np.ndarray:
     """The cycle a valid must rise at, per sample: ``latency``, ``-1`` for a dropped sample."""
     valid = np.array([bool(c[0]) for c in controls], dtype=bool)
     return np.where(valid, latency, -1).astype(np.int64)
+
+
+def pin_resets(controls, period: int) -> dict[int, int]:
+    """``{cycle: sample}`` of every cycle the board's ``rst`` is high at the top level.
+
+    A reset of ``r`` cycles before sample ``k0`` holds ``rst`` in the ``r``
+    cycles before the one the sample timer would strobe for ``k0`` (cycle
+    ``k0 * period``, counted from the first cycle after the power-on reset): the
+    timer restarts with a strobe in that very cycle, so the sampling instants do
+    not move; the ADC read, the core and the DAC frame of sample ``k0 - 1`` are
+    done by then, the DAC writer sends its control frame again before ``k0``'s
+    code, and the telemetry restarts (sequence 0 at sample ``k0``).
+    """
+    out = {}
+    for k, c in enumerate(controls):
+        for j in range(1, int(c[1]) + 1):
+            out[k * period - j] = k
+    return out
+
+
+def telemetry_schedule(controls, decimation: int) -> list[tuple[int, int]]:
+    """``(sample, sequence byte)`` of every UART frame of a top-level run.
+
+    A frame on every ``decimation``-th sample from the first, its sequence byte
+    counting from 0; a reset before a sample restarts both there (the telemetry's
+    registers are reset).
+    """
+    out, seg, due = [], 0, 0
+    for k, c in enumerate(controls):
+        if c[1]:
+            seg, due = k, 0
+        if (k - seg) % decimation == 0:
+            out.append((k, due % 256))
+            due += 1
+    return out
 
 
 @dataclass(frozen=True)

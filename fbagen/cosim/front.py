@@ -31,7 +31,7 @@ from ..hdl.hardware import Hardware, build_hardware
 from ..hdl.pipeline import check_delay
 from .env import ClosedLoop, Environment, Replay
 from .faults import (FaultKind, apply_shocks, check_faults, controls_of,
-                     expected_cycles, with_faults)
+                     expected_cycles, telemetry_schedule, with_faults)
 from .registry import Backend, get_backend, registered_backends
 from .trace import CoreTrace
 from .wave import CORE_MARKER, TOP_MARKER, WaveFormat, WaveRequest, finish_wave
@@ -221,9 +221,12 @@ def cosimulate_top(cfg: DesignConfig, fixed_design, scenario: Scenario, *,
     model too), the input faults (shock, over-range) and a dropped sample (a
     conversion the AD4003 missed: the reader gets its previous result again,
     :class:`~fbagen.cosim.faults.FaultyEnvironment` ``at_pins``), on every
-    backend. A reset is a core-level fault: at the pins the timer, the DAC's
-    initialisation and the sampling instants restart with ``rst``, which the
-    top-level models do not follow yet.
+    backend, and a reset of the board (``rst`` high in the cycles before the
+    sample's timer strobe, :func:`~fbagen.cosim.faults.pin_resets`: the whole
+    pipeline restarts, the sampling instants stay; the bit-true model restarts
+    fresh at the sample, and the UART frames restart with sequence 0,
+    :func:`~fbagen.cosim.faults.telemetry_schedule`). A reset that would cut the
+    previous sample's DAC frame or a UART frame is refused.
 
     Raises
     ------
@@ -248,23 +251,50 @@ def cosimulate_top(cfg: DesignConfig, fixed_design, scenario: Scenario, *,
         budget = check_delay(cfg, top.core.schedule)
     f0, f1, v = scenario_inputs(cfg, scenario, samples)
     faults = check_faults(faults, f0.shape[0], cfg.adc.bits)
-    control = next((f for f in faults if f.kind is FaultKind.RESET), None)
-    if control is not None:
-        raise DesignError(f"fault {control}: a reset is a core-level fault; at the top "
-                          f"level ADC, input and dropped-sample faults apply (leave out --top)")
     f0, f1 = apply_shocks(faults, f0, f1)
     env = with_faults(ClosedLoop.for_hardware(cfg, budget.total_delay_s, f0, f1, v), faults,
                       cfg.adc.bits, at_pins=True)
+    controls = controls_of(env)
+    _check_pin_resets(top, faults, controls)
     with _raw_wave(wave) as raw:
         runner.wave = raw
         trace = runner.run_top(top, env, cfg.hdl.clock_hz)
-        expected = bittrue_vectors(fixed_design.datapath, trace.vectors.adc)
+        expected = bittrue_vectors(fixed_design.datapath, trace.vectors.adc, controls)
         comp = compare(top.core.datapath, expected, trace.vectors, dac_cycle=trace.dac_cycle,
                        accel_cycle=trace.accel_cycle, latency=top.latency,
                        accel_latency=top.telemetry_latency)
         path = _finish(raw, wave, TOP_MARKER, comp, len(expected))
     return CosimResult(backend, trace, expected, comp, top.latency, top.period, env.x,
                        level="top", clock_hz=cfg.hdl.clock_hz, faults=faults, wave=path)
+
+
+def _check_pin_resets(top, faults, controls) -> None:
+    """Refuse a reset at the pins that would cut a converter or a UART frame (one line).
+
+    The reset goes in the last cycles before the sample's timer strobe
+    (:func:`~fbagen.cosim.faults.pin_resets`): the previous sample's ADC read, DAC
+    frame and telemetry word must be done, and the UART idle (its frame spans up
+    to ``decimation`` periods).
+    """
+    busy = max(top.first_code_cycle + top.dac.interval,
+               top.cnv_cycle + top.telemetry_latency) + 1
+    frames = telemetry_schedule(controls, top.telemetry.decimation)
+    for f in faults:
+        if f.kind is not FaultKind.RESET:
+            continue
+        start = f.k0 * top.period - f.cycles
+        last = max((k for k, _ in frames if k < f.k0), default=None)
+        if f.k0 and start < (f.k0 - 1) * top.period + busy:
+            raise DesignError(f"fault {f}: at the pins a reset goes between samples, after "
+                              f"the previous sample's DAC frame: at most "
+                              f"{top.period - busy} cycles, not {f.cycles}")
+        end = None if last is None else (last * top.period + top.cnv_cycle
+                                         + top.telemetry_latency + top.telemetry.frame_cycles)
+        if end is not None and start < end:
+            ok = last + top.telemetry.decimation
+            raise DesignError(f"fault {f}: at the pins the reset would cut the UART frame of "
+                              f"sample {last} (a real receiver sees a framing error); put it "
+                              f"before sample {ok} or later")
 
 
 def _check_wave(backend: Backend, wave: WaveRequest | None) -> None:

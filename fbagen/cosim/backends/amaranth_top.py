@@ -22,11 +22,13 @@ import time
 
 import numpy as np
 
+from amaranth.hdl import ClockDomain, Elaboratable, Module, Signal
 from amaranth.sim import Simulator
 
 from ...fixed.bittrue import status_layout, unpack_status
 from ...hdl.parts import AD4003, AD5791
 from ..bfm import Ad4003Model, Ad5791Model, UartRxModel, controller_code, decode_telemetry
+from ..faults import controls_of, pin_resets, telemetry_schedule
 
 __all__ = ["TopRecorder", "run_top_amaranth", "vcd_of"]
 
@@ -44,6 +46,8 @@ class TopRecorder:
 
     def __init__(self, top, env, clock_hz: float):
         self.top, self.env, self.n = top, env, env.samples
+        #: The UART frames due, ``(sample, sequence)``; a reset restarts them.
+        self.schedule = telemetry_schedule(controls_of(env), top.telemetry.decimation)
         self.adc = Ad4003Model(AD4003(), clock_hz, sample=self._sample)
         self.dac = Ad5791Model(AD5791(), clock_hz)
         self.uart = UartRxModel(top.telemetry.divisor)
@@ -69,9 +73,8 @@ class TopRecorder:
     def done(self) -> bool:
         """Every sample's DAC update, telemetry word and UART frame has been seen."""
         tlm = self.top.telemetry
-        frames = -(-self.n // tlm.decimation)
         return (len(self.dac_codes) >= self.n and len(self.words) >= self.n
-                and len(self.uart.bytes) >= frames * tlm.frame_bytes)
+                and len(self.uart.bytes) >= len(self.schedule) * tlm.frame_bytes)
 
     def step(self, cycle: int, pins: dict) -> int:
         """One cycle: step every model with the pins; return SDO for this cycle."""
@@ -113,11 +116,10 @@ class TopRecorder:
                                   accel_width=self._aw, status_width=self._sw)
         cols = self.columns()
         bad, first = 0, None
-        for i, f in enumerate(frames):
-            k = i * tlm.decimation
+        for i, (f, (k, seq)) in enumerate(zip(frames, self.schedule)):
             if k >= len(cols["accel"]):
                 break
-            want = (i % 256, cols["accel"][k], self.words[k] >> self._aw)
+            want = (seq, cols["accel"][k], self.words[k] >> self._aw)
             if (f.sequence, f.accel, f.status) != want:
                 bad += 1
                 first = first or {"frame": i, "sample": k,
@@ -139,10 +141,27 @@ def vcd_of(sim, wave):
     return contextlib.nullcontext() if wave is None else sim.write_vcd(str(wave[0]))
 
 
+class _BoardReset(Elaboratable):
+    """``top`` in its own ``sync`` domain whose reset is :attr:`rst` (the board's reset)."""
+
+    def __init__(self, top):
+        self.top = top
+        self.rst = Signal()
+
+    def elaborate(self, platform) -> Module:
+        m = Module()
+        m.domains.sync = cd = ClockDomain("sync")
+        m.d.comb += cd.rst.eq(self.rst)
+        m.submodules.top = self.top
+        return m
+
+
 def run_top_amaranth(top, env, clock_hz: float, *, max_cycles: int | None = None, wave=None):
     """Run ``top`` against ``env`` until every sample is through; ``(recorder, wall_s)``.
 
-    ``wave`` is ``(path, format)``: the run's VCD goes there.
+    ``wave`` is ``(path, format)``: the run's VCD goes there. A reset in the
+    environment's controls drives the domain's reset at the pins
+    (:func:`~fbagen.cosim.faults.pin_resets`).
 
     Raises
     ------
@@ -155,6 +174,8 @@ def run_top_amaranth(top, env, clock_hz: float, *, max_cycles: int | None = None
     rec = TopRecorder(top, env, clock_hz)
     limit = max_cycles or (env.samples + 2) * top.period * 2
     pins = [(name, getattr(top, name)) for name in _PINS]
+    resets = pin_resets(controls_of(env), top.period)
+    dut = _BoardReset(top) if resets else top
 
     async def testbench(ctx):
         cycle = 0
@@ -164,10 +185,12 @@ def run_top_amaranth(top, env, clock_hz: float, *, max_cycles: int | None = None
                                    f"cycles ({len(rec.dac_codes)} DAC updates, "
                                    f"{len(rec.words)} telemetry words)")
             ctx.set(top.adc_sdo, rec.step(cycle, {n: ctx.get(s) for n, s in pins}))
+            if resets:
+                ctx.set(dut.rst, cycle in resets)
             await ctx.tick()
             cycle += 1
 
-    sim = Simulator(top)
+    sim = Simulator(dut)
     sim.add_clock(1.0 / clock_hz)
     sim.add_testbench(testbench)
     t = time.perf_counter()

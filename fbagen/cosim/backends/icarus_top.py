@@ -54,6 +54,7 @@ from ...hdl.top import TOP_MODULE
 from ...resources import render
 from ..bfm import ProtocolError, controller_code, decode_telemetry
 from ..check import Vectors
+from ..faults import NO_CONTROL, controls_of, telemetry_schedule
 from ..trace import CoreTrace
 from ..wave import icarus_dump
 from .icarus_core import (
@@ -135,6 +136,8 @@ class TopBench:
     samples: int
     uart_bytes: int
     files: dict = field(repr=False)
+    #: The per-sample controls it was made for (resets: the UART frames restart).
+    controls: tuple = ()
 
     @property
     def tb_file(self) -> str:
@@ -151,12 +154,17 @@ class TopBench:
 
 
 def make_top_bench(top, expected: Vectors, *, clock_hz: float, module: str = TOP_MODULE,
-                   verilog: str | None = None, max_cycles: int | None = None) -> TopBench:
+                   verilog: str | None = None, max_cycles: int | None = None,
+                   controls=None) -> TopBench:
     """The testbench, the top's Verilog and the vector file for ``expected``.
 
     ``expected.adc`` is what the ADC model converts, one code per CNV rising
     edge; the rest is what the pins must show. ``max_cycles`` defaults to two
     periods per sample, and two more (as :func:`~fbagen.cosim.backends.amaranth_top.run_top_amaranth`).
+    ``controls`` (one :class:`~fbagen.cosim.faults.Control` per sample, default
+    none): the testbench holds ``rst`` high before a sample with a reset
+    (:func:`~fbagen.cosim.faults.pin_resets`), and expects the UART frames of
+    :func:`~fbagen.cosim.faults.telemetry_schedule`.
     """
     n = len(expected)
     if n < 1:
@@ -170,7 +178,11 @@ def make_top_bench(top, expected: Vectors, *, clock_hz: float, module: str = TOP
             "accel_cycle": [top.telemetry_latency] * n}
     columns = template_columns(layout)
     tlm = top.telemetry
-    uart_bytes = -(-n // tlm.decimation) * tlm.frame_bytes
+    controls = [NO_CONTROL] * n if controls is None else list(controls)
+    uart_bytes = len(telemetry_schedule(controls, tlm.decimation)) * tlm.frame_bytes
+    windows = [(k * top.period - c[1], k * top.period - 1) for k, c in enumerate(controls)
+               if c[1]]
+    reset_expr = " || ".join(f"(cyc >= {a} && cyc <= {b})" for a, b in windows)
     limit = max_cycles if max_cycles is not None else (n + 2) * top.period * 2
     tb = render_top_testbench(
         tb_module=TOP_TB_MODULE, top_module=module, samples=n, max_cycles=limit,
@@ -183,11 +195,11 @@ def make_top_bench(top, expected: Vectors, *, clock_hz: float, module: str = TOP
         fields={c.name: layout.field(c.name) for c in layout.columns},
         columns=columns, checked=[c for c in columns if c["name"] != "adc"],
         adc_part=AD4003().name, dac_part=AD5791().name, **timing_limits(clock_hz),
-        uart_divisor=tlm.divisor, uart_bytes=uart_bytes)
+        uart_divisor=tlm.divisor, uart_bytes=uart_bytes, reset_expr=reset_expr)
     text = top_verilog(top, module) if verilog is None else verilog
     files = {f"{module}.v": text, f"{TOP_TB_MODULE}.v": tb,
              VECTORS_FILE: format_vectors(layout, cols)}
-    return TopBench(module, layout, n, uart_bytes, files)
+    return TopBench(module, layout, n, uart_bytes, files, tuple(controls))
 
 
 def compile_top_bench(bench: TopBench, directory: Path,
@@ -294,8 +306,11 @@ def controller_run(top, run: TopRun) -> TopRun:
     return replace(run, got={**run.got, "dac": dac})
 
 
-def telemetry_check(top, run: TopRun) -> dict:
-    """Every complete UART frame against the AXI4-Stream word of its sample."""
+def telemetry_check(top, run: TopRun, controls=None) -> dict:
+    """Every complete UART frame against the AXI4-Stream word of its sample.
+
+    ``controls`` as :func:`make_top_bench`'s (a reset restarts the frames).
+    """
     tlm = top.telemetry
     sig = top.core.signature.members
     aw, sw = Shape.cast(sig["accel"].shape).width, Shape.cast(sig["status"].shape).width
@@ -304,11 +319,12 @@ def telemetry_check(top, run: TopRun) -> dict:
     frames = decode_telemetry(data[:whole], starts[:whole], accel_width=aw, status_width=sw)
     accel, status = run.got["accel"], run.got["status"]
     bad, first = 0, None
-    for i, f in enumerate(frames):
-        k = i * tlm.decimation
+    controls = [NO_CONTROL] * len(accel) if controls is None else controls
+    for i, (f, (k, seq)) in enumerate(zip(frames, telemetry_schedule(controls,
+                                                                     tlm.decimation))):
         if k >= len(accel):
             break
-        want = (i % 256, accel[k], status[k])
+        want = (seq, accel[k], status[k])
         if (f.sequence, f.accel, f.status) != want:
             bad += 1
             first = first or {"frame": i, "sample": k, "expected": list(want),
@@ -349,7 +365,9 @@ def run_top_icarus(top, env, clock_hz: float, *, module: str = TOP_MODULE,
     t0 = time.perf_counter()
     expected = bittrue_loop(top.core, env)
     t1 = time.perf_counter()
-    bench = make_top_bench(top, expected, clock_hz=clock_hz, module=module, verilog=verilog)
+    controls = controls_of(env)
+    bench = make_top_bench(top, expected, clock_hz=clock_hz, module=module, verilog=verilog,
+                           controls=controls)
     t2 = time.perf_counter()
     dump = icarus_dump(TOP_TB_MODULE, wave)
     with build_dir() as d:
@@ -357,7 +375,7 @@ def run_top_icarus(top, env, clock_hz: float, *, module: str = TOP_MODULE,
         run = simulate_top_bench(bench, d, dump.vvp_args)
         dump.collect(d)
     trace = trace_of(top.core, controller_run(top, run))
-    trace = replace(trace, extra=telemetry_check(top, run))
+    trace = replace(trace, extra=telemetry_check(top, run, controls))
     timings = {"bittrue": t1 - t0, "emit": t2 - t1, "compile": compile_s, "sim": run.wall_s}
     return trace, run, timings
 
