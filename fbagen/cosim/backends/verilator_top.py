@@ -104,7 +104,9 @@ def sim_wrapper(top) -> str:
     With ``rst`` a top-level input, Verilator evaluates the logic that depends on
     it (most next-state logic) at every ``eval`` (twice per cycle); inside the
     wrapper it is a register, evaluated once per clock edge. The reset is the
-    same as the harness driving ``rst`` high for the first cycle.
+    same as the harness driving ``rst`` high for the first cycle. After that
+    the register follows the input ``board_rst`` one cycle late (the harness
+    raises it the cycle before: a board reset, :func:`~fbagen.cosim.faults.pin_resets`).
     """
     ports = []
     for name, member in top.signature.members.items():
@@ -115,8 +117,9 @@ def sim_wrapper(top) -> str:
     conn = ", ".join(f".{n}({n})" for n, _, _ in ports)
     names = ", ".join(n for n, _, _ in ports)
     return (f"\n// Simulation wrapper (fbagen/cosim/backends/verilator_top.py): {DUT} with rst held high "
-            f"in the first cycle.\nmodule {MODULE}(clk, {names});\n  input clk;\n{decl}\n"
-            f"  reg rst = 1'b1;\n  always @(posedge clk) rst <= 1'b0;\n"
+            f"in the first cycle, then board_rst a cycle late.\n"
+            f"module {MODULE}(clk, board_rst, {names});\n  input clk;\n  input board_rst;\n"
+            f"{decl}\n  reg rst = 1'b1;\n  always @(posedge clk) rst <= board_rst;\n"
             f"  {DUT} dut(.clk(clk), .rst(rst), {conn});\nendmodule\n")
 
 
@@ -307,7 +310,7 @@ def run_top(backend, top, env, clock_hz: float) -> CoreTrace:
     """Run ``top`` against ``env`` (a fresh :class:`ClosedLoop` or a :class:`Replay`).
 
     ``env`` may be a :class:`~fbagen.cosim.faults.FaultyEnvironment` around one:
-    its ADC code rewrites and missed conversions (``at_pins``) go to the harness
+    its ADC code rewrites, missed conversions (``at_pins``) and board resets go to the harness
     in a controls file (:func:`write_controls_file`), and the AD4003 model
     converts the rewritten (or the previous) code at the CNV edge, as the Python
     models do.
@@ -346,7 +349,8 @@ def run_top(backend, top, env, clock_hz: float) -> CoreTrace:
         if faulty is not None:
             mask, code = faulty.overrides
             write_controls_file(Path(d) / "controls.bin", override=mask, code=code,
-                                valid=~faulty.missed, reset=np.zeros(env.samples, np.int64))
+                                valid=~faulty.missed,
+                                reset=[faulty.control(k)[1] for k in range(env.samples)])
             args.append(str(Path(d) / "controls.bin"))
         proc = run_harness(build, args, errors=_ERRORS, env=wave_env(wave))
         trace = read_trace(out)
