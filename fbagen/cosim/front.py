@@ -285,6 +285,7 @@ def _check_pin_resets(top, faults, controls) -> None:
         start = f.k0 * top.period - f.cycles
         last = max((k for k, _ in frames if k < f.k0), default=None)
         if f.k0 and start < (f.k0 - 1) * top.period + busy:
+            top.discard()
             raise DesignError(f"fault {f}: at the pins a reset goes between samples, after "
                               f"the previous sample's DAC frame: at most "
                               f"{top.period - busy} cycles, not {f.cycles}")
@@ -292,6 +293,7 @@ def _check_pin_resets(top, faults, controls) -> None:
                                          + top.telemetry_latency + top.telemetry.frame_cycles)
         if end is not None and start < end:
             ok = last + top.telemetry.decimation
+            top.discard()
             raise DesignError(f"fault {f}: at the pins the reset would cut the UART frame of "
                               f"sample {last} (a real receiver sees a framing error); put it "
                               f"before sample {ok} or later")

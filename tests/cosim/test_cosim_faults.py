@@ -29,7 +29,7 @@ from fbagen.cosim.check import bittrue_vectors, compare
 from fbagen.cosim.env import Replay
 from fbagen.cosim.faults import (NO_CONTROL, Control, Fault, FaultKind, FaultyEnvironment,
                                  apply_shocks, check_faults, controls_of, expected_cycles,
-                                 recovery, settling_samples)
+                                 pin_resets, recovery, settling_samples, telemetry_schedule)
 from fbagen.cosim.front import Backend, cosimulate, cosimulate_top
 from fbagen.errors import DesignError
 from fbagen.export.lint import verilator_command
@@ -129,6 +129,18 @@ def test_the_faulty_environment_rewrites_codes_and_controls():
     f0, f1 = apply_shocks((Fault.shock(2, 3, 25.0),), np.zeros((6, 1)), np.ones((6, 1)))
     np.testing.assert_array_equal(f0[:, 0], [0, 0, 25, 25, 25, 0])
     np.testing.assert_array_equal(f1[:, 0], [1, 1, 26, 26, 26, 1])
+
+
+def test_at_the_pins_a_drop_repeats_the_last_conversion_and_a_reset_restarts_the_frames():
+    inner = Replay(range(10, 20))
+    env = FaultyEnvironment(inner, (Fault.drop(0), Fault.drop(4, 2), Fault.stuck(3, 1, -7),
+                                    Fault.reset(6, cycles=2)), adc_bits=8, at_pins=True)
+    assert [env.sample(k) for k in range(10)] == [0, 11, 12, -7, -7, -7, 16, 17, 18, 19]
+    ctl = controls_of(env)
+    assert all(c.valid for c in ctl) and ctl[6] == (True, 2)   # every sample converts
+    assert pin_resets(ctl, 1000) == {5998: 6, 5999: 6}
+    assert telemetry_schedule(ctl, 3) == [(0, 0), (3, 1), (6, 0), (9, 1)]
+    assert telemetry_schedule([NO_CONTROL] * 600, 2)[-1] == (598, 299 % 256)
 
 
 def test_bittrue_vectors_under_controls(hardware):
@@ -452,10 +464,42 @@ def test_lock_lost_and_regained_at_the_pins(hardware, quick_lock, backend):
     print(f"\nlock at the pins ({backend.value}): lost at sample {lost}, locked again at {back}")
 
 
-def test_a_reset_at_the_pins_is_refused_in_one_line(hardware):
+@pytest.mark.parametrize("backend", BACKENDS, ids=BACKEND_IDS)
+def test_a_board_reset_at_the_pins_restarts_the_pipeline_bit_exact(hardware, backend):
+    """rst before sample 6: the model restarts fresh there, the sampling instants stay.
+
+    A rail glitch first sets the status; after the reset the status is 0 again, the
+    DAC and telemetry words are a fresh model's on the codes from sample 6, every
+    valid cycle is the latency (no sample lost), and the UART frames restart with
+    sequence 0 at sample 6 (frames at samples 0, 3, 6, 9: sequences 0, 1, 0, 1).
+    """
     cfg, fd = hardware
-    with pytest.raises(DesignError, match=r"^fault reset of 1 cycle\(s\) before sample 3: a "
-                                          r"reset is a core-level fault; at the top level ADC, "
-                                          r"input and dropped-sample faults apply \(leave out "
-                                          r"--top\)$"):
-        cosimulate_top(cfg, fd, sine(cfg, 6), samples=6, faults=(Fault.reset(3),))
+    k0, n = 6, 12
+    res = cosimulate_top(cfg, fd, sine(cfg, n), samples=n, backend=backend,
+                         faults=(Fault.rail(2, 1), Fault.reset(k0, cycles=3)))
+    assert res.bit_exact, str(res.comparison.first)
+    got = res.trace.vectors
+    fresh = bittrue_vectors(fd.datapath, got.adc[k0:])
+    for w in ("dac", "accel", "flags", "count", "lock", "lock_losses"):
+        np.testing.assert_array_equal(getattr(got, w)[k0:], getattr(fresh, w), err_msg=w)
+    assert got.count[k0 - 1] > 0 and got.count[k0] == 0         # the glitch's event, cleared
+    np.testing.assert_array_equal(res.trace.dac_cycle, res.latency_cycles)
+    extra = res.trace.extra
+    assert extra["uart_frames"] == 4 and extra["uart_mismatches"] == 0
+    blind = compare(fd.datapath, bittrue_vectors(fd.datapath, got.adc), got)
+    assert not blind.bit_exact and blind.first.sample == k0     # the reset is really there
+
+
+@pytest.mark.parametrize("fault, message", [
+    (Fault.reset(7), r"^fault reset of 1 cycle\(s\) before sample 7: at the pins the reset "
+                     r"would cut the UART frame of sample 6 \(a real receiver sees a framing "
+                     r"error\); put it before sample 9 or later$"),
+    (Fault.reset(3, cycles=900), r"^fault reset of 900 cycle\(s\) before sample 3: at the "
+                                 r"pins a reset goes between samples, after the previous "
+                                 r"sample's DAC frame: at most \d+ cycles, not 900$")],
+    ids=["uart", "long"])
+def test_a_reset_at_the_pins_that_would_cut_a_frame_is_refused_in_one_line(hardware, fault,
+                                                                           message):
+    cfg, fd = hardware
+    with pytest.raises(DesignError, match=message):
+        cosimulate_top(cfg, fd, sine(cfg, 12), samples=12, faults=(Fault.reset(6), fault))
