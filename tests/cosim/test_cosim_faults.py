@@ -1,13 +1,24 @@
 """Fault scenarios of the core-level co-simulation (fbagen.cosim.faults).
 
 Every fault run is compared word for word with the bit-true model run under
-the same controls: every DAC code, acceleration word, status flag word,
-counter and valid cycle (``-1`` for a dropped sample). The loop's behaviour
-after the fault is measured (``recovery``: samples after the fault until
-``|X|`` stays within twice its pre-fault envelope) and held to the loop's own
-settling time (``settling_samples``, from the linear loop's step response),
-not to a bare number. The stimulus is a 1 g, 200 Hz sine (X envelope about
-1 um); the envelope window is one period before the fault.
+the same controls: every DAC code, acceleration word, status word (flags,
+counter, lock state, loss counter) and valid cycle (``-1`` for a dropped
+sample). Two measures of the loop after a fault, which are not the same:
+
+* *locked* has one definition, ``fbagen.cosim.overload.lock_recovery`` (the
+  tracking error's windowed rms back at its pre-fault level; README,
+  "Overload recovery"). The lock tests (``relock``: the supervisor's re-lock
+  after a 25 g shock on the sine and at rest) use it, with the definition's
+  window, factor and floor; only ``hold`` is shortened to what the run leaves.
+* the short runs of every fault kind (900 samples, no room for one 5 ms
+  window after the fault and a hold) measure the displacement instead:
+  ``fbagen.cosim.faults.recovery``, samples after the fault until ``|X|``
+  stays within twice its envelope over the sine period before the fault, held
+  to the loop's own settling time (``settling_samples``, from the linear
+  loop's step response), not to a bare number. It is an X-settling time, not
+  "locked".
+
+The stimulus is a 1 g, 200 Hz sine (X envelope about 1 um).
 
 Measured on examples/hardware.toml (parallel core; run ``pytest -s`` to print
 them): settling 59 samples; ADC stuck at 0 for 20 samples: recovery 33; railed
@@ -15,6 +26,8 @@ them): settling 59 samples; ADC stuck at 0 for 20 samples: recovery 33; railed
 reset (1 or 3 cycles): 31; dropped sample: 0 (never leaves the envelope); 10x
 shock (25 g, 1 ms) at rest: 530, lock lost and re-acquired by the supervisor;
 25 g for 2 ms on the sine: 936 (Verilator and Icarus, every word bit-exact).
+Locked again (``lock_recovery``): 25 g for 2 ms on the sine 943 samples
+(9.4 ms), 25 g for 1 ms at rest 484 samples (4.8 ms).
 """
 
 import dataclasses
@@ -30,12 +43,14 @@ from fbagen.cosim.env import Replay
 from fbagen.cosim.faults import (NO_CONTROL, Control, Fault, FaultKind, FaultyEnvironment,
                                  apply_shocks, check_faults, controls_of, expected_cycles,
                                  pin_resets, recovery, settling_samples, telemetry_schedule)
-from fbagen.cosim.front import Backend, cosimulate, cosimulate_top
+from fbagen.cosim.front import Backend, cosimulate, cosimulate_top, scenario_inputs
+from fbagen.cosim.overload import default_criterion, lock_recovery, tracking_error
 from fbagen.errors import DesignError
 from fbagen.export.lint import verilator_command
 from fbagen.fixed.bittrue import BitTrue
 from fbagen.fixed.pipeline import fixed_design
 from fbagen.hdl.hardware import build_core
+from fbagen.model.truth import truth_plant
 
 AMA, VLT, ICA = Backend.AMARANTH, Backend.VERILATOR, Backend.ICARUS
 CI = bool(os.environ.get("CI"))
@@ -81,6 +96,21 @@ def assert_every_word(res, core):
     np.testing.assert_array_equal(res.trace.dac_cycle, expected_cycles(env_ctl, core.latency))
     np.testing.assert_array_equal(res.trace.accel_cycle,
                                   expected_cycles(env_ctl, core.accel_latency))
+
+
+def relock(cfg, res, scenario, *, hold: int):
+    """``lock_recovery`` of a run: its tracking error ``F(k) - U(k - l)`` (the shocks in F).
+
+    The criterion is the definition's (:func:`default_criterion`: one 5 ms
+    window, factor 2, floor 2 DAC LSB) with ``hold`` samples of window starts.
+    """
+    n = len(res.x)
+    f0, f1, _ = scenario_inputs(cfg, scenario, n)
+    f0, _ = apply_shocks(res.faults, f0, f1)
+    ell = truth_plant(cfg.plant, cfg.delay_s, cfg.t0).delay.samples
+    e = tracking_error(f0[:, 0], res.trace.vectors.dac, cfg.dac.lsb, ell)
+    k0, end = min(f.k0 for f in res.faults), max(f.end for f in res.faults)
+    return lock_recovery(e, k0, end, dataclasses.replace(default_criterion(cfg), hold=hold))
 
 
 def rail_codes(cfg):
@@ -245,6 +275,9 @@ def test_a_shock_of_ten_times_full_scale_recovers(setup):
     # Re-acquires lock: back in the envelope, and no saturation in the last settling time.
     assert rec.samples is not None and f.end + rec.samples < samples - settle
     assert res.expected.count[-1] == res.expected.count[-settle]
+    lock = relock(cfg, res, quiet, hold=default_criterion(cfg).hold)    # locked: the definition
+    print(f"shock: locked again (lock_recovery) after {lock.samples} samples")
+    assert lock.relocked and lock.samples <= round(20e-3 / cfg.t0)
 
 
 def test_a_reset_clears_flags_and_counter_and_the_loop_reacquires(setup):
@@ -339,8 +372,11 @@ def test_the_supervisor_relocks_bit_exact(setup, backend):
     np.testing.assert_array_equal(got.lock_losses, res.expected.lock_losses)
     assert got.lock.max() == 1 and got.lock[-1] == 0 and got.lock_losses[-1] >= 1
     rec = recovery(res.x, f.k0, f.end, window=window)
-    print(f"\nsupervisor ({backend.value}): peak {rec.peak:.4g} um, recovery {rec.samples} samples")
+    lock = relock(cfg, res, sine(cfg, len(res.x)), hold=200)    # the run leaves 2000 samples
+    print(f"\nsupervisor ({backend.value}): peak {rec.peak:.4g} um, X back after {rec.samples} "
+          f"samples, locked again (lock_recovery) after {lock.samples}")
     assert rec.samples is not None and rec.samples <= round(20e-3 / cfg.t0)
+    assert lock.relocked and lock.samples <= round(20e-3 / cfg.t0)
     assert res.expected.count[-1] == res.expected.count[-300]   # locked again, nothing saturates
 
 
