@@ -99,7 +99,11 @@ middle of a sample's computation is not a scenario here. At the top level
 show of one: the AD4003 misses the CNV edge (no conversion), the reader still
 clocks its 18 bits out and gets the part's previous result again, so the core
 steps on a repeated code (``FaultyEnvironment(at_pins=True)``; the bit-true
-model steps on the same codes). A reset there is refused.
+model steps on the same codes). A reset there is the board's ``rst``
+(:func:`pin_resets`): the whole pipeline restarts between two samples without
+moving the sampling instants, the model restarts fresh at the sample, and the
+UART frames restart at sequence 0 (:func:`telemetry_schedule`); one that would
+cut the previous sample's DAC frame or a UART frame is refused (one line).
 """
 
 from __future__ import annotations
@@ -129,7 +133,9 @@ class FaultKind(enum.Enum):
     SHOCK = "shock"                  #: ``amplitude`` added to the acceleration for ``n`` samples
     OVERRANGE = "overrange"          #: the acceleration held at ``amplitude`` for ``n`` samples
     RESET = "reset"                  #: ``rst`` high for ``cycles`` cycles before sample ``k0``
-    DROP = "drop"                    #: no ``adc_valid`` for ``n`` samples from ``k0``
+                                     #: (at the pins: the board's, :func:`pin_resets`)
+    DROP = "drop"                    #: no ``adc_valid`` for ``n`` samples from ``k0`` (at
+                                     #: the pins: conversions the ADC missed)
 
 
 #: The kinds that rewrite ADC codes.
