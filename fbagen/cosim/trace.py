@@ -21,6 +21,8 @@ class CoreTrace:
     wall_s: float
     #: Backend-specific figures merged into the summary (the top level's telemetry check).
     extra: dict = field(default_factory=dict)
+    #: The top level's UART bytes as received, in order (empty for the core alone).
+    uart: bytes = b""
 
     @classmethod
     def from_status(cls, core, cols: dict, wall_s: float) -> "CoreTrace":

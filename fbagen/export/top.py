@@ -70,6 +70,7 @@ def top_description(cfg: DesignConfig, top: Top, budget: DelayBudget,
                   "total_delay_s": budget.total_delay_s,
                   "mismatch_cycles": budget.mismatch_cycles},
         "telemetry": {"baud": clk / tlm.divisor, "frame_bytes": tlm.frame_bytes,
+                      "layout": tlm.layout.as_dict(),
                       "decimation": tlm.decimation,
                       "tvalid_cycles_after_cnv": top.telemetry_latency,
                       "frame": "0xA5, sequence byte, accel (little-endian), status "

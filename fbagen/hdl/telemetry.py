@@ -19,15 +19,18 @@ bits, ``tvalid`` high for one cycle, the cycle after every ``valid``.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 from amaranth.hdl import Cat, Const, Module, Mux, Signal, signed, unsigned
 from amaranth.lib import wiring
 from amaranth.lib.wiring import In, Out
 
-__all__ = ["SYNC_BYTE", "UART_BITS", "Telemetry"]
+__all__ = ["SYNC_BYTE", "SEQUENCE_BITS", "UART_BITS", "FrameLayout", "Telemetry"]
 
 #: First byte of every frame.
 SYNC_BYTE = 0xA5
+#: Width of the frame's sequence counter (it wraps).
+SEQUENCE_BITS = 8
 #: Bits on the line per byte (start, 8 data, stop).
 UART_BITS = 10
 
@@ -36,6 +39,47 @@ def _int_at_least(name: str, value, least: int) -> int:
     if isinstance(value, bool) or not isinstance(value, int) or value < least:
         raise ValueError(f"{name} must be an integer >= {least}, not {value!r}")
     return value
+
+
+@dataclass(frozen=True)
+class FrameLayout:
+    """The UART frame's byte layout, the one description a decoder reads (as :meth:`as_dict`).
+
+    ``sync`` | sequence (``sequence_bits``, one byte) | accel (``accel_bytes``,
+    little-endian two's complement, ``accel_bits`` sign-extended) | status
+    (``status_bytes``, little-endian, ``status_bits`` zero-padded).
+    """
+
+    sync: int
+    sequence_bits: int
+    accel_bits: int
+    accel_bytes: int
+    status_bits: int
+    status_bytes: int
+
+    @property
+    def frame_bytes(self) -> int:
+        """Bytes per frame."""
+        return 2 + self.accel_bytes + self.status_bytes
+
+    @property
+    def accel_offset(self) -> int:
+        """Byte offset of the acceleration field in a frame."""
+        return 2
+
+    @property
+    def status_offset(self) -> int:
+        """Byte offset of the status field in a frame."""
+        return 2 + self.accel_bytes
+
+    def as_dict(self) -> dict:
+        """The JSON form (``fbagen_top.json["telemetry"]["layout"]``)."""
+        return {"sync": self.sync, "sequence_bits": self.sequence_bits,
+                "accel_bits": self.accel_bits, "accel_bytes": self.accel_bytes,
+                "accel_offset": self.accel_offset, "status_bits": self.status_bits,
+                "status_bytes": self.status_bytes, "status_offset": self.status_offset,
+                "frame_bytes": self.frame_bytes, "byte_order": "little",
+                "accel_signed": True}
 
 
 class Telemetry(wiring.Component):
@@ -114,6 +158,12 @@ class Telemetry(wiring.Component):
         return 2 + self.accel_bytes + self.status_bytes
 
     @property
+    def layout(self) -> FrameLayout:
+        """The frame's byte layout."""
+        return FrameLayout(SYNC_BYTE, SEQUENCE_BITS, self._aw, self.accel_bytes, self._sw,
+                           self.status_bytes)
+
+    @property
     def frame_cycles(self) -> int:
         """Clock cycles one UART frame occupies the line."""
         return self.frame_bytes * UART_BITS * self._div
@@ -143,7 +193,7 @@ class Telemetry(wiring.Component):
         m = Module()
         nbytes = self.frame_bytes
         payload_bits = 8 * (nbytes - 2)
-        seq = Signal(8, name="sequence")
+        seq = Signal(SEQUENCE_BITS, name="sequence")
         dcount = Signal(range(self._dec), name="decimation_count")
         frame = Signal(8 * nbytes - 8, name="frame")     # the bytes after the sync byte
         byte_left = Signal(range(nbytes + 1), name="bytes_left")

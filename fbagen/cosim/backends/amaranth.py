@@ -112,4 +112,5 @@ class AmaranthBackend:
         rec, wall = run_top_amaranth(top, env, clock_hz, wave=self.wave)
         c = rec.columns()
         vec = Vectors.of(c["adc"], c["dac"], c["accel"], c["flags"], c["count"])
-        return CoreTrace(vec, c["dac_cycle"], c["accel_cycle"], wall, rec.telemetry_check())
+        return CoreTrace(vec, c["dac_cycle"], c["accel_cycle"], wall, rec.telemetry_check(),
+                         uart=bytes(rec.uart.bytes))

@@ -1,0 +1,53 @@
+"""Read the telemetry UART from a serial port (pyserial), for ``fbagen monitor --port``."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+from ..errors import FbagenError
+
+__all__ = ["read_port", "PYSERIAL_MISSING"]
+
+#: The error when pyserial is not installed.
+PYSERIAL_MISSING = ("monitor: --port needs pyserial, which is not installed "
+                    "(pip install 'pyserial>=3.5,<4')")
+
+
+def read_port(port: str, baud: int, seconds: float,
+              progress: Callable[[bytes, float], None] | None = None) -> bytes:
+    """The bytes ``port`` delivers at ``baud`` (8N1) in ``seconds``.
+
+    ``progress(data_so_far, elapsed_s)`` is called about once a second.
+
+    Raises
+    ------
+    FbagenError
+        If pyserial is missing or the port cannot be opened or read (one line).
+    """
+    try:
+        # Optional dependency, only for --port: imported here so that --file works without it.
+        import serial
+    except ImportError:
+        raise FbagenError(PYSERIAL_MISSING) from None
+    try:
+        ser = serial.Serial(port, baudrate=baud, bytesize=8, parity="N", stopbits=1,
+                            timeout=0.1)
+    except (serial.SerialException, OSError, ValueError) as exc:
+        raise FbagenError(f"monitor: cannot open --port {port!r}: "
+                          f"{getattr(exc, 'strerror', None) or exc}") from None
+    buf = bytearray()
+    t0 = time.monotonic()
+    last = t0
+    try:
+        with ser:
+            ser.reset_input_buffer()
+            while (now := time.monotonic()) - t0 < seconds:
+                buf += ser.read(max(1, ser.in_waiting))
+                if progress is not None and now - last >= 1.0:
+                    last = now
+                    progress(bytes(buf), now - t0)
+    except (serial.SerialException, OSError) as exc:
+        raise FbagenError(f"monitor: reading --port {port!r} failed: "
+                          f"{getattr(exc, 'strerror', None) or exc}") from None
+    return bytes(buf)
