@@ -27,6 +27,7 @@ STAGES: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("export", ("fbagen.export",)),
     ("co-simulation", ("fbagen.cosim",)),
     ("report", ("fbagen.report",)),
+    ("monitor", ("fbagen.monitor",)),
     ("sweep", ("fbagen.sweep",)),
     ("build", ("fbagen.build",)),
     ("CLI", ("fbagen.cli",)),

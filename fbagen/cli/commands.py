@@ -43,10 +43,12 @@ from ..report.sweep import point_lines, sweep_table, tradeoff_plot
 from ..report.text import compare_text, design_margin_text, simulate_text
 from ..sweep import ProgressBar, results_document, run_sweep, summary_line, write_outputs
 from .overload import cmd_overload  # noqa: F401 -- `fbagen overload` (its own module)
+from .monitor import check_uart_capture, cmd_monitor, write_uart_capture  # noqa: F401
 from .printing import emit, print_core, print_top
 
 __all__ = ["cmd_design", "cmd_simulate", "cmd_figures", "cmd_noise", "cmd_quantize",
-           "cmd_compare", "cmd_generate", "cmd_cosim", "cmd_build", "cmd_sweep", "cmd_overload"]
+           "cmd_compare", "cmd_generate", "cmd_cosim", "cmd_build", "cmd_sweep", "cmd_overload",
+           "cmd_monitor"]
 
 
 def _png(path: str) -> Path:
@@ -349,6 +351,7 @@ def cmd_cosim(args) -> int:
         raise FbagenError("cosim: --period-cycles is for the core alone; the top level runs at "
                           "its real sample period")
     samples = _cosim_samples(args, cfg, sc)
+    check_uart_capture(args)
     if args.wave_window is not None and args.wave is None:
         raise FbagenError("cosim: --wave-window needs --wave FILE.vcd|FILE.fst")
     wave = wave_request(args.wave, args.wave_window) if args.wave is not None else None
@@ -370,12 +373,15 @@ def cmd_cosim(args) -> int:
     _done(what, t)
     s = {**res.summary(), "scenario": sc.name, "architecture": cfg.hdl.architecture.value,
          "lanes": cfg.hdl.lanes}
+    if args.uart_capture is not None:
+        s["uart_capture"] = write_uart_capture(args.uart_capture, res, cfg, hw)
     if args.json:
         emit(s)
     else:
         for k in ("scenario", "backend", "level", "architecture", "lanes", "samples",
                   "latency_cycles", "latency_ns", "mismatches", "bit_exact",
-                  "saturation_events", "uart_frames", "uart_mismatches", "wave"):
+                  "saturation_events", "uart_frames", "uart_mismatches", "wave",
+                  "uart_capture"):
             if k in s:
                 print(f"{k}: {s[k]}")
         print(f"samples_per_s: {s['samples_per_s']:.0f}")

@@ -109,8 +109,35 @@ def build_parser() -> argparse.ArgumentParser:
     cs.add_argument("--wave-window", metavar="N|all",
                     help="samples of the waveform: N around the first mismatch (the first N "
                     "without one; default 20), or all: the whole run; an FST is always whole")
+    cs.add_argument("--uart-capture", metavar="FILE",
+                    help="with --top: write the telemetry UART's bytes to FILE (and their frame "
+                    "format to FILE.json) for `fbagen monitor --file FILE`")
     cs.add_argument("--json", action="store_true", help="print one JSON object")
     cs.set_defaults(command_name="cosim")
+    mo = sub.add_parser("monitor", help="decode the telemetry UART: gaps, status, lock, "
+                        "statistics, PSD, Allan deviation", description="Decode the telemetry "
+                        "frames of a serial port or a capture file (resynchronising on the sync "
+                        "byte after garbage or a truncated frame) with the frame layout of the "
+                        "design's own description; print the sequence gaps, the status flags, "
+                        "the lock state, the acceleration's statistics, its PSD (Welch, ug/rtHz) "
+                        "and its overlapping Allan deviation, and write them as PNGs.")
+    src = mo.add_mutually_exclusive_group(required=True)
+    src.add_argument("--port", metavar="DEVICE", help="serial port to read (e.g. /dev/ttyUSB1; "
+                     "needs pyserial)")
+    src.add_argument("--file", metavar="CAPTURE", help="a capture of the UART's bytes (e.g. "
+                     "from `fbagen cosim --top --uart-capture`)")
+    mo.add_argument("--baud", type=int, metavar="N",
+                    help="with --port: the line rate (default: the design's)")
+    mo.add_argument("--seconds", type=float, metavar="S",
+                    help="with --port: seconds to read (default 10)")
+    mo.add_argument("--design", metavar="BUILD_DIR|JSON",
+                    help="the design's description: the directory `fbagen build` or `fbagen "
+                    "generate --board` wrote, its fbagen_top.json, or a capture's .json "
+                    "(default with --file: CAPTURE.json)")
+    mo.add_argument("--plot-dir", metavar="DIR",
+                    help="write accel.png, psd.png and allan.png into DIR (atomically)")
+    mo.add_argument("--json", action="store_true", help="print one JSON object")
+    mo.set_defaults(command_name="monitor")
     sw = sub.add_parser("sweep", help="design / Monte Carlo sweep on Dask: robustness, "
                         "bandwidth, noise", description="Evaluate every case of SWEEP.toml "
                         "(design-file parameters x plant uncertainty: delay, natural "

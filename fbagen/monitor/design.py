@@ -23,7 +23,7 @@ from ..export.top import top_description
 from ..export.verilog import core_description
 from ..hdl.hardware import Hardware
 from ..hdl.top import TOP_MODULE
-from .frames import FrameFormat, StatusField
+from .frames import FrameFormat, StatusField, status_fields_of
 
 __all__ = ["format_from_descriptions", "hardware_format", "load_format", "capture_format_path"]
 
@@ -35,9 +35,7 @@ def _status_fields(top: dict, core: dict) -> tuple[StatusField, ...]:
     if fields is None:
         port = next(p for p in core["ports"] if p["name"] == "status")
         fields = port["fields"]
-    return tuple(StatusField(str(f["name"]), int(f["bits"][0]),
-                             int(f["bits"][1]) - int(f["bits"][0]) + 1, str(f.get("meaning", "")))
-                 for f in fields)
+    return status_fields_of(fields)
 
 
 def format_from_descriptions(top: dict, core: dict) -> FrameFormat:
@@ -49,17 +47,11 @@ def format_from_descriptions(top: dict, core: dict) -> FrameFormat:
         If a description lacks what the decoder needs (the caller words the error).
     """
     tlm = top["telemetry"]
-    lay = tlm["layout"]
     scale = core["scaling"]["accel"]
     rate = float(top["clock_hz"]) / int(top["cycles_per_sample"]) / int(tlm["decimation"])
-    return FrameFormat(
-        sync=int(lay["sync"]), sequence_bits=int(lay["sequence_bits"]),
-        accel_bits=int(lay["accel_bits"]), accel_bytes=int(lay["accel_bytes"]),
-        accel_offset=int(lay["accel_offset"]), status_bits=int(lay["status_bits"]),
-        status_bytes=int(lay["status_bytes"]), status_offset=int(lay["status_offset"]),
-        frame_bytes=int(lay["frame_bytes"]), status_fields=_status_fields(top, core),
-        accel_lsb=float(scale["lsb"]), accel_unit=str(scale["unit"]), frame_rate_hz=rate,
-        baud=float(tlm["baud"]))
+    return FrameFormat.from_layout(tlm["layout"], status_fields=_status_fields(top, core),
+                                   accel_lsb=scale["lsb"], accel_unit=scale["unit"],
+                                   frame_rate_hz=rate, baud=tlm["baud"])
 
 
 def hardware_format(cfg: DesignConfig, hardware: Hardware) -> FrameFormat:

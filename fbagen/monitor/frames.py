@@ -11,7 +11,9 @@ and the byte one frame later is the sync byte too (or the data end exactly
 there). Anything else is skipped byte by byte up to the next such position;
 each skipped stretch is one *bad frame* (a loss of sync), and one that begins
 with the sync byte and is shorter than a frame is a *partial frame* (a
-truncated frame, or the capture ending mid-frame).
+truncated frame, or the capture ending mid-frame). There is no CRC: a frame
+followed by noise is skipped with it, so that a truncated frame is never
+taken for a whole one.
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["StatusField", "FrameFormat", "Frames", "decode_frames", "LOCK_FIELD",
+__all__ = ["StatusField", "status_fields_of", "FrameFormat", "Frames", "decode_frames", "LOCK_FIELD",
            "LOCK_LOSSES_FIELD"]
 
 #: The status field of the lock supervisor's state (0 locked), when the hardware has one.
@@ -42,6 +44,14 @@ class StatusField:
     def is_flag(self) -> bool:
         """A one-bit saturation flag (named ``flag <node>``)."""
         return self.width == 1 and self.name.startswith("flag ")
+
+
+def status_fields_of(fields: list[dict]) -> tuple[StatusField, ...]:
+    """Status fields from their JSON form (``{"name", "bits": [lo, hi], "meaning"}``, as the
+    core's description lists them)."""
+    return tuple(StatusField(str(f["name"]), int(f["bits"][0]),
+                             int(f["bits"][1]) - int(f["bits"][0]) + 1, str(f.get("meaning", "")))
+                 for f in fields)
 
 
 @dataclass(frozen=True)
@@ -101,17 +111,30 @@ class FrameFormat:
                 "frame_rate_hz": self.frame_rate_hz, "baud": self.baud}
 
     @classmethod
+    def from_layout(cls, layout: dict, *, status_fields: tuple[StatusField, ...],
+                    accel_lsb: float, accel_unit: str, frame_rate_hz: float,
+                    baud: float) -> "FrameFormat":
+        """The format of a :meth:`FrameLayout.as_dict <fbagen.hdl.telemetry.FrameLayout.as_dict>`
+        (``fbagen_top.json["telemetry"]["layout"]``) and the design's scale and rates.
+
+        The layout must be little-endian with a signed acceleration (KeyError or
+        ValueError otherwise).
+        """
+        if layout.get("byte_order", "little") != "little" or not layout.get("accel_signed", True):
+            raise ValueError("the telemetry layout must be little-endian with a signed accel")
+        ints = {k: int(layout[k]) for k in ("sync", "sequence_bits", "accel_bits", "accel_bytes",
+                                            "accel_offset", "status_bits", "status_bytes",
+                                            "status_offset", "frame_bytes")}
+        return cls(**ints, status_fields=tuple(status_fields), accel_lsb=float(accel_lsb),
+                   accel_unit=str(accel_unit), frame_rate_hz=float(frame_rate_hz),
+                   baud=float(baud))
+
+    @classmethod
     def from_dict(cls, d: dict) -> "FrameFormat":
         """The inverse of :meth:`as_dict` (KeyError, TypeError or ValueError if malformed)."""
-        fields = tuple(StatusField(str(f["name"]), int(f["bits"][0]),
-                                   int(f["bits"][1]) - int(f["bits"][0]) + 1,
-                                   str(f.get("meaning", ""))) for f in d["status_fields"])
-        ints = {k: int(d[k]) for k in ("sync", "sequence_bits", "accel_bits", "accel_bytes",
-                                       "accel_offset", "status_bits", "status_bytes",
-                                       "status_offset", "frame_bytes")}
-        return cls(**ints, status_fields=fields, accel_lsb=float(d["accel_lsb"]),
-                   accel_unit=str(d["accel_unit"]), frame_rate_hz=float(d["frame_rate_hz"]),
-                   baud=float(d["baud"]))
+        return cls.from_layout(d, status_fields=status_fields_of(d["status_fields"]),
+                               accel_lsb=d["accel_lsb"], accel_unit=d["accel_unit"],
+                               frame_rate_hz=d["frame_rate_hz"], baud=d["baud"])
 
 
 @dataclass(frozen=True, eq=False)

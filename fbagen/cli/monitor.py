@@ -1,0 +1,164 @@
+"""``fbagen monitor`` and ``fbagen cosim --top --uart-capture FILE`` (:mod:`fbagen.monitor`)."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+from ..errors import FbagenError
+from ..export.atomic import check_output_dir, write_tree
+from ..monitor import (RunningStats, analyse, capture_format_path, decode_frames,
+                       hardware_format, load_format)
+from ..monitor.plots import monitor_pngs
+from ..monitor.port import read_port
+from .printing import emit
+
+__all__ = ["cmd_monitor", "check_uart_capture", "write_uart_capture", "DEFAULT_SECONDS"]
+
+#: Seconds ``--port`` reads without ``--seconds``.
+DEFAULT_SECONDS = 10.0
+
+
+def check_uart_capture(args) -> None:
+    """Refuse ``--uart-capture`` without ``--top``, before any work."""
+    if args.uart_capture is not None and not args.top:
+        raise FbagenError("cosim: --uart-capture needs --top (the telemetry UART is the top "
+                          "level's)")
+
+
+def _write_atomic(path: Path, data: bytes) -> None:
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.absolute().parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+        mask = os.umask(0)
+        os.umask(mask)
+        os.chmod(tmp, 0o666 & ~mask)             # as open() would make it, not mkstemp's 0600
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def write_uart_capture(path: str, res, cfg, hardware) -> str:
+    """Write the run's UART bytes to ``path`` and their frame format to ``path.json``."""
+    p = Path(path)
+    fmt = hardware_format(cfg, hardware)
+    _write_atomic(p, res.trace.uart)
+    _write_atomic(capture_format_path(p),
+                  (json.dumps(fmt.as_dict(), indent=2, sort_keys=True) + "\n").encode())
+    return str(p)
+
+
+def _source(args) -> tuple[str, Path | None]:
+    if args.file is not None:
+        return f"file {args.file}", Path(args.file)
+    return f"port {args.port}", None
+
+
+def _format(args, capture: Path | None):
+    if args.design is not None:
+        return load_format(Path(args.design))
+    if capture is not None and capture_format_path(capture).is_file():
+        return load_format(capture_format_path(capture))
+    where = (f"no {capture_format_path(capture).name} beside the capture"
+             if capture is not None else "a port carries no description")
+    raise FbagenError(f"monitor: --design BUILD_DIR is needed to know the frame layout "
+                      f"({where})")
+
+
+def _check_args(args) -> None:
+    if args.port is None:
+        for flag, v in (("--baud", args.baud), ("--seconds", args.seconds)):
+            if v is not None:
+                raise FbagenError(f"monitor: {flag} is for --port, not --file")
+    if args.baud is not None and args.baud < 1:
+        raise FbagenError(f"monitor: --baud must be a positive integer, not {args.baud}")
+    if args.seconds is not None and not (math.isfinite(args.seconds) and args.seconds > 0):
+        raise FbagenError(f"monitor: --seconds must be a positive number, not {args.seconds:g}")
+
+
+def _read(args, capture: Path | None, fmt) -> bytes:
+    if capture is not None:
+        try:
+            return capture.read_bytes()
+        except FileNotFoundError:
+            raise FbagenError(f"monitor: --file {str(capture)!r} does not exist") from None
+        except IsADirectoryError:
+            raise FbagenError(f"monitor: --file {str(capture)!r} is a directory") from None
+    baud = args.baud if args.baud is not None else round(fmt.baud)
+    seen = {"n": 0, "stats": RunningStats()}
+
+    def progress(data: bytes, elapsed: float) -> None:
+        fr = decode_frames(data[seen["n"]:], fmt)      # the last second's bytes
+        seen["n"] = len(data)
+        st = seen["stats"] = seen["stats"].update(fr.accel)
+        mean = f", mean {st.mean:.6g} {fmt.accel_unit}, rms {st.rms:.6g}" if st.n else ""
+        print(f"fbagen: monitor: {elapsed:.0f} s, {len(data)} bytes, {st.n} frames{mean}",
+              file=sys.stderr, flush=True)
+
+    seconds = DEFAULT_SECONDS if args.seconds is None else args.seconds
+    return read_port(args.port, baud, seconds, progress)
+
+
+def _print(s: dict, plots: list[str]) -> None:
+    u = s["unit"]
+    print(f"frames: {s['frames']} ({s['bytes']} bytes, {s['duration_s']:.6g} s at "
+          f"{s['frame_rate_hz']:.6g} frames/s, {s['frame_bytes']} bytes a frame)")
+    print(f"sequence gaps: {s['gaps']} ({s['missing_frames']} frames missing)")
+    print(f"bad frames: {s['bad_frames']} ({s['partial_frames']} partial, "
+          f"{s['skipped_bytes']} bytes skipped)")
+    a = s["accel"]
+    print(f"accel ({u}): mean {a['mean']:.6g}, rms {a['rms']:.6g}, std {a['std']:.6g}, "
+          f"min {a['min']:.6g}, max {a['max']:.6g}")
+    flags = ", ".join(s["flags_set"]) or "none"
+    rest = ", ".join(f"{k} {v}" for k, v in s["status"].items() if not k.startswith("flag "))
+    print(f"status: flags set: {flags}" + (f"; {rest}" if rest else ""))
+    lk = s["lock"]
+    if lk is None:
+        print("lock: the status word has no lock field")
+    else:
+        losses = "" if lk["losses"] is None else f", {lk['losses']} losses of lock"
+        print(f"lock: {'locked' if lk['locked_at_end'] else 'ACQUIRING'} at the end, "
+              f"{lk['frames_unlocked']} frames unlocked{losses}")
+    p, al = s["psd"], s["allan"]
+    if p["asd_median"] is None:
+        print(f"psd, allan: too few gap-free frames ({p['frames']})")
+    else:
+        print(f"psd: median ASD {p['asd_median']:.4g} {p['unit']} over {p['frames']} "
+              f"gap-free frames")
+        print(f"allan: minimum {al['min_adev']:.4g} {u} at tau {al['min_tau_s']:.4g} s")
+    for path in plots:
+        print(f"plot: {path}")
+
+
+def cmd_monitor(args) -> int:
+    """Decode, measure, print (or JSON) and optionally plot; exit 0, 2 on a user error."""
+    _check_args(args)
+    what, capture = _source(args)
+    if args.plot_dir is not None:
+        check_output_dir(Path(args.plot_dir))
+    if capture is not None and not capture.exists():
+        raise FbagenError(f"monitor: --file {str(capture)!r} does not exist")
+    fmt = _format(args, capture)
+    data = _read(args, capture, fmt)
+    frames = decode_frames(data, fmt)
+    if not len(frames):
+        raise FbagenError(f"monitor: no telemetry frame in the {len(data)} bytes of {what} "
+                          f"(sync byte {fmt.sync:#04x}, {fmt.frame_bytes}-byte frames)")
+    an = analyse(frames)
+    plots = []
+    if args.plot_dir is not None:
+        pngs = monitor_pngs(an)
+        out = write_tree(Path(args.plot_dir), pngs)
+        plots = [str(out / n) for n in pngs]
+    s = {"source": what, **an.summary(), "plots": plots}
+    if args.json:
+        emit(s)
+    else:
+        _print(s, plots)
+    return 0
