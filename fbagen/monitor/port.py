@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Callable
 
@@ -34,8 +35,7 @@ def read_port(port: str, baud: int, seconds: float,
         ser = serial.Serial(port, baudrate=baud, bytesize=8, parity="N", stopbits=1,
                             timeout=0.1)
     except (serial.SerialException, OSError, ValueError) as exc:
-        raise FbagenError(f"monitor: cannot open --port {port!r}: "
-                          f"{getattr(exc, 'strerror', None) or exc}") from None
+        raise FbagenError(f"monitor: cannot open --port {port!r}: {_reason(exc)}") from None
     buf = bytearray()
     t0 = time.monotonic()
     last = t0
@@ -48,6 +48,11 @@ def read_port(port: str, baud: int, seconds: float,
                     last = now
                     progress(bytes(buf), now - t0)
     except (serial.SerialException, OSError) as exc:
-        raise FbagenError(f"monitor: reading --port {port!r} failed: "
-                          f"{getattr(exc, 'strerror', None) or exc}") from None
+        raise FbagenError(f"monitor: reading --port {port!r} failed: {_reason(exc)}") from None
     return bytes(buf)
+
+
+def _reason(exc: Exception) -> str:
+    """The operating system's reason (pyserial wraps it in a longer text), else the message."""
+    errno = getattr(exc, "errno", None)
+    return os.strerror(errno) if isinstance(errno, int) else " ".join(str(exc).split())
