@@ -8,6 +8,8 @@ from pathlib import Path
 
 import pytest
 
+from fbagen.monitor import decode_frames, load_format
+
 ROOT = Path(__file__).resolve().parents[2]
 HARDWARE = ROOT / "examples" / "hardware.toml"
 
@@ -104,11 +106,24 @@ def test_every_backend_gives_the_same_keys_and_verdict():
         assert s["saturation_events"] == runs["amaranth"]["saturation_events"]
 
 
-def test_cosim_top_reports_the_cnv_to_dac_latency():
-    s = _cosim_json("--top", "--samples", "4")
+def test_cosim_top_reports_the_cnv_to_dac_latency(tmp_path):
+    cap = tmp_path / "uart.bin"
+    s = _cosim_json("--top", "--samples", "4", "--uart-capture", cap)
     assert (s["level"], s["backend"], s["mismatches"]) == ("top", "amaranth", 0)
     assert (s["latency_cycles"], s["latency_ns"], s["period_cycles"]) == (211, 2110.0, 1000)
     assert s["uart_frames"] == 2 and s["uart_mismatches"] == 0
+    # --uart-capture: the UART's bytes, and their format beside them for `fbagen monitor`.
+    assert s["uart_capture"] == str(cap)
+    fr = decode_frames(cap.read_bytes(), load_format(tmp_path / "uart.bin.json"))
+    assert len(cap.read_bytes()) == 20 and list(fr.sequence) == [0, 1] and fr.bad_frames == 0
+
+
+def test_cosim_uart_capture_needs_the_top_level():
+    proc = fbagen("cosim", HARDWARE, "--samples", "4", "--uart-capture", "x.bin")
+    assert proc.returncode == 2 and proc.stdout == "" and not (ROOT / "x.bin").exists()
+    assert proc.stderr.splitlines() == [
+        "fbagen: error: cosim: --uart-capture needs --top (the telemetry UART is the top "
+        "level's)"]
 
 
 def test_cosim_top_refuses_period_cycles():

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from fbagen.cli.app import main
 from fbagen.cli.monitor import write_uart_capture
 from fbagen.cosim.front import Backend, cosimulate_top
 from fbagen.export.lint import verilator_command
@@ -118,13 +119,8 @@ def test_monitor_file_json_and_plots(capture, tmp_path):
                                                                  "allan.png")]
 
 
-def _error(proc) -> str:
-    assert proc.returncode == 2 and proc.stdout == "" and "Traceback" not in proc.stderr
-    (line,) = proc.stderr.splitlines()
-    return line
-
-
-def test_monitor_errors_are_one_line(capture, tmp_path):
+def test_monitor_errors_are_one_line(capture, tmp_path, capsys):
+    # In process (the console script itself is run above): exit 2, one line, no traceback.
     _, _, _, path = capture
     design = capture_format_path(path)
     garbage = tmp_path / "noise.bin"
@@ -148,4 +144,6 @@ def test_monitor_errors_are_one_line(capture, tmp_path):
          f"build` or `fbagen generate --board` wrote)"),
     ]
     for args, message in cases:
-        assert _error(fbagen("monitor", *args)) == f"fbagen: error: {message}", args
+        assert main(["monitor", *map(str, args)]) == 2, args
+        out, err = capsys.readouterr()
+        assert out == "" and err.splitlines() == [f"fbagen: error: {message}"], args
