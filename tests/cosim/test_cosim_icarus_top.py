@@ -109,6 +109,7 @@ def test_icarus_and_amaranth_agree_word_for_word(hardware, tmp_path, monkeypatch
     np.testing.assert_array_equal(a.dac_cycle, b.dac_cycle)
     np.testing.assert_array_equal(a.accel_cycle, b.accel_cycle)
     assert a.extra == b.extra                      # the UART frames, decoded alike
+    assert a.uart == b.uart and a.uart and len(a.uart) % 3 == 0   # the raw bytes, 3 frames
     assert a.extra["uart_frames"] == 3 and a.extra["uart_mismatches"] == 0
     si, sa = ica.summary(), ama.summary()
     assert si.keys() == sa.keys() and si["backend"] == "icarus"

@@ -88,6 +88,8 @@ def test_verilator_and_amaranth_agree_at_the_pins(hardware):
     np.testing.assert_array_equal(a.accel_cycle, b.accel_cycle)
     for k in ("uart_frames", "uart_mismatches", "uart_first_mismatch", "uart_decimation"):
         assert a.extra[k] == b.extra[k], k
+    # The raw UART bytes (--uart-capture): the same, whole frames.
+    assert a.uart == b.uart and a.uart and len(a.uart) % a.extra["uart_frames"] == 0
     np.testing.assert_allclose(vlt.x, ama.x, rtol=1e-9, atol=1e-12)
 
 
