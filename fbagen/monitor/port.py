@@ -19,6 +19,10 @@ def read_port(port: str, baud: int, seconds: float,
               progress: Callable[[bytes, float], None] | None = None) -> bytes:
     """The bytes ``port`` delivers at ``baud`` (8N1) in ``seconds``.
 
+    ``port`` is a device (``/dev/ttyUSB1``, ``COM3``) or a pyserial URL
+    (``socket://host:port``, ``rfc2217://...``). Bytes that arrived before
+    the port was opened are dropped.
+
     ``progress(data_so_far, elapsed_s)`` is called about once a second.
 
     Raises
@@ -32,8 +36,8 @@ def read_port(port: str, baud: int, seconds: float,
     except ImportError:
         raise FbagenError(PYSERIAL_MISSING) from None
     try:
-        ser = serial.Serial(port, baudrate=baud, bytesize=8, parity="N", stopbits=1,
-                            timeout=0.1)
+        ser = serial.serial_for_url(port, baudrate=baud, bytesize=8, parity="N", stopbits=1,
+                                    timeout=0.1)
     except (serial.SerialException, OSError, ValueError) as exc:
         raise FbagenError(f"monitor: cannot open --port {port!r}: {_reason(exc)}") from None
     buf = bytearray()

@@ -8,8 +8,12 @@ does. Without Verilator outside CI the module is skipped; with CI set it runs.
 
 import json
 import os
+import pty
 import subprocess
 import sys
+import threading
+import time
+import tty
 from pathlib import Path
 
 import numpy as np
@@ -147,3 +151,34 @@ def test_monitor_errors_are_one_line(capture, tmp_path, capsys):
         assert main(["monitor", *map(str, args)]) == 2, args
         out, err = capsys.readouterr()
         assert out == "" and err.splitlines() == [f"fbagen: error: {message}"], args
+
+
+def test_monitor_port_reads_a_serial_line(capture, capsys):
+    # A pseudo-terminal is a real serial line to pyserial: the capture is written into its
+    # master side while `fbagen monitor --port` reads the slave side.
+    _, _, _, path = capture
+    master, slave = pty.openpty()
+    tty.setraw(slave)
+    data = path.read_bytes()
+
+    def feed():
+        time.sleep(0.5)                   # after the port is open (older bytes are dropped)
+        os.write(master, data)
+
+    t = threading.Thread(target=feed)
+    t.start()
+    try:
+        rc = main(["monitor", "--port", os.ttyname(slave), "--design",
+                   str(capture_format_path(path)), "--seconds", "3", "--json"])
+    finally:
+        t.join()
+        os.close(master)
+        os.close(slave)
+    out, err = capsys.readouterr()
+    assert rc == 0, err
+    s = json.loads(out)
+    assert (s["frames"], s["bad_frames"], s["gaps"]) == (100, 0, 0)
+    assert s["source"].startswith("port /dev/")
+    progress = err.splitlines()            # about once a second, the running statistics
+    assert progress and all(ln.startswith("fbagen: monitor: ") for ln in progress)
+    assert ", 1000 bytes, 100 frames, mean " in progress[-1]
