@@ -114,8 +114,10 @@ def test_cosim_top_reports_the_cnv_to_dac_latency(tmp_path):
     assert s["uart_frames"] == 2 and s["uart_mismatches"] == 0
     # --uart-capture: the UART's bytes, and their format beside them for `fbagen monitor`.
     assert s["uart_capture"] == str(cap)
-    fr = decode_frames(cap.read_bytes(), load_format(tmp_path / "uart.bin.json"))
-    assert len(cap.read_bytes()) == 20 and list(fr.sequence) == [0, 1] and fr.bad_frames == 0
+    fmt = load_format(tmp_path / "uart.bin.json")
+    fr = decode_frames(cap.read_bytes(), fmt)
+    assert len(cap.read_bytes()) == 2 * fmt.frame_bytes and list(fr.sequence) == [0, 1]
+    assert fr.bad_frames == 0
 
 
 def test_cosim_uart_capture_needs_the_top_level():

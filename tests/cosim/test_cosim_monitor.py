@@ -127,6 +127,7 @@ def test_monitor_errors_are_one_line(capture, tmp_path, capsys):
     # In process (the console script itself is run above): exit 2, one line, no traceback.
     _, _, _, path = capture
     design = capture_format_path(path)
+    n = load_format(design).frame_bytes
     garbage = tmp_path / "noise.bin"
     garbage.write_bytes(bytes(range(256)) * 2)
     lone = tmp_path / "lone.bin"
@@ -136,7 +137,7 @@ def test_monitor_errors_are_one_line(capture, tmp_path, capsys):
          f"monitor: --file '{tmp_path / 'none.bin'}' does not exist"),
         (("--file", garbage, "--design", design),
          "monitor: no telemetry frame in the 512 bytes of file " + str(garbage)
-         + " (sync byte 0xa5, 10-byte frames)"),
+         + f" (sync byte 0xa5, {n}-byte frames)"),
         (("--file", lone),
          "monitor: --design BUILD_DIR is needed to know the frame layout (no lone.bin.json "
          "beside the capture)"),
