@@ -357,8 +357,8 @@ def run_top_icarus(top, env, clock_hz: float, *, module: str = TOP_MODULE,
         run = simulate_top_bench(bench, d, dump.vvp_args)
         dump.collect(d)
     trace = trace_of(top.core, controller_run(top, run))
-    trace = replace(trace, extra=telemetry_check(top, run),
-                    uart=bytes(int(b) for b in run.uart["byte"]))
+    trace = replace(trace, extra=telemetry_check(top, run))
     timings = {"bittrue": t1 - t0, "emit": t2 - t1, "compile": compile_s, "sim": run.wall_s}
+    trace = replace(trace, uart=bytes(int(b) for b in run.uart["byte"]))    # as received
     return trace, run, timings
 

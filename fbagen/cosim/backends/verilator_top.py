@@ -31,8 +31,8 @@ double ``dphi[nx*nx]`` (``expm(A h) - I``, row-major), ``gam[nx]``, ``psi0[nx]``
 (:func:`fbagen.cosim.backends.verilator_harness.write_codes_file`).
 
 Output: the text trace of :mod:`fbagen.cosim.backends.verilator_harness` (columns ``adc dac accel
-status dac_cycle accel_cycle x``), the raw UART bytes (a file, the trace's ``uart``) and one
-stdout line ``uart frames=<n>
+status dac_cycle accel_cycle x``), the UART's raw bytes beside it (``<trace>.uart``, the
+trace's ``uart``) and one stdout line ``uart frames=<n>
 mismatches=<m> first=none|<frame>,<sample>,<expected seq, accel, status>,<got
 ...>``. A datasheet violation ends the harness with exit code 3 and the model's
 message, raised here as :class:`~fbagen.cosim.bfm.ProtocolError`.
@@ -327,7 +327,7 @@ def run_top(backend, top, env, clock_hz: float) -> CoreTrace:
     wave = getattr(backend, "wave", None)
     build = traced_build(lambda: build_top(top, clock_hz, cache=backend.cache, wave=wave))
     with tempfile.TemporaryDirectory(prefix="fbagen-verilator-top-") as d:
-        inp, out, uart = Path(d) / "input.bin", Path(d) / "trace.txt", Path(d) / "uart.bin"
+        inp, out = Path(d) / "input.bin", Path(d) / "trace.txt"
         if isinstance(env, Replay):
             write_codes_file(inp, env.codes)
             mode = "replay"
@@ -335,10 +335,10 @@ def run_top(backend, top, env, clock_hz: float) -> CoreTrace:
             write_cycle_plant_file(inp, env, period=top.period, analog=analog,
                                    clock_hz=clock_hz)
             mode = "plant"
-        proc = run_harness(build, [mode, str(inp), str(out), str(uart)], errors=_ERRORS,
+        proc = run_harness(build, [mode, str(inp), str(out)], errors=_ERRORS,
                            env=wave_env(wave))
         trace = read_trace(out)
-        uart_bytes = uart.read_bytes()
+        uart_bytes = out.with_name(out.name + ".uart").read_bytes()
     cols = trace_columns(trace, env)
     backend.last = RunInfo(build, trace.samples, trace.cycles, trace.sim_s, proc.wall_s)
     res = CoreTrace.from_status(top.core, cols, proc.wall_s)
