@@ -18,7 +18,9 @@ taken for a whole one.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from types import MappingProxyType
 
 import numpy as np
 
@@ -157,7 +159,7 @@ class Frames:
     accel_code: np.ndarray
     accel: np.ndarray
     status: np.ndarray
-    fields: dict = field(default_factory=dict)
+    fields: Mapping[str, np.ndarray] = field(default_factory=dict)
     bytes_total: int = 0
     skipped_bytes: int = 0
     bad_frames: int = 0
@@ -251,4 +253,4 @@ def decode_frames(data: bytes, fmt: FrameFormat) -> Frames:
                           else (1 << f.width) - 1)).astype(np.int64)
               for f in fmt.status_fields}
     return Frames(fmt, off, seq, index, gaps, accel_code, accel_code * fmt.accel_lsb, status,
-                  fields, n, skipped, bad, partial)
+                  MappingProxyType(fields), n, skipped, bad, partial)
