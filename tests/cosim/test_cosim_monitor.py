@@ -182,4 +182,4 @@ def test_monitor_port_reads_a_serial_line(capture, capsys):
     assert s["source"].startswith("port /dev/")
     progress = err.splitlines()            # about once a second, the running statistics
     assert progress and all(ln.startswith("fbagen: monitor: ") for ln in progress)
-    assert ", 1000 bytes, 100 frames, mean " in progress[-1]
+    assert f", {len(data)} bytes, 100 frames, mean " in progress[-1]
