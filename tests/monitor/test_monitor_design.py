@@ -1,11 +1,18 @@
 """``--design``: what is not a description of the telemetry frame is one line naming the path."""
 
 import json
+import sys
 
 import pytest
 
+from fbagen.cli.app import main
 from fbagen.errors import FbagenError
-from fbagen.monitor import load_format
+from fbagen.monitor import FrameFormat, StatusField, load_format
+
+FMT = FrameFormat(sync=0xA5, sequence_bits=8, accel_bits=20, accel_bytes=3, accel_offset=2,
+                  status_bits=12, status_bytes=2, status_offset=5, frame_bytes=7,
+                  status_fields=(StatusField("count", 0, 12),), accel_lsb=2.0 ** -10,
+                  accel_unit="g", frame_rate_hz=1000.0, baud=1e6)
 
 
 @pytest.mark.parametrize("content, message", [
@@ -39,3 +46,15 @@ def test_a_missing_description_is_named(tmp_path):
         load_format(tmp_path)
     assert str(e.value).startswith(f"monitor: --design '{tmp_path / 'fbagen_top.json'}' does "
                                    f"not describe the telemetry frame (KeyError: ")
+
+
+def test_without_pyserial_the_port_is_one_line(tmp_path, monkeypatch, capsys):
+    # pyserial is imported only for --port: without it, one line saying how to get it.
+    design = tmp_path / "capture.bin.json"
+    design.write_text(json.dumps(FMT.as_dict()))
+    monkeypatch.setitem(sys.modules, "serial", None)        # `import serial` fails
+    assert main(["monitor", "--port", "/dev/ttyUSB1", "--design", str(design)]) == 2
+    out, err = capsys.readouterr()
+    assert out == "" and err.splitlines() == [
+        "fbagen: error: monitor: --port needs pyserial, which is not installed "
+        "(pip install 'pyserial>=3.5,<4')"]
