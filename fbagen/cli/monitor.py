@@ -24,10 +24,16 @@ DEFAULT_SECONDS = 10.0
 
 
 def check_uart_capture(args) -> None:
-    """Refuse ``--uart-capture`` without ``--top``, before any work."""
-    if args.uart_capture is not None and not args.top:
+    """Refuse, before any work, ``--uart-capture`` without ``--top`` or into no directory."""
+    if args.uart_capture is None:
+        return
+    if not args.top:
         raise FbagenError("cosim: --uart-capture needs --top (the telemetry UART is the top "
                           "level's)")
+    parent = Path(args.uart_capture).absolute().parent
+    if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
+        raise FbagenError(f"cosim: --uart-capture {args.uart_capture!r}: {str(parent)!r} is not "
+                          f"a directory fbagen can write in")
 
 
 def _write_atomic(path: Path, data: bytes) -> None:

@@ -120,12 +120,17 @@ def test_cosim_top_reports_the_cnv_to_dac_latency(tmp_path):
     assert fr.bad_frames == 0
 
 
-def test_cosim_uart_capture_needs_the_top_level():
-    proc = fbagen("cosim", HARDWARE, "--samples", "4", "--uart-capture", "x.bin")
+@pytest.mark.parametrize("args, message", [
+    (("--uart-capture", "x.bin"),
+     "cosim: --uart-capture needs --top (the telemetry UART is the top level's)"),
+    (("--top", "--uart-capture", "no-such-dir/x.bin"),
+     f"cosim: --uart-capture 'no-such-dir/x.bin': '{ROOT / 'no-such-dir'}' is not a directory "
+     f"fbagen can write in"),
+])
+def test_cosim_uart_capture_is_refused_before_the_work(args, message):
+    proc = fbagen("cosim", HARDWARE, "--samples", "4", *args)
     assert proc.returncode == 2 and proc.stdout == "" and not (ROOT / "x.bin").exists()
-    assert proc.stderr.splitlines() == [
-        "fbagen: error: cosim: --uart-capture needs --top (the telemetry UART is the top "
-        "level's)"]
+    assert proc.stderr.splitlines() == [f"fbagen: error: {message}"]
 
 
 def test_cosim_top_refuses_period_cycles():
