@@ -113,4 +113,5 @@ class AmaranthBackend:
         c = rec.columns()
         vec = Vectors.of(c["adc"], c["dac"], c["accel"], c["flags"], c["count"], c.get("lock"),
                          c.get("lock_losses"))
-        return CoreTrace(vec, c["dac_cycle"], c["accel_cycle"], wall, rec.telemetry_check())
+        return CoreTrace(vec, c["dac_cycle"], c["accel_cycle"], wall, rec.telemetry_check(),
+                         uart=bytes(rec.uart.bytes))

@@ -377,5 +377,6 @@ def run_top_icarus(top, env, clock_hz: float, *, module: str = TOP_MODULE,
     trace = trace_of(top.core, controller_run(top, run))
     trace = replace(trace, extra=telemetry_check(top, run, controls))
     timings = {"bittrue": t1 - t0, "emit": t2 - t1, "compile": compile_s, "sim": run.wall_s}
+    trace = replace(trace, uart=bytes(int(b) for b in run.uart["byte"]))    # as received
     return trace, run, timings
 

@@ -31,7 +31,8 @@ double ``dphi[nx*nx]`` (``expm(A h) - I``, row-major), ``gam[nx]``, ``psi0[nx]``
 (:func:`fbagen.cosim.backends.verilator_harness.write_codes_file`).
 
 Output: the text trace of :mod:`fbagen.cosim.backends.verilator_harness` (columns ``adc dac accel
-status dac_cycle accel_cycle x``) and one stdout line ``uart frames=<n>
+status dac_cycle accel_cycle x``), the UART's raw bytes beside it (``<trace>.uart``, the
+trace's ``uart``) and one stdout line ``uart frames=<n>
 mismatches=<m> first=none|<frame>,<sample>,<expected seq, accel, status>,<got
 ...>``. A datasheet violation ends the harness with exit code 3 and the model's
 message, raised here as :class:`~fbagen.cosim.bfm.ProtocolError`.
@@ -354,10 +355,12 @@ def run_top(backend, top, env, clock_hz: float) -> CoreTrace:
             args.append(str(Path(d) / "controls.bin"))
         proc = run_harness(build, args, errors=_ERRORS, env=wave_env(wave))
         trace = read_trace(out)
+        uart_bytes = out.with_name(out.name + ".uart").read_bytes()
     cols = trace_columns(trace, env)
     if faulty is not None:
         faulty.adc[:] = cols["adc"]
     backend.last = RunInfo(build, trace.samples, trace.cycles, trace.sim_s, proc.wall_s)
     res = CoreTrace.from_status(top.core, cols, proc.wall_s)
     extra.update(_uart(proc.stdout, top.telemetry.decimation))
-    return CoreTrace(res.vectors, res.dac_cycle, res.accel_cycle, res.wall_s, extra)
+    return CoreTrace(res.vectors, res.dac_cycle, res.accel_cycle, res.wall_s, extra,
+                     uart=uart_bytes)
