@@ -197,6 +197,18 @@ def _arch_rows(s: dict) -> list[dict]:
     return out
 
 
+def _supervisor_rows(s: dict) -> list[list[str]]:
+    """The configured core with the lock supervisor on and off."""
+    return [[f"{_label(r)}, supervisor {'on' if r['supervisor'] else 'off'}",
+             str(r["latency_cycles"]), str(r["interval_cycles"]), _f(r["DSP48E1"], "d"),
+             _f(r["LUT"], "d"), _f(r["FF"], "d")]
+            for r in (s["architectures"] or {}).get("supervisor", [])]
+
+
+def _label(r: dict) -> str:
+    return "parallel" if r["architecture"] == "parallel" else f"serial, {r['lanes']} lanes"
+
+
 def _cosim_rows(s: dict) -> list[dict]:
     c = s["cosim"]
     if not c:
@@ -259,6 +271,7 @@ def render_report(summary: dict, plots: dict[str, bytes]) -> str:
         spec_rows=spec_rows(s.get("spec_sheet")),
         arch_rows=_arch_rows(s),
         arch_note=(s["architectures"] or {}).get("note", ""),
+        supervisor_rows=_supervisor_rows(s),
         cosim_rows=_cosim_rows(s),
         cosim_note=(s["cosim"] or {}).get("note") or "",
         cosim_waves=[{"level": r["level"], "file": r["wave"]}

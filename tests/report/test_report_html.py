@@ -139,3 +139,24 @@ def test_a_failing_cosimulation_links_its_waveform(paper_page):
     assert '<a href="cosim_core.vcd">cosim_core.vcd</a>' in render_report(bad, plots)
     good = dict(summary, cosim={"runs": [dict(run, passed=True)], "note": None})
     assert "cosim_core.vcd" not in render_report(good, plots)
+
+
+def test_the_supervisor_cost_table(paper_page):
+    from fbagen.report.html import render_report
+    _, summary = paper_page
+    row = {"architecture": "parallel", "lanes": 1, "label": "parallel", "configured": True,
+           "latency_cycles": 9, "latency_ns": 90.0, "accel_latency_cycles": 8,
+           "interval_cycles": 13, "pipeline_latency_cycles": 40, "pipeline_latency_ns": 400.0,
+           "analog_delay_s": 1e-6, "multipliers": 90, "DSP48E1": 93, "LUT": 3333, "FF": 4687,
+           "fits_device": True}
+    sup = [{"architecture": "parallel", "lanes": 1, "supervisor": on, "latency_cycles": 9,
+            "interval_cycles": 13, "DSP48E1": 93 - (not on), "LUT": 3333 if on else 3082,
+            "FF": 4687 if on else 4461} for on in (True, False)]
+    plots = {"bode": b"\x89PNG1", "squares": b"\x89PNG2", "sines": b"\x89PNG3"}
+    arch = {"rows": [row], "device": "xc7a35t", "note": ""}
+    summary = dict(summary, generate={"top": {"clock_hz": 100e6}, "files": []})
+    page = render_report(dict(summary, architectures=dict(arch, supervisor=sup)), plots)
+    assert ('<td class="">parallel, supervisor off</td><td class="num">9</td>'
+            '<td class="num">13</td><td class="num">92</td><td class="num">3082</td>'
+            '<td class="num">4461</td>') in page
+    assert "supervisor off" not in render_report(dict(summary, architectures=arch), plots)
