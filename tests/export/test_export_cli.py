@@ -6,9 +6,16 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
+from fbagen.build.stages import architecture_stage, architecture_table
+from fbagen.build.supervisor_cost import unsupervised_datapath
 from fbagen.export.synth import yosys_available
+from fbagen.fixed.bittrue import BitTrue
+from fbagen.fixed.datapath import Supervise
+from fbagen.hdl.pipeline import interfaces
+from fbagen.hdl.schedule import schedule
 
 ROOT = Path(__file__).resolve().parents[2]
 HARDWARE = ROOT / "examples" / "hardware.toml"
@@ -210,13 +217,6 @@ def test_the_build_architecture_table_says_why_it_has_no_resources(monkeypatch, 
 
 def test_the_build_architecture_table_prices_the_supervisor(hardware):
     """The configured core with the supervisor on and off: the same DAC codes in the envelope."""
-    import numpy as np
-    from fbagen.build.stages import architecture_stage, architecture_table
-    from fbagen.build.supervisor_cost import unsupervised_datapath
-    from fbagen.fixed.bittrue import BitTrue
-    from fbagen.fixed.datapath import Supervise
-    from fbagen.hdl.pipeline import interfaces
-    from fbagen.hdl.schedule import schedule
     cfg, fd = hardware
     sup = architecture_table(architecture_stage(cfg, fd, interfaces(cfg), "xc7a35t", False,
                                                 None))["supervisor"]
