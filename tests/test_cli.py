@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -272,6 +273,23 @@ def test_quantize_json():
             "noise_ratio_in_band_db", "word_lengths"} <= set(q)
     assert q["noise_ratio_in_band_db"] <= -20 and q["noise_ratio_db"] <= -20
     assert all(r["proved"] for r in q["proof"])
+
+
+def test_quantize_text_shows_widths_tiles_and_cost():
+    """Issue 13: per-term coefficient width, data width and tiles; the cost before and after."""
+    proc = fbagen("quantize", str(HARDWARE))
+    assert proc.returncode == 0, proc.stderr
+    out = proc.stdout
+    assert re.search(r"^node +source +float +integer +exp +rel err +bits +data +tiles$", out,
+                     re.M)
+    assert re.search(r"^du +du_km1 .* 18 +25 +1$", out, re.M)       # a buffer slot: one tile
+    m = re.search(r"^parallel +model: DSP48E1 (\d+) -> (\d+), LUT \d+ -> \d+", out, re.M)
+    assert m and int(m[2]) <= 45 < int(m[1])
+    assert re.search(r"^serial_1 +model: DSP48E1 \d+ -> [12],", out, re.M)
+    assert "coefficients narrowed to save tiles: du.du_km1 18" in out
+    # the architecture table: every core, exactly one marked as the "auto" choice
+    rows = re.findall(r"^([* ])[p ] (parallel|serial, \d+ lanes?) +\d+ +\d+ +\d+", out, re.M)
+    assert len(rows) == 5 and [r[0] for r in rows].count("*") == 1
 
 
 def test_compare_json_and_plot(tmp_path):

@@ -62,6 +62,9 @@ class Architecture(enum.Enum):
     PARALLEL = "parallel"
     #: ``lanes`` time-shared multiply-accumulate lanes; ``lanes = 1`` is the smallest core.
     SERIAL = "serial"
+    #: The lowest-latency architecture and lane count whose modelled resources fit half
+    #: the target part (:func:`fbagen.hdl.choose.choose_architecture`; ``hdl.lanes`` is ignored).
+    AUTO = "auto"
 
 
 @dataclass(frozen=True, eq=False)

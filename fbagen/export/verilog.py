@@ -18,6 +18,7 @@ from amaranth.hdl import Shape, unsigned
 
 from ..config import Architecture, DesignConfig
 from ..errors import FbagenError
+from ..fixed import cost
 from ..fixed.bittrue import COUNTER_BITS
 from ..fixed.datapath import Datapath, Dot
 from ..hdl.core import ControllerCore
@@ -120,7 +121,15 @@ def core_description(cfg: DesignConfig, core: ControllerCore, budget: DelayBudge
         "ports": ports,
         "lint": lint_summary(lint),
         "resources": None if resources is None else resources.as_dict(),
+        "resource_model": _model(core).as_dict(),
     }
+
+
+def _model(core: ControllerCore) -> cost.Cost:
+    """The cost model's figures for the core (:mod:`fbagen.fixed.cost`), next to Yosys's."""
+    if core.architecture is Architecture.PARALLEL:
+        return cost.parallel_cost(core.datapath)
+    return cost.serial_cost(core.datapath, core.lanes)
 
 
 @dataclass(frozen=True, eq=False)

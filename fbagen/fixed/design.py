@@ -23,6 +23,7 @@ from ..design.controller import ControllerDesign
 from ..errors import DesignError
 from ..model.truth import TruthPlant
 from .analysis import bandwidth_of
+from .cost import parallel_cost
 from .datapath import Datapath, Dot, NodeRole
 from .linear import LinearLoop, LoopInput
 from .quantize import GROUPS, WordLengths, build_datapath, group_of
@@ -89,6 +90,9 @@ class FixedDesign:
     spectral_radius: dict
     overflow_proved: bool
     gains: PeakGains = field(repr=False)
+    #: The datapath with one coefficient width everywhere, before
+    #: :mod:`fbagen.fixed.wordopt` narrowed the terms where that saves DSP48E1 tiles.
+    baseline_datapath: Datapath | None = field(default=None, repr=False)
 
 
 def _loop(dp, truth, adc_lsb, dac_lsb, quantized=True) -> LinearLoop:
@@ -163,19 +167,26 @@ def pole_shift(quant: LinearLoop, exact: LinearLoop, floor: float = 0.5
     return float(cost[r, c].max()), float(np.abs(p).max()), float(np.abs(q).max())
 
 
-def _choose_frac(loop, powers: dict, adc_var, spec) -> dict:
+def _choose_frac(loop, powers: dict, adc_var, spec, caps: dict | None = None) -> dict | None:
     """Fewest fraction bits per group that meet the noise budget in every band (greedy).
 
     ``powers`` maps a band name to its per-input power gains; each step gives a
     bit to the group that contributes most in the band that fails worst.
+    ``caps`` (``{group: bits}``) holds groups at most that wide; with caps, an
+    unreachable budget returns ``None`` instead of raising.
     """
     frac = {g: 0 for g in GROUPS}
+    caps = caps or {}
     while True:
         ratios = {k: noise_ratio_db(loop, p, frac, adc_var) for k, p in powers.items()}
         band = max(ratios, key=ratios.get)
         if ratios[band] <= spec.noise_ratio_db:
             return frac
-        worst = max(GROUPS, key=lambda g: _rounding_power(loop, powers[band], frac, g))
+        open_ = [g for g in GROUPS if frac[g] < caps.get(g, spec.max_frac_bits)]
+        if caps and not open_:
+            return None
+        worst = max(open_ or GROUPS,
+                    key=lambda g: _rounding_power(loop, powers[band], frac, g))
         if frac[worst] >= spec.max_frac_bits:
             raise DesignError(
                 f"fixed.noise_ratio_db: node group {worst!r} would need more than "
@@ -189,8 +200,12 @@ def quantize_design(design: ControllerDesign, truth: TruthPlant, *, adc_lsb: flo
                     adc_bits: int, adc_noise_lsb: float, dac_lsb: float, dac_bits: int,
                     spec: FixedSpec = FixedSpec(),
                     band_hz: tuple[float, float] = (1.0, 100.0),
-                    supervisor: SupervisorSpec = SupervisorSpec()) -> FixedDesign:
+                    supervisor: SupervisorSpec = SupervisorSpec(),
+                    term_coef_bits: dict | None = None) -> FixedDesign:
     """Choose word lengths, prove the ranges, and build the :class:`FixedDesign`.
+
+    ``term_coef_bits`` (``{(dst, src): bits}``) overrides the coefficient width
+    of single terms (see :mod:`fbagen.fixed.wordopt`).
 
     Raises
     ------
@@ -201,7 +216,8 @@ def quantize_design(design: ControllerDesign, truth: TruthPlant, *, adc_lsb: flo
     """
     real = realise(design, adc_lsb, dac_lsb)
     wl = WordLengths(frac=dict(spec.frac_bits or {g: 0 for g in GROUPS}),
-                     coef_bits=spec.coef_bits, rounding=spec.rounding)
+                     coef_bits=spec.coef_bits, rounding=spec.rounding,
+                     term_coef_bits=dict(term_coef_bits or {}))
     adc_var = 1 / 12                 # the ADC quantisation noise alone (codes^2)
     dp0 = build_datapath(real, wl, adc_bits, dac_bits, supervisor=supervisor)
     loop0 = _loop(dp0, truth, adc_lsb, dac_lsb)
@@ -222,7 +238,8 @@ def quantize_design(design: ControllerDesign, truth: TruthPlant, *, adc_lsb: flo
     if spec.frac_bits is None:
         powers = {"whole band": whole_band_power_gains(loop0, gains0),
                   f"{band_hz[0]:g}-{band_hz[1]:g} Hz": band_power_gains(loop0, band_hz)}
-        wl = replace(wl, frac=_choose_frac(loop0, powers, adc_var, spec))
+        wl = replace(wl, frac=_cheapest_frac(real, wl, loop0, gains0, powers, adc_var, spec,
+                                             adc_bits, dac_bits, adc_noise_lsb, supervisor))
     wl = _choose_coef_bits(real, wl, truth, adc_lsb, dac_lsb, adc_bits, dac_bits, spec)
     dp1 = build_datapath(real, wl, adc_bits, dac_bits, supervisor=supervisor)
     loop1 = _loop(dp1, truth, adc_lsb, dac_lsb)
@@ -231,16 +248,17 @@ def quantize_design(design: ControllerDesign, truth: TruthPlant, *, adc_lsb: flo
     bounds = node_bounds(loop1, gains, inputs)
     # The converters' nodes take the converters' widths; the rest get the proved
     # integer bits plus the headroom. An estimate's update shares its format, and
-    # every buffer slot holds any increment.
+    # a buffer slot holds what it records, the applied increment U(k) - U(k-1):
+    # exact and within its format by construction (no saturation, so no headroom).
     fixed_width = {NodeRole.ADC, NodeRole.INTEGRATOR, NodeRole.INTEGRATOR_NEXT, NodeRole.DAC,
                    NodeRole.APPLIED_INCREMENT, NodeRole.MEASUREMENT}
     ib = {n.name: int_bits_for(bounds[n.name], n.fmt.frac_bits) + spec.headroom_bits
           for n in dp1.nodes if n.role not in fixed_width}
     for a in dp1.with_role(NodeRole.ESTIMATE):
         ib[f"{a}_next"] = ib[a]
-    du = dp1.the(NodeRole.INCREMENT)
+    applied = dp1.fmt(dp1.the(NodeRole.APPLIED_INCREMENT)).int_bits
     for b in dp1.with_role(NodeRole.BUFFER):
-        ib[b] = max(ib[b], ib[du])
+        ib[b] = applied
     dp = build_datapath(real, wl, adc_bits, dac_bits, ib, supervisor)
     check_gate(dp, bounds, supervisor)
     loop = _loop(dp, truth, adc_lsb, dac_lsb)
@@ -276,6 +294,49 @@ def check_gate(dp: Datapath, bounds: dict, supervisor: SupervisorSpec) -> None:
             f"(+-{math.ceil(bounds[y])} codes) ungated, so at most "
             f"{max(fmt.max_code - math.ceil(bounds[y]) - 1, 0)}, not "
             f"{supervisor.rail_margin_codes}")
+
+
+def _cheapest_frac(real, wl, loop0, gains0, powers, adc_var, spec, adc_bits, dac_bits,
+                   adc_noise_lsb, supervisor) -> dict:
+    """The fraction bits that meet the noise budget at the least cost (DSP tiles, then LUT).
+
+    The greedy choice (:func:`_choose_frac`) takes the fewest bits in total. A
+    group one or two bits narrower, with the others re-chosen to meet the
+    budget again, can bring a word under a DSP48E1 port width (a 26-bit buffer
+    slot to 25 bits) for a few more bits elsewhere, where they cost nothing in
+    tiles. Every such alternative is costed with the parallel core's model
+    (:func:`fbagen.fixed.cost.parallel_cost`) on the integer bits proved for
+    the greedy choice; the cheapest wins, ties to the greedy one.
+    """
+    frac0 = _choose_frac(loop0, powers, adc_var, spec)
+    dp0 = build_datapath(real, replace(wl, frac=frac0), adc_bits, dac_bits,
+                         supervisor=supervisor)
+    inputs = InputBounds(spec.input_full_scale, 0.5 + spec.adc_noise_sigmas * adc_noise_lsb)
+    bounds = node_bounds(loop0, gains0, inputs)
+    fixed_width = {NodeRole.ADC, NodeRole.INTEGRATOR, NodeRole.INTEGRATOR_NEXT, NodeRole.DAC,
+                   NodeRole.APPLIED_INCREMENT, NodeRole.BUFFER, NodeRole.MEASUREMENT}
+    # integer bits in node units do not depend on the fraction bits (the bounds do not)
+    ib = {n.name: int_bits_for(bounds[n.name], n.fmt.frac_bits) + spec.headroom_bits
+          for n in dp0.nodes if n.role not in fixed_width}
+    for a in dp0.with_role(NodeRole.ESTIMATE):
+        ib[f"{a}_next"] = ib[a]
+    applied = dp0.fmt(dp0.the(NodeRole.APPLIED_INCREMENT)).int_bits
+    ib.update({b: applied for b in dp0.with_role(NodeRole.BUFFER)})
+
+    def price(frac):
+        c = parallel_cost(build_datapath(real, replace(wl, frac=frac), adc_bits, dac_bits, ib,
+                                         supervisor))
+        return (c.tiles, c.lut)
+
+    best, best_cost = frac0, price(frac0)
+    for g in GROUPS:
+        for d in (1, 2):
+            if frac0[g] - d < 0:
+                continue
+            alt = _choose_frac(loop0, powers, adc_var, spec, caps={g: frac0[g] - d})
+            if alt is not None and price(alt) < best_cost:
+                best, best_cost = alt, price(alt)
+    return best
 
 
 def _choose_coef_bits(real, wl, truth, adc_lsb, dac_lsb, adc_bits, dac_bits, spec):

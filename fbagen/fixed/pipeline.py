@@ -11,12 +11,13 @@ from ..design.controller import ControllerDesign
 from ..errors import DesignError
 from ..design.stimuli import adc_noise, stimulus
 from ..model.truth import truth_plant
-from .compare import OneStepError, one_step_error
+from .compare import OneStepError, one_step_error, shock_recovery
 from .datapath import NodeRole
 from .design import FixedDesign, FixedSpec, quantize_design
 from .loop import FixedRun, run_fixed_loop
 from .quantize import group_of
 from .stability import check_stable
+from .wordopt import optimise_terms
 
 __all__ = ["fixed_spec", "fixed_design", "run_fixed_scenario", "budget_scenario"]
 
@@ -61,18 +62,18 @@ def fixed_design(cfg: DesignConfig, design: ControllerDesign) -> tuple[FixedDesi
     spec = fixed_spec(cfg)
     truth = truth_plant(cfg.plant, cfg.delay_s, cfg.t0)
 
-    def quantize(s: FixedSpec) -> FixedDesign:
+    def quantize(s: FixedSpec, term_coef_bits: dict | None = None) -> FixedDesign:
         return quantize_design(design, truth, adc_lsb=cfg.adc.lsb, adc_bits=cfg.adc.bits,
                                adc_noise_lsb=cfg.adc.noise_rms_lsb, dac_lsb=cfg.dac.lsb,
                                dac_bits=cfg.dac.bits, spec=s, band_hz=cfg.analysis.noise_band_hz,
-                               supervisor=cfg.supervisor)
+                               supervisor=cfg.supervisor, term_coef_bits=term_coef_bits)
 
     fd = quantize(spec)
     while True:
         _check_proof(fd, cfg)
         err = one_step_error(fd, run_fixed_scenario(cfg, fd, budget_scenario(cfg)))
         if err.rms_lsb <= spec.rms_error_budget_lsb:
-            return fd, err
+            return _narrow_terms(cfg, fd, err, truth, quantize)
         frac, bits = dict(fd.word_lengths.frac), fd.word_lengths.coef_bits
         g = group_of(fd.datapath.the(NodeRole.INTEGRATOR))
         # The one-step error is the rounding of U (RMS 2**-f / sqrt(12)) plus the
@@ -90,6 +91,44 @@ def fixed_design(cfg: DesignConfig, design: ControllerDesign) -> tuple[FixedDesi
                 f"(fixed.max_coef_bits), above the budget {spec.rms_error_budget_lsb:g}")
         fd = quantize(dataclasses.replace(spec, frac_bits=frac, coef_bits=bits,
                                           max_coef_bits=max(bits, spec.max_coef_bits)))
+
+
+def _narrow_terms(cfg: DesignConfig, fd: FixedDesign, err: OneStepError, truth, quantize
+                  ) -> tuple[FixedDesign, OneStepError]:
+    """Narrow the coefficients where that saves DSP48E1 tiles (:mod:`fbagen.fixed.wordopt`).
+
+    A narrowing is kept only if the whole quantisation still holds with the same
+    word lengths elsewhere, the proof and the one-step error budget hold, and the
+    loop recovers from the 10x over-range shock whenever the one-width design does.
+    """
+    wl, spec = fd.word_lengths, fd.spec
+    fixed_spec_ = dataclasses.replace(spec, frac_bits=dict(wl.frac), coef_bits=wl.coef_bits,
+                                      max_coef_bits=wl.coef_bits)
+    shock = 10 * spec.input_full_scale
+    baseline: list[bool] = []          # whether the one-width design recovers (run when needed)
+
+    def baseline_recovers() -> bool:
+        if not baseline:
+            baseline.append(shock_recovery(fd, truth, shock).recovery_time_s is not None)
+        return baseline[0]
+
+    def evaluate(term_bits: dict):
+        try:
+            fd2 = quantize(fixed_spec_, term_bits)
+            _check_proof(fd2, cfg)
+        except DesignError:
+            return None
+        if fd2.word_lengths.frac != wl.frac or fd2.word_lengths.coef_bits != wl.coef_bits:
+            return None
+        err2 = one_step_error(fd2, run_fixed_scenario(cfg, fd2, budget_scenario(cfg)))
+        if err2.rms_lsb > spec.rms_error_budget_lsb:
+            return None
+        if shock_recovery(fd2, truth, shock).recovery_time_s is None and baseline_recovers():
+            return None
+        return dataclasses.replace(fd2, baseline_datapath=fd.datapath), err2
+
+    fd2, err2, narrowed = optimise_terms(fd, evaluate)
+    return (fd2, err2) if narrowed else (fd, err)
 
 
 def _check_proof(fd: FixedDesign, cfg: DesignConfig) -> None:

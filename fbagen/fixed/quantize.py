@@ -44,6 +44,13 @@ class WordLengths:
     coef_bits: int = 18
     rounding: Rounding = Rounding.CONVERGENT
     delta_form: bool = True     #: observer states as ``x' = x + (A - I) x + ...``
+    #: Per-term coefficient widths ``{(dst, src): bits}`` that override ``coef_bits``
+    #: (chosen by :mod:`fbagen.fixed.wordopt` where a narrower one saves DSP48E1 tiles).
+    term_coef_bits: dict = field(default_factory=dict)
+
+    def coef_bits_of(self, dst: str, src: str) -> int:
+        """The coefficient width of the term ``src`` of node ``dst``."""
+        return self.term_coef_bits.get((dst, src), self.coef_bits)
 
     def with_frac(self, group: str, bits: int) -> "WordLengths":
         """A copy with one group's fraction bits changed."""
@@ -214,11 +221,14 @@ def _unit_key(name: str) -> str:
 def _dot(real, dst, base, nodes, wl, row=None, terms=None, rename=None) -> Dot:
     terms = real.rows[row or dst] if terms is None else terms
     srcs, coefs, cfs, floats = [], [], [], []
+    bits = []
     for src, c in terms.items():
-        code, cf = quantize_coef(c, wl.coef_bits)
-        srcs.append((rename or {}).get(src, src))
+        srcs.append((rename or {}).get(src, src))     # the datapath's name (y_meas for y)
+        bits.append(wl.coef_bits_of(dst, srcs[-1]))
+        code, cf = quantize_coef(c, bits[-1])
         coefs.append(code)
         cfs.append(cf)
         floats.append(c)
-    return Dot(dst, tuple(srcs), tuple(coefs), tuple(cfs), wl.coef_bits, base, wl.rounding,
+    return Dot(dst, tuple(srcs), tuple(coefs), tuple(cfs), max(bits, default=wl.coef_bits),
+               base, wl.rounding,
                Overflow.SATURATE, tuple(floats))

@@ -15,14 +15,16 @@ from ..design.run import run_scenario
 from ..model.truth import truth_plant
 from .analysis import bandwidth_of, reading_error
 from .compare import OneStepError, limit_cycle_amplitude, one_step_error, shock_recovery
+from . import cost
 from .datapath import Dot, Integrate
-from .design import DSP_ACC_BITS, DSP_COEF_BITS, DSP_DATA_BITS, FixedDesign, pole_shift
+from .design import DSP_ACC_BITS, FixedDesign, pole_shift
 from .linear import LinearLoop, LoopInput, coefficient_values
 from .loop import run_fixed_loop
 from .pipeline import run_fixed_scenario
 from .quantize import build_datapath
 
-__all__ = ["coefficient_table", "dsp_fit", "coefficient_sensitivity", "quantize_summary",
+__all__ = ["coefficient_table", "dsp_fit", "resource_model", "coefficient_sensitivity",
+           "quantize_summary",
            "compare_summary", "one_step_through_loop", "welch_asd", "SPECTRUM_SEGMENT",
            "CompareData", "accel_values"]
 
@@ -42,24 +44,33 @@ def coefficient_table(fd: FixedDesign) -> list[dict]:
         for src, c, cf, fv, qv in zip(op.srcs, op.coefs, op.coef_fracs, op.float_coefs, q):
             rows.append({"node": op.dst, "source": src, "float": fv, "integer": c,
                          "frac_bits": cf, "quantized": float(qv),
+                         "coef_bits": fd.word_lengths.coef_bits_of(op.dst, src),
                          "rel_error": float(abs(qv - fv) / abs(fv))})
     return rows
 
 
 def dsp_fit(fd: FixedDesign) -> list[dict]:
-    """Whether each multiply fits a DSP48E1 (25 x 18, 48-bit accumulator)."""
+    """Each multiply: its data and coefficient widths and DSP48E1 tiles (:mod:`.cost`).
+
+    ``fits_dsp48e1``: at most one tile (a shift, ``+-2**k``, takes none).
+    """
+    return [{**r, "fits_dsp48e1": r["tiles"] <= 1} for r in cost.multiply_table(fd.datapath)]
+
+
+def resource_model(fd: FixedDesign) -> dict:
+    """The cost model of the cores, with these word lengths and before the optimisation.
+
+    ``before``: the datapath with one coefficient width and a plain ``$mul`` per
+    product (Yosys puts the wider operand on the 25-bit port and splits both).
+    """
     dp = fd.datapath
-    rows = []
-    for op in dp.ops:
-        if not isinstance(op, Dot):
-            continue
-        for src in op.srcs:
-            w = dp.fmt(src).width
-            ok = (w <= DSP_DATA_BITS and op.coef_bits <= DSP_COEF_BITS) or \
-                 (w <= DSP_COEF_BITS and op.coef_bits <= DSP_DATA_BITS)
-            rows.append({"node": op.dst, "source": src, "data_bits": w,
-                         "coef_bits": op.coef_bits, "fits_dsp48e1": ok})
-    return rows
+    base = fd.baseline_datapath or dp
+    return {"parallel": {"after": cost.parallel_cost(dp).as_dict(),
+                         "before": cost.parallel_cost(base, naive=True).as_dict()},
+            "serial_1": {"after": cost.serial_cost(dp).as_dict(),
+                         "before": cost.serial_cost(base, naive=True).as_dict()},
+            "narrowed_terms": [{"node": d, "source": s, "coef_bits": b}
+                               for (d, s), b in sorted(fd.word_lengths.term_coef_bits.items())]}
 
 
 def coefficient_sensitivity(fd: FixedDesign, truth, widths=(10, 12, 14, 16, 18, 20, 22)
@@ -98,9 +109,11 @@ def quantize_summary(cfg: DesignConfig, fd: FixedDesign, err: OneStepError) -> d
         "input_full_scale": fd.spec.input_full_scale,
         "coefficients": coefficient_table(fd),
         "dsp_fit": {"multiplies": len(fit), "fit": sum(r["fits_dsp48e1"] for r in fit),
+                    "tiles": fit,
                     "not_fitting": [r for r in fit if not r["fits_dsp48e1"]],
                     "accumulator_bits": acc,
                     "accumulators_over_48_bits": [k for k, v in acc.items() if v > DSP_ACC_BITS]},
+        "resource_model": resource_model(fd),
         "noise_ratio_db": fd.noise_ratio_db,
         "noise_ratio_in_band_db": fd.noise_ratio_in_band_db,
         "pole_shift": fd.pole_shift,
@@ -270,6 +283,7 @@ def compare_summary(cfg: DesignConfig, fd: FixedDesign, sc: Scenario) -> tuple[d
         "bandwidth_change_pct": abs(bw_q - bw_f) / bw_f * 100,
         "overflow_proved": fd.overflow_proved,
         "saturation_events": run.events,
+        "resource_model": resource_model(fd),
         "noise_ratio_db": fd.noise_ratio_db,
         "noise_ratio_in_band_db": fd.noise_ratio_in_band_db,
         "measurement_error_rms": {k: v["rms"] for k, v in spectra.items()},

@@ -85,9 +85,10 @@ class ControllerCore(wiring.Component):
     def _build(self, datapath, architecture, lanes) -> None:
         if not isinstance(datapath, Datapath):
             raise TypeError(f"datapath must be a Datapath, not {type(datapath).__name__}")
-        if not isinstance(architecture, Architecture):
+        concrete = (Architecture.PARALLEL, Architecture.SERIAL)   # "auto" is resolved before
+        if architecture not in concrete:
             raise TypeError(f"architecture must be an Architecture ("
-                            f"{' or '.join(f'Architecture.{a.name}' for a in Architecture)}), "
+                            f"{' or '.join(f'Architecture.{a.name}' for a in concrete)}), "
                             f"not {architecture!r}")
         if isinstance(lanes, bool) or not isinstance(lanes, int) or lanes < 1:
             raise ValueError(f"lanes must be a positive integer, not {lanes!r}")

@@ -11,8 +11,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ..config import Architecture, DesignConfig
+from ..config import DesignConfig
 from ..errors import DesignError
+from .choose import resolve_architecture
 from .core import ControllerCore
 from .pipeline import DelayBudget, Interfaces, check_delay, check_widths, interfaces
 from .schedule import schedule
@@ -69,13 +70,12 @@ def build_hardware(cfg: DesignConfig, fixed_design, *, top: bool = True) -> Hard
         part, or the first DAC code would come before the AD5791's control
         frame is written.
     """
-    hdl = cfg.hdl
-    lanes = hdl.lanes if hdl.architecture is Architecture.SERIAL else 1
+    arch, lanes = resolve_architecture(cfg.hdl, fixed_design.datapath)   # "auto": chosen here
     if top:
         check_widths(cfg)                      # the parts the top level drives
     io = interfaces(cfg)
-    budget = check_delay(cfg, schedule(fixed_design.datapath, hdl.architecture, lanes), io)
-    core = ControllerCore.from_design(fixed_design, architecture=hdl.architecture, lanes=lanes)
+    budget = check_delay(cfg, schedule(fixed_design.datapath, arch, lanes), io)
+    core = ControllerCore.from_design(fixed_design, architecture=arch, lanes=lanes)
     if not top:
         return Hardware(io, core, budget)
     pipeline = Top(core=core, period=io.period, adc_timing=io.adc, dac_timing=io.dac,

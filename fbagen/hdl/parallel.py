@@ -2,7 +2,8 @@
 
 Per Dot, in the cycles after its start (see :mod:`fbagen.hdl.schedule`):
 the products ``c_i * src_i`` are registered (a ``+-2**k`` coefficient is a
-shift, no multiplier; equal products of two Dots share one multiplier), the
+shift, no multiplier; a wide product is split into DSP48E1-sized chunks by
+:mod:`fbagen.hdl.dsp`; equal products of two Dots share one multiplier), the
 aligned products are summed pairwise with a register after every tree level,
 and the exact sum is rounded, offset by the base and saturated into the
 destination register. The pipeline registers load every cycle; only the
@@ -13,7 +14,7 @@ because every operand is stable from the Dot's start to the commit.
 from __future__ import annotations
 
 from ..fixed.datapath import Dot
-from . import arith
+from . import arith, dsp
 from .schedule import dot_terms
 
 __all__ = ["build_parallel_dots"]
@@ -27,7 +28,7 @@ def build_parallel_dots(ctx) -> None:
     def product(src: str, coef: int):
         key = (src, coef)
         if key not in products:
-            p = arith.mul_const(ctx.env[src], coef)
+            p = dsp.mul_const(ctx.env[src], coef)
             products[key] = arith.register(m, p, f"p_{src}_{len(products)}")
         return products[key]
 

@@ -17,6 +17,7 @@ from dataclasses import dataclass, replace
 
 from ..config import Architecture, DesignConfig, HdlConfig
 from ..errors import DesignError
+from .choose import resolve_architecture
 from .parts import AD4003, AD5791, AdcTiming, DacTiming
 from .schedule import Schedule, schedule
 from .spi_adc import read_cycles
@@ -221,6 +222,8 @@ def matched_hdl(cfg: DesignConfig, datapath, *, architecture: Architecture | Non
     io = interfaces(cfg) if io is None else io
     arch = cfg.hdl.architecture if architecture is None else architecture
     n = cfg.hdl.lanes if lanes is None else lanes
+    if arch is Architecture.AUTO:
+        arch, n = resolve_architecture(replace(cfg.hdl, architecture=arch), datapath)
     core = schedule(datapath, arch, n if arch is Architecture.SERIAL else 1).latency
     latency = io.adc_cycles + core + io.dac_cycles
     return replace(cfg.hdl, architecture=arch, lanes=n,

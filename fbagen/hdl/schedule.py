@@ -39,6 +39,7 @@ import math
 from dataclasses import dataclass
 
 from ..config import Architecture
+from ..fixed.cost import odd_part
 from ..fixed.datapath import Datapath, Dot, Gate, Integrate, NodeKind, Requant, Select, Supervise
 from ..fixed.qformat import Overflow, shift_round
 
@@ -126,12 +127,17 @@ class Schedule:
 
 
 def dot_terms(op: Dot, dp: Datapath) -> tuple[Term, ...]:
-    """The non-zero products of a Dot, each with its exact alignment shift."""
+    """The non-zero products of a Dot, each with its exact alignment shift.
+
+    A coefficient is given as its odd part, its trailing zeros added to the
+    shift (``(c * x) << s == ((c >> k) * x) << (s + k)`` exactly).
+    """
     acc_frac = dp.acc_frac(op) if op.srcs else 0
     out = []
     for src, c, cf in zip(op.srcs, op.coefs, op.coef_fracs):
-        if c != 0:
-            out.append(Term(src, int(c), acc_frac - dp.fmt(src).frac_bits - cf))
+        if c != 0:      # the coefficient's trailing zeros join the (free) shift
+            odd, k = odd_part(int(c))
+            out.append(Term(src, odd, acc_frac - dp.fmt(src).frac_bits - cf + k))
     return tuple(out)
 
 

@@ -4,7 +4,8 @@ Every lane is the same three-register pipeline:
 
 1. issue: the operand (a node register, chosen by the cycle counter), the
    coefficient and the alignment shift of the term scheduled in this cycle;
-2. product: ``operand * coefficient`` (a DSP48E1 with its A/B and M registers);
+2. product: ``operand * coefficient`` (DSP48E1 tiles with their A/B and M registers,
+   the operand split as :func:`fbagen.fixed.cost.mul_plan` chooses);
 3. accumulate: ``acc <= (first ? 0 : acc) + (product << shift)``.
 
 The lanes work on one Dot at a time (see :mod:`fbagen.hdl.schedule`). When
@@ -16,12 +17,15 @@ Registers are sized by the exact interval of every partial sum they can hold.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 from amaranth.hdl import Const, Mux, Signal
 
+from ..fixed.cost import free_coef_bits, mul_plan, shift_classes, signed_width
 from ..fixed.datapath import Dot
-from . import arith
+from . import arith, dsp
 from .arith import Bounded
-from .schedule import dot_terms
+from .schedule import Term, dot_terms
 
 __all__ = ["build_serial_dots"]
 
@@ -32,10 +36,35 @@ def _term_range(env, term) -> tuple[int, int]:
     return a << term.shift, b << term.shift
 
 
-def _lane(ctx, p: int):
+def _lane_terms(ctx) -> dict:
+    """``{term: lane term}``: the terms with their shifts folded into few classes.
+
+    A term's coefficient may take the bits the lane multiplier holds for free
+    (:func:`~fbagen.fixed.cost.free_coef_bits`); pre-shifting it by ``r`` bits and
+    shifting the product ``r`` bits less is exact, and lets the terms share the
+    classes of :func:`~fbagen.fixed.cost.shift_classes`: a narrower shift
+    multiplexer after the multiplier.
+    """
+    terms = {s.term for s in ctx.sch.slots if s.term is not None}
+    if not terms:
+        return {}
+    wd = max(dsp.as_signed(ctx.env[t.src])[1] for t in terms)
+    wc = max(signed_width(t.coef) for t in terms)
+    free = free_coef_bits(wd, max(wc, 3))
+    key = {t: (t.shift, free - signed_width(t.coef)) for t in terms}
+    cls = shift_classes(list(key.values()))
+    out = {}
+    for t in terms:
+        c = cls[key[t]]
+        out[t] = Term(t.src, t.coef << (t.shift - c), c)
+    return out
+
+
+def _lane(ctx, p: int, lane_terms: dict):
     """Build lane ``p``; return its accumulator."""
     m, env, sch = ctx.m, ctx.env, ctx.sch
-    slots = [s for s in sch.slots if s.lane == p]
+    slots = [s if s.term is None else replace(s, term=lane_terms[s.term])
+             for s in sch.slots if s.lane == p]
     terms = [s.term for s in slots if s.term is not None]
     shifts = sorted({t.shift for t in terms} | {0})
     a_lo, a_hi = arith.hull((0, 0), *[env[t.src] for t in terms])
@@ -73,7 +102,12 @@ def _lane(ctx, p: int):
     prod = Signal(arith.shape_for(p_lo, p_hi), name=f"lane{p}_prod")
     sh2 = Signal.like(sh, name=f"lane{p}_sh2")
     first2 = Signal(name=f"lane{p}_first2")
-    m.d.sync += [prod.eq(a * b), sh2.eq(sh), first2.eq(first)]
+    # The product split into DSP48E1-sized chunks (fbagen.fixed.cost.mul_plan).
+    a_val, a_width = dsp.as_signed(Bounded(a, a_lo, a_hi))
+    b_val, b_width = dsp.as_signed(Bounded(b, b_lo, b_hi))
+    plan = mul_plan(a_width, max(b_width, 3))
+    m.d.sync += [prod.eq(dsp.chunked_product(a_val, plan, b_val)), sh2.eq(sh),
+                 first2.eq(first)]
 
     s_lo, s_hi = arith.hull(*[(p_lo << k, p_hi << k) for k in shifts])
     shifted = Signal(arith.shape_for(s_lo, s_hi), name=f"lane{p}_shifted")
@@ -98,7 +132,8 @@ def build_serial_dots(ctx, lanes: int) -> None:
             lo, hi = lo + t_lo, hi + t_hi
         sums[k] = (lo, hi)
     with_terms = [k for k, op in dots if dot_terms(op, dp)]
-    accs = [_lane(ctx, p) for p in range(lanes)] if with_terms else []
+    lane_terms = _lane_terms(ctx)
+    accs = [_lane(ctx, p, lane_terms) for p in range(lanes)] if with_terms else []
     if lanes > 1 and with_terms:
         r_lo, r_hi = arith.hull(*[sums[k] for k in with_terms])
         total = Signal(arith.shape_for(r_lo, r_hi), name="lanes_sum")

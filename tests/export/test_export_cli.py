@@ -105,7 +105,7 @@ def test_generate_delay_mismatch_is_one_line_and_writes_nothing(tmp_path):
     ("\nlanes = 1\n", "\nlanes = 0\n", "hdl.lanes must be a positive integer, not 0"),
     ("\nlanes = 1\n", "\nlanes = 1000\n", "hdl.lanes must be at most 256, not 1000"),
     ('architecture = "parallel"', 'architecture = "systolic"',
-     'hdl.architecture must be "parallel" or "serial", not "systolic"'),
+     'hdl.architecture must be "parallel" or "serial" or "auto", not "systolic"'),
     ("clock_hz = 100.0e6", "clock_hz = 150.25e6",
      "hdl.clock_hz must be an integer multiple of sampling.rate_hz (100000 Hz), not 150250000.0"),
     ("clock_hz = 100.0e6", "clock_hz = -1.0",

@@ -70,12 +70,29 @@ def test_quantize_summary_tables(hw):
     q = quantize_summary(cfg, fd, err)
     assert q["overflow_proved"] and len(q["proof"]) == len(fd.datapath.nodes)
     for c in q["coefficients"]:
-        assert c["rel_error"] <= 2.0 ** -(q["word_lengths"]["coef_bits"] - 2)
-        assert abs(c["integer"]) < 2 ** (q["word_lengths"]["coef_bits"] - 1)
+        assert c["coef_bits"] <= q["word_lengths"]["coef_bits"]
+        assert c["rel_error"] <= 2.0 ** -(c["coef_bits"] - 2)
+        assert abs(c["integer"]) < 2 ** (c["coef_bits"] - 1)
     assert q["dsp_fit"]["multiplies"] == len(q["coefficients"])
     for row in q["dsp_fit"]["not_fitting"]:
+        assert row["tiles"] > 1
         assert min(row["data_bits"], row["coef_bits"]) > DSP_COEF_BITS or \
             max(row["data_bits"], row["coef_bits"]) > 25
+
+
+def test_word_lengths_minimise_dsp_tiles(hw):
+    """Issue 13: the parallel core takes at most 45 DSP48E1 tiles (92 with one width and a
+    plain multiply per product), the 1-lane serial core 2; every criterion still holds."""
+    cfg, _, fd, err, _ = hw
+    rm = quantize_summary(cfg, fd, err)["resource_model"]
+    assert rm["parallel"]["before"]["DSP48E1"] > 45          # one width, plain $mul
+    assert rm["parallel"]["after"]["DSP48E1"] <= 45
+    assert rm["serial_1"]["after"]["DSP48E1"] <= 2
+    # The narrowed terms are the delay-buffer slots (26-bit words: one tile with 18 bits).
+    assert {s for _, s in fd.word_lengths.term_coef_bits} == set(fd.realisation.buffer)
+    assert fd.baseline_datapath is not None
+    # the buffer holds the applied increment's format, not the increment's
+    assert fd.datapath.fmt("du_km1") == fd.datapath.fmt("du_eff")
 
 
 def _with(cfg, **fixed):

@@ -1,6 +1,7 @@
 """The hardware rounding and overflow are qformat's, bit for bit (exhaustive on small widths)."""
 
 import itertools
+import random
 
 import pytest
 from amaranth.hdl import Module, Signal, signed, unsigned
@@ -10,7 +11,7 @@ from hypothesis import strategies as st
 
 from fbagen.fixed import qformat
 from fbagen.fixed.qformat import Overflow, QFormat, Rounding
-from fbagen.hdl import arith
+from fbagen.hdl import arith, dsp
 
 
 def _evaluate(inp: Signal, outputs: dict, values) -> dict:
@@ -92,3 +93,18 @@ def test_mul_const_is_exact(c):
     got = _evaluate(a, {"p": b.value}, range(-16, 16))
     assert got["p"] == [c * v for v in range(-16, 16)]
     assert (b.lo, b.hi) == (min(got["p"]), max(got["p"]))
+
+
+@pytest.mark.parametrize("width,coef", [(31, -1443955), (31, 1582466), (26, -79653),
+                                        (26, 79653), (28, -3), (9, 12345), (26, -2)],
+                         ids=str)
+def test_split_product_is_exact(width, coef):
+    """dsp.mul_const (chunks on the DSP ports, a LUT top chunk) is c * a, bit for bit."""
+    a = Signal(signed(width), name="a")
+    lo, hi = -(1 << (width - 1)), (1 << (width - 1)) - 1
+    rng = random.Random(width * 7919 + coef)
+    values = [lo, hi, 0, -1, 1] + [rng.randint(lo, hi) for _ in range(300)]
+    p = dsp.mul_const(arith.Bounded(a, lo, hi), coef)
+    got = _evaluate(a, {"p": p.value}, values)["p"]
+    assert got == [coef * v for v in values]
+    assert (p.lo, p.hi) == tuple(sorted((coef * lo, coef * hi)))

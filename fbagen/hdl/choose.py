@@ -1,0 +1,94 @@
+"""``hdl.architecture = "auto"``: the lowest-latency core that fits the part with a margin.
+
+Every architecture and lane count (parallel; serial with 1, 2, 4, ... lanes) is
+scheduled (its latency is exact) and costed with :mod:`fbagen.fixed.cost`
+(its DSP48E1 count is the one Yosys reports; LUT and FF are the model's). A
+candidate fits when it needs at most ``margin`` (default half) of the part's
+DSP48E1 and LUT; the fitting one with the lowest latency wins, ties to fewer
+DSP48E1, then LUT. The choice is made once, where the
+:class:`~fbagen.hdl.hardware.Hardware` is built.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ..config import Architecture, HdlConfig
+from ..errors import DesignError
+from ..fixed.cost import PART_CAPACITY, Cost, parallel_cost, serial_cost
+from ..fixed.datapath import Datapath
+from .schedule import schedule
+
+__all__ = ["AUTO_PART", "AUTO_MARGIN", "ArchitectureRow", "architecture_table",
+           "choose_architecture", "resolve_architecture", "pareto"]
+
+#: The part ``"auto"`` sizes for (the Arty A7-35T's, fbagen's default board).
+AUTO_PART = "xc7a35t"
+#: The share of the part's DSP48E1 and LUT a chosen core may take.
+AUTO_MARGIN = 0.5
+#: Serial lane counts tried.
+SERIAL_LANES = (1, 2, 4, 8)
+
+
+@dataclass(frozen=True)
+class ArchitectureRow:
+    """One candidate core: its latency, modelled cost, and whether it fits."""
+
+    architecture: Architecture
+    lanes: int
+    latency: int
+    interval: int
+    cost: Cost
+    fits: bool
+
+
+def architecture_table(dp: Datapath, part: str = AUTO_PART, margin: float = AUTO_MARGIN
+                       ) -> list[ArchitectureRow]:
+    """Every candidate of ``dp`` with latency, cost and fit (``part``, ``margin``)."""
+    lut_cap, _, dsp_cap = PART_CAPACITY[part]
+    rows = []
+    for arch, lanes in [(Architecture.PARALLEL, 1)] + [(Architecture.SERIAL, n)
+                                                       for n in SERIAL_LANES]:
+        sch = schedule(dp, arch, lanes)
+        c = parallel_cost(dp) if arch is Architecture.PARALLEL else serial_cost(dp, lanes)
+        fits = c.tiles <= margin * dsp_cap and c.lut <= margin * lut_cap
+        rows.append(ArchitectureRow(arch, lanes, sch.latency, sch.interval, c, fits))
+    return rows
+
+
+def choose_architecture(dp: Datapath, part: str = AUTO_PART, margin: float = AUTO_MARGIN
+                        ) -> ArchitectureRow:
+    """The fitting candidate with the lowest latency (ties: fewer DSP48E1, then LUT).
+
+    Raises
+    ------
+    DesignError
+        If no candidate fits.
+    """
+    rows = architecture_table(dp, part, margin)
+    fit = [r for r in rows if r.fits]
+    if not fit:
+        small = min(rows, key=lambda r: (r.cost.tiles, r.cost.lut))
+        raise DesignError(
+            f'hdl.architecture = "auto": no core fits {margin:.0%} of the {part} '
+            f"({PART_CAPACITY[part][2]} DSP48E1, {PART_CAPACITY[part][0]} LUT); the smallest, "
+            f"{small.architecture.value} with {small.lanes} lane(s), needs "
+            f"{small.cost.tiles} DSP48E1 and {small.cost.lut} LUT")
+    return min(fit, key=lambda r: (r.latency, r.cost.tiles, r.cost.lut))
+
+
+def resolve_architecture(hdl: HdlConfig, dp: Datapath) -> tuple[Architecture, int]:
+    """``(architecture, lanes)`` of ``hdl``, with ``"auto"`` chosen for ``dp``."""
+    if hdl.architecture is Architecture.AUTO:
+        row = choose_architecture(dp)
+        return row.architecture, row.lanes
+    return hdl.architecture, (hdl.lanes if hdl.architecture is Architecture.SERIAL else 1)
+
+
+def pareto(rows: list[ArchitectureRow]) -> list[bool]:
+    """Whether each row is Pareto-optimal in (latency, DSP48E1, LUT, FF): none is as good
+    in all four and better in one."""
+    def key(r):
+        return (r.latency, r.cost.tiles, r.cost.lut, r.cost.ff)
+    return [not any(all(a <= b for a, b in zip(key(o), key(r))) and key(o) != key(r)
+                    for o in rows) for r in rows]

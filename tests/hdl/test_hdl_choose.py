@@ -1,0 +1,47 @@
+"""``hdl.architecture = "auto"``: the lowest-latency core within half the part."""
+
+import dataclasses
+
+import pytest
+
+from fbagen.config import Architecture
+from fbagen.errors import DesignError
+from fbagen.fixed.cost import PART_CAPACITY
+from fbagen.hdl.choose import architecture_table, choose_architecture, resolve_architecture
+from fbagen.hdl.hardware import build_hardware
+
+
+def test_table_covers_every_core_and_the_choice_is_the_fastest_that_fits(hardware):
+    _, fd = hardware
+    rows = architecture_table(fd.datapath)
+    assert [(r.architecture, r.lanes) for r in rows] == [
+        (Architecture.PARALLEL, 1), (Architecture.SERIAL, 1), (Architecture.SERIAL, 2),
+        (Architecture.SERIAL, 4), (Architecture.SERIAL, 8)]
+    lut, _, dsp = PART_CAPACITY["xc7a35t"]
+    for r in rows:
+        assert r.fits == (r.cost.tiles <= dsp / 2 and r.cost.lut <= lut / 2)
+    best = choose_architecture(fd.datapath)
+    assert best.fits and best.latency == min(r.latency for r in rows if r.fits)
+    # the parallel core (36 DSP48E1) takes more than 30 % of the 90: a serial core wins
+    tight = choose_architecture(fd.datapath, margin=0.3)
+    assert tight.architecture is Architecture.SERIAL and tight.cost.tiles <= 27
+
+
+def test_nothing_fits_is_refused(hardware):
+    _, fd = hardware
+    with pytest.raises(DesignError, match=r'^hdl.architecture = "auto": no core fits 1% of the '
+                                          r"xc7a35t \(90 DSP48E1, 20800 LUT\); the smallest, "
+                                          r"serial with 1 lane\(s\), needs 2 DSP48E1 and \d+ LUT$"):
+        choose_architecture(fd.datapath, margin=0.01)
+
+
+def test_auto_is_resolved_where_the_hardware_is_built(hardware):
+    cfg, fd = hardware
+    hdl = dataclasses.replace(cfg.hdl, architecture=Architecture.AUTO)
+    auto = dataclasses.replace(cfg, hdl=hdl)
+    arch, lanes = resolve_architecture(auto.hdl, fd.datapath)
+    best = choose_architecture(fd.datapath)
+    assert (arch, lanes) == (best.architecture, best.lanes)
+    hw = build_hardware(auto, fd, top=False)
+    assert hw.core.architecture is best.architecture and hw.core.lanes == best.lanes
+    assert hw.core.latency == best.latency
