@@ -11,7 +11,12 @@ Every lane is the same three-register pipeline:
 The lanes work on one Dot at a time (see :mod:`fbagen.hdl.schedule`). When
 its last term is in every accumulator, the lane sums are added (one register,
 ``P > 1`` only) and the exact total is rounded, offset by the base and
-saturated into the destination register by that Dot's own output stage.
+saturated into the destination register. One output stage serves every Dot
+(:func:`_shared_finish`): each Dot's terms are shifted left so that its
+rounding point is the same bit of the accumulator for all (exact: rounding
+``x << d`` by ``s + d`` bits is rounding ``x`` by ``s``), so one rounding
+adder, one base adder and one pair of saturation comparators (the limits
+and the base chosen by the cycle) replace one stage per Dot.
 Registers are sized by the exact interval of every partial sum they can hold.
 """
 
@@ -21,8 +26,10 @@ from dataclasses import replace
 
 from amaranth.hdl import Const, Mux, Signal
 
+from ..fixed import qformat
 from ..fixed.cost import free_coef_bits, mul_plan, shift_classes, signed_width
 from ..fixed.datapath import Dot
+from ..fixed.qformat import Overflow
 from . import arith, dsp
 from .arith import Bounded
 from .schedule import Term, dot_terms
@@ -36,8 +43,8 @@ def _term_range(env, term) -> tuple[int, int]:
     return a << term.shift, b << term.shift
 
 
-def _lane_terms(ctx) -> dict:
-    """``{term: lane term}``: the terms with their shifts folded into few classes.
+def _lane_terms(ctx, offsets: dict) -> dict:
+    """``{(op, term): lane term}``: the terms, each shifted by its Dot's offset, in few classes.
 
     A term's coefficient may take the bits the lane multiplier holds for free
     (:func:`~fbagen.fixed.cost.free_coef_bits`); pre-shifting it by ``r`` bits and
@@ -45,25 +52,26 @@ def _lane_terms(ctx) -> dict:
     classes of :func:`~fbagen.fixed.cost.shift_classes`: a narrower shift
     multiplexer after the multiplier.
     """
-    terms = {s.term for s in ctx.sch.slots if s.term is not None}
+    terms = {(s.op, Term(s.term.src, s.term.coef, s.term.shift + offsets.get(s.op, 0))): s.term
+             for s in ctx.sch.slots if s.term is not None}
     if not terms:
         return {}
-    wd = max(dsp.as_signed(ctx.env[t.src])[1] for t in terms)
-    wc = max(signed_width(t.coef) for t in terms)
+    wd = max(dsp.as_signed(ctx.env[t.src])[1] for _, t in terms)
+    wc = max(signed_width(t.coef) for _, t in terms)
     free = free_coef_bits(wd, max(wc, 3))
-    key = {t: (t.shift, free - signed_width(t.coef)) for t in terms}
+    key = {t: (t.shift, free - signed_width(t.coef)) for _, t in terms}
     cls = shift_classes(list(key.values()))
     out = {}
-    for t in terms:
+    for (k, t), orig in terms.items():
         c = cls[key[t]]
-        out[t] = Term(t.src, t.coef << (t.shift - c), c)
+        out[(k, orig)] = Term(t.src, t.coef << (t.shift - c), c)
     return out
 
 
 def _lane(ctx, p: int, lane_terms: dict):
     """Build lane ``p``; return its accumulator."""
     m, env, sch = ctx.m, ctx.env, ctx.sch
-    slots = [s if s.term is None else replace(s, term=lane_terms[s.term])
+    slots = [s if s.term is None else replace(s, term=lane_terms[(s.op, s.term)])
              for s in sch.slots if s.lane == p]
     terms = [s.term for s in slots if s.term is not None]
     shifts = sorted({t.shift for t in terms} | {0})
@@ -120,19 +128,95 @@ def _lane(ctx, p: int, lane_terms: dict):
     return acc
 
 
+def _drop(dp, op: Dot) -> int:
+    """The bits a Dot's exact sum drops when it is rounded to its destination."""
+    return (dp.acc_frac(op) if op.srcs else 0) - dp.fmt(op.dst).frac_bits
+
+
+def _shareable(ctx, dots: list) -> bool:
+    """Whether one output stage can serve these Dots: one rounding mode, saturation, distinct cycles."""
+    cycles = [ctx.sch.ops[k].ready - 1 for k, _ in dots]
+    return (len(dots) > 1 and len({op.rounding for _, op in dots}) == 1
+            and all(op.overflow is Overflow.SATURATE for _, op in dots)
+            and len(set(cycles)) == len(cycles))
+
+
+def _case_mux(ctx, name: str, cases: dict, lo: int, hi: int):
+    """A signal that is ``cases[cycle]`` in that cycle of a sample (0 in the others)."""
+    m = ctx.m
+    sig = Signal(arith.shape_for(min(lo, 0), max(hi, 0)), name=name)
+    with m.Switch(ctx.t):
+        for cycle, v in cases.items():
+            with m.Case(cycle):
+                m.d.comb += sig.eq(v)
+        with m.Default():
+            m.d.comb += sig.eq(0)
+    return sig
+
+
+def _shared_finish(ctx, dots: list, total: Bounded, sums: dict, shift: int) -> None:
+    """One rounding, base adder and saturation for every Dot (each in its own cycle).
+
+    ``total`` holds Dot ``k``'s exact sum, aligned so that it drops ``shift``
+    bits, in cycle ``ready - 1`` of that Dot; ``sums[k]`` is its interval.
+    The result, bit for bit :meth:`fbagen.hdl.core._Context.finish_dot`'s, is
+    written to each destination (its low bits: the value is within the
+    destination's interval in that Dot's cycle).
+    """
+    dp, env = ctx.dp, ctx.env
+    rounding = dots[0][1].rounding
+    r = arith.shift_round(total, shift, rounding)
+    cyc = {k: ctx.sch.ops[k].ready - 1 for k, _ in dots}
+    based = [(k, op) for k, op in dots if op.base is not None]
+    if based:
+        b_lo, b_hi = arith.hull((0, 0), *[env[op.base] for _, op in based])
+        base = Bounded(_case_mux(ctx, "serial_base", {cyc[k]: env[op.base].value
+                                                      for k, op in based}, b_lo, b_hi),
+                       b_lo, b_hi)
+        r = arith.add(r, base)
+    fmts = {k: dp.fmt(op.dst) for k, op in dots}
+    hi_c = _case_mux(ctx, "serial_hi", {cyc[k]: f.max_code for k, f in fmts.items()},
+                     min(f.max_code for f in fmts.values()),
+                     max(f.max_code for f in fmts.values()))
+    lo_c = _case_mux(ctx, "serial_lo", {cyc[k]: f.min_code for k, f in fmts.items()},
+                     min(f.min_code for f in fmts.values()),
+                     max(f.min_code for f in fmts.values()))
+    v = r.value
+    is_hi, is_lo = v > hi_c, v < lo_c
+    out = Mux(is_hi, hi_c, Mux(is_lo, lo_c, v))
+    for k, op in dots:
+        f, (s_lo, s_hi) = fmts[k], sums[k]
+        lo, hi = (qformat.shift_round(x, shift, rounding) for x in (s_lo, s_hi))
+        if op.base is not None:
+            lo, hi = lo + env[op.base].lo, hi + env[op.base].hi
+        hit = Const(0, 1)
+        if hi > f.max_code or lo < f.min_code:      # as arith.overflow: else no comparator
+            lo, hi = max(lo, f.min_code) if lo <= f.max_code else f.max_code, \
+                min(hi, f.max_code) if hi >= f.min_code else f.min_code
+            hit = is_hi | is_lo
+        shape = arith.shape_for(lo, hi)
+        val = out[:shape.width]
+        ctx.write(k, op.dst, Bounded(val.as_signed() if shape.signed else val, lo, hi), hit,
+                  cyc[k])
+
+
 def build_serial_dots(ctx, lanes: int) -> None:
     """Build every Dot of ``ctx.dp`` on ``lanes`` shared MAC lanes."""
     m, dp, env = ctx.m, ctx.dp, ctx.env
     dots = [(k, op) for k, op in enumerate(dp.ops) if isinstance(op, Dot)]
+    with_terms = [k for k, op in dots if dot_terms(op, dp)]
+    shared = _shareable(ctx, [(k, op) for k, op in dots if k in with_terms])
+    drops = {k: _drop(dp, op) for k, op in dots if k in with_terms}
+    shift = max(drops.values(), default=0)
+    offsets = {k: shift - d for k, d in drops.items()} if shared else {}
     sums = {}
     for k, op in dots:
         lo = hi = 0
         for t in dot_terms(op, dp):
             t_lo, t_hi = _term_range(env, t)
             lo, hi = lo + t_lo, hi + t_hi
-        sums[k] = (lo, hi)
-    with_terms = [k for k, op in dots if dot_terms(op, dp)]
-    lane_terms = _lane_terms(ctx)
+        sums[k] = (lo << offsets.get(k, 0), hi << offsets.get(k, 0))
+    lane_terms = _lane_terms(ctx, offsets)
     accs = [_lane(ctx, p, lane_terms) for p in range(lanes)] if with_terms else []
     if lanes > 1 and with_terms:
         r_lo, r_hi = arith.hull(*[sums[k] for k in with_terms])
@@ -140,9 +224,13 @@ def build_serial_dots(ctx, lanes: int) -> None:
         m.d.sync += total.eq(arith.tree_sum(accs))
     elif with_terms:
         total = accs[0]
+    if shared:
+        r_lo, r_hi = arith.hull(*[sums[k] for k in with_terms])
+        _shared_finish(ctx, [(k, op) for k, op in dots if k in with_terms],
+                       Bounded(total, r_lo, r_hi), sums, shift)
     for k, op in dots:
         tm = ctx.sch.ops[k]
-        if k in with_terms:
-            ctx.finish_dot(k, op, Bounded(total, *sums[k]), tm.ready - 1)
-        else:
+        if k not in with_terms:
             ctx.finish_dot(k, op, arith.const(0), tm.start)
+        elif not shared:
+            ctx.finish_dot(k, op, Bounded(total, *sums[k]), tm.ready - 1)
