@@ -330,9 +330,12 @@ def serial_cost(dp: Datapath, lanes: int = 1, naive: bool = False) -> Cost:
                                     for (sp_lo, _), w in zip(_spans(op, dp), _coef_widths(op))
                                     ]).values()))
     prod = wd + wc
-    finish = sum(_finish_luts(op, dp, spans[id(op)]) for op in dots)
+    # One output stage serves every Dot (fbagen.hdl.serial): the widest Dot's
+    # rounding and saturation, and a multiplexer of the bases.
+    finish = max(_finish_luts(op, dp, spans[id(op)]) for op in dots) + \
+        max(dp.fmt(op.dst).width for op in dots)
     # operand multiplexer (a LUT6 selects 4 inputs), coefficient ROM, the shift
-    # multiplexer, the accumulator, and every Dot's own rounding and saturation
+    # multiplexer, the accumulator, and the shared rounding and saturation
     lut = lanes * (mlut + wd * math.ceil(sources / 4) + wc * 2
                    + (prod + 20) * math.ceil(shifts / 4) + acc) + finish + _other_luts(dp)
     ff = lanes * (2 * wd + 2 * wc + prod + acc) + sum(n.fmt.width for n in dp.nodes)

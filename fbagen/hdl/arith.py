@@ -18,7 +18,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from amaranth.hdl import Const, Mux, Shape, Signal, Value, signed, unsigned
+from amaranth.hdl import Cat, Const, Mux, Shape, Signal, Value, signed, unsigned
 
 from ..fixed import qformat
 from ..fixed.qformat import Overflow, QFormat, Rounding
@@ -116,10 +116,12 @@ def shift_round(a: Bounded, shift: int, rounding: Rounding) -> Bounded:
     q = (v + Const(half, unsigned(shift))) >> shift
     if rounding is Rounding.HALF_UP:
         return Bounded(q, lo, hi)
-    # Convergent: a tie is "the dropped bits equal half"; then clear the low bit of q.
+    # Convergent: a tie is "the dropped bits equal half"; then an odd q is made even.
+    # q - (tie & q[0]) clears bit 0 of an odd q: a gate on that bit, not a subtractor.
     low = _extend(v, shift)[:shift]
     tie = low == half
-    return Bounded(q - (tie & q[0]), lo, hi)
+    even = Cat(q[0] & ~tie, q[1:])
+    return Bounded(even.as_signed() if q.shape().signed else even, lo, hi)
 
 
 def overflow(a: Bounded, fmt: QFormat, mode: Overflow) -> tuple[Bounded, Value]:

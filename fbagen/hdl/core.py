@@ -335,8 +335,9 @@ def _supervise(ctx: _Context, k: int, op: Supervise) -> None:
     cnt_l = Mux(saturated, Mux(count >= _c(op.detect), _c(op.detect), count + 1), _c(0))
     lost = saturated & (cnt_l == _c(op.detect))
     cnt_a = Mux(count >= _c(op.hold_min), _c(op.hold_min), count + 1)
-    mag = Mux(adc < 0, -adc, adc)
-    engage = (cnt_a == _c(op.hold_min)) & ~railed & (mag <= _c(op.engage_codes))
+    # |adc| <= engage as two constant comparisons (no negation): exactly the same test
+    near = (adc <= _c(op.engage_codes)) & (adc >= _c(-op.engage_codes))
+    engage = (cnt_a == _c(op.hold_min)) & ~railed & near
     top = dp.fmt(op.losses).max_code
     nxt_state = Mux(locked, lost, ~engage)
     values = {

@@ -24,12 +24,12 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from amaranth.hdl import Const, Mux, Signal
+from amaranth.hdl import Cat, Const, Mux, Signal, Value
 
 from ..fixed import qformat
 from ..fixed.cost import free_coef_bits, mul_plan, shift_classes, signed_width
 from ..fixed.datapath import Dot
-from ..fixed.qformat import Overflow
+from ..fixed.qformat import Overflow, Rounding
 from . import arith, dsp
 from .arith import Bounded
 from .schedule import Term, dot_terms
@@ -68,13 +68,24 @@ def _lane_terms(ctx, offsets: dict) -> dict:
     return out
 
 
-def _lane(ctx, p: int, lane_terms: dict):
-    """Build lane ``p``; return its accumulator."""
+def _mux_tree(values: list, sel: Value) -> Value:
+    """``values[sel]`` as a balanced tree of 2:1 multiplexers on the bits of ``sel``."""
+    level, bit = list(values), 0
+    while len(level) > 1:
+        level = [Mux(sel[bit], level[i + 1], level[i]) if i + 1 < len(level) else level[i]
+                 for i in range(0, len(level), 2)]
+        bit += 1
+    return level[0]
+
+
+def _lane(ctx, p: int, lane_terms: dict, preload: int = 0):
+    """Build lane ``p``; return its accumulator (each Dot's sum starts at ``preload``)."""
     m, env, sch = ctx.m, ctx.env, ctx.sch
     slots = [s if s.term is None else replace(s, term=lane_terms[(s.op, s.term)])
              for s in sch.slots if s.lane == p]
     terms = [s.term for s in slots if s.term is not None]
-    shifts = sorted({t.shift for t in terms} | {0})
+    # A padding cycle has the coefficient 0: any shift will do (no class of its own).
+    shifts = sorted({t.shift for t in terms}) or [0]
     a_lo, a_hi = arith.hull((0, 0), *[env[t.src] for t in terms])
     b_lo, b_hi = arith.hull((0, 0), *[(t.coef, t.coef) for t in terms])
     p_lo, p_hi = arith.hull((0, 0), *[tuple(sorted((t.coef * env[t.src].lo,
@@ -83,7 +94,7 @@ def _lane(ctx, p: int, lane_terms: dict):
     acc_rng = [(0, 0)]
     run = {}
     for s in slots:
-        lo, hi = (0, 0) if s.first else run[s.op]
+        lo, hi = (preload, preload) if s.first else run[s.op]
         if s.term is not None:
             t_lo, t_hi = _term_range(env, s.term)
             lo, hi = lo + t_lo, hi + t_hi
@@ -95,17 +106,26 @@ def _lane(ctx, p: int, lane_terms: dict):
     b = Signal(arith.shape_for(b_lo, b_hi), name=f"lane{p}_b")
     sh = Signal(range(len(shifts)), name=f"lane{p}_sh")
     first = Signal(name=f"lane{p}_first")
+    # The operand is chosen by a source index (a ROM of the cycle) through a
+    # binary multiplexer tree, not by a case per cycle: one input per source.
+    # A cycle without a term has the coefficient 0, so its product is 0
+    # whatever the operand.
+    # Sources of one width side by side: a subtree of narrow words sign-extends once.
+    srcs = sorted(dict.fromkeys(t.src for t in terms), key=lambda x: len(env[x].value))
+    sel = Signal(range(max(len(srcs), 1)), name=f"lane{p}_src")
     with m.Switch(ctx.t):
         for s in slots:
             with m.Case(s.cycle):
                 if s.term is not None:
-                    m.d.sync += [a.eq(env[s.term.src].value), b.eq(s.term.coef),
-                                 sh.eq(shifts.index(s.term.shift))]
+                    m.d.comb += sel.eq(srcs.index(s.term.src))
+                    m.d.sync += [b.eq(s.term.coef), sh.eq(shifts.index(s.term.shift))]
                 else:
-                    m.d.sync += [a.eq(0), b.eq(0), sh.eq(0)]
+                    m.d.sync += [b.eq(0), sh.eq(0)]
                 m.d.sync += first.eq(s.first)
         with m.Default():
-            m.d.sync += [a.eq(0), b.eq(0), sh.eq(0), first.eq(0)]
+            m.d.sync += [b.eq(0), sh.eq(0), first.eq(0)]
+    if srcs:
+        m.d.sync += a.eq(_mux_tree([env[x].value for x in srcs], sel))
 
     prod = Signal(arith.shape_for(p_lo, p_hi), name=f"lane{p}_prod")
     sh2 = Signal.like(sh, name=f"lane{p}_sh2")
@@ -124,7 +144,8 @@ def _lane(ctx, p: int, lane_terms: dict):
             with (m.Case(i) if i < len(shifts) - 1 else m.Default()):
                 m.d.comb += shifted.eq(prod << k if k else prod)
     acc = Signal(arith.shape_for(acc_lo, acc_hi), name=f"lane{p}_acc")
-    m.d.sync += acc.eq(Mux(first2, Const(0, 1), acc) + shifted)
+    init = Const(preload, arith.shape_for(preload, preload))
+    m.d.sync += acc.eq(Mux(first2, init, acc) + shifted)
     return acc
 
 
@@ -137,7 +158,8 @@ def _shareable(ctx, dots: list) -> bool:
     """Whether one output stage can serve these Dots: one rounding mode, saturation, distinct cycles."""
     cycles = [ctx.sch.ops[k].ready - 1 for k, _ in dots]
     return (len(dots) > 1 and len({op.rounding for _, op in dots}) == 1
-            and all(op.overflow is Overflow.SATURATE for _, op in dots)
+            and all(op.overflow is Overflow.SATURATE and ctx.dp.fmt(op.dst).signed
+                    for _, op in dots)
             and len(set(cycles)) == len(cycles))
 
 
@@ -154,19 +176,37 @@ def _case_mux(ctx, name: str, cases: dict, lo: int, hi: int):
     return sig
 
 
-def _shared_finish(ctx, dots: list, total: Bounded, sums: dict, shift: int) -> None:
+def _shared_finish(ctx, dots: list, total: Bounded, sums: dict, shift: int, half: int) -> None:
     """One rounding, base adder and saturation for every Dot (each in its own cycle).
 
     ``total`` holds Dot ``k``'s exact sum, aligned so that it drops ``shift``
-    bits, in cycle ``ready - 1`` of that Dot; ``sums[k]`` is its interval.
-    The result, bit for bit :meth:`fbagen.hdl.core._Context.finish_dot`'s, is
-    written to each destination (its low bits: the value is within the
-    destination's interval in that Dot's cycle).
+    bits, plus ``half`` (the rounding constant, preloaded into the
+    accumulator; 0 for floor), in cycle ``ready - 1`` of that Dot; ``sums[k]``
+    is the sum's interval. The result, bit for bit
+    :meth:`fbagen.hdl.core._Context.finish_dot`'s, is written to each
+    destination (its low bits: the value is within the destination's
+    interval in that Dot's cycle).
+
+    The rounding is a truncation of the preloaded sum (convergent: bit 0
+    cleared on a tie, the dropped bits all zero). The saturation of a signed
+    ``w``-bit destination is a sign-extension check of bits ``w - 1`` and up,
+    and the saturated word is the sign bit over its complement: no comparator
+    against limits that differ per Dot.
     """
-    dp, env = ctx.dp, ctx.env
+    m, dp, env = ctx.m, ctx.dp, ctx.env
     rounding = dots[0][1].rounding
-    r = arith.shift_round(total, shift, rounding)
     cyc = {k: ctx.sch.ops[k].ready - 1 for k, _ in dots}
+    t_lo, t_hi = total.lo, total.hi
+    if shift > 0:
+        v = total.value >> shift
+        if rounding is Rounding.CONVERGENT:
+            tie = total.value[:shift] == 0
+            v = Cat(v[0] & ~tie, v[1:]).as_signed() if v.shape().signed else \
+                Cat(v[0] & ~tie, v[1:])
+        r = Bounded(v, qformat.shift_round(t_lo - half, shift, rounding),
+                    qformat.shift_round(t_hi - half, shift, rounding))
+    else:
+        r = arith.shift_round(total, shift, rounding)
     based = [(k, op) for k, op in dots if op.base is not None]
     if based:
         b_lo, b_hi = arith.hull((0, 0), *[env[op.base] for _, op in based])
@@ -174,16 +214,24 @@ def _shared_finish(ctx, dots: list, total: Bounded, sums: dict, shift: int) -> N
                                                       for k, op in based}, b_lo, b_hi),
                        b_lo, b_hi)
         r = arith.add(r, base)
-    fmts = {k: dp.fmt(op.dst) for k, op in dots}
-    hi_c = _case_mux(ctx, "serial_hi", {cyc[k]: f.max_code for k, f in fmts.items()},
-                     min(f.max_code for f in fmts.values()),
-                     max(f.max_code for f in fmts.values()))
-    lo_c = _case_mux(ctx, "serial_lo", {cyc[k]: f.min_code for k, f in fmts.items()},
-                     min(f.min_code for f in fmts.values()),
-                     max(f.min_code for f in fmts.values()))
     v = r.value
-    is_hi, is_lo = v > hi_c, v < lo_c
-    out = Mux(is_hi, hi_c, Mux(is_lo, lo_c, v))
+    sign = v[-1] if v.shape().signed else Const(0, 1)
+    fmts = {k: dp.fmt(op.dst) for k, op in dots}
+    widths = sorted({f.width for f in fmts.values()})
+    fits = {}
+    for w in widths:
+        if w >= len(v):
+            fits[w] = Const(1, 1)
+        else:
+            top = v[w - 1:]
+            fits[w] = (top == 0) | (top == (1 << len(top)) - 1)
+    fit = _case_mux(ctx, "serial_fits", {cyc[k]: fits[f.width] for k, f in fmts.items()}, 0, 1)
+    is_top = {w: _case_mux(ctx, f"serial_top{w}", {cyc[k]: 1 for k, f in fmts.items()
+                                                   if f.width == w}, 0, 1) for w in widths}
+    out_w = min(len(v), max(widths))
+    bits = [Mux(fit, v[i], Mux(is_top[i + 1], sign, ~sign) if i + 1 in is_top else ~sign)
+            for i in range(out_w)]
+    out = Cat(*bits)
     for k, op in dots:
         f, (s_lo, s_hi) = fmts[k], sums[k]
         lo, hi = (qformat.shift_round(x, shift, rounding) for x in (s_lo, s_hi))
@@ -193,7 +241,7 @@ def _shared_finish(ctx, dots: list, total: Bounded, sums: dict, shift: int) -> N
         if hi > f.max_code or lo < f.min_code:      # as arith.overflow: else no comparator
             lo, hi = max(lo, f.min_code) if lo <= f.max_code else f.max_code, \
                 min(hi, f.max_code) if hi >= f.min_code else f.min_code
-            hit = is_hi | is_lo
+            hit = ~fits[f.width]
         shape = arith.shape_for(lo, hi)
         val = out[:shape.width]
         ctx.write(k, op.dst, Bounded(val.as_signed() if shape.signed else val, lo, hi), hit,
@@ -217,9 +265,14 @@ def build_serial_dots(ctx, lanes: int) -> None:
             lo, hi = lo + t_lo, hi + t_hi
         sums[k] = (lo << offsets.get(k, 0), hi << offsets.get(k, 0))
     lane_terms = _lane_terms(ctx, offsets)
-    accs = [_lane(ctx, p, lane_terms) for p in range(lanes)] if with_terms else []
+    # The shared stage rounds by truncation: lane 0 starts every sum at half an LSB.
+    rounding = next((op.rounding for k, op in dots if k in with_terms), None)
+    half = 1 << (shift - 1) if shared and shift > 0 and rounding is not Rounding.FLOOR else 0
+    accs = [_lane(ctx, p, lane_terms, half if p == 0 else 0)
+            for p in range(lanes)] if with_terms else []
     if lanes > 1 and with_terms:
         r_lo, r_hi = arith.hull(*[sums[k] for k in with_terms])
+        r_lo, r_hi = r_lo + half, r_hi + half
         total = Signal(arith.shape_for(r_lo, r_hi), name="lanes_sum")
         m.d.sync += total.eq(arith.tree_sum(accs))
     elif with_terms:
@@ -227,7 +280,7 @@ def build_serial_dots(ctx, lanes: int) -> None:
     if shared:
         r_lo, r_hi = arith.hull(*[sums[k] for k in with_terms])
         _shared_finish(ctx, [(k, op) for k, op in dots if k in with_terms],
-                       Bounded(total, r_lo, r_hi), sums, shift)
+                       Bounded(total, r_lo + half, r_hi + half), sums, shift, half)
     for k, op in dots:
         tm = ctx.sch.ops[k]
         if k not in with_terms:
