@@ -136,6 +136,18 @@ def overflow(a: Bounded, fmt: QFormat, mode: Overflow) -> tuple[Bounded, Value]:
     if not (over or under):
         return a, Const(0, 1)
     v = a.value
+    if mode is Overflow.SATURATE and fmt.signed and len(v) >= fmt.width:
+        # A signed w-bit format: the code fits when bits w-1 and up are all equal
+        # (a sign-extension check, no comparator), and the saturated code is the
+        # sign bit over its complement.
+        w = fmt.width
+        sign = v[-1] if v.shape().signed else Const(0, 1)
+        top = v[w - 1:]
+        fits = (top == 0) | (top == (1 << len(top)) - 1) if v.shape().signed else top == 0
+        sat = Cat(*([~sign] * (w - 1)), sign)
+        out = Mux(fits, v[:w], sat).as_signed()
+        return Bounded(out, max(a.lo, lo) if a.lo <= hi else hi,
+                       min(a.hi, hi) if a.hi >= lo else lo), ~fits
     is_hi = v > Const(hi, shape_for(hi, hi)) if over else Const(0, 1)
     is_lo = v < Const(lo, shape_for(lo, lo)) if under else Const(0, 1)
     hit = is_hi | is_lo

@@ -224,7 +224,8 @@ def _shared_finish(ctx, dots: list, total: Bounded, sums: dict, shift: int, half
             fits[w] = Const(1, 1)
         else:
             top = v[w - 1:]
-            fits[w] = (top == 0) | (top == (1 << len(top)) - 1)
+            fits[w] = (top == 0) | (top == (1 << len(top)) - 1) if v.shape().signed \
+                else top == 0
     fit = _case_mux(ctx, "serial_fits", {cyc[k]: fits[f.width] for k, f in fmts.items()}, 0, 1)
     is_top = {w: _case_mux(ctx, f"serial_top{w}", {cyc[k]: 1 for k, f in fmts.items()
                                                    if f.width == w}, 0, 1) for w in widths}

@@ -66,6 +66,19 @@ def test_overflow_matches_qformat(fmt, mode):
     assert res.lo <= min(got["v"]) and max(got["v"]) <= res.hi
 
 
+@pytest.mark.parametrize("bits", [3, 5])
+def test_overflow_of_an_unsigned_word_matches_qformat(bits):
+    """Saturating a non-negative word into a signed format: all-ones high bits do not fit."""
+    a = Signal(unsigned(7), name="a")
+    values = range(0, 128)
+    fmt = QFormat(bits, 0)
+    res, hit = arith.overflow(arith.Bounded(a, 0, 127), fmt, Overflow.SATURATE)
+    got = _evaluate(a, {"v": res.value, "hit": hit}, values)
+    want = [qformat.overflow(v, fmt, Overflow.SATURATE) for v in values]
+    assert got["v"] == [w[0] for w in want]
+    assert got["hit"] == [int(w[1]) for w in want]
+
+
 def test_overflow_builds_no_comparator_when_the_interval_fits():
     a = Signal(signed(4))
     res, hit = arith.overflow(arith.Bounded(a, -3, 3), QFormat(3, 0), Overflow.SATURATE)
