@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..design.controller import controller_step
+from ..design.observer import ObserverMode, measurement_matrix
 from .design import FixedDesign
 from .loop import FixedRun, run_fixed_loop
 
@@ -44,12 +45,34 @@ class OneStepError:
 
 
 def one_step_error(fd: FixedDesign, run: FixedRun) -> OneStepError:
-    """Float output from the fixed state, minus the fixed integrator output, per sample."""
+    """Float output from the fixed state, minus the fixed integrator output, per sample.
+
+    The observer's controller step is evaluated for every sample at once (the
+    same arithmetic as :func:`~fbagen.design.controller.controller_step`, as
+    matrix products over the run).
+    """
     dp = fd.datapath
     u_name, = fd.realisation.integrators
     iu = run.state_names.index(u_name)
     f_u = dp.fmt(u_name).frac_bits
     n = len(run.states) - 1
+    design = fd.design
+    if design.mode is not ObserverMode.FULL_STATE and design.n_axes == 1 and n > 0:
+        real, names = fd.realisation, run.state_names
+        scale = np.array([2.0 ** -dp.fmt(nm).frac_bits * dp.node(nm).unit for nm in names])
+        val = np.array(run.states[:n], dtype=float) * scale
+        col = {nm: i for i, nm in enumerate(names)}
+        alpha_pred = val[:, [col[a] for a in real.deltas]]
+        buf = val[:, [col[b] for b in real.buffer]] / design.t0       # dU -> U_hat
+        u_prev = val[:, [col[u] for u in real.integrators]]
+        y = np.asarray(run.adc[:n], dtype=float).reshape(n, 1) * fd.adc_lsb
+        alpha = alpha_pred + (y - alpha_pred @ measurement_matrix(1).T) @ design.observer_gain.T
+        z = np.concatenate([alpha, buf], axis=1)
+        u = np.clip(u_prev + design.t0 * -(z @ design.gain.T), -design.u_limit, design.u_limit)
+        u_fixed = np.array([s[iu] for s in run.states[1:n + 1]], dtype=float) * 2.0 ** -f_u
+        err = u_fixed - u[:, 0] / fd.dac_lsb
+        return OneStepError(float(np.sqrt(np.mean(err ** 2))), float(np.max(np.abs(err))), n,
+                            err)
     err = np.empty(n)
     for k in range(n):
         c = float_state(fd, run.state_names, run.states[k])

@@ -142,11 +142,11 @@ def test_the_board_design_passes_synth_xilinx_for_the_part(board, top_text):
     b = load_board(board)
     wrapper = board_files(b, top_text)[f"{DESIGN_NAME}.v"]
     res = synth_estimate(for_yosys(wrapper) + top_text, DESIGN_NAME)
-    assert res.dsp48e1 == 93 and res.lut > 1000 and res.ff > 1000
+    assert res.dsp48e1 == 37 and 1000 < res.lut <= 2800 and res.ff > 1000   # issue 13: 93 before
     # The buffers of the board's pins are there: 3 ADC, 6 DAC, UART, 2 LEDs, clock, reset.
     assert res.cells.get("IBUF", 0) + res.cells.get("OBUF", 0) + \
         res.cells.get("OBUFT", 0) + res.cells.get("IOBUF", 0) >= 14
-    assert bool(overflows(res, b.part.device)) == (b.part.device.startswith("xc7a35t"))
+    assert overflows(res, b.part.device) == []      # the Arty A7-35T's 90 DSP48E1 included
 
 
 def test_tclsh_is_there_in_ci():

@@ -8,9 +8,10 @@ import pytest
 
 from fbagen.design.synthesis import design_controller
 from fbagen.errors import DesignError
-from fbagen.fixed.compare import limit_cycle_amplitude, shock_recovery
+from fbagen.design.controller import controller_step
+from fbagen.fixed.compare import float_state, limit_cycle_amplitude, one_step_error, shock_recovery
 from fbagen.fixed.design import DSP_COEF_BITS
-from fbagen.fixed.pipeline import fixed_design
+from fbagen.fixed.pipeline import fixed_design, run_fixed_scenario
 from fbagen.fixed.summary import compare_summary, quantize_summary
 
 
@@ -21,6 +22,23 @@ def test_hardware_spec_is_met(hw):
     assert fd.noise_ratio_db <= cfg.fixed.noise_ratio_db
     assert fd.pole_shift <= cfg.fixed.pole_tol
     assert fd.spectral_radius["fixed"] < 1
+
+
+def test_one_step_error_is_the_float_controller_step_per_sample(hw):
+    """The vectorised one-step error equals controller_step evaluated sample by sample."""
+    cfg, _, fd, _, _ = hw
+    sc = dataclasses.replace(cfg.scenario("square_2g5"), duration_s=0.003)
+    run = run_fixed_scenario(cfg, fd, sc)
+    got = one_step_error(fd, run)
+    u_name, = fd.realisation.integrators
+    iu, f_u = run.state_names.index(u_name), fd.datapath.fmt(u_name).frac_bits
+    want = [run.states[k + 1][iu] * 2.0 ** -f_u
+            - controller_step(fd.design, float_state(fd, run.state_names, run.states[k]),
+                              np.array([run.adc[k] * fd.adc_lsb]))[1][0] / fd.dac_lsb
+            for k in range(len(run.states) - 1)]
+    assert got.samples == len(want) == 299
+    np.testing.assert_allclose(got.errors, want, rtol=0, atol=1e-9)
+    assert np.max(np.abs(want)) > 0.01          # the errors are not all zero
 
 
 @pytest.fixture(scope="module")

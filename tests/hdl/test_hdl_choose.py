@@ -22,7 +22,7 @@ def test_table_covers_every_core_and_the_choice_is_the_fastest_that_fits(hardwar
         assert r.fits == (r.cost.tiles <= dsp / 2 and r.cost.lut <= lut / 2)
     best = choose_architecture(fd.datapath)
     assert best.fits and best.latency == min(r.latency for r in rows if r.fits)
-    # the parallel core (36 DSP48E1) takes more than 30 % of the 90: a serial core wins
+    # the parallel core (37 DSP48E1) takes more than 30 % of the 90: a serial core wins
     tight = choose_architecture(fd.datapath, margin=0.3)
     assert tight.architecture is Architecture.SERIAL and tight.cost.tiles <= 27
 
