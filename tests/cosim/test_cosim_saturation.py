@@ -51,7 +51,8 @@ def test_saturated_adc_codes_open_loop(hardware, arch, pattern):
     assert want.count[-1] > n if pattern == "random" else want.count[-1] >= n
 
 
-@pytest.mark.parametrize("architecture", list(Architecture), ids=lambda a: a.value)
+@pytest.mark.parametrize("architecture", [Architecture.PARALLEL, Architecture.SERIAL],
+                         ids=lambda a: a.value)   # the concrete cores ("auto" resolves to one)
 def test_the_counter_saturates_at_16_bits(support, architecture):
     """256 saturating operations per sample: the counter stops at 65535, as in BitTrue."""
     dp = support.saturating_many(256)
