@@ -242,8 +242,12 @@ class _Context:
             m, dp, sch, env, hits, busy, t
 
     def at(self, cycle: int):
-        """True in the given cycle of a sample."""
-        return self.busy & (self.t == cycle)
+        """True in the given cycle of a sample.
+
+        The cycle counter is non-zero only while busy (it is loaded with 1 on
+        accept and cleared with ``busy``), so a cycle from 1 on needs no ``busy`` term.
+        """
+        return self.t == cycle if cycle >= 1 else self.busy & (self.t == cycle)
 
     def write(self, k: int, dst: str, value: Bounded, hit, cycle: int) -> None:
         """Load ``dst`` and operation ``k``'s hit flag at the end of ``cycle``.

@@ -120,9 +120,11 @@ def _lane(ctx, p: int, lane_terms: dict, preload: int = 0):
                     m.d.comb += sel.eq(srcs.index(s.term.src))
                     m.d.sync += [b.eq(s.term.coef), sh.eq(shifts.index(s.term.shift))]
                 else:
+                    m.d.comb += sel.eq(0)
                     m.d.sync += [b.eq(0), sh.eq(0)]
                 m.d.sync += first.eq(s.first)
-        with m.Default():
+        with m.Default():       # every case assigns sel: a complete case for the lint
+            m.d.comb += sel.eq(0)
             m.d.sync += [b.eq(0), sh.eq(0), first.eq(0)]
     if srcs:
         m.d.sync += a.eq(_mux_tree([env[x].value for x in srcs], sel))
