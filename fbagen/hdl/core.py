@@ -87,9 +87,10 @@ class ControllerCore(wiring.Component):
     def _build(self, datapath, architecture, lanes) -> None:
         if not isinstance(datapath, Datapath):
             raise TypeError(f"datapath must be a Datapath, not {type(datapath).__name__}")
-        if not isinstance(architecture, Architecture):
+        concrete = (Architecture.PARALLEL, Architecture.SERIAL)   # "auto" is resolved before
+        if architecture not in concrete:
             raise TypeError(f"architecture must be an Architecture ("
-                            f"{' or '.join(f'Architecture.{a.name}' for a in Architecture)}), "
+                            f"{' or '.join(f'Architecture.{a.name}' for a in concrete)}), "
                             f"not {architecture!r}")
         if isinstance(lanes, bool) or not isinstance(lanes, int) or lanes < 1:
             raise ValueError(f"lanes must be a positive integer, not {lanes!r}")
@@ -248,8 +249,12 @@ class _Context:
             m, dp, sch, env, hits, busy, t
 
     def at(self, cycle: int):
-        """True in the given cycle of a sample."""
-        return self.busy & (self.t == cycle)
+        """True in the given cycle of a sample.
+
+        The cycle counter is non-zero only while busy (it is loaded with 1 on
+        accept and cleared with ``busy``), so a cycle from 1 on needs no ``busy`` term.
+        """
+        return self.t == cycle if cycle >= 1 else self.busy & (self.t == cycle)
 
     def write(self, k: int, dst: str, value: Bounded, hit, cycle: int) -> None:
         """Load ``dst`` and operation ``k``'s hit flag at the end of ``cycle``.
@@ -341,8 +346,9 @@ def _supervise(ctx: _Context, k: int, op: Supervise) -> None:
     cnt_l = Mux(saturated, Mux(count >= _c(op.detect), _c(op.detect), count + 1), _c(0))
     lost = saturated & (cnt_l == _c(op.detect))
     cnt_a = Mux(count >= _c(op.hold_min), _c(op.hold_min), count + 1)
-    mag = Mux(adc < 0, -adc, adc)
-    engage = (cnt_a == _c(op.hold_min)) & ~railed & (mag <= _c(op.engage_codes))
+    # |adc| <= engage as two constant comparisons (no negation): exactly the same test
+    near = (adc <= _c(op.engage_codes)) & (adc >= _c(-op.engage_codes))
+    engage = (cnt_a == _c(op.hold_min)) & ~railed & near
     top = dp.fmt(op.losses).max_code
     nxt_state = Mux(locked, lost, ~engage)
     values = {

@@ -4,24 +4,35 @@ Every lane is the same three-register pipeline:
 
 1. issue: the operand (a node register, chosen by the cycle counter), the
    coefficient and the alignment shift of the term scheduled in this cycle;
-2. product: ``operand * coefficient`` (a DSP48E1 with its A/B and M registers);
+2. product: ``operand * coefficient`` (DSP48E1 tiles with their A/B and M registers,
+   the operand split as :func:`fbagen.fixed.cost.mul_plan` chooses);
 3. accumulate: ``acc <= (first ? 0 : acc) + (product << shift)``.
 
 The lanes work on one Dot at a time (see :mod:`fbagen.hdl.schedule`). When
 its last term is in every accumulator, the lane sums are added (one register,
 ``P > 1`` only) and the exact total is rounded, offset by the base and
-saturated into the destination register by that Dot's own output stage.
+saturated into the destination register. One output stage serves every Dot
+(:func:`_shared_finish`): each Dot's terms are shifted left so that its
+rounding point is the same bit of the accumulator for all (exact: rounding
+``x << d`` by ``s + d`` bits is rounding ``x`` by ``s``), so one rounding
+adder, one base adder and one pair of saturation comparators (the limits
+and the base chosen by the cycle) replace one stage per Dot.
 Registers are sized by the exact interval of every partial sum they can hold.
 """
 
 from __future__ import annotations
 
-from amaranth.hdl import Const, Mux, Signal
+from dataclasses import replace
 
+from amaranth.hdl import Cat, Const, Mux, Signal, Value
+
+from ..fixed import qformat
+from ..fixed.cost import free_coef_bits, mul_plan, shift_classes, signed_width
 from ..fixed.datapath import Dot
-from . import arith
+from ..fixed.qformat import Overflow, Rounding
+from . import arith, dsp
 from .arith import Bounded
-from .schedule import dot_terms
+from .schedule import Term, dot_terms
 
 __all__ = ["build_serial_dots"]
 
@@ -32,12 +43,49 @@ def _term_range(env, term) -> tuple[int, int]:
     return a << term.shift, b << term.shift
 
 
-def _lane(ctx, p: int):
-    """Build lane ``p``; return its accumulator."""
+def _lane_terms(ctx, offsets: dict) -> dict:
+    """``{(op, term): lane term}``: the terms, each shifted by its Dot's offset, in few classes.
+
+    A term's coefficient may take the bits the lane multiplier holds for free
+    (:func:`~fbagen.fixed.cost.free_coef_bits`); pre-shifting it by ``r`` bits and
+    shifting the product ``r`` bits less is exact, and lets the terms share the
+    classes of :func:`~fbagen.fixed.cost.shift_classes`: a narrower shift
+    multiplexer after the multiplier.
+    """
+    terms = {(s.op, Term(s.term.src, s.term.coef, s.term.shift + offsets.get(s.op, 0))): s.term
+             for s in ctx.sch.slots if s.term is not None}
+    if not terms:
+        return {}
+    wd = max(dsp.as_signed(ctx.env[t.src])[1] for _, t in terms)
+    wc = max(signed_width(t.coef) for _, t in terms)
+    free = free_coef_bits(wd, max(wc, 3))
+    key = {t: (t.shift, free - signed_width(t.coef)) for _, t in terms}
+    cls = shift_classes(list(key.values()))
+    out = {}
+    for (k, t), orig in terms.items():
+        c = cls[key[t]]
+        out[(k, orig)] = Term(t.src, t.coef << (t.shift - c), c)
+    return out
+
+
+def _mux_tree(values: list, sel: Value) -> Value:
+    """``values[sel]`` as a balanced tree of 2:1 multiplexers on the bits of ``sel``."""
+    level, bit = list(values), 0
+    while len(level) > 1:
+        level = [Mux(sel[bit], level[i + 1], level[i]) if i + 1 < len(level) else level[i]
+                 for i in range(0, len(level), 2)]
+        bit += 1
+    return level[0]
+
+
+def _lane(ctx, p: int, lane_terms: dict, preload: int = 0):
+    """Build lane ``p``; return its accumulator (each Dot's sum starts at ``preload``)."""
     m, env, sch = ctx.m, ctx.env, ctx.sch
-    slots = [s for s in sch.slots if s.lane == p]
+    slots = [s if s.term is None else replace(s, term=lane_terms[(s.op, s.term)])
+             for s in sch.slots if s.lane == p]
     terms = [s.term for s in slots if s.term is not None]
-    shifts = sorted({t.shift for t in terms} | {0})
+    # A padding cycle has the coefficient 0: any shift will do (no class of its own).
+    shifts = sorted({t.shift for t in terms}) or [0]
     a_lo, a_hi = arith.hull((0, 0), *[env[t.src] for t in terms])
     b_lo, b_hi = arith.hull((0, 0), *[(t.coef, t.coef) for t in terms])
     p_lo, p_hi = arith.hull((0, 0), *[tuple(sorted((t.coef * env[t.src].lo,
@@ -46,7 +94,7 @@ def _lane(ctx, p: int):
     acc_rng = [(0, 0)]
     run = {}
     for s in slots:
-        lo, hi = (0, 0) if s.first else run[s.op]
+        lo, hi = (preload, preload) if s.first else run[s.op]
         if s.term is not None:
             t_lo, t_hi = _term_range(env, s.term)
             lo, hi = lo + t_lo, hi + t_hi
@@ -58,22 +106,38 @@ def _lane(ctx, p: int):
     b = Signal(arith.shape_for(b_lo, b_hi), name=f"lane{p}_b")
     sh = Signal(range(len(shifts)), name=f"lane{p}_sh")
     first = Signal(name=f"lane{p}_first")
+    # The operand is chosen by a source index (a ROM of the cycle) through a
+    # binary multiplexer tree, not by a case per cycle: one input per source.
+    # A cycle without a term has the coefficient 0, so its product is 0
+    # whatever the operand.
+    # Sources of one width side by side: a subtree of narrow words sign-extends once.
+    srcs = sorted(dict.fromkeys(t.src for t in terms), key=lambda x: len(env[x].value))
+    sel = Signal(range(max(len(srcs), 1)), name=f"lane{p}_src")
     with m.Switch(ctx.t):
         for s in slots:
             with m.Case(s.cycle):
                 if s.term is not None:
-                    m.d.sync += [a.eq(env[s.term.src].value), b.eq(s.term.coef),
-                                 sh.eq(shifts.index(s.term.shift))]
+                    m.d.comb += sel.eq(srcs.index(s.term.src))
+                    m.d.sync += [b.eq(s.term.coef), sh.eq(shifts.index(s.term.shift))]
                 else:
-                    m.d.sync += [a.eq(0), b.eq(0), sh.eq(0)]
+                    m.d.comb += sel.eq(0)
+                    m.d.sync += [b.eq(0), sh.eq(0)]
                 m.d.sync += first.eq(s.first)
-        with m.Default():
-            m.d.sync += [a.eq(0), b.eq(0), sh.eq(0), first.eq(0)]
+        with m.Default():       # every case assigns sel: a complete case for the lint
+            m.d.comb += sel.eq(0)
+            m.d.sync += [b.eq(0), sh.eq(0), first.eq(0)]
+    if srcs:
+        m.d.sync += a.eq(_mux_tree([env[x].value for x in srcs], sel))
 
     prod = Signal(arith.shape_for(p_lo, p_hi), name=f"lane{p}_prod")
     sh2 = Signal.like(sh, name=f"lane{p}_sh2")
     first2 = Signal(name=f"lane{p}_first2")
-    m.d.sync += [prod.eq(a * b), sh2.eq(sh), first2.eq(first)]
+    # The product split into DSP48E1-sized chunks (fbagen.fixed.cost.mul_plan).
+    a_val, a_width = dsp.as_signed(Bounded(a, a_lo, a_hi))
+    b_val, b_width = dsp.as_signed(Bounded(b, b_lo, b_hi))
+    plan = mul_plan(a_width, max(b_width, 3))
+    m.d.sync += [prod.eq(dsp.chunked_product(a_val, plan, b_val)), sh2.eq(sh),
+                 first2.eq(first)]
 
     s_lo, s_hi = arith.hull(*[(p_lo << k, p_hi << k) for k in shifts])
     shifted = Signal(arith.shape_for(s_lo, s_hi), name=f"lane{p}_shifted")
@@ -82,32 +146,147 @@ def _lane(ctx, p: int):
             with (m.Case(i) if i < len(shifts) - 1 else m.Default()):
                 m.d.comb += shifted.eq(prod << k if k else prod)
     acc = Signal(arith.shape_for(acc_lo, acc_hi), name=f"lane{p}_acc")
-    m.d.sync += acc.eq(Mux(first2, Const(0, 1), acc) + shifted)
+    init = Const(preload, arith.shape_for(preload, preload))
+    m.d.sync += acc.eq(Mux(first2, init, acc) + shifted)
     return acc
+
+
+def _drop(dp, op: Dot) -> int:
+    """The bits a Dot's exact sum drops when it is rounded to its destination."""
+    return (dp.acc_frac(op) if op.srcs else 0) - dp.fmt(op.dst).frac_bits
+
+
+def _shareable(ctx, dots: list) -> bool:
+    """Whether one output stage can serve these Dots: one rounding mode, saturation, distinct cycles."""
+    cycles = [ctx.sch.ops[k].ready - 1 for k, _ in dots]
+    return (len(dots) > 1 and len({op.rounding for _, op in dots}) == 1
+            and all(op.overflow is Overflow.SATURATE and ctx.dp.fmt(op.dst).signed
+                    for _, op in dots)
+            and len(set(cycles)) == len(cycles))
+
+
+def _case_mux(ctx, name: str, cases: dict, lo: int, hi: int):
+    """A signal that is ``cases[cycle]`` in that cycle of a sample (0 in the others)."""
+    m = ctx.m
+    sig = Signal(arith.shape_for(min(lo, 0), max(hi, 0)), name=name)
+    with m.Switch(ctx.t):
+        for cycle, v in cases.items():
+            with m.Case(cycle):
+                m.d.comb += sig.eq(v)
+        with m.Default():
+            m.d.comb += sig.eq(0)
+    return sig
+
+
+def _shared_finish(ctx, dots: list, total: Bounded, sums: dict, shift: int, half: int) -> None:
+    """One rounding, base adder and saturation for every Dot (each in its own cycle).
+
+    ``total`` holds Dot ``k``'s exact sum, aligned so that it drops ``shift``
+    bits, plus ``half`` (the rounding constant, preloaded into the
+    accumulator; 0 for floor), in cycle ``ready - 1`` of that Dot; ``sums[k]``
+    is the sum's interval. The result, bit for bit
+    :meth:`fbagen.hdl.core._Context.finish_dot`'s, is written to each
+    destination (its low bits: the value is within the destination's
+    interval in that Dot's cycle).
+
+    The rounding is a truncation of the preloaded sum (convergent: bit 0
+    cleared on a tie, the dropped bits all zero). The saturation of a signed
+    ``w``-bit destination is a sign-extension check of bits ``w - 1`` and up,
+    and the saturated word is the sign bit over its complement: no comparator
+    against limits that differ per Dot.
+    """
+    m, dp, env = ctx.m, ctx.dp, ctx.env
+    rounding = dots[0][1].rounding
+    cyc = {k: ctx.sch.ops[k].ready - 1 for k, _ in dots}
+    t_lo, t_hi = total.lo, total.hi
+    if shift > 0:
+        v = total.value >> shift
+        if rounding is Rounding.CONVERGENT:
+            tie = total.value[:shift] == 0
+            v = Cat(v[0] & ~tie, v[1:]).as_signed() if v.shape().signed else \
+                Cat(v[0] & ~tie, v[1:])
+        r = Bounded(v, qformat.shift_round(t_lo - half, shift, rounding),
+                    qformat.shift_round(t_hi - half, shift, rounding))
+    else:
+        r = arith.shift_round(total, shift, rounding)
+    based = [(k, op) for k, op in dots if op.base is not None]
+    if based:
+        b_lo, b_hi = arith.hull((0, 0), *[env[op.base] for _, op in based])
+        base = Bounded(_case_mux(ctx, "serial_base", {cyc[k]: env[op.base].value
+                                                      for k, op in based}, b_lo, b_hi),
+                       b_lo, b_hi)
+        r = arith.add(r, base)
+    v = r.value
+    sign = v[-1] if v.shape().signed else Const(0, 1)
+    fmts = {k: dp.fmt(op.dst) for k, op in dots}
+    widths = sorted({f.width for f in fmts.values()})
+    fits = {}
+    for w in widths:
+        if w >= len(v):
+            fits[w] = Const(1, 1)
+        else:
+            top = v[w - 1:]
+            fits[w] = (top == 0) | (top == (1 << len(top)) - 1) if v.shape().signed \
+                else top == 0
+    fit = _case_mux(ctx, "serial_fits", {cyc[k]: fits[f.width] for k, f in fmts.items()}, 0, 1)
+    is_top = {w: _case_mux(ctx, f"serial_top{w}", {cyc[k]: 1 for k, f in fmts.items()
+                                                   if f.width == w}, 0, 1) for w in widths}
+    out_w = min(len(v), max(widths))
+    bits = [Mux(fit, v[i], Mux(is_top[i + 1], sign, ~sign) if i + 1 in is_top else ~sign)
+            for i in range(out_w)]
+    out = Cat(*bits)
+    for k, op in dots:
+        f, (s_lo, s_hi) = fmts[k], sums[k]
+        lo, hi = (qformat.shift_round(x, shift, rounding) for x in (s_lo, s_hi))
+        if op.base is not None:
+            lo, hi = lo + env[op.base].lo, hi + env[op.base].hi
+        hit = Const(0, 1)
+        if hi > f.max_code or lo < f.min_code:      # as arith.overflow: else no comparator
+            lo, hi = max(lo, f.min_code) if lo <= f.max_code else f.max_code, \
+                min(hi, f.max_code) if hi >= f.min_code else f.min_code
+            hit = ~fits[f.width]
+        shape = arith.shape_for(lo, hi)
+        val = out[:shape.width]
+        ctx.write(k, op.dst, Bounded(val.as_signed() if shape.signed else val, lo, hi), hit,
+                  cyc[k])
 
 
 def build_serial_dots(ctx, lanes: int) -> None:
     """Build every Dot of ``ctx.dp`` on ``lanes`` shared MAC lanes."""
     m, dp, env = ctx.m, ctx.dp, ctx.env
     dots = [(k, op) for k, op in enumerate(dp.ops) if isinstance(op, Dot)]
+    with_terms = [k for k, op in dots if dot_terms(op, dp)]
+    shared = _shareable(ctx, [(k, op) for k, op in dots if k in with_terms])
+    drops = {k: _drop(dp, op) for k, op in dots if k in with_terms}
+    shift = max(drops.values(), default=0)
+    offsets = {k: shift - d for k, d in drops.items()} if shared else {}
     sums = {}
     for k, op in dots:
         lo = hi = 0
         for t in dot_terms(op, dp):
             t_lo, t_hi = _term_range(env, t)
             lo, hi = lo + t_lo, hi + t_hi
-        sums[k] = (lo, hi)
-    with_terms = [k for k, op in dots if dot_terms(op, dp)]
-    accs = [_lane(ctx, p) for p in range(lanes)] if with_terms else []
+        sums[k] = (lo << offsets.get(k, 0), hi << offsets.get(k, 0))
+    lane_terms = _lane_terms(ctx, offsets)
+    # The shared stage rounds by truncation: lane 0 starts every sum at half an LSB.
+    rounding = next((op.rounding for k, op in dots if k in with_terms), None)
+    half = 1 << (shift - 1) if shared and shift > 0 and rounding is not Rounding.FLOOR else 0
+    accs = [_lane(ctx, p, lane_terms, half if p == 0 else 0)
+            for p in range(lanes)] if with_terms else []
     if lanes > 1 and with_terms:
         r_lo, r_hi = arith.hull(*[sums[k] for k in with_terms])
+        r_lo, r_hi = r_lo + half, r_hi + half
         total = Signal(arith.shape_for(r_lo, r_hi), name="lanes_sum")
         m.d.sync += total.eq(arith.tree_sum(accs))
     elif with_terms:
         total = accs[0]
+    if shared:
+        r_lo, r_hi = arith.hull(*[sums[k] for k in with_terms])
+        _shared_finish(ctx, [(k, op) for k, op in dots if k in with_terms],
+                       Bounded(total, r_lo + half, r_hi + half), sums, shift, half)
     for k, op in dots:
         tm = ctx.sch.ops[k]
-        if k in with_terms:
-            ctx.finish_dot(k, op, Bounded(total, *sums[k]), tm.ready - 1)
-        else:
+        if k not in with_terms:
             ctx.finish_dot(k, op, arith.const(0), tm.start)
+        elif not shared:
+            ctx.finish_dot(k, op, Bounded(total, *sums[k]), tm.ready - 1)

@@ -1,6 +1,7 @@
 """The hardware rounding and overflow are qformat's, bit for bit (exhaustive on small widths)."""
 
 import itertools
+import random
 
 import pytest
 from amaranth.hdl import Module, Signal, signed, unsigned
@@ -10,7 +11,7 @@ from hypothesis import strategies as st
 
 from fbagen.fixed import qformat
 from fbagen.fixed.qformat import Overflow, QFormat, Rounding
-from fbagen.hdl import arith
+from fbagen.hdl import arith, dsp
 
 
 def _evaluate(inp: Signal, outputs: dict, values) -> dict:
@@ -65,6 +66,19 @@ def test_overflow_matches_qformat(fmt, mode):
     assert res.lo <= min(got["v"]) and max(got["v"]) <= res.hi
 
 
+@pytest.mark.parametrize("bits", [3, 5])
+def test_overflow_of_an_unsigned_word_matches_qformat(bits):
+    """Saturating a non-negative word into a signed format: all-ones high bits do not fit."""
+    a = Signal(unsigned(7), name="a")
+    values = range(0, 128)
+    fmt = QFormat(bits, 0)
+    res, hit = arith.overflow(arith.Bounded(a, 0, 127), fmt, Overflow.SATURATE)
+    got = _evaluate(a, {"v": res.value, "hit": hit}, values)
+    want = [qformat.overflow(v, fmt, Overflow.SATURATE) for v in values]
+    assert got["v"] == [w[0] for w in want]
+    assert got["hit"] == [int(w[1]) for w in want]
+
+
 def test_overflow_builds_no_comparator_when_the_interval_fits():
     a = Signal(signed(4))
     res, hit = arith.overflow(arith.Bounded(a, -3, 3), QFormat(3, 0), Overflow.SATURATE)
@@ -92,3 +106,18 @@ def test_mul_const_is_exact(c):
     got = _evaluate(a, {"p": b.value}, range(-16, 16))
     assert got["p"] == [c * v for v in range(-16, 16)]
     assert (b.lo, b.hi) == (min(got["p"]), max(got["p"]))
+
+
+@pytest.mark.parametrize("width,coef", [(31, -1443955), (31, 1582466), (26, -79653),
+                                        (26, 79653), (28, -3), (9, 12345), (26, -2)],
+                         ids=str)
+def test_split_product_is_exact(width, coef):
+    """dsp.mul_const (chunks on the DSP ports, a LUT top chunk) is c * a, bit for bit."""
+    a = Signal(signed(width), name="a")
+    lo, hi = -(1 << (width - 1)), (1 << (width - 1)) - 1
+    rng = random.Random(width * 7919 + coef)
+    values = [lo, hi, 0, -1, 1] + [rng.randint(lo, hi) for _ in range(300)]
+    p = dsp.mul_const(arith.Bounded(a, lo, hi), coef)
+    got = _evaluate(a, {"p": p.value}, values)["p"]
+    assert got == [coef * v for v in values]
+    assert (p.lo, p.hi) == tuple(sorted((coef * lo, coef * hi)))
