@@ -195,7 +195,7 @@ def _shared_finish(ctx, dots: list, total: Bounded, sums: dict, shift: int, half
     and the saturated word is the sign bit over its complement: no comparator
     against limits that differ per Dot.
     """
-    m, dp, env = ctx.m, ctx.dp, ctx.env
+    dp, env = ctx.dp, ctx.env
     rounding = dots[0][1].rounding
     cyc = {k: ctx.sch.ops[k].ready - 1 for k, _ in dots}
     t_lo, t_hi = total.lo, total.hi
