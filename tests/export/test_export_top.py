@@ -6,11 +6,13 @@ import json
 import os
 import re
 import shutil
-import time
 
 import pytest
 
 from fbagen.boards import available_boards, load_board
+from fbagen.cli import commands
+from fbagen.cli.parser import build_parser
+from fbagen.errors import FbagenError
 from fbagen.export.board import DESIGN_NAME, board_files
 from fbagen.export.lint import lint_verilog, line_waivers, verilator_command
 from fbagen.export.synth import capacity, for_yosys, overflows, synth_estimate, yosys_available
@@ -75,21 +77,29 @@ def test_unknown_board_is_one_line_and_writes_nothing(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
-def test_a_clock_no_mmcm_makes_is_refused_before_the_work(tmp_path):
+def test_a_clock_no_mmcm_makes_is_refused_before_the_work(tmp_path, monkeypatch):
     """The check runs right after the design file loads (no design, no HDL: well under the
     27 s the pipeline takes before it)."""
     text = HARDWARE.read_text().replace("clock_hz = 100.0e6", "clock_hz = 123.0e6")
     text = text.replace("telemetry_baud = 4.0e6", "telemetry_baud = 3.0e6")
     p = tmp_path / "odd.toml"
     p.write_text(text)
-    t = time.perf_counter()
-    _one_error(fbagen("generate", p, "--board", "arty_a7_35", "-o", tmp_path / "x",
-                      "--no-synth"),
-               "hdl.clock_hz = 1.23e+08 cannot be made from the 100 MHz oscillator of board "
+    message = ("hdl.clock_hz = 1.23e+08 cannot be made from the 100 MHz oscillator of board "
                "arty_a7_35 by an MMCME2 (f x M / (D x O), integers, VCO 600-1200 MHz, output "
                "up to 464 MHz); the nearest it makes: 122 MHz or 124 MHz")
-    assert time.perf_counter() - t < 15
+    _one_error(fbagen("generate", p, "--board", "arty_a7_35", "-o", tmp_path / "x",
+                      "--no-synth"), message)
     assert sorted(x.name for x in tmp_path.iterdir()) == ["odd.toml"]
+
+    def no_design(cfg):
+        raise AssertionError("the fixed-point design ran before the clock check")
+
+    monkeypatch.setattr(commands, "_fixed", no_design)   # a tripwire, not the thing under test
+    args = build_parser().parse_args(["generate", str(p), "--board", "arty_a7_35", "-o",
+                                      str(tmp_path / "x"), "--no-synth"])
+    with pytest.raises(FbagenError) as exc:
+        commands.cmd_generate(args)
+    assert str(exc.value) == message
 
 
 @needs_verilator
