@@ -13,6 +13,7 @@ import base64
 
 from ..resources import render
 from .names import ERROR, ERROR_DEF, RATIO, bandwidth_name, f_hat_bandwidth_name
+from .text import design_margin_text
 
 __all__ = ["render_report", "data_uri", "SECTIONS"]
 
@@ -66,7 +67,7 @@ def _badges(s: dict) -> list[dict]:
         return "refused" if stage in refused or stage in skipped else "not run"
     cos = s["cosim"]
     n_runs = 0 if not cos else len(cos["runs"])
-    out = [
+    out = [_reading_badge(s),
         {"label": "Float loop stable", "state": _state(v["float_stable"]),
          "value": _yn(v["float_stable"]),
          "detail": f"spectral radius {s['design']['spectral_radius']:.5f}"},
@@ -85,6 +86,24 @@ def _badges(s: dict) -> list[dict]:
          "detail": _fit_detail(s)},
     ]
     return out
+
+
+def _reading_badge(s: dict) -> dict:
+    """The headline: the reading the instrument gives (F̂ with an observer, else U(k−l))."""
+    d = s["design"]
+    lvl = d["bandwidth_level_db"]
+    obs = d["observer_mode"] != "full_state"
+    bw = d["bandwidth_f_hat_hz"] if obs else d["bandwidth_hz"]["full_state"]
+    detail = (f"{f_hat_bandwidth_name(lvl) if obs else bandwidth_name(lvl)}"
+              + (f"; U(k−l): {_f(d['bandwidth_hz']['observer'], '.0f', 'Hz')}" if obs else ""))
+    c = s.get("compare")
+    if c is not None:
+        nf = c["noise_floor_ug_rthz"]
+        floor = nf["measured_f_hat"] if obs else nf["measured"]["fixed"]
+        detail += (f"; floor {floor:.3g} µg/√Hz in {nf['band_hz'][0]:.3g}–"
+                   f"{nf['band_hz'][1]:.3g} Hz (bit-true, {'accel words' if obs else 'U'})")
+    return {"label": "Reading " + ("F̂ (accel words)" if obs else "U(k−l)"),
+            "state": _state(bw is not None), "value": _f(bw, ".0f", "Hz"), "detail": detail}
 
 
 def _fit_detail(s: dict) -> str:
@@ -130,6 +149,7 @@ def _design_rows(s: dict) -> list[tuple[str, str]]:
     rob = ", ".join(f"{r['offset_samples']:+g}: {'ok' if r['stable'] else 'UNSTABLE'}"
                     for r in d["delay_robustness"])
     rows.append(("true delay off by (samples)", rob))
+    rows.append(("stability margins", design_margin_text(d).replace("\n", "; ")))
     return rows
 
 

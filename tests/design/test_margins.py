@@ -1,18 +1,20 @@
 """Stability margins: how far the true delay and plant may be from the design's."""
 
-import dataclasses
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from fbagen.design.analysis import delay_robustness
+from fbagen.config import load_config
+from fbagen.design.analysis import bandwidth_hz, delay_robustness
 from fbagen.design.margins import (PlantParameter, _radius, delay_margin, margin,
                                    perturbed_plant, plant_margins)
 from fbagen.design.observer import ObserverMode
-from fbagen.design.synthesis import make_loop
+from fbagen.design.synthesis import design_controller, make_loop
 from fbagen.model import Hold
 
 FULL, KALMAN = ObserverMode.FULL_STATE, ObserverMode.KALMAN
+HARDWARE = Path(__file__).resolve().parents[2] / "examples" / "hardware.toml"
 
 
 def _physical(plant):
@@ -70,3 +72,23 @@ def test_plant_margin_is_the_stability_boundary(designs):
             bad = perturbed_plant(cfg.plant, **kw(v + m.resolution))
             assert _radius(base, bad, cfg.delay_s) >= 1, (p, sign, v)
     assert finite >= 2
+
+
+def test_hardware_example_survives_a_wrong_delay_and_plant():
+    """examples/hardware.toml (retuned, bench/retune_hardware.py): stable for the true
+    delay off by -2 .. +2 samples, at the extreme +-10 % plant corners with delay -2,
+    0, +2, and F_hat's -10 dB bandwidth >= 2000 Hz (measured: 5903 Hz; worst corner
+    0.9969; the paper's weights were unstable at +-1 sample)."""
+    cfg = load_config(HARDWARE)
+    design = design_controller(cfg)
+    rows = delay_robustness(lambda tau: make_loop(cfg, design, quantized=False, truth_delay_s=tau),
+                            cfg.delay_s, cfg.t0, 2)
+    assert [r["offset_samples"] for r in rows] == [i / 2 for i in range(-4, 5)]
+    assert all(r["stable"] for r in rows), rows
+    base = make_loop(cfg, design, quantized=False)
+    worst = max(_radius(base, perturbed_plant(cfg.plant, natural_frequency_pct=a,
+                                              damping_pct=b, gain_pct=c),
+                        cfg.delay_s + off * cfg.t0)
+                for a in (-10, 10) for b in (-10, 10) for c in (-10, 10) for off in (-2, 0, 2))
+    assert worst < 0.998, worst
+    assert bandwidth_hz(base, "F_hat", cfg.analysis.bandwidth_level_db) >= 2000

@@ -278,7 +278,10 @@ def test_hardware_example_settings(hw_cfg, hw_design):
     paper = load_config(ROOT / "examples" / "paper.toml")
     assert [s.name for s in hw_cfg.scenarios] == [s.name for s in paper.scenarios]
     assert hw_cfg.mpc.horizon == paper.mpc.horizon == 500
-    np.testing.assert_array_equal(hw_cfg.mpc.q_state, paper.mpc.q_state)
+    # Retuned for robustness (bench/retune_hardware.py): the paper's Q(1,1), Q(3,3) x 0.004.
+    np.testing.assert_array_equal(hw_cfg.mpc.q_state, paper.mpc.q_state * 0.004)
+    np.testing.assert_array_equal(hw_cfg.mpc.q_buffer, paper.mpc.q_buffer)
+    np.testing.assert_array_equal(hw_cfg.mpc.r, paper.mpc.r)
 
 
 def test_hardware_example_holds_a_2g5_square_without_railing(hw_cfg, hw_design):
