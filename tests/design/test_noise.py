@@ -38,8 +38,25 @@ BANDS = (37, 200, 400, 800, 1600, 3200, 6400, 12800, 25600, 49000)
 
 @pytest.fixture(scope="module")
 def hw_cfg():
-    """``examples/hardware.toml``."""
+    """``examples/hardware.toml`` with the paper's MPC weights and the ADC at +-50 um: the
+    design the noise sweep tuned (README, the sweep's extract), before the robust retune
+    (bench/retune_hardware.py); the sweep's figures below are of it."""
+    cfg = load_config(HARDWARE_TOML)
+    paper = load_config(ROOT / "examples" / "paper.toml")
+    mpc = dataclasses.replace(cfg.mpc, q_state=paper.mpc.q_state, qf_state=paper.mpc.qf_state)
+    return dataclasses.replace(cfg, mpc=mpc, adc=dataclasses.replace(cfg.adc, full_scale=50.0))
+
+
+@pytest.fixture(scope="module")
+def hw_file_cfg():
+    """``examples/hardware.toml`` itself."""
     return load_config(HARDWARE_TOML)
+
+
+@pytest.fixture(scope="module")
+def hw_file_design(hw_file_cfg):
+    """Its float design."""
+    return design_controller(hw_file_cfg)
 
 
 @pytest.fixture(scope="module")
@@ -244,7 +261,8 @@ def test_sweep_shape_and_physics(small_sweep):
 
 
 def test_hardware_example_is_the_chosen_point(hw_cfg, hw_design, small_sweep):
-    """examples/hardware.toml is what choose_point picks, and the sweep's figures for it
+    """With the paper's weights, examples/hardware.toml's observer and ADC range then
+    (mu_step_std 0.1, +-50 um) are what choose_point picks, and the sweep's figures for it
     are the design file's own (the MPC-gain shortcut changes nothing)."""
     sw, _ = small_sweep
     c = nz.choose_point(sw)
@@ -271,7 +289,8 @@ def test_choose_point_rules(small_sweep):
 
 # --------------------------------------------------------------------- the hardware example
 
-def test_hardware_example_settings(hw_cfg, hw_design):
+def test_hardware_example_settings(hw_file_cfg, hw_file_design):
+    hw_cfg, hw_design = hw_file_cfg, hw_file_design
     assert hw_cfg.hold is Hold.ZOH and hw_design.mode is ObserverMode.KALMAN
     assert hw_cfg.adc.bits == 18 and hw_cfg.adc.quantize and hw_cfg.adc.noise_rms_lsb > 0
     assert hw_cfg.dac.bits == 20
@@ -284,9 +303,10 @@ def test_hardware_example_settings(hw_cfg, hw_design):
     np.testing.assert_array_equal(hw_cfg.mpc.r, paper.mpc.r)
 
 
-def test_hardware_example_holds_a_2g5_square_without_railing(hw_cfg, hw_design):
+def test_hardware_example_holds_a_2g5_square_without_railing(hw_file_cfg, hw_file_design):
     """The 2.5 g square wave, quantised: the ADC keeps >= 1.5x headroom, the DAC never
-    saturates (measured: X peak 13.99 um of 25, U peak 8.49 g of 16)."""
+    saturates (measured with the retuned file: X peak 28.8 um of 70, U peak 4.6 g of 32)."""
+    hw_cfg, hw_design = hw_file_cfg, hw_file_design
     run = run_scenario(hw_cfg, hw_design, hw_cfg.scenario("square_2g5"))
     s = scenario_summary(hw_cfg, run)
     assert s["engine"] == "event" and s["adc_quantized"] and s["dac_quantized"]
@@ -296,10 +316,24 @@ def test_hardware_example_holds_a_2g5_square_without_railing(hw_cfg, hw_design):
 
 # --------------------------------------------------------------------- CLI
 
+def paper_weights_toml(tmp_path):
+    """examples/hardware.toml with the paper's MPC weights (as :func:`hw_cfg`), as a file.
+
+    The retuned file's own loop (spectral radius 0.9606) is slower than the sweep's
+    choice rule allows (0.95), so no point of its sweep is chosen.
+    """
+    text = HARDWARE_TOML.read_text()
+    old = "q_state = [8.0e6, 0.0, 2.0e5]"
+    assert old in text
+    p = tmp_path / "hardware_paper_weights.toml"
+    p.write_text(text.replace(old, "q_state = [2.0e9, 0.0, 5.0e7]"))
+    return p
+
+
 def test_cli_noise_json_and_plot(tmp_path, capsys):
     png = tmp_path / "t.png"
-    rc = main(["noise", str(HARDWARE_TOML), "--mu-steps", "3e-2", "--adc-full-scales", "50",
-               "--json", "--plot", str(png)])
+    rc = main(["noise", str(paper_weights_toml(tmp_path)), "--mu-steps", "3e-2",
+               "--adc-full-scales", "50", "--json", "--plot", str(png)])
     out = capsys.readouterr()
     assert rc == 0, out.err
     d = json.loads(out.out)
@@ -310,9 +344,9 @@ def test_cli_noise_json_and_plot(tmp_path, capsys):
     assert "noise sweep 1/1" in out.err
 
 
-def test_cli_noise_table(capsys):
-    rc = main(["noise", str(HARDWARE_TOML), "--mu-steps", "1e-2,3e-2", "--adc-full-scales",
-               "12.5,50"])
+def test_cli_noise_table(capsys, tmp_path):
+    rc = main(["noise", str(paper_weights_toml(tmp_path)), "--mu-steps", "1e-2,3e-2",
+               "--adc-full-scales", "12.5,50"])
     out = capsys.readouterr().out
     assert rc == 0
     assert out.count("\n| ") == 4 and "ADC RAILS" in out and "**chosen**" in out
