@@ -29,10 +29,9 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 
 from fbagen.config import load_config
-from fbagen.design.analysis import delay_robustness, spectral_radius
+from fbagen.design.analysis import delay_robustness
 from fbagen.design.margins import plant_corners_stable
 from fbagen.design.noise import evaluate_point
 from fbagen.design.synthesis import design_controller, make_loop
@@ -90,8 +89,9 @@ def evaluate(cfg, scale, mu, fs, prove: bool) -> dict:
             fd, _ = fixed_design(c, d)
             row["proved"] = fd.overflow_proved
             x_node = fd.datapath.with_role(NodeRole.ESTIMATE)[0]
+            u_node = fd.datapath.the(NodeRole.INTEGRATOR)
             row["proof_error"] = (f"X bound {fd.bounds[x_node] * fd.adc_lsb:.1f} um, U bound "
-                                  f"{fd.bounds[fd.datapath.the(NodeRole.INTEGRATOR)] * fd.dac_lsb:.1f} g")
+                                  f"{fd.bounds[u_node] * fd.dac_lsb:.1f} g")
         except FbagenError as exc:
             row["proved"] = False
             row["proof_error"] = str(exc).splitlines()[0][:90]
