@@ -115,8 +115,9 @@ def build_datapath(real: Realisation, wl: WordLengths, adc_bits: int, dac_bits: 
     add(y, NodeKind.INPUT, 0, adc_bits, NodeRole.ADC)
     for a in real.deltas:
         add(a, NodeKind.STATE, fr[group_of(a)], role=NodeRole.ESTIMATE)
-    for b in real.buffer:
-        add(b, NodeKind.STATE, fr["u"], role=NodeRole.BUFFER)
+    for b in real.buffer:     # it holds du_eff (up to twice the DAC range when the coil is held)
+        add(b, NodeKind.STATE, fr["u"], max(ib.get(b, PROVISIONAL_INT_BITS), dac_bits + 1),
+            NodeRole.BUFFER)
     add(u, NodeKind.STATE, fr["u"], dac_bits, NodeRole.INTEGRATOR)
     ops = []
     rename = {}
