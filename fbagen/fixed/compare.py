@@ -16,10 +16,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..design.controller import controller_step
+from .datapath import Dot, NodeRole
 from .design import FixedDesign
 from .loop import FixedRun, run_fixed_loop
 
-__all__ = ["float_state", "OneStepError", "one_step_error", "limit_cycle_amplitude",
+__all__ = ["float_state", "OneStepError", "one_step_error", "OneStepTerms", "one_step_terms",
+           "limit_cycle_amplitude",
            "ShockResult", "shock_recovery"]
 
 
@@ -58,6 +60,54 @@ def one_step_error(fd: FixedDesign, run: FixedRun) -> OneStepError:
         u_fixed = run.states[k + 1][iu] * 2.0 ** -f_u
         err[k] = u_fixed - u[0] / fd.dac_lsb
     return OneStepError(float(np.sqrt(np.mean(err ** 2))), float(np.max(np.abs(err))), n, err)
+
+
+@dataclass(frozen=True)
+class OneStepTerms:
+    """The one-step error of ``U`` split into its causes, DAC LSB per sample.
+
+    The fixed ``U`` row (the ``du`` :class:`~fbagen.fixed.datapath.Dot`) differs
+    from the float controller only by its coefficients' quantisation and the
+    rounding of the result, so, exactly,
+    ``one_step_error = sum(coefficient.values()) + rounding``.
+
+    Attributes
+    ----------
+    coefficient : dict
+        ``{source: (c_fixed - c_float) * value}`` per source of the row: a
+        deterministic error proportional to the state, not noise.
+    rounding : ndarray
+        The rest: the rounding of ``du`` to ``U``'s resolution.
+    bound : float
+        The worst case over the proved envelope: ``sum |c_fixed - c_float| *
+        bound(source)`` plus half a ``U`` LSB (rounding), from the range proof.
+    """
+
+    coefficient: dict
+    rounding: np.ndarray
+    bound: float
+
+
+def one_step_terms(fd: FixedDesign, run: FixedRun, err: OneStepError) -> OneStepTerms:
+    """:class:`OneStepTerms` of ``err`` (:func:`one_step_error` of ``run``, with states)."""
+    dp = fd.datapath
+    row = next(op for op in dp.ops if isinstance(op, Dot)
+               and op.dst == dp.the(NodeRole.INCREMENT))
+    delta = [c * 2.0 ** -cf - f for c, cf, f in zip(row.coefs, row.coef_fracs, row.float_coefs)]
+    slot = {nm: i for i, nm in enumerate(run.state_names)}
+    n = err.samples
+    coef = {}
+    for src, dl in zip(row.srcs, delta):
+        if src in slot:
+            codes = np.array([float(run.states[k][slot[src]]) for k in range(n)])
+        else:                               # the (gated) measurement: the ADC code in range
+            codes = np.asarray(run.adc[:n], dtype=float)
+        coef[src] = dl * codes * 2.0 ** -dp.fmt(src).frac_bits
+    rounding = err.errors - np.sum(list(coef.values()), axis=0)
+    y = dp.inputs[0]
+    bound = sum(abs(dl) * fd.bounds.get(src, fd.bounds[y]) for src, dl in zip(row.srcs, delta))
+    f_u = dp.fmt(dp.the(NodeRole.INTEGRATOR)).frac_bits
+    return OneStepTerms(coef, rounding, float(bound + 2.0 ** -(f_u + 1)))
 
 
 def limit_cycle_amplitude(fd: FixedDesign, truth, x0_um: float = 1.0, samples: int = 20000,

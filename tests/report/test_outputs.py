@@ -22,6 +22,7 @@ from fbagen.config import Scenario, load_config  # noqa: E402
 from fbagen.design.synthesis import design_controller  # noqa: E402
 from fbagen.fixed import pipeline  # noqa: E402
 from fbagen.fixed import summary as fixed_summary  # noqa: E402
+from fbagen.fixed.compare import one_step_error, one_step_terms  # noqa: E402
 from fbagen.fixed.linear import LinearLoop, LoopInput  # noqa: E402
 from fbagen.report import names  # noqa: E402
 from fbagen.report.build_plots import error_figure, scenarios_figure  # noqa: E402
@@ -170,24 +171,52 @@ def test_error_figure_axes_are_labelled_log_log(hardware):
 
 # ------------------------------------------- 4. the one-step error against the floor
 
-@pytest.mark.xfail(strict=True, reason="the retuned examples/hardware.toml: through the loop the "
-                   "budget run's one-step error (0.218 DAC LSB RMS; 0.0096 with the paper's "
-                   "weights, and no smaller with 22-bit coefficients) lies above the ADC floor "
-                   "at the 100 Hz square's harmonics (0.18-0.51 against 0.003 ug/rtHz); "
-                   "not yet explained (issue 12)")
-def test_one_step_error_through_the_loop_is_below_the_adc_floor(hardware):
-    """Per sample, the one-step error's ASD is above the closed-loop ADC floor below 300 Hz;
-    run through the same closed loop, it is below the floor everywhere."""
-    cfg, *_, s, data = hardware
-    f = data.psd_freq
-    low = (f > 0) & (f < 300)
-    assert np.any(data.error_asd_ug[low] > data.adc_floor_ug[low])       # the symptom
-    assert np.all(data.one_step_closed_ug[1:] < data.adc_floor_ug[1:])
+def test_one_step_error_is_the_innovation_pair_and_its_rounding_is_below_the_floor(hardware):
+    """The one-step error (0.218 DAC LSB RMS, max 0.96, inside the 0.5 budget) explained.
+
+    The U row has the innovation as two large, nearly opposite coefficients,
+    +41.83 on y and -41.77 on X_hat (per ADC LSB, to DAC LSB), each rounded
+    to 2**-13 on its own (20-bit coefficients): their errors add (+1.24e-5,
+    +5.6e-6), so the row carries 1.8e-5 DAC LSB per ADC LSB of X, a gain
+    error proportional to the state, which the 2.5 g square (X to 54 000
+    codes at +-70 um) turns into 0.22 LSB at the square's harmonics. With
+    the paper's weights the pair's errors cancel (-5.4e-5, +5.2e-5), hence
+    0.0135 there. It is deterministic, not noise: the old check ("through
+    the loop below the ADC floor everywhere") held for the rounding, and
+    still does; the coefficient part is held to its proved bound.
+    """
+    cfg, fd, err, s, data = hardware
+    run = pipeline.run_fixed_scenario(cfg, fd, pipeline.budget_scenario(cfg), record_states=True)
+    one = one_step_error(fd, run)
+    np.testing.assert_array_equal(one.errors, err.errors)
+    t = one_step_terms(fd, run, one)
+    f_u = fd.datapath.fmt("u").frac_bits
+    # Everything but the coefficient terms is the rounding of du: within half a U LSB.
+    assert np.abs(t.rounding).max() <= 2.0 ** -(f_u + 1) * (1 + 1e-9)
+    coef = np.sum(list(t.coefficient.values()), axis=0)
+    pair = t.coefficient["xhat"] + t.coefficient["y_meas"]
+    rms = lambda a: float(np.sqrt(np.mean(np.square(a))))         # noqa: E731
+    assert 0.95 < rms(pair) / rms(coef) < 1.05                    # the pair is the cause
+    assert rms(coef) > 10 * rms(t.rounding)
+    # The computed bound (range proof): every sample within it.
+    assert np.abs(one.errors).max() <= t.bound
+    # The rounding through the same loop: below the ADC floor everywhere, and like
+    # the analytic rounding of U's update (same loop, same place) within 2x.
+    lq = LinearLoop(fd.datapath, truth_plant(cfg.plant, cfg.delay_s, cfg.t0), fd.adc_lsb,
+                    fd.dac_lsb)
+    to_ug = 1e6                                     # g -> ug
+    f, closed = fixed_summary._asd(fixed_summary.one_step_through_loop(lq, t.rounding)
+                                   * cfg.dac.lsb, cfg.rate_hz, to_ug)
+    np.testing.assert_array_equal(f, data.psd_freq)
+    assert np.all(closed[1:] < data.adc_floor_ug[1:])
     band = cfg.analysis.noise_band_hz
-    closed = band_rms(f, data.one_step_closed_ug, band)
-    assert closed < 0.25 * s["adc_floor_ug_rthz_in_band"]
-    # Like the analytic datapath rounding (same loop, same place), within 2x.
-    assert 0.5 < closed / s["rounding_noise_asd_ug_rthz_in_band"] < 2.5
+    ana = fixed_summary._output_asd(lq, f[1:], cfg, [(lq.input_index(LoopInput.OP, "u_next"),
+                                                      4.0 ** -f_u / 12)]) * to_ug
+    r = band_rms(f, closed, band)
+    assert r < 0.25 * s["adc_floor_ug_rthz_in_band"]
+    assert 0.5 < r / band_rms(f[1:], ana, band) < 2.0
+    # The coefficient part is what lies above the floor at the harmonics (the symptom).
+    assert band_rms(f, data.one_step_closed_ug, band) > s["adc_floor_ug_rthz_in_band"]
 
 
 def test_one_step_through_loop_is_the_loop_response(hardware):
