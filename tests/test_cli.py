@@ -285,8 +285,7 @@ def test_compare_json_and_plot(tmp_path):
         assert key in s, key
     assert set(s["bandwidth_hz"]) == {"float", "fixed"}
     assert s["rms_error_dac_lsb"] <= 0.5 and s["bandwidth_change_pct"] <= 1
-    # The retuned example loses lock after the 10x shock (tests/fixed/test_pipeline.py).
-    assert s["shock"]["saturation_events"] > 0 and s["shock"]["recovery_time_s"] is None
+    assert s["shock"]["saturation_events"] > 0 and s["shock"]["recovery_time_s"] is not None
     assert png.read_bytes()[:4] == b"\x89PNG" and png.stat().st_size > 10_000
 
 

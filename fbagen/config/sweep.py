@@ -10,6 +10,7 @@ A sweep file has up to four parts (every key optional unless said)::
     duration_s = 0.02     # the bit-true closed-loop step run of each case
     step_amplitude = 2.5  # default: the design file's analysis.step_amplitude
     delay_margin_samples = 3   # the largest delay offset searched; 0: skip the search
+    recovery = true       # a small subset of the overload grid per case (recovery_ms)
 
     [[parameter]]         # a design-file key
     key = "mpc.q_state"
@@ -126,6 +127,7 @@ class EvaluateSpec:
     duration_s: float = 0.02
     step_amplitude: float | None = None        # None: the design file's
     delay_margin_samples: int = 3
+    recovery: bool = True                      # the overload subset (fbagen.sweep.evaluate)
 
 
 @dataclass(frozen=True, eq=False)
@@ -293,8 +295,9 @@ def _evaluate(t: Table) -> EvaluateSpec:
                           f"case), not {show(dur)}")
     amp = t.number("step_amplitude", positive=True) if t.has("step_amplitude") else None
     margin = t.integer("delay_margin_samples", d.delay_margin_samples, lo=0, hi=20)
+    recovery = t.boolean("recovery", d.recovery)
     t.finish()
-    return EvaluateSpec(dur, amp, margin)
+    return EvaluateSpec(dur, amp, margin, recovery)
 
 
 def parse_sweep(data: dict, design_doc: dict, base_dir: Path = Path("."),

@@ -93,4 +93,5 @@ def case_key(spec: SweepSpec, case: Case) -> str:
     ev = spec.evaluate
     return _digest({"design": design_key(spec, case), "id": case.case_id,
                     "uncertainty": [[u.value, v] for u, v in case.uncertainty],
-                    "evaluate": [ev.duration_s, ev.step_amplitude, ev.delay_margin_samples]})
+                    "evaluate": [ev.duration_s, ev.step_amplitude, ev.delay_margin_samples,
+                                 ev.recovery]})

@@ -14,6 +14,10 @@ uncertainty varies no design key) is built once:
    or case by case through the interpreter
    (:func:`~fbagen.fixed.loop.run_fixed_loop`) when the batch engine refuses
    the datapath; both give the same words, so the same results.
+   With ``recovery``, each case also runs :func:`recovery_cases`, a small
+   subset of ``fbagen overload``'s grid, against its true plant on the batch
+   engine, judged by the one definition of locked
+   (:func:`~fbagen.cosim.overload.lock_recovery`).
 
 A design the pipeline refuses, or a true plant that cannot exist, is a result
 with its reason (:attr:`CaseStatus.REFUSED`), never an exception.
@@ -30,6 +34,9 @@ import numpy as np
 
 from ..config import DesignConfig, Scenario, ScenarioKind, parse_config
 from ..config.sweep import ParamOp, Uncertainty, override
+from ..cosim.faults import Fault
+from ..cosim.overload import (Background, OverloadCase, case_input, default_criterion,
+                              lock_recovery, tracking_error)
 from ..design.analysis import delay_robustness, spectral_radius
 from ..design.controller import ControllerDesign
 from ..design.noise import evaluate_point
@@ -46,7 +53,8 @@ from .cases import Case
 
 __all__ = ["CaseStatus", "BitTrueEngine", "DesignProduct", "CaseResult", "BitTrueFigures",
            "build_design", "evaluate_case", "evaluate_cases", "bit_true_run",
-           "bit_true_figures", "true_plant", "delay_margin"]
+           "bit_true_figures", "true_plant", "delay_margin", "recovery_cases",
+           "recovery_figures", "RecoveryFigures"]
 
 
 class CaseStatus(str, enum.Enum):
@@ -124,6 +132,11 @@ class CaseResult:
         Bit-true step: peak ``|X|`` (displacement unit) and ``|U|`` (input unit).
     saturation_events : int
         Saturations in the bit-true run (any node, the ADC and the DAC).
+    relocked : bool
+        Every overload of :func:`recovery_cases` re-locked (bit-true, at the true plant).
+    recovery_ms : float
+        The slowest of their recoveries after the overload's end (``None`` if one
+        did not re-lock, or ``[evaluate] recovery = false``).
     overflow_proved : bool
         The fixed-point overflow proof holds (at the design plant).
     proof_margin : float
@@ -149,6 +162,8 @@ class CaseResult:
     x_peak: float | None = None
     u_peak: float | None = None
     saturation_events: int | None = None
+    relocked: bool | None = None
+    recovery_ms: float | None = None
     overflow_proved: bool | None = None
     proof_margin: float | None = None
     passed: bool = False
@@ -244,6 +259,81 @@ def bit_true_figures(fd: FixedDesign, truths: list[TruthPlant], cfg: DesignConfi
     return figures, BitTrueEngine.INTERPRETER
 
 
+#: The overload subset of a sweep case: (name, background, sine phase in degrees).
+RECOVERY_SUBSET = (("ADC at +FS x50", Background.REST, None),
+                   ("shock 25 g 1 ms", Background.REST, None),
+                   ("shock 25 g 1 ms", Background.SINE, 90.0))
+RECOVERY_PRE_S, RECOVERY_POST_S = 10e-3, 40e-3   # the run around each overload
+
+
+def recovery_cases(cfg: DesignConfig) -> list[OverloadCase]:
+    """:data:`RECOVERY_SUBSET`: three rows of ``fbagen overload``'s grid, shorter runs.
+
+    A 50-sample ADC rail (the gate), and 25 g (10 x 2.5 g) for 1 ms at rest and
+    at 90 degrees of the 1 g 200 Hz sine (the DAC and ADC rail: the
+    supervisor). Each overload starts 10 ms in, the run goes on 40 ms after it
+    (the criterion's 5 ms window and 10 ms hold leave 25 ms to re-lock).
+    """
+    pre, post = (max(1, round(s / cfg.t0)) for s in (RECOVERY_PRE_S, RECOVERY_POST_S))
+    shock = max(1, round(1e-3 / cfg.t0))
+    period = 1.0 / (200.0 * cfg.t0)
+    k90 = pre + round(period / 4 - pre % period) % round(period)
+    faults = (Fault.rail(pre, 50), Fault.shock(pre, shock, 25.0), Fault.shock(k90, shock, 25.0))
+    return [OverloadCase("sweep", name, bg, (f,), f.end + post, ph)
+            for (name, bg, ph), f in zip(RECOVERY_SUBSET, faults)]
+
+
+@dataclass(frozen=True)
+class RecoveryFigures:
+    """What a sweep keeps of one true plant's overload runs (see :class:`CaseResult`)."""
+
+    relocked: bool
+    recovery_ms: float | None
+
+
+def recovery_figures(fd: FixedDesign, truths: list[TruthPlant], cfg: DesignConfig
+                     ) -> list[RecoveryFigures]:
+    """:func:`recovery_cases` against each of ``truths``: one batch call for all of them.
+
+    If the batch engine refuses the datapath, each run goes through the
+    interpreter (the same words, so the same figures).
+    """
+    cases = recovery_cases(cfg)
+    inputs = [case_input(cfg, c) for c in cases]
+    n = max(c.samples for c in cases)
+    rows = [(t, li) for t in truths for li in inputs]
+
+    def pad(a, dtype=None):
+        a = np.asarray(a, dtype=dtype)
+        return np.concatenate([a, np.zeros(n - len(a), dtype=a.dtype)])
+
+    try:
+        br = run_batch_loop(fd.datapath, [t for t, _ in rows], cfg.adc.lsb, cfg.adc.bits,
+                            cfg.dac.lsb, np.stack([pad(li.f0[:, 0]) for _, li in rows]),
+                            np.stack([pad(li.f1[:, 0]) for _, li in rows]),
+                            np.stack([pad(li.noise[:, 0]) for _, li in rows]),
+                            adc_override=(np.stack([pad(li.override[0], bool) for _, li in rows]),
+                                          np.stack([pad(li.override[1], np.int64)
+                                                    for _, li in rows])))
+        dacs = [br.dac[b] for b in range(len(rows))]
+    except BatchRefused:
+        dacs = [run_fixed_loop(fd.datapath, t, cfg.adc.lsb, cfg.adc.bits, cfg.dac.lsb, li.f0,
+                               li.f1, li.noise, record_states=False,
+                               adc_override=li.override).dac for t, li in rows]
+    crit = default_criterion(cfg)
+    out = []
+    for i, t in enumerate(truths):
+        times = []
+        for j, (c, li) in enumerate(zip(cases, inputs)):
+            dac = dacs[i * len(cases) + j][:c.samples]
+            e = tracking_error(li.f0[:, 0], dac, cfg.dac.lsb, t.delay.samples)
+            r = lock_recovery(e, c.k0, c.end, crit)
+            times.append(r.samples * cfg.t0 * 1e3 if r.relocked else None)
+        ok = all(v is not None for v in times)
+        out.append(RecoveryFigures(ok, max(times) if ok else None))
+    return out
+
+
 def _f(v: float | None) -> float | None:
     return None if v is None else float(v)
 
@@ -311,10 +401,12 @@ def _analytic(product: DesignProduct, case: Case, *, duration_s: float,
 
 def evaluate_cases(product: DesignProduct, cases: list[Case], *, duration_s: float,
                    step_amplitude: float | None, delay_margin_samples: int,
-                   engine: BitTrueEngine = BitTrueEngine.BATCH) -> list[CaseResult]:
+                   engine: BitTrueEngine = BitTrueEngine.BATCH,
+                   recovery: bool = False) -> list[CaseResult]:
     """The figures of each of ``cases``, all of ``product``'s design (see :class:`CaseResult`).
 
-    The bit-true steps of the cases evaluated run together (:func:`bit_true_figures`).
+    The bit-true steps of the cases evaluated run together (:func:`bit_true_figures`);
+    with ``recovery``, so do their overloads (:func:`recovery_figures`).
     """
     prepared = [_analytic(product, c, duration_s=duration_s, step_amplitude=step_amplitude,
                           delay_margin_samples=delay_margin_samples) for c in cases]
@@ -325,15 +417,20 @@ def evaluate_cases(product: DesignProduct, cases: list[Case], *, duration_s: flo
                                   np.stack([p.f0 for p in pending]),
                                   np.stack([p.f1 for p in pending]),
                                   np.stack([p.noise for p in pending]), engine=engine)
+    rec = recovery_figures(product.fixed, [p.truth for p in pending], product.cfg) \
+        if recovery else [None] * len(pending)
     by_id = {p.result.case_id: dataclasses.replace(
         p.result, x_peak=fig.x_peak, u_peak=fig.u_peak, saturation_events=fig.saturation_events,
+        relocked=None if rf is None else rf.relocked,
+        recovery_ms=None if rf is None else rf.recovery_ms,
         passed=p.result.stable and fig.saturation_events == 0)
-        for p, fig in zip(pending, figures)}
+        for p, fig, rf in zip(pending, figures, rec)}
     return [p if isinstance(p, CaseResult) else by_id[p.result.case_id] for p in prepared]
 
 
 def evaluate_case(product: DesignProduct, case: Case, *, duration_s: float,
-                  step_amplitude: float | None, delay_margin_samples: int) -> CaseResult:
+                  step_amplitude: float | None, delay_margin_samples: int,
+                  recovery: bool = False) -> CaseResult:
     """The figures of one case (see :class:`CaseResult` and :func:`evaluate_cases`)."""
     return evaluate_cases(product, [case], duration_s=duration_s, step_amplitude=step_amplitude,
-                          delay_margin_samples=delay_margin_samples)[0]
+                          delay_margin_samples=delay_margin_samples, recovery=recovery)[0]

@@ -39,7 +39,7 @@ FILES = ("results.csv", "results.json", "pareto.png", "yield.png")
 _FIGURES = ("spectral_radius_nominal", "spectral_radius", "stable", "bandwidth_u_hz",
             "bandwidth_f_hat_hz", "noise_floor_u_ug", "noise_floor_f_hat_ug",
             "delay_margin_samples", "x_peak", "u_peak", "saturation_events",
-            "overflow_proved", "proof_margin")
+            "relocked", "recovery_ms", "overflow_proved", "proof_margin")
 
 
 def results_document(results: tuple[CaseResult, ...]) -> dict:

@@ -166,6 +166,7 @@ def _compute(client, spec: SweepSpec, todo: list[Case], keys: dict, cache: Path,
                                          duration_s=ev.duration_s,
                                          step_amplitude=ev.step_amplitude,
                                          delay_margin_samples=ev.delay_margin_samples,
+                                         recovery=ev.recovery,
                                          key=f"cases-{keys[chunk[0].case_id]}-{len(chunk)}"))
     try:
         for fut in as_completed(futures):

@@ -44,10 +44,6 @@ def test_compare_figures(hw, compared):
     np.testing.assert_allclose(np.abs(data.bode_fixed), np.abs(data.bode_float), rtol=0.01)
 
 
-@pytest.mark.xfail(strict=True, reason="the retuned examples/hardware.toml (q_state x 0.004, "
-                   "robust to delay +-2 samples and plant +-10 %) loses lock after a 10x shock: "
-                   "a DAC limit cycle at the rails (the paper's weights recovered in 10.9 ms); "
-                   "needs lock recovery (the lock supervisor)")
 def test_over_range_shock_saturates_counts_and_recovers(hw):
     """10x full scale for 1 ms: saturation is counted, codes stay on the rails, the loop recovers."""
     cfg, _, fd, _, truth = hw
@@ -60,7 +56,7 @@ def test_over_range_shock_saturates_counts_and_recovers(hw):
 
 def test_over_range_shock_4x_saturates_counts_and_recovers(hw):
     """4x full scale (10 g) for 1 ms: saturation counted, codes on the rails, the loop
-    recovers (measured 3.1 ms)."""
+    recovers (measured 5.16 ms; 10x: 5.57 ms)."""
     cfg, _, fd, _, truth = hw
     s = shock_recovery(fd, truth, 4 * cfg.fixed.input_full_scale)
     assert s.total_events > 0 and sum(s.saturation_events.values()) >= s.total_events

@@ -279,8 +279,7 @@ def test_compare_prints_a_table_with_units(hardware, capsys, monkeypatch):
                     r"^-10 dB bandwidth of \|e/F\|, fixed +60\d\.\d{3}  Hz$",
                     r"^ADC quantisation floor at U, closed loop, 1-100 Hz +[\d.]+  ug/rtHz$",
                     r"^zero-input limit cycle +\d+  DAC LSB p-p$",
-                    # the retuned example loses lock after it (tests/fixed/test_pipeline.py)
-                    r"^25 g shock: recovery +never$",
+                    r"^25 g shock: recovery +\d+\.\d\d  ms$",
                     r"^saturation events in the scenario +0  events$"):
         assert re.search(pattern, out, re.M), pattern
 
