@@ -88,14 +88,15 @@ def test_a_rail_glitch_keeps_lock(hw, n, high):
 
 
 def test_without_the_gate_one_railed_sample_loses_lock(hw):
-    """The same glitch through the ungated datapath: a limit cycle at the DAC rails."""
+    """The same glitch through the ungated datapath: a limit cycle across the DAC's range."""
     cfg, _, fd, _, truth = hw
     dp = unsupervised(fd)
     y = dp.fmt(dp.inputs[0])
     run = sine_run(cfg, fd, truth, dp, *glitch(1, y.max_code))
     assert recovery(run.x, K0, K0 + 1, window=500).samples is None
     dac = dp.fmt("dac")
-    assert {dac.max_code, dac.min_code} <= set(run.dac[-100:].tolist())
+    tail = run.dac[-100:]
+    assert tail.max() - tail.min() > dac.max_code      # swings over half the full range
 
 
 def test_inside_the_envelope_the_gate_changes_nothing(hw):
@@ -121,7 +122,8 @@ def test_supervisor_keys_are_validated():
                             HARDWARE_TOML.parent)
 
     assert parse({"enable": False}).supervisor == SupervisorSpec(enable=False, rail_margin_codes=0)
-    assert parse(None).supervisor == SupervisorSpec()
+    assert parse(None).supervisor == SupervisorSpec(detect_samples=1)     # the file's
+    assert parse({}).supervisor == SupervisorSpec()
     with pytest.raises(ConfigError) as e:
         parse({"enable": 1})
     assert str(e.value) == "supervisor.enable must be true or false, not 1"
@@ -137,6 +139,6 @@ def test_a_rail_margin_into_the_proved_range_is_refused(hw):
     with pytest.raises(DesignError) as e:
         check_gate(dp, fd.bounds, SupervisorSpec(rail_margin_codes=60000))
     assert str(e.value) == ("supervisor.rail_margin_codes must leave the proved range of the ADC "
-                            "code (+-81548 codes) ungated, so at most 49522, not 60000")
+                            "code (+-122481 codes) ungated, so at most 8589, not 60000")
     check_gate(dp, fd.bounds, dataclasses.replace(SupervisorSpec(), enable=False,
                                                   rail_margin_codes=60000))

@@ -81,7 +81,8 @@ def test_the_loop_relocks_within_20_ms(hw, name):
     assert run.count[-1] == run.count[-500]
 
 
-@pytest.mark.parametrize("name", ["shock_25g_2ms_45deg", "stuck_500_at_0"])
+# (A stuck ADC no longer needs it: the retuned example's loop rides 500 samples at 0 out.)
+@pytest.mark.parametrize("name", ["shock_25g_2ms_45deg", "shock_25g_0.1ms_270deg"])
 def test_without_the_supervisor_lock_is_lost(hw, name):
     cfg, _, fd, _, truth = hw
     run, end = case(cfg, fd, truth, unsupervised(fd), **CASES[name])
@@ -98,7 +99,9 @@ def test_the_thresholds_derive_from_the_design(hw):
     assert supervisor_limits(fd.realisation, cfg.adc.bits, given) == \
         {"detect": 3, "hold_min": 40, "engage": 99, "ema_shift": 5}
     sup, = [op for op in fd.datapath.ops if isinstance(op, Supervise)]
-    assert (sup.detect, sup.hold_min, sup.engage_codes, sup.ema_shift) == (10, 13, 13107, 12)
+    # examples/hardware.toml sets detect_samples = 1 (its rail limit cycle passes through 0)
+    assert cfg.supervisor.detect_samples == 1
+    assert (sup.detect, sup.hold_min, sup.engage_codes, sup.ema_shift) == (1, 13, 13107, 12)
     assert fd.datapath.the(NodeRole.LOCK_STATE) == "lock"
     assert fd.datapath.the(NodeRole.LOSSES) == "lock_losses"
 
