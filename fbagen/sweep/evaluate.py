@@ -263,7 +263,7 @@ def bit_true_figures(fd: FixedDesign, truths: list[TruthPlant], cfg: DesignConfi
 RECOVERY_SUBSET = (("ADC at +FS x50", Background.REST, None),
                    ("shock 25 g 1 ms", Background.REST, None),
                    ("shock 25 g 1 ms", Background.SINE, 90.0))
-RECOVERY_PRE_S, RECOVERY_POST_S = 10e-3, 40e-3   # the run around each overload
+RECOVERY_PRE_S, RECOVERY_POST_S = 8e-3, 35e-3    # the run around each overload
 
 
 def recovery_cases(cfg: DesignConfig) -> list[OverloadCase]:
@@ -271,8 +271,9 @@ def recovery_cases(cfg: DesignConfig) -> list[OverloadCase]:
 
     A 50-sample ADC rail (the gate), and 25 g (10 x 2.5 g) for 1 ms at rest and
     at 90 degrees of the 1 g 200 Hz sine (the DAC and ADC rail: the
-    supervisor). Each overload starts 10 ms in, the run goes on 40 ms after it
-    (the criterion's 5 ms window and 10 ms hold leave 25 ms to re-lock).
+    supervisor). Each overload starts 8 ms in (the pre-fault window: 3-8 ms),
+    the run goes on 35 ms after it (the criterion's 5 ms window and 10 ms hold
+    leave 20 ms to re-lock: issue 11's target).
     """
     pre, post = (max(1, round(s / cfg.t0)) for s in (RECOVERY_PRE_S, RECOVERY_POST_S))
     shock = max(1, round(1e-3 / cfg.t0))
