@@ -43,6 +43,7 @@ need_icarus = pytest.mark.skipif(not CI and shutil.which("iverilog") is None,
 
 SINE_HZ = 200.0
 K0 = 500                       # the fault's first sample: one sine period of envelope before it
+RELOCK = 2000                  # 20 ms: issue 11's re-lock target, samples
 
 
 @pytest.fixture(scope="module")
@@ -198,9 +199,15 @@ def test_every_fault_is_bit_exact(setup, name, backend):
         assert got.dac[f.k0] == got.dac[f.k0 - 1] and got.accel[f.k0] == got.accel[f.k0 - 1]
         assert res.trace.dac_cycle[f.k0] == res.trace.accel_cycle[f.k0] == -1
     rec = recovery(res.x, f.k0, f.end, window=window)
+    lost = got.flags[-1] >> fd.datapath.saturating_ops().index("lock_next") & 1
     print(f"\n{name} ({backend.value}): settling {settle}, envelope {rec.envelope:.3g} um, "
-          f"peak {rec.peak:.3g} um, recovery {rec.samples} samples")
-    assert rec.samples is not None and rec.samples <= settle
+          f"peak {rec.peak:.3g} um, recovery {rec.samples} samples, lock lost {lost}")
+    # The ADC stuck at 0 on the sine: X runs to ~210 um unseen, and when the ADC returns
+    # the retuned loop's DAC saturates (examples/hardware.toml: detect_samples = 1), so
+    # lock is lost and the supervisor re-acquires (377 samples here; issue 11: 20 ms).
+    # Every other short fault stays inside the linear loop's settling time.
+    assert lost == (name == "stuck")
+    assert rec.samples is not None and rec.samples <= (RELOCK if lost else settle)
     if f.kind is FaultKind.DROP:
         assert rec.samples == 0                              # one held period is not noticed
 
@@ -240,13 +247,21 @@ def test_a_reset_clears_flags_and_counter_and_the_loop_reacquires(setup):
     res = run(setup, (rail, reset), AMA_SAMPLES, AMA)
     assert_every_word(res, core)
     want = res.expected
-    assert want.count[K0 - 1] > 0 and want.flags[K0 - 1] != 0     # set by the glitch
+    names = fd.datapath.saturating_ops()
+    gate, lock = names.index("y_meas"), names.index("lock_next")
+    assert want.count[K0 - 1] > 0 and want.flags[K0 - 1] >> gate & 1    # set by the glitch
     fresh = bittrue_vectors(fd.datapath, res.trace.vectors.adc[K0:])
     for w in ("dac", "accel", "flags", "count"):        # from k0 on: a core out of reset
         np.testing.assert_array_equal(getattr(res.trace.vectors, w)[K0:], getattr(fresh, w))
-    assert want.count[K0] == 0 and want.flags[K0] == 0
+    # Cleared: from K0 on only the fresh core's own events (the retuned example's first
+    # sample out of reset, X_hat = 0 with the mass on the sine, saturates the accel word).
+    assert want.count[K0] < want.count[K0 - 1] and not want.flags[K0] >> gate & 1
+    lost = want.flags[-1] >> lock & 1
     rec = recovery(res.x, K0, K0 + 1, window=window)
-    assert rec.samples is not None and rec.samples <= settle
+    print(f"\nreset: count {want.count[K0 - 1]} -> {want.count[K0]}, flags "
+          f"{[n for i, n in enumerate(names) if want.flags[K0] >> i & 1]}, lock lost {lost}, "
+          f"recovery {rec.samples} samples (settling {settle})")
+    assert rec.samples is not None and rec.samples <= (RELOCK if lost else settle)
     # The checker sees the reset: without the controls the model disagrees from k0 on.
     blind = compare(fd.datapath, bittrue_vectors(fd.datapath, res.trace.vectors.adc),
                     res.trace.vectors)
