@@ -3,6 +3,8 @@
 import numpy as np
 import pytest
 
+from fbagen.fixed.batch import compile_datapath
+from fbagen.fixed.datapath import NodeRole
 from fbagen.fixed.linear import LinearLoop, LoopInput
 from fbagen.fixed.loop import run_fixed_loop
 from fbagen.fixed.ranges import int_bits_for, peak_gains, worst_case_input
@@ -43,3 +45,19 @@ def test_worst_case_sequence_reaches_the_bound(hw, node):
     assert peak <= fd.bounds[node if node != "u_next" else "u"] * (1 + 1e-9)
     assert peak >= 0.8 * f_part, (peak, f_part)
     assert sum(run.events.values()) == 0
+
+
+def test_the_delay_buffer_holds_the_applied_increment(hw):
+    """The buffer records du_eff = U' - U, which the held coil makes up to twice the DAC
+    range (U at a rail, U_hold the other way): its registers hold du_eff's format, not
+    only the proved range of du (the retuned example's du is sQ20.8; a 20-bit-integer
+    buffer register truncated what the bit-true model kept, and the batch engine refused
+    the datapath for it)."""
+    cfg, _, fd, _, _ = hw
+    dp = fd.datapath
+    eff = dp.fmt(dp.the(NodeRole.APPLIED_INCREMENT))
+    assert eff.int_bits == cfg.dac.bits + 1
+    assert dp.fmt("du").int_bits < eff.int_bits          # the proof alone would not give it
+    for b in dp.with_role(NodeRole.BUFFER):
+        assert dp.fmt(b).int_bits >= eff.int_bits and dp.fmt(b).frac_bits == eff.frac_bits, b
+    compile_datapath(dp, 1 << (cfg.adc.bits - 1))         # bounded: the batch engine runs it
