@@ -142,11 +142,13 @@ def test_the_board_design_passes_synth_xilinx_for_the_part(board, top_text):
     b = load_board(board)
     wrapper = board_files(b, top_text)[f"{DESIGN_NAME}.v"]
     res = synth_estimate(for_yosys(wrapper) + top_text, DESIGN_NAME)
-    assert res.dsp48e1 == 93 and res.lut > 1000 and res.ff > 1000
+    # 87 with the retuned example's word lengths (20-bit coefficients; 93 before): it fits
+    # the Arty A7-35T's 90 now.
+    assert res.dsp48e1 == 87 and res.lut > 1000 and res.ff > 1000
     # The buffers of the board's pins are there: 3 ADC, 6 DAC, UART, 2 LEDs, clock, reset.
     assert res.cells.get("IBUF", 0) + res.cells.get("OBUF", 0) + \
         res.cells.get("OBUFT", 0) + res.cells.get("IOBUF", 0) >= 14
-    assert bool(overflows(res, b.part.device)) == (b.part.device.startswith("xc7a35t"))
+    assert overflows(res, b.part.device) == []
 
 
 def test_tclsh_is_there_in_ci():
