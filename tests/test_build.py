@@ -131,12 +131,17 @@ def test_hardware_build_files_and_summary(hw_builds):
     assert s["quantize"]["overflow_proved"] and s["compare"]["noise_floor_ug_rthz"]["measured"]
     assert set(s["compare"]["measurement_error_rms"]) == {
         "float, ideal ADC", "float, quantised ADC", "fixed"}
-    assert s["design"]["bandwidth_hz"]["observer"] > 900
+    # the retuned example (measured: U 608.46 Hz, F_hat 5903 Hz)
+    assert 600 < s["design"]["bandwidth_hz"]["observer"] < 620
+    assert s["design"]["bandwidth_f_hat_hz"] > 5000
     spec = s["spec_sheet"]                  # the spec sheet: the DAC's 32 g clips, not 2.5 g
-    assert 25 < spec["clip_level"]["dc"] <= 32 and 25 < spec["clip_level"]["sine_200hz_amplitude"]
+    # at 200 Hz the ADC rails first (measured 15.3 g; 31.3 g with the paper's weights)
+    clip = spec["clip_level"]
+    assert 25 < clip["dc"] <= 32 and 14 < clip["sine_200hz_amplitude"] < 17
     assert spec["dynamic_range_db"]["in_band"] > spec["dynamic_range_db"]["full_band"] > 0
     assert spec["allan"]["reproduced"] is False and len(spec["allan"]["tau_s"]) > 10
-    assert spec["recovery"]["cases"] == 3 and spec["bandwidth_hz"]["u"] > 900
+    assert spec["recovery"]["cases"] == spec["recovery"]["relocked"] == 3
+    assert 600 < spec["bandwidth_hz"]["u"] < 620
     top = s["generate"]["top"]
     assert top["latency"]["cycles"] == runs["top"]["latency_cycles"]
     assert [r["figure"][:6] for r in s["paper_vs_fbagen"]] == ["Fig. 3", "Fig. 3", "Fig. 5",
