@@ -77,6 +77,7 @@ def unc(name: str, **kw) -> dict:
      "evaluate.duration_s must be at most 1 s (a bit-true run per case), not 5.0"),
     ({"evaluate": {"delay_margin_samples": -1}},
      "evaluate.delay_margin_samples must be an integer from 0 to 20, not -1"),
+    ({"evaluate": {"recovery": 1}}, "evaluate.recovery must be true or false, not 1"),
     ({"parameter": [{"key": "mpc.r", "values": [1e-6]},
                     {"key": "mpc.r", "op": "scale", "values": [2.0]}]},
      'parameter[1].key must differ from parameter[0].key, not "mpc.r" again'),
@@ -106,6 +107,7 @@ def test_example_sweep_file_is_valid():
     spec, _ = load_sweep(ROOT / "examples" / "sweep.toml", HARDWARE)
     assert spec.has_random and spec.n_cases == spec.draws
     assert {a.name for a in spec.uncertainties} == set(Uncertainty)
+    assert spec.evaluate.recovery                 # the overload subset: on by default
 
 
 # ----------------------------------------------------------------- cases
@@ -146,6 +148,8 @@ def test_cache_key_changes_with_what_the_case_computes():
     assert case_key(parse(base), expand(parse(base))[0]) == k0
     longer = parse({**base, "evaluate": {"duration_s": 0.03}})
     assert case_key(longer, expand(longer)[0]) != k0
+    quick = parse({**base, "evaluate": {"recovery": False}})
+    assert not quick.evaluate.recovery and case_key(quick, expand(quick)[0]) != k0
 
 
 def test_integer_and_log_uniform_draws():
