@@ -396,9 +396,9 @@ def test_refusal_names_the_node_and_its_width(hw):
                 if op.dst == "accel" else op for op in dp.ops)
     with pytest.raises(BatchRefused) as info:
         BatchBitTrue(dataclasses.replace(dp, ops=ops), 4)
-    assert str(info.value) == ("batch engine: node 'accel' needs a 75-bit intermediate, beyond "
+    assert str(info.value) == ("batch engine: node 'accel' needs a 78-bit intermediate, beyond "
                                "int64 (64 bits); run the interpreter (fbagen.fixed.bittrue)")
-    assert (info.value.node, info.value.width, info.value.op_type) == ("accel", 75, "Dot")
+    assert (info.value.node, info.value.width, info.value.op_type) == ("accel", 78, "Dot")
 
 
 @dataclasses.dataclass(frozen=True)
