@@ -95,7 +95,15 @@ sample period has 1000 cycles and the core needs 10), and the co-simulation
 inserts its cycles without moving the sampling instants; a reset in the
 middle of a sample's computation is not a scenario here. At the top level
 (:func:`fbagen.cosim.front.cosimulate_top`) the ADC and input faults apply
-(Amaranth, Icarus); a reset or a dropped sample there is refused.
+(Amaranth, Verilator, Icarus), and a dropped sample is what the pins can
+show of one: the AD4003 misses the CNV edge (no conversion), the reader still
+clocks its 18 bits out and gets the part's previous result again, so the core
+steps on a repeated code (``FaultyEnvironment(at_pins=True)``; the bit-true
+model steps on the same codes). A reset there is the board's ``rst``
+(:func:`pin_resets`): the whole pipeline restarts between two samples without
+moving the sampling instants, the model restarts fresh at the sample, and the
+UART frames restart at sequence 0 (:func:`telemetry_schedule`); one that would
+cut the previous sample's DAC frame or a UART frame is refused (one line).
 """
 
 from __future__ import annotations
@@ -113,7 +121,7 @@ from ..errors import DesignError
 
 __all__ = ["FaultKind", "Fault", "Control", "NO_CONTROL", "FaultyEnvironment", "check_faults",
            "apply_shocks", "with_faults", "controls_of", "expected_cycles", "Recovery",
-           "recovery", "settling_samples", "INPUT_KINDS"]
+           "recovery", "settling_samples", "INPUT_KINDS", "pin_resets", "telemetry_schedule"]
 
 
 class FaultKind(enum.Enum):
@@ -125,7 +133,9 @@ class FaultKind(enum.Enum):
     SHOCK = "shock"                  #: ``amplitude`` added to the acceleration for ``n`` samples
     OVERRANGE = "overrange"          #: the acceleration held at ``amplitude`` for ``n`` samples
     RESET = "reset"                  #: ``rst`` high for ``cycles`` cycles before sample ``k0``
-    DROP = "drop"                    #: no ``adc_valid`` for ``n`` samples from ``k0``
+                                     #: (at the pins: the board's, :func:`pin_resets`)
+    DROP = "drop"                    #: no ``adc_valid`` for ``n`` samples from ``k0`` (at
+                                     #: the pins: conversions the ADC missed)
 
 
 #: The kinds that rewrite ADC codes.
@@ -345,6 +355,13 @@ class FaultyEnvironment:
         :func:`apply_shocks`).
     adc_bits : int
         The ADC's word length (the rail codes).
+    at_pins : bool
+        The faults of the top level at its pins (:func:`~fbagen.cosim.front.cosimulate_top`):
+        a dropped sample is then a conversion the AD4003 missed (it ignored the CNV
+        edge), so the reader clocks out the part's previous result again (0 before
+        the first conversion) and the core steps on that repeated code: every
+        sample is valid, :meth:`sample` returns the repeat, and the bit-true model
+        agrees by stepping on the codes the ADC gave.
 
     Attributes
     ----------
@@ -352,8 +369,9 @@ class FaultyEnvironment:
         The codes the core was given (after the faults), filled as it runs.
     """
 
-    def __init__(self, inner, faults, adc_bits: int):
+    def __init__(self, inner, faults, adc_bits: int, *, at_pins: bool = False):
         self.inner = inner
+        self.at_pins = bool(at_pins)
         self.samples = inner.samples
         self.faults = check_faults(faults, inner.samples, adc_bits)
         self.adc_bits = adc_bits
@@ -377,6 +395,8 @@ class FaultyEnvironment:
         code = self.inner.sample(k)
         if self._override[k]:
             code = int(self._code[k])
+        if self.at_pins and not self._valid[k]:        # a missed conversion: the last again
+            code = int(self.adc[k - 1]) if k else 0
         self.adc[k] = code
         return code
 
@@ -384,8 +404,13 @@ class FaultyEnvironment:
         self.inner.settle(k, dac_code)
 
     def control(self, k: int) -> Control:
-        """Sample ``k``'s controls."""
-        return Control(bool(self._valid[k]), int(self._reset[k]))
+        """Sample ``k``'s controls (at the pins every sample is valid: see ``at_pins``)."""
+        return Control(bool(self._valid[k]) or self.at_pins, int(self._reset[k]))
+
+    @property
+    def missed(self) -> np.ndarray:
+        """Per sample: a dropped sample (at the pins: a conversion the part missed)."""
+        return ~self._valid
 
     @property
     def overrides(self) -> tuple[np.ndarray, np.ndarray]:
@@ -398,11 +423,11 @@ class FaultyEnvironment:
         return getattr(self.inner, "x", None)
 
 
-def with_faults(env, faults, adc_bits: int):
+def with_faults(env, faults, adc_bits: int, *, at_pins: bool = False):
     """``env`` wrapped in a :class:`FaultyEnvironment` when any fault acts on it, else ``env``."""
     faults = check_faults(faults, env.samples, adc_bits)
     if any(f.kind not in INPUT_KINDS for f in faults):
-        return FaultyEnvironment(env, faults, adc_bits)
+        return FaultyEnvironment(env, faults, adc_bits, at_pins=at_pins)
     return env
 
 
@@ -418,6 +443,41 @@ def expected_cycles(controls, latency: int) -> np.ndarray:
     """The cycle a valid must rise at, per sample: ``latency``, ``-1`` for a dropped sample."""
     valid = np.array([bool(c[0]) for c in controls], dtype=bool)
     return np.where(valid, latency, -1).astype(np.int64)
+
+
+def pin_resets(controls, period: int) -> dict[int, int]:
+    """``{cycle: sample}`` of every cycle the board's ``rst`` is high at the top level.
+
+    A reset of ``r`` cycles before sample ``k0`` holds ``rst`` in the ``r``
+    cycles before the one the sample timer would strobe for ``k0`` (cycle
+    ``k0 * period``, counted from the first cycle after the power-on reset): the
+    timer restarts with a strobe in that very cycle, so the sampling instants do
+    not move; the ADC read, the core and the DAC frame of sample ``k0 - 1`` are
+    done by then, the DAC writer sends its control frame again before ``k0``'s
+    code, and the telemetry restarts (sequence 0 at sample ``k0``).
+    """
+    out = {}
+    for k, c in enumerate(controls):
+        for j in range(1, int(c[1]) + 1):
+            out[k * period - j] = k
+    return out
+
+
+def telemetry_schedule(controls, decimation: int) -> list[tuple[int, int]]:
+    """``(sample, sequence byte)`` of every UART frame of a top-level run.
+
+    A frame on every ``decimation``-th sample from the first, its sequence byte
+    counting from 0; a reset before a sample restarts both there (the telemetry's
+    registers are reset).
+    """
+    out, seg, due = [], 0, 0
+    for k, c in enumerate(controls):
+        if c[1]:
+            seg, due = k, 0
+        if (k - seg) % decimation == 0:
+            out.append((k, due % 256))
+            due += 1
+    return out
 
 
 @dataclass(frozen=True)

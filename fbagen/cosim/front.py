@@ -30,8 +30,8 @@ from .check import Comparison, Vectors, bittrue_vectors, compare
 from ..hdl.hardware import Hardware, build_hardware
 from ..hdl.pipeline import check_delay
 from .env import ClosedLoop, Environment, Replay
-from .faults import (INPUT_KINDS, FaultKind, apply_shocks, check_faults, controls_of,
-                     expected_cycles, with_faults)
+from .faults import (FaultKind, apply_shocks, check_faults, controls_of,
+                     expected_cycles, telemetry_schedule, with_faults)
 from .registry import Backend, get_backend, registered_backends
 from .trace import CoreTrace
 from .wave import CORE_MARKER, TOP_MARKER, WaveFormat, WaveRequest, finish_wave
@@ -217,11 +217,16 @@ def cosimulate_top(cfg: DesignConfig, fixed_design, scenario: Scenario, *,
     :func:`cosimulate`.
 
     ``faults`` (:mod:`fbagen.cosim.faults`) at the pins: the ADC faults (the
-    AD4003 model converts the stuck or rail code) and the input faults (shock,
-    over-range), on the backends that run the loop in Python (amaranth,
-    icarus). A reset or a dropped sample is a core-level fault: at the pins the
-    timer, the DAC's initialisation and the sampling instants restart with
-    ``rst``, which the top-level models do not follow yet.
+    AD4003 model converts the stuck or rail code; the Verilator harness's C++
+    model too), the input faults (shock, over-range) and a dropped sample (a
+    conversion the AD4003 missed: the reader gets its previous result again,
+    :class:`~fbagen.cosim.faults.FaultyEnvironment` ``at_pins``), on every
+    backend, and a reset of the board (``rst`` high in the cycles before the
+    sample's timer strobe, :func:`~fbagen.cosim.faults.pin_resets`: the whole
+    pipeline restarts, the sampling instants stay; the bit-true model restarts
+    fresh at the sample, and the UART frames restart with sequence 0,
+    :func:`~fbagen.cosim.faults.telemetry_schedule`). A reset that would cut the
+    previous sample's DAC frame or a UART frame is refused.
 
     Raises
     ------
@@ -246,28 +251,52 @@ def cosimulate_top(cfg: DesignConfig, fixed_design, scenario: Scenario, *,
         budget = check_delay(cfg, top.core.schedule)
     f0, f1, v = scenario_inputs(cfg, scenario, samples)
     faults = check_faults(faults, f0.shape[0], cfg.adc.bits)
-    control = next((f for f in faults if f.kind in (FaultKind.RESET, FaultKind.DROP)), None)
-    if control is not None:
-        raise DesignError(f"fault {control}: a reset or a dropped sample is a core-level "
-                          f"fault; at the top level only ADC and input faults apply (leave "
-                          f"out --top)")
-    if faults and backend is Backend.VERILATOR and any(f.kind not in INPUT_KINDS
-                                                       for f in faults):
-        raise DesignError("the verilator top level runs its plant and ADC in C++: ADC faults "
-                          "at the pins need the amaranth or icarus backend")
     f0, f1 = apply_shocks(faults, f0, f1)
     env = with_faults(ClosedLoop.for_hardware(cfg, budget.total_delay_s, f0, f1, v), faults,
-                      cfg.adc.bits)
+                      cfg.adc.bits, at_pins=True)
+    controls = controls_of(env)
+    _check_pin_resets(top, faults, controls)
     with _raw_wave(wave) as raw:
         runner.wave = raw
         trace = runner.run_top(top, env, cfg.hdl.clock_hz)
-        expected = bittrue_vectors(fixed_design.datapath, trace.vectors.adc)
+        expected = bittrue_vectors(fixed_design.datapath, trace.vectors.adc, controls)
         comp = compare(top.core.datapath, expected, trace.vectors, dac_cycle=trace.dac_cycle,
                        accel_cycle=trace.accel_cycle, latency=top.latency,
                        accel_latency=top.telemetry_latency)
         path = _finish(raw, wave, TOP_MARKER, comp, len(expected))
     return CosimResult(backend, trace, expected, comp, top.latency, top.period, env.x,
                        level="top", clock_hz=cfg.hdl.clock_hz, faults=faults, wave=path)
+
+
+def _check_pin_resets(top, faults, controls) -> None:
+    """Refuse a reset at the pins that would cut a converter or a UART frame (one line).
+
+    The reset goes in the last cycles before the sample's timer strobe
+    (:func:`~fbagen.cosim.faults.pin_resets`): the previous sample's ADC read, DAC
+    frame and telemetry word must be done, and the UART idle (its frame spans up
+    to ``decimation`` periods).
+    """
+    busy = max(top.first_code_cycle + top.dac.interval,
+               top.cnv_cycle + top.telemetry_latency) + 1
+    frames = telemetry_schedule(controls, top.telemetry.decimation)
+    for f in faults:
+        if f.kind is not FaultKind.RESET:
+            continue
+        start = f.k0 * top.period - f.cycles
+        last = max((k for k, _ in frames if k < f.k0), default=None)
+        if f.k0 and start < (f.k0 - 1) * top.period + busy:
+            top.discard()
+            raise DesignError(f"fault {f}: at the pins a reset goes between samples, after "
+                              f"the previous sample's DAC frame: at most "
+                              f"{top.period - busy} cycles, not {f.cycles}")
+        end = None if last is None else (last * top.period + top.cnv_cycle
+                                         + top.telemetry_latency + top.telemetry.frame_cycles)
+        if end is not None and start < end:
+            ok = last + top.telemetry.decimation
+            top.discard()
+            raise DesignError(f"fault {f}: at the pins the reset would cut the UART frame of "
+                              f"sample {last} (a real receiver sees a framing error); put it "
+                              f"before sample {ok} or later")
 
 
 def _check_wave(backend: Backend, wave: WaveRequest | None) -> None:

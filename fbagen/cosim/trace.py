@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..fixed.bittrue import status_layout
 from .check import Vectors
 
 __all__ = ["CoreTrace"]
@@ -21,14 +22,14 @@ class CoreTrace:
     wall_s: float
     #: Backend-specific figures merged into the summary (the top level's telemetry check).
     extra: dict = field(default_factory=dict)
+    #: The top level's UART bytes as received, in order (empty for the core alone).
+    uart: bytes = b""
 
     @classmethod
     def from_status(cls, core, cols: dict, wall_s: float) -> "CoreTrace":
-        """Split the raw status words into flags and counter."""
-        nf = len(core.flag_names)
-        st = [int(w) for w in cols["status"]]
-        vec = Vectors.of(cols["adc"], cols["dac"], cols["accel"],
-                         [w & ((1 << nf) - 1) for w in st], [w >> nf for w in st])
+        """Split the raw status words into their fields (:func:`status_layout`)."""
+        vec = Vectors.of_status(status_layout(core.datapath), cols["adc"], cols["dac"],
+                                cols["accel"], cols["status"])
         return cls(vec, cols["dac_cycle"], cols["accel_cycle"], wall_s)
 
     @property

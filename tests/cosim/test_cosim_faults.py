@@ -1,13 +1,24 @@
 """Fault scenarios of the core-level co-simulation (fbagen.cosim.faults).
 
 Every fault run is compared word for word with the bit-true model run under
-the same controls: every DAC code, acceleration word, status flag word,
-counter and valid cycle (``-1`` for a dropped sample). The loop's behaviour
-after the fault is measured (``recovery``: samples after the fault until
-``|X|`` stays within twice its pre-fault envelope) and held to the loop's own
-settling time (``settling_samples``, from the linear loop's step response),
-not to a bare number. The stimulus is a 1 g, 200 Hz sine (X envelope about
-1 um); the envelope window is one period before the fault.
+the same controls: every DAC code, acceleration word, status word (flags,
+counter, lock state, loss counter) and valid cycle (``-1`` for a dropped
+sample). Two measures of the loop after a fault, which are not the same:
+
+* *locked* has one definition, ``fbagen.cosim.overload.lock_recovery`` (the
+  tracking error's windowed rms back at its pre-fault level; README,
+  "Overload recovery"). The lock tests (``relock``: the supervisor's re-lock
+  after a 25 g shock on the sine and at rest) use it, with the definition's
+  window, factor and floor; only ``hold`` is shortened to what the run leaves.
+* the short runs of every fault kind (900 samples, no room for one 5 ms
+  window after the fault and a hold) measure the displacement instead:
+  ``fbagen.cosim.faults.recovery``, samples after the fault until ``|X|``
+  stays within twice its envelope over the sine period before the fault, held
+  to the loop's own settling time (``settling_samples``, from the linear
+  loop's step response), not to a bare number. It is an X-settling time, not
+  "locked".
+
+The stimulus is a 1 g, 200 Hz sine (X envelope about 1 um).
 
 Measured on examples/hardware.toml (parallel core; run ``pytest -s`` to print
 them): settling 59 samples; ADC stuck at 0 for 20 samples: recovery 33; railed
@@ -15,8 +26,11 @@ them): settling 59 samples; ADC stuck at 0 for 20 samples: recovery 33; railed
 reset (1 or 3 cycles): 31; dropped sample: 0 (never leaves the envelope); 10x
 shock (25 g, 1 ms) at rest: 530, lock lost and re-acquired by the supervisor;
 25 g for 2 ms on the sine: 936 (Verilator and Icarus, every word bit-exact).
+Locked again (``lock_recovery``): 25 g for 2 ms on the sine 943 samples
+(9.4 ms), 25 g for 1 ms at rest 484 samples (4.8 ms).
 """
 
+import dataclasses
 import os
 import shutil
 
@@ -28,11 +42,15 @@ from fbagen.cosim.check import bittrue_vectors, compare
 from fbagen.cosim.env import Replay
 from fbagen.cosim.faults import (NO_CONTROL, Control, Fault, FaultKind, FaultyEnvironment,
                                  apply_shocks, check_faults, controls_of, expected_cycles,
-                                 recovery, settling_samples)
-from fbagen.cosim.front import Backend, cosimulate, cosimulate_top
+                                 pin_resets, recovery, settling_samples, telemetry_schedule)
+from fbagen.cosim.front import Backend, cosimulate, cosimulate_top, scenario_inputs
+from fbagen.cosim.overload import default_criterion, lock_recovery, tracking_error
 from fbagen.errors import DesignError
 from fbagen.export.lint import verilator_command
+from fbagen.fixed.bittrue import BitTrue
+from fbagen.fixed.pipeline import fixed_design
 from fbagen.hdl.hardware import build_core
+from fbagen.model.truth import truth_plant
 
 AMA, VLT, ICA = Backend.AMARANTH, Backend.VERILATOR, Backend.ICARUS
 CI = bool(os.environ.get("CI"))
@@ -69,7 +87,7 @@ def assert_every_word(res, core):
     """Every word of every sample, and every valid cycle, as the bit-true model under faults."""
     got, want = res.trace.vectors, res.expected
     assert res.bit_exact, str(res.comparison.first)
-    for word in ("adc", "dac", "accel", "flags", "count"):
+    for word in ("adc", "dac", "accel", "flags", "count", "lock", "lock_losses"):
         np.testing.assert_array_equal(getattr(got, word), getattr(want, word), err_msg=word)
     env_ctl = [Control(True, 0)] * len(got)
     for f in res.faults:
@@ -79,6 +97,21 @@ def assert_every_word(res, core):
     np.testing.assert_array_equal(res.trace.dac_cycle, expected_cycles(env_ctl, core.latency))
     np.testing.assert_array_equal(res.trace.accel_cycle,
                                   expected_cycles(env_ctl, core.accel_latency))
+
+
+def relock(cfg, res, scenario, *, hold: int):
+    """``lock_recovery`` of a run: its tracking error ``F(k) - U(k - l)`` (the shocks in F).
+
+    The criterion is the definition's (:func:`default_criterion`: one 5 ms
+    window, factor 2, floor 2 DAC LSB) with ``hold`` samples of window starts.
+    """
+    n = len(res.x)
+    f0, f1, _ = scenario_inputs(cfg, scenario, n)
+    f0, _ = apply_shocks(res.faults, f0, f1)
+    ell = truth_plant(cfg.plant, cfg.delay_s, cfg.t0).delay.samples
+    e = tracking_error(f0[:, 0], res.trace.vectors.dac, cfg.dac.lsb, ell)
+    k0, end = min(f.k0 for f in res.faults), max(f.end for f in res.faults)
+    return lock_recovery(e, k0, end, dataclasses.replace(default_criterion(cfg), hold=hold))
 
 
 def rail_codes(cfg):
@@ -127,6 +160,18 @@ def test_the_faulty_environment_rewrites_codes_and_controls():
     f0, f1 = apply_shocks((Fault.shock(2, 3, 25.0),), np.zeros((6, 1)), np.ones((6, 1)))
     np.testing.assert_array_equal(f0[:, 0], [0, 0, 25, 25, 25, 0])
     np.testing.assert_array_equal(f1[:, 0], [1, 1, 26, 26, 26, 1])
+
+
+def test_at_the_pins_a_drop_repeats_the_last_conversion_and_a_reset_restarts_the_frames():
+    inner = Replay(range(10, 20))
+    env = FaultyEnvironment(inner, (Fault.drop(0), Fault.drop(4, 2), Fault.stuck(3, 1, -7),
+                                    Fault.reset(6, cycles=2)), adc_bits=8, at_pins=True)
+    assert [env.sample(k) for k in range(10)] == [0, 11, 12, -7, -7, -7, 16, 17, 18, 19]
+    ctl = controls_of(env)
+    assert all(c.valid for c in ctl) and ctl[6] == (True, 2)   # every sample converts
+    assert pin_resets(ctl, 1000) == {5998: 6, 5999: 6}
+    assert telemetry_schedule(ctl, 3) == [(0, 0), (3, 1), (6, 0), (9, 1)]
+    assert telemetry_schedule([NO_CONTROL] * 600, 2)[-1] == (598, 299 % 256)
 
 
 def test_bittrue_vectors_under_controls(hardware):
@@ -237,6 +282,9 @@ def test_a_shock_of_ten_times_full_scale_recovers(setup):
     # Re-acquires lock: back in the envelope, and no saturation in the last settling time.
     assert rec.samples is not None and f.end + rec.samples < samples - settle
     assert res.expected.count[-1] == res.expected.count[-settle]
+    lock = relock(cfg, res, quiet, hold=default_criterion(cfg).hold)    # locked: the definition
+    print(f"shock: locked again (lock_recovery) after {lock.samples} samples")
+    assert lock.relocked and lock.samples <= round(20e-3 / cfg.t0)
 
 
 def test_a_reset_clears_flags_and_counter_and_the_loop_reacquires(setup):
@@ -334,10 +382,50 @@ def test_the_supervisor_relocks_bit_exact(setup, backend):
     assert_every_word(res, core)
     lost = fd.datapath.saturating_ops().index("lock_next")
     assert res.expected.flags[-1] >> lost & 1
+    got = res.trace.vectors                   # the status word's lock fields, from the HDL
+    np.testing.assert_array_equal(got.lock, res.expected.lock)
+    np.testing.assert_array_equal(got.lock_losses, res.expected.lock_losses)
+    assert got.lock.max() == 1 and got.lock[-1] == 0 and got.lock_losses[-1] >= 1
     rec = recovery(res.x, f.k0, f.end, window=window)
-    print(f"\nsupervisor ({backend.value}): peak {rec.peak:.4g} um, recovery {rec.samples} samples")
+    lock = relock(cfg, res, sine(cfg, len(res.x)), hold=200)    # the run leaves 2000 samples
+    print(f"\nsupervisor ({backend.value}): peak {rec.peak:.4g} um, X back after {rec.samples} "
+          f"samples, locked again (lock_recovery) after {lock.samples}")
     assert rec.samples is not None and rec.samples <= round(20e-3 / cfg.t0)
+    assert lock.relocked and lock.samples <= round(20e-3 / cfg.t0)
     assert res.expected.count[-1] == res.expected.count[-300]   # locked again, nothing saturates
+
+
+#: One ADC sample stuck one code below the positive rail (not gated, so a measurement):
+#: the DAC saturates for the loop delay, lock is lost, and the supervisor re-engages.
+LOCK_K0, LOCK_SAMPLES = 3, 40
+BACKENDS = [AMA, pytest.param(VLT, marks=need_verilator), pytest.param(ICA, marks=need_icarus)]
+BACKEND_IDS = ["amaranth", "verilator", "icarus"]
+
+
+def assert_lock_lost_and_regained(res, dp):
+    """The status word's lock state and loss counter, every sample, as the bit-true model's."""
+    got = res.trace.vectors
+    bt = BitTrue(dp)
+    want = [bt.step(int(c)).status for c in got.adc]         # the model on the very codes
+    np.testing.assert_array_equal(got.lock, [s.lock for s in want])
+    np.testing.assert_array_equal(got.lock_losses, [s.lock_losses for s in want])
+    np.testing.assert_array_equal(got.lock, res.expected.lock)
+    np.testing.assert_array_equal(got.lock_losses, res.expected.lock_losses)
+    lost = np.flatnonzero(got.lock)
+    assert lost.size and got.lock[lost[-1] + 1:].size and not got.lock[lost[-1] + 1:].any()
+    assert got.lock_losses[lost[0] - 1] == 0 and got.lock_losses[-1] == 1   # one loss
+    return int(lost[0]), int(lost[-1] + 1)
+
+
+@pytest.mark.parametrize("backend", BACKENDS, ids=BACKEND_IDS)
+def test_lock_lost_and_regained_in_the_status_word(setup, backend):
+    """The lock fields of the status word (bits 27 and 28..35) through a loss and a re-lock."""
+    cfg, fd, core, _, _ = setup
+    hi, _ = rail_codes(cfg)
+    res = run(setup, (Fault.stuck(LOCK_K0, 1, hi - 1),), LOCK_SAMPLES, backend)
+    assert_every_word(res, core)
+    lost, back = assert_lock_lost_and_regained(res, fd.datapath)
+    print(f"\nlock ({backend.value}): lost at sample {lost}, locked again at {back}")
 
 
 @need_icarus
@@ -373,13 +461,17 @@ def test_the_icarus_bench_checks_the_dropped_samples_valids(setup):
 TOP_SAMPLES = 14
 
 
-@pytest.mark.parametrize("backend", [AMA, pytest.param(ICA, marks=need_icarus)],
-                         ids=["amaranth", "icarus"])
+@pytest.mark.parametrize("backend", BACKENDS, ids=BACKEND_IDS)
 def test_adc_and_input_faults_at_the_pins_are_bit_exact(hardware, backend):
-    """The AD4003 model converts the rail and stuck codes; a shock moves the plant."""
+    """The AD4003 model converts the rail and stuck codes; a shock moves the plant.
+
+    A dropped sample at the pins is a conversion the part missed: the reader clocks
+    out its previous result again, and the core steps on the repeated code.
+    """
     cfg, fd = hardware
     hi, lo = rail_codes(cfg)
-    faults = (Fault.rail(4, 2), Fault.stuck(8, 2, 777), Fault.shock(10, 3, 25.0))
+    faults = (Fault.rail(4, 2), Fault.stuck(8, 2, 777), Fault.shock(10, 3, 25.0),
+              Fault.drop(2), Fault.drop(6))
     res = cosimulate_top(cfg, fd, sine(cfg, TOP_SAMPLES), samples=TOP_SAMPLES, backend=backend,
                          faults=faults)
     assert res.bit_exact, str(res.comparison.first)
@@ -387,14 +479,78 @@ def test_adc_and_input_faults_at_the_pins_are_bit_exact(hardware, backend):
     got = res.trace.vectors
     np.testing.assert_array_equal(got.adc[4:6], [hi, hi])
     np.testing.assert_array_equal(got.adc[8:10], [777, 777])
+    assert got.adc[2] == got.adc[1] != got.adc[3] and got.adc[6] == hi     # missed: repeated
+    np.testing.assert_array_equal(res.trace.dac_cycle, res.latency_cycles)  # every sample runs
     assert got.count[3] == 0 < got.count[-1]
     want = bittrue_vectors(fd.datapath, got.adc)
-    for w in ("dac", "accel", "flags", "count"):
+    for w in ("dac", "accel", "flags", "count", "lock", "lock_losses"):
         np.testing.assert_array_equal(getattr(got, w), getattr(want, w), err_msg=w)
+    assert res.trace.extra["uart_mismatches"] == 0 and res.trace.extra["uart_frames"] >= 4
 
 
-def test_a_reset_at_the_pins_is_refused_in_one_line(hardware):
+@pytest.fixture(scope="module")
+def quick_lock(support):
+    """examples/hardware.toml with a 2-sample detect and hold: a lock loss in a few samples.
+
+    The Amaranth top costs a Python call per clock cycle (1000 per sample), so its
+    run is short: the supervisor's thresholds, not its logic, differ.
+    """
+    cfg, ctl = support.hardware_controller()
+    cfg = dataclasses.replace(cfg, supervisor=dataclasses.replace(
+        cfg.supervisor, detect_samples=2, hold_samples=2))
+    return cfg, fixed_design(cfg, ctl)[0]
+
+
+@pytest.mark.parametrize("backend", BACKENDS, ids=BACKEND_IDS)
+def test_lock_lost_and_regained_at_the_pins(hardware, quick_lock, backend):
+    """The lock fields in the AXI4-Stream word and the UART frames, through a loss and re-lock."""
+    cfg, fd = quick_lock if backend is AMA else hardware
+    samples = 12 if backend is AMA else LOCK_SAMPLES
+    hi, _ = rail_codes(cfg)
+    res = cosimulate_top(cfg, fd, sine(cfg, samples), samples=samples, backend=backend,
+                         faults=(Fault.stuck(LOCK_K0 - (backend is AMA), 1, hi - 1),))
+    assert res.bit_exact, str(res.comparison.first)
+    lost, back = assert_lock_lost_and_regained(res, fd.datapath)
+    assert res.trace.extra["uart_mismatches"] == 0           # the 11-byte frames carry them
+    print(f"\nlock at the pins ({backend.value}): lost at sample {lost}, locked again at {back}")
+
+
+@pytest.mark.parametrize("backend", BACKENDS, ids=BACKEND_IDS)
+def test_a_board_reset_at_the_pins_restarts_the_pipeline_bit_exact(hardware, backend):
+    """rst before sample 6: the model restarts fresh there, the sampling instants stay.
+
+    A rail glitch first sets the status; after the reset the status is 0 again, the
+    DAC and telemetry words are a fresh model's on the codes from sample 6, every
+    valid cycle is the latency (no sample lost), and the UART frames restart with
+    sequence 0 at sample 6 (frames at samples 0, 3, 6, 9: sequences 0, 1, 0, 1).
+    """
     cfg, fd = hardware
-    with pytest.raises(DesignError, match=r"^fault reset of 1 cycle\(s\) before sample 3: a "
-                                          r"reset or a dropped sample is a core-level fault"):
-        cosimulate_top(cfg, fd, sine(cfg, 6), samples=6, faults=(Fault.reset(3),))
+    k0, n = 6, 12
+    res = cosimulate_top(cfg, fd, sine(cfg, n), samples=n, backend=backend,
+                         faults=(Fault.rail(2, 1), Fault.reset(k0, cycles=3)))
+    assert res.bit_exact, str(res.comparison.first)
+    got = res.trace.vectors
+    fresh = bittrue_vectors(fd.datapath, got.adc[k0:])
+    for w in ("dac", "accel", "flags", "count", "lock", "lock_losses"):
+        np.testing.assert_array_equal(getattr(got, w)[k0:], getattr(fresh, w), err_msg=w)
+    assert got.count[k0 - 1] > 0 and got.count[k0] == 0         # the glitch's event, cleared
+    np.testing.assert_array_equal(res.trace.dac_cycle, res.latency_cycles)
+    extra = res.trace.extra
+    assert extra["uart_frames"] == 4 and extra["uart_mismatches"] == 0
+    blind = compare(fd.datapath, bittrue_vectors(fd.datapath, got.adc), got)
+    assert not blind.bit_exact and blind.first.sample == k0     # the reset is really there
+
+
+@pytest.mark.parametrize("fault, message", [
+    (Fault.reset(7), r"^fault reset of 1 cycle\(s\) before sample 7: at the pins the reset "
+                     r"would cut the UART frame of sample 6 \(a real receiver sees a framing "
+                     r"error\); put it before sample 9 or later$"),
+    (Fault.reset(3, cycles=900), r"^fault reset of 900 cycle\(s\) before sample 3: at the "
+                                 r"pins a reset goes between samples, after the previous "
+                                 r"sample's DAC frame: at most \d+ cycles, not 900$")],
+    ids=["uart", "long"])
+def test_a_reset_at_the_pins_that_would_cut_a_frame_is_refused_in_one_line(hardware, fault,
+                                                                           message):
+    cfg, fd = hardware
+    with pytest.raises(DesignError, match=message):
+        cosimulate_top(cfg, fd, sine(cfg, 12), samples=12, faults=(Fault.reset(6), fault))

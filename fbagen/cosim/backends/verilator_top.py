@@ -31,7 +31,8 @@ double ``dphi[nx*nx]`` (``expm(A h) - I``, row-major), ``gam[nx]``, ``psi0[nx]``
 (:func:`fbagen.cosim.backends.verilator_harness.write_codes_file`).
 
 Output: the text trace of :mod:`fbagen.cosim.backends.verilator_harness` (columns ``adc dac accel
-status dac_cycle accel_cycle x``) and one stdout line ``uart frames=<n>
+status dac_cycle accel_cycle x``), the UART's raw bytes beside it (``<trace>.uart``, the
+trace's ``uart``) and one stdout line ``uart frames=<n>
 mismatches=<m> first=none|<frame>,<sample>,<expected seq, accel, status>,<got
 ...>``. A datasheet violation ends the harness with exit code 3 and the model's
 message, raised here as :class:`~fbagen.cosim.bfm.ProtocolError`.
@@ -56,11 +57,12 @@ from ...hdl.parts import AD4003, AD5791, cycles
 from ...resources import render
 from ..bfm import ProtocolError
 from ..env import ClosedLoop, Replay
+from ..faults import FaultyEnvironment
 from ..trace import CoreTrace
 from .verilator_core import RunInfo, wave_vars
 from .verilator_harness import (SIM_HEADERS, build_harness, read_trace, run_harness,
                                 trace_columns, trace_flags, traced_build, wave_env,
-                                write_codes_file)
+                                write_codes_file, write_controls_file)
 
 __all__ = ["DUT", "MODULE", "TEMPLATE", "sim_wrapper", "HEADERS", "BFM_HEADER", "bfm_header",
            "harness_source", "cycle_matrices",
@@ -103,7 +105,9 @@ def sim_wrapper(top) -> str:
     With ``rst`` a top-level input, Verilator evaluates the logic that depends on
     it (most next-state logic) at every ``eval`` (twice per cycle); inside the
     wrapper it is a register, evaluated once per clock edge. The reset is the
-    same as the harness driving ``rst`` high for the first cycle.
+    same as the harness driving ``rst`` high for the first cycle. After that
+    the register follows the input ``board_rst`` one cycle late (the harness
+    raises it the cycle before: a board reset, :func:`~fbagen.cosim.faults.pin_resets`).
     """
     ports = []
     for name, member in top.signature.members.items():
@@ -114,8 +118,9 @@ def sim_wrapper(top) -> str:
     conn = ", ".join(f".{n}({n})" for n, _, _ in ports)
     names = ", ".join(n for n, _, _ in ports)
     return (f"\n// Simulation wrapper (fbagen/cosim/backends/verilator_top.py): {DUT} with rst held high "
-            f"in the first cycle.\nmodule {MODULE}(clk, {names});\n  input clk;\n{decl}\n"
-            f"  reg rst = 1'b1;\n  always @(posedge clk) rst <= 1'b0;\n"
+            f"in the first cycle, then board_rst a cycle late.\n"
+            f"module {MODULE}(clk, board_rst, {names});\n  input clk;\n  input board_rst;\n"
+            f"{decl}\n  reg rst = 1'b1;\n  always @(posedge clk) rst <= board_rst;\n"
             f"  {DUT} dut(.clk(clk), .rst(rst), {conn});\nendmodule\n")
 
 
@@ -305,6 +310,12 @@ def _uart(stdout: str, decimation: int) -> dict:
 def run_top(backend, top, env, clock_hz: float) -> CoreTrace:
     """Run ``top`` against ``env`` (a fresh :class:`ClosedLoop` or a :class:`Replay`).
 
+    ``env`` may be a :class:`~fbagen.cosim.faults.FaultyEnvironment` around one:
+    its ADC code rewrites, missed conversions (``at_pins``) and board resets go to the harness
+    in a controls file (:func:`write_controls_file`), and the AD4003 model
+    converts the rewritten (or the previous) code at the CNV edge, as the Python
+    models do.
+
     Sets ``backend.last`` (a :class:`~fbagen.cosim.backends.verilator_core.RunInfo`)
     and, for a ``ClosedLoop``, fills its ``adc`` and ``x`` arrays.
 
@@ -316,6 +327,7 @@ def run_top(backend, top, env, clock_hz: float) -> CoreTrace:
     RuntimeError
         If the samples are not through after two periods per sample and two more.
     """
+    faulty, env = (env, env.inner) if isinstance(env, FaultyEnvironment) else (None, env)
     if not isinstance(env, (ClosedLoop, Replay)):
         raise DesignError(f"the Verilator backend runs a ClosedLoop or a Replay, not "
                           f"{type(env).__name__}")
@@ -334,11 +346,21 @@ def run_top(backend, top, env, clock_hz: float) -> CoreTrace:
             write_cycle_plant_file(inp, env, period=top.period, analog=analog,
                                    clock_hz=clock_hz)
             mode = "plant"
-        proc = run_harness(build, [mode, str(inp), str(out)], errors=_ERRORS,
-                           env=wave_env(wave))
+        args = [mode, str(inp), str(out)]
+        if faulty is not None:
+            mask, code = faulty.overrides
+            write_controls_file(Path(d) / "controls.bin", override=mask, code=code,
+                                valid=~faulty.missed,
+                                reset=[faulty.control(k)[1] for k in range(env.samples)])
+            args.append(str(Path(d) / "controls.bin"))
+        proc = run_harness(build, args, errors=_ERRORS, env=wave_env(wave))
         trace = read_trace(out)
+        uart_bytes = out.with_name(out.name + ".uart").read_bytes()
     cols = trace_columns(trace, env)
+    if faulty is not None:
+        faulty.adc[:] = cols["adc"]
     backend.last = RunInfo(build, trace.samples, trace.cycles, trace.sim_s, proc.wall_s)
     res = CoreTrace.from_status(top.core, cols, proc.wall_s)
     extra.update(_uart(proc.stdout, top.telemetry.decimation))
-    return CoreTrace(res.vectors, res.dac_cycle, res.accel_cycle, res.wall_s, extra)
+    return CoreTrace(res.vectors, res.dac_cycle, res.accel_cycle, res.wall_s, extra,
+                     uart=uart_bytes)
