@@ -128,7 +128,10 @@ def build_datapath(real: Realisation, wl: WordLengths, adc_bits: int, dac_bits: 
         ops.append(Gate(MEASUREMENT, y, real.deltas[0], supervisor.rail_margin_codes,
                         wl.rounding))
         rename = {y: MEASUREMENT}
-    add("du", NodeKind.COMB, fr["u"], role=NodeRole.INCREMENT)
+    # At least twice the DAC range: a saturated increment then always rails U (so the
+    # supervisor, which watches the DAC, sees it), never a +-FS limit cycle inside the range.
+    add("du", NodeKind.COMB, fr["u"], max(ib.get("du", PROVISIONAL_INT_BITS), dac_bits + 1),
+        NodeRole.INCREMENT)
     ops.append(_dot(real, "du", None, nodes, wl, rename=rename))
     add("u_next", NodeKind.COMB, fr["u"], dac_bits, NodeRole.INTEGRATOR_NEXT)
     add("du_eff", NodeKind.COMB, fr["u"], dac_bits + 1, NodeRole.APPLIED_INCREMENT)

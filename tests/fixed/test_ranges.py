@@ -50,14 +50,16 @@ def test_worst_case_sequence_reaches_the_bound(hw, node):
 def test_the_delay_buffer_holds_the_applied_increment(hw):
     """The buffer records du_eff = U' - U, which the held coil makes up to twice the DAC
     range (U at a rail, U_hold the other way): its registers hold du_eff's format, not
-    only the proved range of du (the retuned example's du is sQ20.8; a 20-bit-integer
+    only the proved range of du (the retuned example's proved du is sQ20.8; a 20-bit-integer
     buffer register truncated what the bit-true model kept, and the batch engine refused
     the datapath for it)."""
     cfg, _, fd, _, _ = hw
     dp = fd.datapath
     eff = dp.fmt(dp.the(NodeRole.APPLIED_INCREMENT))
     assert eff.int_bits == cfg.dac.bits + 1
-    assert dp.fmt("du").int_bits < eff.int_bits          # the proof alone would not give it
+    # the increment too: a saturated du then always rails U, where the supervisor sees it
+    # (with du's proved range alone, sQ20.8, du alternated +-FS inside the DAC range)
+    assert dp.fmt("du").int_bits == eff.int_bits
     for b in dp.with_role(NodeRole.BUFFER):
         assert dp.fmt(b).int_bits >= eff.int_bits and dp.fmt(b).frac_bits == eff.frac_bits, b
     compile_datapath(dp, 1 << (cfg.adc.bits - 1))         # bounded: the batch engine runs it
