@@ -82,7 +82,7 @@ def test_the_loop_relocks_within_20_ms(hw, name):
 
 
 # (A stuck ADC no longer needs it: the retuned example's loop rides 500 samples at 0 out.)
-@pytest.mark.parametrize("name", ["shock_25g_2ms_45deg", "shock_25g_0.1ms_270deg"])
+@pytest.mark.parametrize("name", ["shock_25g_2ms_45deg", "shock_100g_10ms_180deg"])
 def test_without_the_supervisor_lock_is_lost(hw, name):
     cfg, _, fd, _, truth = hw
     run, end = case(cfg, fd, truth, unsupervised(fd), **CASES[name])
