@@ -122,8 +122,9 @@ def build_datapath(real: Realisation, wl: WordLengths, adc_bits: int, dac_bits: 
     add(y, NodeKind.INPUT, 0, adc_bits, NodeRole.ADC)
     for a in real.deltas:
         add(a, NodeKind.STATE, fr[group_of(a)], role=NodeRole.ESTIMATE)
-    for b in real.buffer:
-        add(b, NodeKind.STATE, fr["u"], role=NodeRole.BUFFER)
+    for b in real.buffer:     # it holds du_eff (up to twice the DAC range when the coil is held)
+        add(b, NodeKind.STATE, fr["u"], max(ib.get(b, PROVISIONAL_INT_BITS), dac_bits + 1),
+            NodeRole.BUFFER)
     add(u, NodeKind.STATE, fr["u"], dac_bits, NodeRole.INTEGRATOR)
     ops = []
     rename = {}
@@ -134,7 +135,10 @@ def build_datapath(real: Realisation, wl: WordLengths, adc_bits: int, dac_bits: 
         ops.append(Gate(MEASUREMENT, y, real.deltas[0], supervisor.rail_margin_codes,
                         wl.rounding))
         rename = {y: MEASUREMENT}
-    add("du", NodeKind.COMB, fr["u"], role=NodeRole.INCREMENT)
+    # At least twice the DAC range: a saturated increment then always rails U (so the
+    # supervisor, which watches the DAC, sees it), never a +-FS limit cycle inside the range.
+    add("du", NodeKind.COMB, fr["u"], max(ib.get("du", PROVISIONAL_INT_BITS), dac_bits + 1),
+        NodeRole.INCREMENT)
     ops.append(_dot(real, "du", None, nodes, wl, rename=rename))
     add("u_next", NodeKind.COMB, fr["u"], dac_bits, NodeRole.INTEGRATOR_NEXT)
     add("du_eff", NodeKind.COMB, fr["u"], dac_bits + 1, NodeRole.APPLIED_INCREMENT)
