@@ -282,11 +282,11 @@ def test_quantize_text_shows_widths_tiles_and_cost():
     out = proc.stdout
     assert re.search(r"^node +source +float +integer +exp +rel err +bits +data +tiles$", out,
                      re.M)
-    assert re.search(r"^du +du_km1 .* 18 +25 +1$", out, re.M)       # a buffer slot: one tile
+    assert re.search(r"^du +du_km1 .* 20 +29 +2$", out, re.M)       # a 29-bit buffer slot: two
     m = re.search(r"^parallel +model: DSP48E1 (\d+) -> (\d+), LUT \d+ -> \d+", out, re.M)
-    assert m and int(m[2]) <= 45 < int(m[1])
+    assert m and (int(m[1]), int(m[2])) == (93, 49)
     assert re.search(r"^serial_1 +model: DSP48E1 \d+ -> [12],", out, re.M)
-    assert "coefficients narrowed to save tiles: du.du_km1 18" in out
+    assert "coefficients narrowed" not in out         # 29-bit buffer words: none saves a tile
     # the architecture table: every core, exactly one marked as the "auto" choice
     rows = re.findall(r"^([* ])[p ] (parallel|serial, \d+ lanes?) +\d+ +\d+ +\d+", out, re.M)
     assert len(rows) == 5 and [r[0] for r in rows].count("*") == 1

@@ -196,6 +196,12 @@ def test_a_dac_wider_than_the_frame_is_refused(tmp_path):
 
 # ---------------------------------------------------------------- what the fuzzer found
 
+#: The paper's weights and ADC range (the hardware example before its robust retune, where
+#: the fuzzer found these refusals; the retuned example's smaller gains design them or
+#: refuse them for a different reason).
+PAPER_WEIGHTS = {("mpc", "q_state"): [2.0e9, 0.0, 5.0e7], ("adc", "full_scale"): 50.0}
+
+
 @pytest.mark.parametrize("edits, message", [
     # A horizon that does not reach past the delay gives a zero gain: KeyError: 'du'.
     ({("mpc", "horizon"): 5},
@@ -203,16 +209,17 @@ def test_a_dac_wider_than_the_frame_is_refused(tmp_path):
      "horizon changes a weighted state, so the MPC gain is zero, the loop is open and overflow "
      "cannot be proved; raise mpc.horizon above 10 (the paper uses 500)"),
     # Just past it the loop is unstable: "fixed: the fixed-point loop is unstable", no key.
-    ({("mpc", "horizon"): 11},
+    ({**PAPER_WEIGHTS, ("mpc", "horizon"): 11},
      "mpc: the closed loop is unstable (spectral radius 1.00936 with full-state feedback "
      "against the ZOH truth plant): overflow cannot be proved; raise mpc.horizon (now 11, the "
      "loop delay is 10 samples) or change mpc.q_state or mpc.r (fbagen design shows the loop)"),
-    ({("mpc", "r"): 1e30},
+    ({**PAPER_WEIGHTS, ("mpc", "r"): 1e30},
      "mpc: the closed loop is unstable (spectral radius 1 with full-state feedback against the "
      "ZOH truth plant): overflow cannot be proved; raise mpc.horizon (now 500, the loop delay "
      "is 10 samples) or change mpc.q_state or mpc.r (fbagen design shows the loop)"),
     # The ramp model's Kalman observer against the DAC's ZOH (hardware.toml's comment: 1.091).
-    ({("model", "hold"): "ramp", ("adc", "full_scale"): 25.0, ("adc", "noise_rms_lsb"): 0.0},
+    ({**PAPER_WEIGHTS, ("model", "hold"): "ramp", ("adc", "full_scale"): 25.0,
+      ("adc", "noise_rms_lsb"): 0.0},
      'model.hold = "ramp": the observer loop is unstable (spectral radius 1.09069 against the '
      "ZOH truth plant; with full-state feedback it is 0.92711): the observer predicts a ramping "
      'U but the DAC holds it, and overflow cannot be proved; set model.hold = "zoh"'),
@@ -253,7 +260,7 @@ def _cli(argv: list[str]) -> tuple[int, str, str]:
 @pytest.mark.parametrize("edits, command", [
     ({("mpc", "horizon"): 3}, "quantize"),
     ({("mpc", "horizon"): 14}, "core"),
-    ({("model", "hold"): "ramp"}, "quantize"),
+    ({**PAPER_WEIGHTS, ("model", "hold"): "ramp"}, "quantize"),
     ({("dac", "full_scale"): 1.0}, "core"),
     ({("mpc", "q_state"): [2e9, 1e9, 5e7], ("hdl", "clock_hz"): 99.9e6}, "board"),
 ])

@@ -69,7 +69,7 @@ def test_the_first_of_several_mismatches_is_reported(hardware, run_vectors):
     assert (c.first.sample, c.first.node) == (90, "status count")
     assert c.mismatches == 2
     assert c.per_node == {"dac (dac_data)": 0, "accel (accel)": 1, "status flags": 0,
-                          "status count": 1}
+                          "status count": 1, "status lock": 0, "status lock_losses": 0}
 
 
 def test_a_wrong_core_is_caught_at_its_first_wrong_sample(hardware, run_vectors):

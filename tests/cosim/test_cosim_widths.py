@@ -4,9 +4,10 @@ A controller of ``dac.bits = N < 20`` writes its code left-justified in the
 AD5791's 20-bit DAC register (same full scale; one controller LSB is
 ``2 ** (20 - N)`` part LSBs). The HDL, the three backends' DAC models and
 the shipped testbench's vectors must agree: the top level is bit-exact at
-its pins for every N the example design accepts, 6 to 19, in Amaranth and
-Icarus (20 is every other top-level test's design; below 6 bits the overflow
-proof refuses the design), and for N = 6, 12 and 16 in Verilator (a build of
+its pins for every N the example design accepts, 8 to 19, in Amaranth and
+Icarus (20 is every other top-level test's design; below 8 bits the overflow
+proof refuses the retuned design: its displacement bound passes the ADC's
+70 um), and for N = 8, 12 and 16 in Verilator (a build of
 the top level takes 10-45 s).
 Few samples: what is checked is the code's scaling at the pins, which sample
 0 already shows.
@@ -54,7 +55,7 @@ def _bit_exact(support, bits: int, backend: Backend):
 
 
 #: Every DAC width below the AD5791's 20 bits that examples/hardware.toml quantises with.
-WIDTHS = tuple(range(6, 20))
+WIDTHS = tuple(range(8, 20))
 
 
 @pytest.mark.parametrize("bits", WIDTHS)
@@ -69,15 +70,16 @@ def test_a_narrow_dac_is_bit_exact_at_the_pins_in_icarus(support, bits):
 
 
 @needs_verilator
-@pytest.mark.parametrize("bits", [6, 12, 16])
+@pytest.mark.parametrize("bits", [8, 12, 16])
 def test_a_narrow_dac_is_bit_exact_at_the_pins_in_verilator(support, bits):
     # Three widths: a Verilator build of the top takes 10-45 s on this machine.
     _bit_exact(support, bits, Backend.VERILATOR)
 
 
-def test_below_six_bits_the_example_is_refused_by_the_overflow_proof(support):
+@pytest.mark.parametrize("bits", [4, 6, 7])
+def test_below_eight_bits_the_example_is_refused_by_the_overflow_proof(support, bits):
     with pytest.raises(DesignError, match="overflow not provable"):
-        support.hardware_dac_bits(4)
+        support.hardware_dac_bits(bits)
 
 
 def test_the_same_plant_force_for_every_width(support):

@@ -16,7 +16,7 @@ import numpy as np
 from hypothesis import HealthCheck, Phase, event, given, settings
 from hypothesis import strategies as st
 
-from fbagen.cosim.check import Vectors, bittrue_vectors
+from fbagen.cosim.check import bittrue_vectors
 from fbagen.cosim.front import cosimulate, replay
 from fbagen.errors import DesignError
 from fbagen.fixed.datapath import Datapath, Dot, Integrate, NodeKind, Requant
@@ -51,7 +51,11 @@ def _bittrue_loop(cfg, dp, sc):
     v = adc_noise(sc, f0.shape[0], 1, cfg.adc.noise_rms_lsb * cfg.adc.lsb)
     run = run_fixed_loop(dp, truth, cfg.adc.lsb, cfg.adc.bits, cfg.dac.lsb, f0, f1, v,
                          record_states=False)
-    return Vectors.of(run.adc, run.dac, run.accel, run.flags, run.count)
+    # The status word's every field (the lock state and loss counter too): the model
+    # replayed on the loop's ADC codes, which gives the loop's own outputs.
+    vec = bittrue_vectors(dp, run.adc)
+    np.testing.assert_array_equal(vec.dac, run.dac)
+    return vec
 
 
 @settings(max_examples=50, **SETTINGS)

@@ -170,9 +170,9 @@ def harness_source(top, clock_hz: float, *, direct_eval: bool = True,
     sig = top.core.signature.members
     aw, sw = sig["accel"].shape.width, sig["status"].shape.width
     tdata = Shape.cast(top.signature.members["tlm_tdata"].shape).width
-    if tdata > 64:
-        raise DesignError(f"the Verilator top-level backend handles tlm_tdata up to 64 bits, "
-                          f"not {tdata} (accel {aw} + status {sw} bits)")
+    if max(aw, sw) > 64:
+        raise DesignError(f"the Verilator top-level backend handles accel and status words up "
+                          f"to 64 bits each, not accel {aw} and status {sw} bits")
     tlm = top.telemetry
     return render(TEMPLATE, module=MODULE, dut=DUT, direct_eval=direct_eval,
                            clock_hz=_cpp_double(clock_hz),
