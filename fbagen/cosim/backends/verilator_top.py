@@ -169,7 +169,6 @@ def harness_source(top, clock_hz: float, *, direct_eval: bool = True,
     """
     sig = top.core.signature.members
     aw, sw = sig["accel"].shape.width, sig["status"].shape.width
-    tdata = Shape.cast(top.signature.members["tlm_tdata"].shape).width
     if max(aw, sw) > 64:
         raise DesignError(f"the Verilator top-level backend handles accel and status words up "
                           f"to 64 bits each, not accel {aw} and status {sw} bits")
@@ -178,7 +177,7 @@ def harness_source(top, clock_hz: float, *, direct_eval: bool = True,
                            clock_hz=_cpp_double(clock_hz),
                            period=top.period, divisor=tlm.divisor, decimation=tlm.decimation,
                            frame_bytes=tlm.frame_bytes, accel_width=aw, status_width=sw,
-                           tdata_width=tdata, dac_bits=sig["dac_data"].shape.width,
+                           dac_bits=sig["dac_data"].shape.width,
                            adc_part=_adc_part(AD4003(), clock_hz),
                            dac_part=_dac_part(AD5791(), clock_hz),
                            **wave_vars(wave, clock_hz))
