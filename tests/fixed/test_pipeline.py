@@ -62,25 +62,16 @@ def test_compare_figures(hw, compared):
     np.testing.assert_allclose(np.abs(data.bode_fixed), np.abs(data.bode_float), rtol=0.01)
 
 
-def test_over_range_shock_saturates_counts_and_recovers(hw):
-    """10x full scale for 1 ms: saturation is counted, codes stay on the rails, the loop recovers."""
+@pytest.mark.parametrize("factor, limit_s", [(10, 0.03), (4, 0.01)], ids=["10x", "4x"])
+def test_over_range_shock_saturates_counts_and_recovers(hw, factor, limit_s):
+    """10x (25 g) and 4x (10 g) full scale for 1 ms: saturation is counted, codes stay on
+    the rails, the loop recovers (measured 5.57 ms at 10x, 5.16 ms at 4x)."""
     cfg, _, fd, _, truth = hw
-    s = shock_recovery(fd, truth, 10 * cfg.fixed.input_full_scale)
+    s = shock_recovery(fd, truth, factor * cfg.fixed.input_full_scale)
     assert s.total_events > 0 and sum(s.saturation_events.values()) >= s.total_events
     dac = fd.datapath.fmt("dac")
     assert s.dac.min() >= dac.min_code and s.dac.max() <= dac.max_code
-    assert s.recovery_time_s is not None and s.recovery_time_s < 0.03
-
-
-def test_over_range_shock_4x_saturates_counts_and_recovers(hw):
-    """4x full scale (10 g) for 1 ms: saturation counted, codes on the rails, the loop
-    recovers (measured 5.16 ms; 10x: 5.57 ms)."""
-    cfg, _, fd, _, truth = hw
-    s = shock_recovery(fd, truth, 4 * cfg.fixed.input_full_scale)
-    assert s.total_events > 0 and sum(s.saturation_events.values()) >= s.total_events
-    dac = fd.datapath.fmt("dac")
-    assert s.dac.min() >= dac.min_code and s.dac.max() <= dac.max_code
-    assert s.recovery_time_s is not None and s.recovery_time_s < 0.01
+    assert s.recovery_time_s is not None and s.recovery_time_s < limit_s
 
 
 def test_limit_cycle_is_the_adc_quantiser_not_the_datapath(hw):
