@@ -217,7 +217,7 @@ PAPER_WEIGHTS = {("mpc", "q_state"): [2.0e9, 0.0, 5.0e7], ("adc", "full_scale"):
      "mpc: the closed loop is unstable (spectral radius 1 with full-state feedback against the "
      "ZOH truth plant): overflow cannot be proved; raise mpc.horizon (now 500, the loop delay "
      "is 10 samples) or change mpc.q_state or mpc.r (fbagen design shows the loop)"),
-    # The ramp model's Kalman observer against the DAC's ZOH (hardware.toml's comment: 1.091).
+    # The ramp model's Kalman observer against the DAC's ZOH (paper's weights; 1.091).
     ({**PAPER_WEIGHTS, ("model", "hold"): "ramp", ("adc", "full_scale"): 25.0,
       ("adc", "noise_rms_lsb"): 0.0},
      'model.hold = "ramp": the observer loop is unstable (spectral radius 1.09069 against the '
