@@ -20,7 +20,7 @@ try:
 except ImportError:  # Python 3.10
     import tomli as tomllib  # type: ignore[no-redef]
 
-from fbagen.config import load_config, parse_config
+from fbagen.config import CoefficientMode, load_config, parse_config
 from fbagen.design.synthesis import design_controller
 from fbagen.errors import ConfigError, DesignError, FbagenError
 
@@ -73,6 +73,15 @@ def test_paper_example_parses():
 def test_two_axis_base_parses():
     cfg = parse_config(two_axis())
     assert cfg.plant.n_axes == 2 and cfg.mpc.q_state.shape == (6,)
+
+
+def test_hdl_coefficients():
+    assert parse_config(copy.deepcopy(BASE)).hdl.coefficients is CoefficientMode.CONSTANT
+    cfg = parse_config(mutate(("hdl", {"coefficients": "runtime"})))
+    assert cfg.hdl.coefficients is CoefficientMode.RUNTIME
+    with pytest.raises(ConfigError, match=exact(
+            'hdl.coefficients must be "constant" or "runtime", not "registers"')):
+        parse_config(mutate(("hdl", {"coefficients": "registers"})))
 
 
 def test_mutate_does_not_touch_the_base():

@@ -18,7 +18,8 @@ from ..errors import ConfigError
 from ..model import Hold, Plant, plant_from_tf, split_delay
 from .schema import (BATCH_BUDGET_BYTES, DISPLACEMENT_UNITS, FRAC_GROUPS, INPUT_UNITS,
                      MAX_DELAY_SAMPLES, MAX_HORIZON, MAX_LANES, MAX_SCENARIO_SAMPLES,
-                     AdcConfig, AnalysisConfig, Architecture, DacConfig, DesignConfig,
+                     AdcConfig, AnalysisConfig, Architecture, CoefficientMode, DacConfig,
+                     DesignConfig,
                      FixedSpec, GainMethod, HdlConfig, MpcConfig, ObserverConfig, ObserverMode,
                      Rounding, Scenario, ScenarioKind, SupervisorSpec)
 from .table import Table, is_finite, key_name, read_toml, show
@@ -332,8 +333,10 @@ def _hdl(t: Table, rate_hz: float) -> HdlConfig:
     if round(div) < 2 or abs(div - round(div)) > 1e-9 * div:
         raise ConfigError(f"hdl.telemetry_baud must divide hdl.clock_hz ({clock:g}) by an "
                           f"integer of at least 2, not {show(baud)}")
+    coefficients = CoefficientMode(t.string("coefficients", d.coefficients.value,
+                                            choices=[c.value for c in CoefficientMode]))
     t.finish()
-    return HdlConfig(arch, lanes, clock, analog, module, sck, sclk, baud)
+    return HdlConfig(arch, lanes, clock, analog, module, sck, sclk, baud, coefficients)
 
 
 def _analysis(t: Table) -> AnalysisConfig:

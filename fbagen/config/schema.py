@@ -17,7 +17,7 @@ from ..errors import ConfigError
 from ..model import Hold, Plant
 from .table import show
 
-__all__ = ["GainMethod", "ObserverMode", "Rounding", "Architecture", "ScenarioKind",
+__all__ = ["GainMethod", "ObserverMode", "Rounding", "Architecture", "CoefficientMode", "ScenarioKind",
            "MpcConfig", "ObserverConfig", "AdcConfig", "DacConfig", "Scenario",
            "AnalysisConfig", "FixedSpec", "SupervisorSpec", "HdlConfig", "DesignConfig",
            "FRAC_GROUPS",
@@ -65,6 +65,16 @@ class Architecture(enum.Enum):
     #: The lowest-latency architecture and lane count whose modelled resources fit half
     #: the target part (:func:`fbagen.hdl.choose.choose_architecture`; ``hdl.lanes`` is ignored).
     AUTO = "auto"
+
+
+class CoefficientMode(enum.Enum):
+    """Where the controller core's coefficients come from."""
+
+    #: Constants in the bitstream (a retune is a new build).
+    CONSTANT = "constant"
+    #: Registers of a coefficient bank (:mod:`fbagen.hdl.bank`), written over a bus and
+    #: committed at a sample boundary; the formats stay fixed.
+    RUNTIME = "runtime"
 
 
 @dataclass(frozen=True, eq=False)
@@ -243,6 +253,8 @@ class HdlConfig:
         Most SCLK frequency of the DAC writer (rounded down to ``clock_hz / (2 n)``).
     telemetry_baud : float
         UART baud rate of the telemetry; ``clock_hz / telemetry_baud`` must be an integer.
+    coefficients : CoefficientMode
+        Constant coefficients, or runtime ones in a register bank.
     """
 
     architecture: Architecture = Architecture.PARALLEL
@@ -253,6 +265,7 @@ class HdlConfig:
     adc_sck_hz: float = 25e6
     dac_sclk_hz: float = 25e6
     telemetry_baud: float = 4e6
+    coefficients: CoefficientMode = CoefficientMode.CONSTANT
 
 
 @dataclass(frozen=True, eq=False)
