@@ -10,13 +10,16 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .datapath import Datapath, Dot, Gate, Integrate, LockState, Select, Supervise
 import numpy as np
+
+from .coefbank import with_coefficients
+from .datapath import Datapath, Dot, Gate, Integrate, LockState, Select, Supervise
 
 from .qformat import Overflow, overflow, shift_round
 
 __all__ = ["Status", "SampleOut", "BitTrue", "dot_code", "supervise", "StatusField",
-           "lock_nodes", "status_layout", "pack_status", "unpack_status"]
+           "lock_nodes", "status_layout", "pack_status", "unpack_status", "run_schedule",
+           "check_schedule"]
 
 # Tags of the compiled operations (fixed small ints, compared by identity).
 _DOT, _INT, _REQ, _GATE, _SEL, _SUP = 0, 1, 2, 3, 4, 5
@@ -188,6 +191,22 @@ class BitTrue:
         return (_REQ, slot[op.dst], slot[op.src], dp.fmt(op.src).frac_bits - dst.frac_bits,
                 op.rounding, dst, op.overflow)
 
+    def load(self, values) -> None:
+        """Compute with the coefficient set ``values`` from the next :meth:`step` on.
+
+        ``values`` are the codes in slot order
+        (:func:`~fbagen.fixed.coefbank.coefficient_slots`); every format is
+        kept, and so is every state, the flags and the counter: the runtime
+        core's commit at a sample boundary. :meth:`reset` keeps the set.
+
+        Raises
+        ------
+        ValueError
+            If ``values`` has the wrong length or a code does not fit its slot.
+        """
+        self.dp = with_coefficients(self.dp, values)
+        self._prog = [self._compile(op) for op in self.dp.ops]
+
     def reset(self) -> None:
         """All states to zero, status cleared."""
         self._env = [0] * len(self._names)
@@ -280,3 +299,45 @@ class BitTrue:
         self.flags |= 1 << self._flag_bit[k]
         self.count = min(self.count + 1, (1 << COUNTER_BITS) - 1)
         self.events[self._flag_names[self._flag_bit[k]]] += 1
+
+
+def check_schedule(dp: Datapath, schedule) -> tuple[tuple[int, tuple[int, ...]], ...]:
+    """A coefficient-set schedule, validated: ``((k, values), ...)`` with ``k`` increasing.
+
+    Raises
+    ------
+    ValueError
+        If an entry is not ``(k, values)`` with ``k`` a non-negative integer
+        larger than the previous entry's, or a set does not fit ``dp``'s slots.
+    """
+    out, last = [], -1
+    for i, entry in enumerate(schedule):
+        if not (isinstance(entry, tuple) and len(entry) == 2):
+            raise ValueError(f"schedule[{i}] must be a (sample, values) pair, not {entry!r}")
+        k, values = entry
+        if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k <= last:
+            raise ValueError(f"schedule[{i}]'s sample must be an integer above {last}, not {k!r}")
+        values = tuple(int(v) for v in values)
+        with_coefficients(dp, values)          # refuses a set that does not fit
+        out.append((int(k), values))
+        last = int(k)
+    return tuple(out)
+
+
+def run_schedule(dp: Datapath, codes, schedule) -> tuple[SampleOut, ...]:
+    """The bit-true model from reset on ADC ``codes``, with a coefficient-set schedule.
+
+    ``schedule`` is a tuple of ``(k, values)``: the set ``values`` (slot order)
+    computes from sample ``k`` on (:meth:`BitTrue.load` before step ``k``),
+    as the runtime core does with a commit that took effect at sample ``k``
+    (its COMMIT_SAMPLE). Returns each sample's :class:`SampleOut`, as
+    ``[BitTrue(dp).step(c) for c in codes]``.
+    """
+    entries = dict(check_schedule(dp, schedule))
+    bt = BitTrue(dp)
+    out = []
+    for k, code in enumerate(codes):
+        if k in entries:
+            bt.load(entries[k])
+        out.append(bt.step(code if isinstance(code, tuple) else int(code)))
+    return tuple(out)

@@ -16,6 +16,15 @@ counter above them counts those events and saturates, as in the bit-true
 model. With the lock supervisor the word goes on with its state register
 (``lock``, 0 locked) and the loss-of-lock counter (``lock_losses``), as
 :func:`~fbagen.fixed.bittrue.status_layout`. ``adc_valid`` while the core is busy is ignored.
+
+With runtime coefficients (:attr:`CoefficientMode.RUNTIME`) the core holds a
+:class:`~fbagen.hdl.bank.CoefficientBank` and every Dot coefficient is its
+active register, at the slot's width: every slot is a real multiplier
+(parallel) or lane operand (serial), zeros and powers of two included, and
+every register is sized for any code of every slot. The accept cycle is the
+bank's sample boundary; no coefficient is read in it (the first Dot starts in
+cycle 1), so the sample accepted with a pending commit is computed with the
+new set.
 """
 
 from __future__ import annotations
@@ -24,14 +33,16 @@ from amaranth.hdl import Cat, Const, Module, Mux, Signal, unsigned
 from amaranth.lib import wiring
 from amaranth.lib.wiring import In, Out
 
-from ..config import Architecture
+from ..config import Architecture, CoefficientMode
 from ..fixed.bittrue import COUNTER_BITS, lock_nodes, status_layout
 from ..fixed.datapath import Datapath, Dot, Gate, Integrate, Requant, Select, Supervise
 from ..fixed.qformat import Overflow
 from . import arith
 from .arith import Bounded
+from .bank import CoefficientBank
 from .parallel import build_parallel_dots
-from .schedule import Schedule, is_input_gate, node_ranges, schedule
+from .regbus import RegisterSignature
+from .schedule import Schedule, dot_terms, is_input_gate, node_ranges, runtime_slots, schedule
 from .serial import build_serial_dots
 
 __all__ = ["ControllerCore"]
@@ -49,6 +60,8 @@ class ControllerCore(wiring.Component):
         or :attr:`Architecture.SERIAL` (``lanes`` time-shared MAC lanes).
     lanes : int
         MAC lanes of the serial architecture (the parallel one ignores it).
+    coefficients : CoefficientMode
+        Constant coefficients, or runtime ones from a coefficient bank.
 
     Attributes
     ----------
@@ -66,6 +79,10 @@ class ControllerCore(wiring.Component):
     status : Out(flags + 16)
         Sticky saturation flags (bit ``k``: operation ``k``) and the saturating
         event counter above them, updated at the end of the commit cycle.
+    reg : In(RegisterSignature())
+        Runtime coefficients only: the coefficient bank's register port.
+    reject : In(1)
+        Runtime coefficients only: a front end rejected a frame (REJECTS counts it).
 
     Raises
     ------
@@ -75,16 +92,16 @@ class ControllerCore(wiring.Component):
     """
 
     def __init__(self, *, datapath: Datapath, architecture: Architecture = Architecture.PARALLEL,
-                 lanes: int = 1):
+                 lanes: int = 1, coefficients: CoefficientMode = CoefficientMode.CONSTANT):
         try:
-            self._build(datapath, architecture, lanes)
+            self._build(datapath, architecture, lanes, coefficients)
         except BaseException:
             # A core that failed its checks never escapes: do not let Amaranth warn,
             # at garbage collection, that it was "created but never used".
             self._MustUse__silence = True
             raise
 
-    def _build(self, datapath, architecture, lanes) -> None:
+    def _build(self, datapath, architecture, lanes, coefficients) -> None:
         if not isinstance(datapath, Datapath):
             raise TypeError(f"datapath must be a Datapath, not {type(datapath).__name__}")
         concrete = (Architecture.PARALLEL, Architecture.SERIAL)   # "auto" is resolved before
@@ -94,16 +111,25 @@ class ControllerCore(wiring.Component):
                             f"not {architecture!r}")
         if isinstance(lanes, bool) or not isinstance(lanes, int) or lanes < 1:
             raise ValueError(f"lanes must be a positive integer, not {lanes!r}")
+        if not isinstance(coefficients, CoefficientMode):
+            raise TypeError(f"coefficients must be a CoefficientMode (CoefficientMode.CONSTANT or "
+                            f"CoefficientMode.RUNTIME), not {coefficients!r}")
+        self._coefficients = coefficients
+        runtime = coefficients is CoefficientMode.RUNTIME
         self._dp = datapath
         self._arch = architecture
         self._lanes = lanes if architecture is Architecture.SERIAL else 1
-        self._schedule = schedule(datapath, architecture, self._lanes)
-        self._ranges = node_ranges(datapath)
+        self._schedule = schedule(datapath, architecture, self._lanes, runtime=runtime)
+        self._ranges = node_ranges(datapath, runtime=runtime)
         self._flag_names = datapath.saturating_ops()
         roles = dict(datapath.outputs)
         self._port_nodes = {"adc_data": datapath.inputs[0], "dac_data": roles["dac"],
                             "accel": roles["accel"]}
         shapes = {p: self._port_shape(n) for p, n in self._port_nodes.items()}
+        bus = {"reg": In(RegisterSignature()), "reject": In(1)} if runtime else {}
+        self._bank = CoefficientBank(datapath=datapath) if runtime else None
+        if self._bank is not None:      # elaborated by the core: the core is what must be used
+            self._bank._MustUse__silence = True
         super().__init__({
             "adc_data": In(shapes["adc_data"]),
             "adc_valid": In(1),
@@ -112,13 +138,16 @@ class ControllerCore(wiring.Component):
             "accel": Out(shapes["accel"]),
             "accel_valid": Out(1),
             "status": Out(unsigned(sum(f.width for f in status_layout(datapath)))),
+            **bus,
         })
 
     @classmethod
     def from_design(cls, fixed_design, *, architecture: Architecture = Architecture.PARALLEL,
-                    lanes: int = 1) -> "ControllerCore":
+                    lanes: int = 1, coefficients: CoefficientMode = CoefficientMode.CONSTANT
+                    ) -> "ControllerCore":
         """The core of a :class:`~fbagen.fixed.design.FixedDesign`."""
-        return cls(datapath=fixed_design.datapath, architecture=architecture, lanes=lanes)
+        return cls(datapath=fixed_design.datapath, architecture=architecture, lanes=lanes,
+                   coefficients=coefficients)
 
     def _port_shape(self, node: str):
         fmt = self._dp.fmt(node)
@@ -140,6 +169,16 @@ class ControllerCore(wiring.Component):
     def lanes(self) -> int:
         """MAC lanes (1 for the parallel architecture)."""
         return self._lanes
+
+    @property
+    def coefficients(self) -> CoefficientMode:
+        """Constant or runtime coefficients."""
+        return self._coefficients
+
+    @property
+    def bank(self) -> CoefficientBank | None:
+        """The coefficient bank (runtime coefficients), or None."""
+        return self._bank
 
     @property
     def schedule(self) -> Schedule:
@@ -192,6 +231,12 @@ class ControllerCore(wiring.Component):
         accept = self.adc_valid & ~busy
         ctx = _Context(m, dp, sch, env, hits, busy, t)
         ctx.accept, ctx.adc_data = accept, self.adc_data
+        if self._bank is not None:
+            bank = m.submodules.bank = self._bank
+            wiring.connect(m, wiring.flipped(self.reg), bank.reg)
+            m.d.comb += [bank.reject.eq(self.reject), bank.sample.eq(accept)]
+            ctx.slots = runtime_slots(dp)
+            ctx.coefs = [Bounded(a, s.min_code, s.max_code) for s, a in zip(bank.slots, bank.active)]
 
         y = env[dp.inputs[0]]
         with m.If(accept):
@@ -247,6 +292,14 @@ class _Context:
     def __init__(self, m, dp, sch, env, hits, busy, t):
         self.m, self.dp, self.sch, self.env, self.hits, self.busy, self.t = \
             m, dp, sch, env, hits, busy, t
+        self.slots = None       # runtime coefficients: {op index: its slots}
+        self.coefs = None       # and the bank's active codes, slot order
+
+    def terms(self, k: int, op: Dot):
+        """The products of Dot ``k`` (:func:`~fbagen.hdl.schedule.dot_terms`; runtime: every slot)."""
+        if self.slots is None:
+            return dot_terms(op, self.dp)
+        return dot_terms(op, self.dp, self.slots.get(k, ()))
 
     def at(self, cycle: int):
         """True in the given cycle of a sample.

@@ -39,13 +39,14 @@ import math
 from dataclasses import dataclass
 
 from ..config import Architecture
+from ..fixed import coefbank
 from ..fixed.cost import odd_part
 from ..fixed.datapath import Datapath, Dot, Gate, Integrate, NodeKind, Requant, Select, Supervise
 from ..fixed.qformat import Overflow, shift_round
 
 __all__ = ["Term", "OpTiming", "Slot", "Schedule", "schedule", "dot_terms", "op_sources",
            "is_input_gate",
-           "op_results", "node_ranges", "op_ranges", "dot_sum_range",
+           "op_results", "node_ranges", "op_ranges", "dot_sum_range", "runtime_slots",
            "MAC_DEPTH", "check_datapath"]
 
 #: A term issued on a lane in cycle ``t`` is in the lane's accumulator from cycle ``t + 3``
@@ -55,11 +56,32 @@ MAC_DEPTH = 3
 
 @dataclass(frozen=True)
 class Term:
-    """One product of a Dot: ``(coef * src) << shift`` at the accumulator's fraction."""
+    """One product of a Dot: ``(coef * src) << shift`` at the accumulator's fraction.
+
+    A runtime coefficient (``hdl.coefficients = "runtime"``) has the index of
+    its register (``slot``, :mod:`fbagen.fixed.coefbank`) and its signed width
+    ``bits``: ``coef`` is then only its reset code, and the product can take
+    any code of the width.
+    """
 
     src: str
     coef: int
     shift: int
+    slot: int | None = None
+    bits: int = 0
+
+    @property
+    def coef_range(self) -> tuple[int, int]:
+        """The interval of the coefficient: the constant, or the slot's every code."""
+        if self.slot is None:
+            return self.coef, self.coef
+        return -(1 << (self.bits - 1)), (1 << (self.bits - 1)) - 1
+
+    def product_range(self, lo: int, hi: int) -> tuple[int, int]:
+        """The interval of ``coef * src`` for ``src`` in ``[lo, hi]`` (before the shift)."""
+        c_lo, c_hi = self.coef_range
+        corners = (c_lo * lo, c_lo * hi, c_hi * lo, c_hi * hi)
+        return min(corners), max(corners)
 
 
 @dataclass(frozen=True)
@@ -126,13 +148,28 @@ class Schedule:
         raise KeyError(dst)
 
 
-def dot_terms(op: Dot, dp: Datapath) -> tuple[Term, ...]:
+def runtime_slots(dp: Datapath) -> dict[int, tuple]:
+    """``{op index: its coefficient slots}`` (:func:`fbagen.fixed.coefbank.coefficient_slots`)."""
+    out: dict[int, list] = {}
+    for s in coefbank.coefficient_slots(dp):
+        out.setdefault(s.op, []).append(s)
+    return {k: tuple(v) for k, v in out.items()}
+
+
+def dot_terms(op: Dot, dp: Datapath, slots=None) -> tuple[Term, ...]:
     """The non-zero products of a Dot, each with its exact alignment shift.
 
     A coefficient is given as its odd part, its trailing zeros added to the
     shift (``(c * x) << s == ((c >> k) * x) << (s + k)`` exactly).
+
+    With ``slots`` (the Dot's runtime coefficient slots, in term order) every
+    coefficient is a register: one term per coefficient, zeros included, and
+    no shortcut from the reset code.
     """
     acc_frac = dp.acc_frac(op) if op.srcs else 0
+    if slots is not None:
+        return tuple(Term(src, int(c), acc_frac - dp.fmt(src).frac_bits - cf, sl.index, sl.bits)
+                     for src, c, cf, sl in zip(op.srcs, op.coefs, op.coef_fracs, slots))
     out = []
     for src, c, cf in zip(op.srcs, op.coefs, op.coef_fracs):
         if c != 0:      # the coefficient's trailing zeros join the (free) shift
@@ -237,9 +274,14 @@ def _tree_levels(n: int) -> int:
     return math.ceil(math.log2(n)) if n > 1 else 0
 
 
-def schedule(dp: Datapath, architecture: Architecture, lanes: int = 1) -> Schedule:
-    """The cycle schedule of ``dp`` on the given architecture (see the module docstring)."""
+def schedule(dp: Datapath, architecture: Architecture, lanes: int = 1, *,
+             runtime: bool = False) -> Schedule:
+    """The cycle schedule of ``dp`` on the given architecture (see the module docstring).
+
+    ``runtime``: every coefficient is a register (:func:`dot_terms` with slots).
+    """
     check_datapath(dp)
+    rt = runtime_slots(dp) if runtime else {}
     ready = {dp.inputs[0]: 1}
     ready.update({n.name: 1 for n in dp.states()})
     timings: dict[int, OpTiming] = {}
@@ -252,7 +294,7 @@ def schedule(dp: Datapath, architecture: Architecture, lanes: int = 1) -> Schedu
     for k in order:
         op = dp.ops[k]
         srcs_ready = max((ready[s] for s in op_sources(op)), default=1)
-        terms = dot_terms(op, dp) if isinstance(op, Dot) else ()
+        terms = dot_terms(op, dp, rt.get(k) if runtime else None) if isinstance(op, Dot) else ()
         if is_input_gate(op, dp):
             lat, start = 1, 0
         elif architecture is Architecture.PARALLEL or not terms:
@@ -294,20 +336,23 @@ def _overflowed(lo: int, hi: int, fmt, mode) -> tuple[int, int]:
     return fmt.min_code, fmt.max_code
 
 
-def dot_sum_range(op: Dot, dp: Datapath, rng: dict) -> tuple[int, int]:
-    """The interval of a Dot's exact, aligned sum of products."""
+def dot_sum_range(op: Dot, dp: Datapath, rng: dict, slots=None) -> tuple[int, int]:
+    """The interval of a Dot's exact, aligned sum of products (``slots``: runtime coefficients)."""
     lo = hi = 0
-    for t in dot_terms(op, dp):
-        a, b = sorted((t.coef * rng[t.src][0], t.coef * rng[t.src][1]))
+    for t in dot_terms(op, dp, slots):
+        a, b = t.product_range(*rng[t.src])
         lo, hi = lo + (a << t.shift), hi + (b << t.shift)
     return lo, hi
 
 
-def op_ranges(op, dp: Datapath, rng: dict) -> dict[str, tuple[int, int]]:
-    """The intervals of an operation's results, given its operands' intervals."""
+def op_ranges(op, dp: Datapath, rng: dict, slots=None) -> dict[str, tuple[int, int]]:
+    """The intervals of an operation's results, given its operands' intervals.
+
+    ``slots``: a Dot's runtime coefficient slots (its coefficients take any code).
+    """
     dst = dp.fmt(op.dst)
     if isinstance(op, Dot):
-        lo, hi = dot_sum_range(op, dp, rng)
+        lo, hi = dot_sum_range(op, dp, rng, slots)
         sh = (dp.acc_frac(op) if op.srcs else 0) - dst.frac_bits
         lo, hi = shift_round(lo, sh, op.rounding), shift_round(hi, sh, op.rounding)
         if op.base is not None:
@@ -335,8 +380,12 @@ def op_ranges(op, dp: Datapath, rng: dict) -> dict[str, tuple[int, int]]:
     return {op.dst: _overflowed(lo, hi, dst, op.overflow)}
 
 
-def node_ranges(dp: Datapath, max_iter: int = 64) -> dict[str, tuple[int, int]]:
+def node_ranges(dp: Datapath, max_iter: int = 64, *, runtime: bool = False
+                ) -> dict[str, tuple[int, int]]:
     """The interval every node's register must hold, for any input code.
+
+    ``runtime``: for any code of every runtime coefficient, too (each Dot's
+    coefficients are registers of their slot's width).
 
     Operation results are in their format (saturated or wrapped), except an
     Integrate's ``delta``, which is exact; a state holds its format and
@@ -349,12 +398,13 @@ def node_ranges(dp: Datapath, max_iter: int = 64) -> dict[str, tuple[int, int]]:
         If a state's interval grows without bound (an unsaturated feedback loop).
     """
     check_datapath(dp)
+    rt = runtime_slots(dp) if runtime else {}
     rng = {n.name: (n.fmt.min_code, n.fmt.max_code)
            for n in dp.nodes if n.kind in (NodeKind.INPUT, NodeKind.STATE)}
     for _ in range(max_iter):
         cur = dict(rng)
-        for op in dp.ops:
-            cur.update(op_ranges(op, dp, cur))
+        for k, op in enumerate(dp.ops):
+            cur.update(op_ranges(op, dp, cur, rt.get(k) if runtime else None))
         changed = False
         for state, src in dp.updates:
             lo, hi = min(cur[state][0], cur[src][0]), max(cur[state][1], cur[src][1])

@@ -18,6 +18,8 @@ rounding point is the same bit of the accumulator for all (exact: rounding
 adder, one base adder and one pair of saturation comparators (the limits
 and the base chosen by the cycle) replace one stage per Dot.
 Registers are sized by the exact interval of every partial sum they can hold.
+A runtime coefficient (``ctx.coefs``) is loaded into the coefficient register
+from the coefficient bank's active code, and is never pre-shifted.
 """
 
 from __future__ import annotations
@@ -32,14 +34,12 @@ from ..fixed.datapath import Dot
 from ..fixed.qformat import Overflow, Rounding
 from . import arith, dsp
 from .arith import Bounded
-from .schedule import Term, dot_terms
 
 __all__ = ["build_serial_dots"]
 
 
 def _term_range(env, term) -> tuple[int, int]:
-    lo, hi = env[term.src].lo, env[term.src].hi
-    a, b = sorted((term.coef * lo, term.coef * hi))
+    a, b = term.product_range(env[term.src].lo, env[term.src].hi)
     return a << term.shift, b << term.shift
 
 
@@ -52,19 +52,23 @@ def _lane_terms(ctx, offsets: dict) -> dict:
     classes of :func:`~fbagen.fixed.cost.shift_classes`: a narrower shift
     multiplexer after the multiplier.
     """
-    terms = {(s.op, Term(s.term.src, s.term.coef, s.term.shift + offsets.get(s.op, 0))): s.term
+    terms = {(s.op, replace(s.term, shift=s.term.shift + offsets.get(s.op, 0))): s.term
              for s in ctx.sch.slots if s.term is not None}
     if not terms:
         return {}
+
+    def width(t):                       # a runtime coefficient: its slot's width
+        return signed_width(t.coef) if t.slot is None else t.bits
+
     wd = max(dsp.as_signed(ctx.env[t.src])[1] for _, t in terms)
-    wc = max(signed_width(t.coef) for _, t in terms)
+    wc = max(width(t) for _, t in terms)
     free = free_coef_bits(wd, max(wc, 3))
-    key = {t: (t.shift, free - signed_width(t.coef)) for _, t in terms}
+    key = {t: (t.shift, 0 if t.slot is not None else free - width(t)) for _, t in terms}
     cls = shift_classes(list(key.values()))
     out = {}
     for (k, t), orig in terms.items():
         c = cls[key[t]]
-        out[(k, orig)] = Term(t.src, t.coef << (t.shift - c), c)
+        out[(k, orig)] = replace(t, coef=t.coef << (t.shift - c), shift=c)
     return out
 
 
@@ -87,9 +91,9 @@ def _lane(ctx, p: int, lane_terms: dict, preload: int = 0):
     # A padding cycle has the coefficient 0: any shift will do (no class of its own).
     shifts = sorted({t.shift for t in terms}) or [0]
     a_lo, a_hi = arith.hull((0, 0), *[env[t.src] for t in terms])
-    b_lo, b_hi = arith.hull((0, 0), *[(t.coef, t.coef) for t in terms])
-    p_lo, p_hi = arith.hull((0, 0), *[tuple(sorted((t.coef * env[t.src].lo,
-                                                     t.coef * env[t.src].hi))) for t in terms])
+    b_lo, b_hi = arith.hull((0, 0), *[t.coef_range for t in terms])
+    p_lo, p_hi = arith.hull((0, 0), *[t.product_range(env[t.src].lo, env[t.src].hi)
+                                      for t in terms])
     # Every partial sum the accumulator can hold: the prefixes of each Dot's terms.
     acc_rng = [(0, 0)]
     run = {}
@@ -118,7 +122,8 @@ def _lane(ctx, p: int, lane_terms: dict, preload: int = 0):
             with m.Case(s.cycle):
                 if s.term is not None:
                     m.d.comb += sel.eq(srcs.index(s.term.src))
-                    m.d.sync += [b.eq(s.term.coef), sh.eq(shifts.index(s.term.shift))]
+                    coef = s.term.coef if s.term.slot is None else ctx.coefs[s.term.slot].value
+                    m.d.sync += [b.eq(coef), sh.eq(shifts.index(s.term.shift))]
                 else:
                     m.d.comb += sel.eq(0)
                     m.d.sync += [b.eq(0), sh.eq(0)]
@@ -255,7 +260,7 @@ def build_serial_dots(ctx, lanes: int) -> None:
     """Build every Dot of ``ctx.dp`` on ``lanes`` shared MAC lanes."""
     m, dp, env = ctx.m, ctx.dp, ctx.env
     dots = [(k, op) for k, op in enumerate(dp.ops) if isinstance(op, Dot)]
-    with_terms = [k for k, op in dots if dot_terms(op, dp)]
+    with_terms = [k for k, op in dots if ctx.terms(k, op)]
     shared = _shareable(ctx, [(k, op) for k, op in dots if k in with_terms])
     drops = {k: _drop(dp, op) for k, op in dots if k in with_terms}
     shift = max(drops.values(), default=0)
@@ -263,7 +268,7 @@ def build_serial_dots(ctx, lanes: int) -> None:
     sums = {}
     for k, op in dots:
         lo = hi = 0
-        for t in dot_terms(op, dp):
+        for t in ctx.terms(k, op):
             t_lo, t_hi = _term_range(env, t)
             lo, hi = lo + t_lo, hi + t_hi
         sums[k] = (lo << offsets.get(k, 0), hi << offsets.get(k, 0))

@@ -1,0 +1,221 @@
+"""The coefficient bank: the runtime coefficients' registers, behind the register port.
+
+It implements the whole register map of :mod:`fbagen.fixed.coefbank`: a
+shadow set written over the register port (:class:`~fbagen.hdl.regbus.RegisterSignature`),
+an active set the core computes with, and the control registers. A write of
+CONTROL's COMMIT bit makes a commit *pending*; at the next sample boundary
+(``sample`` high: the cycle the core accepts a sample) the whole shadow set
+and SHADOW_ID become the active set and ACTIVE_ID in one clock edge, COMMITS
+counts it, COMMIT_SAMPLE takes the index of that sample (the first one
+computed with the new set) and the commit is no longer pending. SAMPLE counts
+the ``sample`` strobes from 0 at reset.
+
+Port timing: a request (``we`` or ``re`` high for one cycle) is answered in
+the next cycle, ``ack`` high for one cycle with ``result`` (a
+:class:`~fbagen.hdl.protocol.Result` code) and, for an accepted read, the
+register in ``rdata`` (0 for a write or a rejected read). Results:
+
+* ``RANGE``: the address is not in the map (unaligned, past the last slot,
+  or in no block), or a SHADOW write whose value does not fit the slot's
+  signed width (a 32-bit word that is not the sign extension of its low
+  ``bits`` bits);
+* ``READ_ONLY``: a write to MAGIC, VERSION, STATUS, COMMITS, REJECTS,
+  ACTIVE_ID, COMMIT_SAMPLE, SAMPLE or an ACTIVE slot;
+* ``BUSY``: a write of SHADOW, SHADOW_ID or CONTROL while a commit is pending;
+* ``OK`` otherwise (a read of the write-only CONTROL reads 0).
+
+A rejected access changes nothing but REJECTS, which also counts the
+``reject`` strobe (a front end's rejected frame, for example a CRC error).
+REJECTS, COMMITS, SAMPLE and COMMIT_SAMPLE are 32-bit and wrap. SHADOW and
+ACTIVE slots read back sign-extended to 32 bits. Both sets reset to the
+datapath's own coefficients, both identifiers to their
+:func:`~fbagen.fixed.coefbank.set_id`.
+"""
+
+from __future__ import annotations
+
+from amaranth.hdl import Const, Module, Mux, Signal, signed, unsigned
+from amaranth.lib import wiring
+from amaranth.lib.wiring import In, Out
+
+from ..fixed.coefbank import (ACTIVE_BASE, COMMIT_BIT, DATA_BITS, MAGIC, MAP_VERSION, SHADOW_BASE,
+                              WRITABLE, Register, Slot, coefficient_slots, coefficients, set_id)
+from ..fixed.datapath import Datapath
+from .protocol import Result
+from .regbus import RegisterSignature
+
+__all__ = ["CoefficientBank"]
+
+
+class CoefficientBank(wiring.Component):
+    """The shadow and active coefficient sets of a datapath and their control registers.
+
+    Parameters
+    ----------
+    datapath : Datapath
+        Gives the slots (:func:`~fbagen.fixed.coefbank.coefficient_slots`) and
+        the reset set (its own coefficients).
+
+    Attributes
+    ----------
+    reg : In(RegisterSignature())
+        The register port (a bus front end is its master).
+    reject : In(1)
+        One-cycle strobe: a front end rejected a frame; REJECTS counts it.
+    sample : In(1)
+        The sample boundary (the core accepts a sample in this cycle).
+    pending : Out(1)
+        A commit is pending (STATUS bit 0).
+    active_<i> : Out(signed(slot i's bits))
+        The active code of slot ``i``: constant within a sample.
+
+    Raises
+    ------
+    TypeError
+        If ``datapath`` is not a :class:`~fbagen.fixed.datapath.Datapath`.
+    ValueError
+        If it has no coefficient, or more than the map has room for.
+    """
+
+    def __init__(self, *, datapath: Datapath):
+        if not isinstance(datapath, Datapath):
+            self._MustUse__silence = True
+            raise TypeError(f"datapath must be a Datapath, not {type(datapath).__name__}")
+        try:
+            slots = coefficient_slots(datapath)
+        except ValueError:
+            self._MustUse__silence = True
+            raise
+        if not slots:
+            self._MustUse__silence = True
+            raise ValueError("datapath must have at least one Dot coefficient, not none")
+        self._slots = slots
+        self._reset = coefficients(datapath)
+        members = {"reg": In(RegisterSignature()), "reject": In(1), "sample": In(1),
+                   "pending": Out(1)}
+        for s, code in zip(slots, self._reset):
+            members[f"active_{s.index}"] = Out(signed(s.bits), init=code)
+        super().__init__(members)
+
+    @property
+    def slots(self) -> tuple[Slot, ...]:
+        """The coefficient slots, in register order."""
+        return self._slots
+
+    @property
+    def reset_values(self) -> tuple[int, ...]:
+        """The set both banks hold after reset."""
+        return self._reset
+
+    @property
+    def active(self) -> tuple:
+        """The ``active_<i>`` ports, slot order."""
+        return tuple(getattr(self, f"active_{s.index}") for s in self._slots)
+
+    def elaborate(self, platform) -> Module:
+        m = Module()
+        slots, reg = self._slots, self.reg
+        n = len(slots)
+        rid = set_id(self._reset)
+        shadow = [Signal(signed(s.bits), init=c, name=f"shadow_{s.index}")
+                  for s, c in zip(slots, self._reset)]
+        active = self.active
+        shadow_id = Signal(DATA_BITS, init=rid, name="shadow_id")
+        active_id = Signal(DATA_BITS, init=rid, name="active_id")
+        commits = Signal(DATA_BITS, name="commits")
+        rejects = Signal(DATA_BITS, name="rejects")
+        sample = Signal(DATA_BITS, name="sample_count")
+        commit_sample = Signal(DATA_BITS, name="commit_sample")
+        pending = self.pending
+
+        # ---- decode (combinational, in the request cycle)
+        addr = reg.addr
+        aligned = addr[:2] == 0
+        index = addr[2:10]
+        in_slots = aligned & (index < n)
+        is_shadow = in_slots & (addr[10:] == SHADOW_BASE >> 10)
+        is_active = in_slots & (addr[10:] == ACTIVE_BASE >> 10)
+        is_ctrl = {r: addr == int(r) for r in Register}
+        known = is_shadow | is_active
+        for r in Register:
+            known = known | is_ctrl[r]
+        writable = is_shadow
+        for r in WRITABLE:
+            writable = writable | is_ctrl[r]
+        # The SHADOW value fits its slot: bits w-1 and up of the word all equal.
+        fits = Signal(name="wdata_fits")
+        by_width = {}
+        for w in sorted({s.bits for s in slots}):
+            top = reg.wdata[w - 1:]
+            by_width[w] = (top == 0) | (top == (1 << len(top)) - 1)
+        with m.Switch(index):
+            for s in slots:
+                with m.Case(s.index):
+                    m.d.comb += fits.eq(by_width[s.bits])
+            with m.Default():
+                m.d.comb += fits.eq(0)
+
+        result = Signal(unsigned(len(reg.result)), name="result_now")
+        with m.If(~known):
+            m.d.comb += result.eq(Result.RANGE)
+        with m.Elif(reg.re):
+            m.d.comb += result.eq(Result.OK)
+        with m.Elif(~writable):
+            m.d.comb += result.eq(Result.READ_ONLY)
+        with m.Elif(pending):
+            m.d.comb += result.eq(Result.BUSY)
+        with m.Elif(is_shadow & ~fits):
+            m.d.comb += result.eq(Result.RANGE)
+        with m.Else():
+            m.d.comb += result.eq(Result.OK)
+
+        # ---- read mux
+        rdata = Signal(DATA_BITS, name="rdata_now")
+        values = {Register.MAGIC: Const(MAGIC, DATA_BITS),
+                  Register.VERSION: Const(MAP_VERSION | n << 16, DATA_BITS),
+                  Register.CONTROL: Const(0, DATA_BITS),
+                  Register.STATUS: pending,
+                  Register.COMMITS: commits, Register.REJECTS: rejects,
+                  Register.ACTIVE_ID: active_id, Register.SHADOW_ID: shadow_id,
+                  Register.COMMIT_SAMPLE: commit_sample, Register.SAMPLE: sample}
+        with m.Switch(addr):
+            for r, v in values.items():
+                with m.Case(int(r)):
+                    m.d.comb += rdata.eq(v)
+            for s, sh, ac in zip(slots, shadow, active):
+                with m.Case(SHADOW_BASE + 4 * s.index):
+                    m.d.comb += rdata.eq(sh)          # sign-extended
+                with m.Case(ACTIVE_BASE + 4 * s.index):
+                    m.d.comb += rdata.eq(ac)
+            with m.Default():
+                m.d.comb += rdata.eq(0)
+
+        # ---- the answer, one cycle after the request
+        request = reg.we | reg.re
+        ok = result == Result.OK
+        m.d.sync += [reg.ack.eq(request), reg.result.eq(Mux(request, result, 0)),
+                     reg.rdata.eq(Mux(reg.re & ok, rdata, 0))]
+
+        # ---- accepted writes
+        write = reg.we & ok
+        with m.If(write & is_shadow):
+            with m.Switch(index):
+                for s, sh in zip(slots, shadow):
+                    with m.Case(s.index):
+                        m.d.sync += sh.eq(reg.wdata[:s.bits].as_signed())
+        with m.If(write & is_ctrl[Register.SHADOW_ID]):
+            m.d.sync += shadow_id.eq(reg.wdata)
+        with m.If(write & is_ctrl[Register.CONTROL] & reg.wdata[COMMIT_BIT]):
+            m.d.sync += pending.eq(1)
+
+        # ---- the sample boundary: a pending commit takes effect
+        with m.If(self.sample):
+            m.d.sync += sample.eq(sample + 1)
+            with m.If(pending):
+                m.d.sync += [a.eq(sh) for a, sh in zip(active, shadow)]
+                m.d.sync += [active_id.eq(shadow_id), commits.eq(commits + 1),
+                             commit_sample.eq(sample), pending.eq(0)]
+
+        m.d.sync += rejects.eq(rejects + (request & ~ok) + self.reject)
+        return m
+

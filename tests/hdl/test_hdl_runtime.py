@@ -1,0 +1,174 @@
+"""The runtime-coefficient core: a retune over ``core.reg`` is bit-exact with ``run_schedule``."""
+
+import numpy as np
+import pytest
+from amaranth.hdl import Fragment
+from amaranth.sim import Simulator
+
+from fbagen.config import Architecture, CoefficientMode
+from fbagen.fixed.bittrue import BitTrue, pack_status, run_schedule, status_layout
+from fbagen.fixed.coefbank import (Register, active_address, coefficient_slots, coefficients,
+                                   set_id, shadow_address)
+from fbagen.hdl.core import ControllerCore
+from fbagen.hdl.protocol import Result
+from fbagen.hdl.schedule import schedule
+
+ARCHS = [(Architecture.PARALLEL, 1), (Architecture.SERIAL, 1)]
+IDS = ["parallel", "serial1"]
+RUNTIME = CoefficientMode.RUNTIME
+
+
+def set_b(dp):
+    """The design's set with a few observer and gain coefficients changed (visibly)."""
+    values = list(coefficients(dp))
+    slots = coefficient_slots(dp)
+    for i in (0, 3, len(values) // 2, len(values) - 1):
+        s = slots[i]
+        values[i] = max(s.min_code, min(s.max_code, -values[i] if values[i] else 1 << 10))
+    return tuple(values)
+
+
+def adc_codes(n, seed=3):
+    rng = np.random.default_rng(seed)
+    return [int(c) for c in rng.integers(-3000, 3000, n)]
+
+
+def run_core(core, adc, bus=None):
+    """Drive one sample every ``interval`` cycles; ``bus(ctx)`` runs beside it.
+
+    Returns the DAC code, the accel word and the status word of every sample.
+    """
+    got = []
+
+    async def samples(ctx):
+        for code in adc:
+            ctx.set(core.adc_data, code)
+            ctx.set(core.adc_valid, 1)
+            await ctx.tick()
+            ctx.set(core.adc_valid, 0)
+            await ctx.tick().repeat(core.interval - 1)
+            got.append((ctx.get(core.dac_data), ctx.get(core.accel), ctx.get(core.status)))
+
+    sim = Simulator(core)
+    sim.add_clock(1e-8)
+    sim.add_testbench(samples)
+    if bus is not None:
+        sim.add_testbench(bus)
+    sim.run()
+    return np.array(got, dtype=object)
+
+
+def expected(dp, outs):
+    layout = status_layout(dp)
+    return np.array([(o.dac, o.accel, pack_status(layout, flags=o.status.flags,
+                                                  count=o.status.count, lock=o.status.lock,
+                                                  lock_losses=o.status.lock_losses))
+                     for o in outs], dtype=object)
+
+
+async def access(ctx, reg, addr, data=None):
+    ctx.set(reg.addr, addr)
+    ctx.set(reg.wdata, 0 if data is None else data & 0xFFFF_FFFF)
+    ctx.set(reg.we if data is not None else reg.re, 1)
+    await ctx.tick()
+    ctx.set(reg.we, 0)
+    ctx.set(reg.re, 0)
+    assert ctx.get(reg.ack)
+    out = Result(ctx.get(reg.result)), ctx.get(reg.rdata)
+    await ctx.tick()
+    return out
+
+
+def test_constructor_checks_the_mode(hardware):
+    with pytest.raises(TypeError, match=r"^coefficients must be a CoefficientMode "
+                                        r"\(CoefficientMode.CONSTANT or CoefficientMode.RUNTIME\), "
+                                        r"not 'runtime'$"):
+        ControllerCore(datapath=hardware[1].datapath, coefficients="runtime")
+
+
+def test_runtime_core_has_the_register_port(hardware):
+    dp = hardware[1].datapath
+    core = ControllerCore(datapath=dp, coefficients=RUNTIME)
+    members = core.signature.members
+    assert {"reg", "reject"} <= set(members)
+    assert core.bank is not None and len(core.bank.slots) == len(coefficient_slots(dp))
+    constant = ControllerCore(datapath=dp)
+    assert "reg" not in constant.signature.members and constant.bank is None
+    Fragment.get(core, None)
+    Fragment.get(constant, None)
+
+
+@pytest.mark.parametrize("arch, lanes", ARCHS, ids=IDS)
+def test_retune_over_reg_is_bit_exact_with_run_schedule(hardware, arch, lanes):
+    dp = hardware[1].datapath
+    core = ControllerCore(datapath=dp, architecture=arch, lanes=lanes, coefficients=RUNTIME)
+    new = set_b(dp)
+    changed = [i for i, (a, b) in enumerate(zip(coefficients(dp), new)) if a != b]
+    adc = adc_codes(24)
+    seen = {}
+
+    async def bus(ctx):
+        await ctx.tick().repeat(5 * core.interval + 3)          # mid-run, between samples
+        for i in changed:
+            assert await access(ctx, core.reg, shadow_address(i), new[i]) == (Result.OK, 0)
+        assert await access(ctx, core.reg, Register.SHADOW_ID, set_id(new)) == (Result.OK, 0)
+        assert await access(ctx, core.reg, Register.CONTROL, 1) == (Result.OK, 0)
+        seen["sample_at_commit"] = (await access(ctx, core.reg, Register.SAMPLE))[1]
+        await ctx.tick().repeat(2 * core.interval)
+        for r in (Register.COMMIT_SAMPLE, Register.COMMITS, Register.ACTIVE_ID, Register.STATUS):
+            seen[r] = (await access(ctx, core.reg, r))[1]
+        seen["active"] = (await access(ctx, core.reg, active_address(changed[0])))[1]
+
+    got = run_core(core, adc, bus)
+    k = seen[Register.COMMIT_SAMPLE]
+    assert seen["sample_at_commit"] <= k <= seen["sample_at_commit"] + 1 and 5 < k < len(adc) - 5
+    assert (seen[Register.COMMITS], seen[Register.ACTIVE_ID], seen[Register.STATUS]) == \
+        (1, set_id(new), 0)
+    assert seen["active"] == new[changed[0]] & 0xFFFF_FFFF
+    want = expected(dp, run_schedule(dp, adc, ((k, new),)))
+    np.testing.assert_array_equal(got, want)
+    # The retune shows in the words from sample k on, and not before.
+    old = expected(dp, run_schedule(dp, adc, ()))
+    np.testing.assert_array_equal(want[:k], old[:k])
+    assert (want[k:, :2] != old[k:, :2]).any()
+
+
+@pytest.mark.parametrize("arch, lanes", ARCHS, ids=IDS)
+def test_runtime_core_with_the_reset_set_is_the_constant_core(hardware, arch, lanes):
+    """No bus activity: the words of the design's own set (as the constant core's)."""
+    dp = hardware[1].datapath
+    core = ControllerCore(datapath=dp, architecture=arch, lanes=lanes, coefficients=RUNTIME)
+    const = schedule(dp, arch, lanes)
+    assert (core.latency, core.interval) == (const.latency, const.interval)
+    adc = adc_codes(12, seed=8)
+    bt = BitTrue(dp)
+    np.testing.assert_array_equal(run_core(core, adc), expected(dp, [bt.step(c) for c in adc]))
+
+
+def test_bittrue_load_keeps_the_states(hardware):
+    dp = hardware[1].datapath
+    adc = adc_codes(40, seed=1)
+    new = set_b(dp)
+    a = BitTrue(dp)
+    for c in adc[:20]:
+        a.step(c)
+    state = a.state_tuple()
+    a.load(new)
+    assert a.state_tuple() == state and coefficients(a.dp) == new
+    got = [a.step(c) for c in adc[20:]]
+    assert got == list(run_schedule(dp, adc, ((20, new),))[20:])
+    assert got != list(run_schedule(dp, adc, ())[20:])
+
+
+def test_run_schedule_refuses_a_bad_schedule(hardware):
+    dp = hardware[1].datapath
+    values = coefficients(dp)
+    for schedule, message in [
+        (((-1, values),), r"^schedule\[0\]'s sample must be an integer above -1, not -1$"),
+        (((5, values), (5, values)),
+         r"^schedule\[1\]'s sample must be an integer above 5, not 5$"),
+        (((2, (1, 2)),), rf"^a coefficient set must have {len(values)} codes, not 2$"),
+        ((7,), r"^schedule\[0\] must be a \(sample, values\) pair, not 7$"),
+    ]:
+        with pytest.raises(ValueError, match=message):
+            run_schedule(dp, [0, 0], schedule)
