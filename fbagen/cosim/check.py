@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..fixed.bittrue import BitTrue, StatusField, unpack_status
+from ..fixed.bittrue import BitTrue, StatusField, check_schedule, unpack_status
 from ..fixed.datapath import Datapath
 
 __all__ = ["Vectors", "Mismatch", "Comparison", "bittrue_vectors", "compare"]
@@ -102,7 +102,7 @@ class Comparison:
         return self.mismatches == 0
 
 
-def bittrue_vectors(dp: Datapath, adc, controls=None) -> Vectors:
+def bittrue_vectors(dp: Datapath, adc, controls=None, schedule=()) -> Vectors:
     """The bit-true model run from reset on the given ADC codes.
 
     ``controls``, one ``(valid, reset_cycles)`` per sample (see
@@ -112,10 +112,19 @@ def bittrue_vectors(dp: Datapath, adc, controls=None) -> Vectors:
     state and status are unchanged) and repeats the last DAC code and
     acceleration word (0 before the first). Without ``controls`` every sample
     is valid and nothing resets.
+
+    ``schedule`` is a coefficient-set schedule (runtime coefficients,
+    :func:`fbagen.fixed.bittrue.run_schedule`): ``(k, values)`` loads the set
+    before sample ``k``; a reset returns to the datapath's own set.
     """
     bt = BitTrue(dp)
+    sets = dict(check_schedule(dp, schedule))
     if controls is None:
-        out = [bt.step(int(c)) for c in adc]
+        out = []
+        for k, c in enumerate(adc):
+            if k in sets:
+                bt.load(sets[k])
+            out.append(bt.step(int(c)))
         return Vectors.of(adc, [o.dac for o in out], [o.accel for o in out],
                           [o.status.flags for o in out], [o.status.count for o in out],
                           [o.status.lock for o in out], [o.status.lock_losses for o in out])
@@ -129,6 +138,8 @@ def bittrue_vectors(dp: Datapath, adc, controls=None) -> Vectors:
     for k, (code, (valid, reset)) in enumerate(zip(adc, controls)):
         if reset:
             bt.reset()
+        if k in sets:
+            bt.load(sets[k])
         if valid:
             o = bt.step(int(code))
             last_dac, last_accel = o.dac, o.accel

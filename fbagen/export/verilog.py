@@ -15,10 +15,11 @@ from dataclasses import dataclass
 
 from amaranth.back import verilog as amaranth_verilog
 from amaranth.hdl import Shape, unsigned
+from amaranth.lib.wiring import Flow
 
-from ..config import Architecture, DesignConfig
+from ..config import Architecture, CoefficientMode, DesignConfig
 from ..errors import FbagenError
-from ..fixed import cost
+from ..fixed import coefbank, cost
 from ..fixed.bittrue import COUNTER_BITS, status_layout
 from ..fixed.datapath import Datapath, Dot
 from ..hdl.core import ControllerCore
@@ -37,11 +38,14 @@ def core_verilog(core: ControllerCore, module: str) -> str:
     return amaranth_verilog.convert(core, name=module, emit_src=False)
 
 
-def multiplier_count(datapath: Datapath, architecture: Architecture, lanes: int = 1) -> int:
+def multiplier_count(datapath: Datapath, architecture: Architecture, lanes: int = 1, *,
+                     runtime: bool = False) -> int:
     """Hardware multipliers of a core: distinct non power-of-two products (parallel), or the
-    lanes (serial)."""
+    lanes (serial); with runtime coefficients (parallel) one per coefficient slot."""
     if architecture is Architecture.SERIAL:
         return lanes
+    if runtime:
+        return len(coefbank.coefficient_slots(datapath))
     return len({(t.src, t.coef) for op in datapath.ops if isinstance(op, Dot)
                 for t in dot_terms(op, datapath) if abs(t.coef) & (abs(t.coef) - 1)})
 
@@ -111,11 +115,17 @@ def core_description(cfg: DesignConfig, core: ControllerCore, budget: DelayBudge
               f"updated {core.schedule.commit_cycle + 1} cycles after adc_valid",
               fields=fields),
     ]
+    runtime = core.coefficients is CoefficientMode.RUNTIME
+    if runtime:
+        ports += _bus_ports(core)
     return {
         "module": module,
         "architecture": core.architecture.value,
         "lanes": core.lanes,
-        "multipliers": multiplier_count(core.datapath, core.architecture, core.lanes),
+        "coefficients": core.coefficients.value,
+        **({"coefficient_slots": coefficient_slots_json(core)} if runtime else {}),
+        "multipliers": multiplier_count(core.datapath, core.architecture, core.lanes,
+                                        runtime=runtime),
         "clock_hz": budget.clock_hz,
         "sample_rate_hz": cfg.rate_hz,
         "cycles_per_sample": budget.cycles_per_sample,
@@ -137,6 +147,32 @@ def core_description(cfg: DesignConfig, core: ControllerCore, budget: DelayBudge
         "resources": None if resources is None else resources.as_dict(),
         "resource_model": _model(core).as_dict(),
     }
+
+
+def _bus_ports(core: ControllerCore) -> list[dict]:
+    """The register port and the reject strobe of a runtime-coefficient core (flattened names)."""
+    reg = core.signature.members["reg"].signature.members
+    roles = {"addr": "register byte address (fbagen.fixed.coefbank map)",
+             "wdata": "write data", "we": "one-cycle write request",
+             "re": "one-cycle read request", "rdata": "read data, valid with ack",
+             "result": "access result (fbagen.hdl.protocol.Result), valid with ack",
+             "ack": "one-cycle answer, the cycle after the request"}
+    # The member's signature is flipped (the core is the slave): its flows are the core's.
+    out = [_port(f"reg__{name}", "in" if m.flow is Flow.In else "out", m.shape, role=roles[name])
+           for name, m in reg.items()]
+    out.append(_port("reject", "in", unsigned(1),
+                     role="one-cycle strobe: a front end rejected a frame (counted in REJECTS)"))
+    return out
+
+
+def coefficient_slots_json(core: ControllerCore) -> list[dict]:
+    """The runtime coefficient slots: index, destination and source nodes, width, exponent,
+    reset code and register addresses."""
+    return [{"index": s.index, "dst": s.dst, "src": s.src, "bits": s.bits,
+             "coef_frac": s.coef_frac, "reset": code,
+             "address": coefbank.shadow_address(s.index),
+             "active_address": coefbank.active_address(s.index)}
+            for s, code in zip(core.bank.slots, core.bank.reset_values)]
 
 
 def _model(core: ControllerCore) -> cost.Cost:

@@ -146,7 +146,7 @@ class BitTrue:
     """
 
     def __init__(self, datapath: Datapath):
-        self.dp = datapath
+        self.dp = self._design = datapath
         self._flag_names = datapath.saturating_ops()
         self._flag_bit = {k: i for i, k in enumerate(datapath.flag_ops())}
         names = [n.name for n in datapath.nodes]
@@ -197,7 +197,8 @@ class BitTrue:
         ``values`` are the codes in slot order
         (:func:`~fbagen.fixed.coefbank.coefficient_slots`); every format is
         kept, and so is every state, the flags and the counter: the runtime
-        core's commit at a sample boundary. :meth:`reset` keeps the set.
+        core's commit at a sample boundary. :meth:`reset` returns to the
+        datapath's own set, as the core's reset does to its coefficient bank.
 
         Raises
         ------
@@ -208,7 +209,10 @@ class BitTrue:
         self._prog = [self._compile(op) for op in self.dp.ops]
 
     def reset(self) -> None:
-        """All states to zero, status cleared."""
+        """All states to zero, status cleared (and the datapath's own coefficient set)."""
+        if self.dp is not self._design:
+            self.dp = self._design
+            self._prog = [self._compile(op) for op in self.dp.ops]
         self._env = [0] * len(self._names)
         self.flags = 0
         self.count = 0

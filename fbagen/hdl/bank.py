@@ -198,11 +198,9 @@ class CoefficientBank(wiring.Component):
 
         # ---- accepted writes
         write = reg.we & ok
-        with m.If(write & is_shadow):
-            with m.Switch(index):
-                for s, sh in zip(slots, shadow):
-                    with m.Case(s.index):
-                        m.d.sync += sh.eq(reg.wdata[:s.bits].as_signed())
+        for s, sh in zip(slots, shadow):     # one enable per slot (no incomplete case)
+            with m.If(write & is_shadow & (index == s.index)):
+                m.d.sync += sh.eq(reg.wdata[:s.bits].as_signed())
         with m.If(write & is_ctrl[Register.SHADOW_ID]):
             m.d.sync += shadow_id.eq(reg.wdata)
         with m.If(write & is_ctrl[Register.CONTROL] & reg.wdata[COMMIT_BIT]):

@@ -6,6 +6,7 @@ from amaranth.hdl import Fragment
 from amaranth.sim import Simulator
 
 from fbagen.config import Architecture, CoefficientMode
+from fbagen.cosim.check import bittrue_vectors
 from fbagen.fixed.bittrue import BitTrue, pack_status, run_schedule, status_layout
 from fbagen.fixed.coefbank import (Register, active_address, coefficient_slots, coefficients,
                                    set_id, shadow_address)
@@ -172,3 +173,26 @@ def test_run_schedule_refuses_a_bad_schedule(hardware):
     ]:
         with pytest.raises(ValueError, match=message):
             run_schedule(dp, [0, 0], schedule)
+
+
+def test_bittrue_reset_returns_to_the_design_set(hardware):
+    dp = hardware[1].datapath
+    adc = adc_codes(10, seed=2)
+    bt = BitTrue(dp)
+    bt.load(set_b(dp))
+    bt.step(adc[0])
+    bt.reset()
+    assert bt.dp is dp
+    assert [bt.step(c) for c in adc] == list(run_schedule(dp, adc, ()))
+
+
+def test_bittrue_vectors_takes_a_schedule(hardware):
+    dp = hardware[1].datapath
+    adc = adc_codes(16, seed=4)
+    new = set_b(dp)
+    v = bittrue_vectors(dp, adc, schedule=((6, new),))
+    w = bittrue_vectors(dp, adc, [(True, 0)] * len(adc), schedule=((6, new),))
+    outs = run_schedule(dp, adc, ((6, new),))
+    np.testing.assert_array_equal(v.dac, [o.dac for o in outs])
+    np.testing.assert_array_equal(w.accel, [o.accel for o in outs])
+    assert (v.dac != bittrue_vectors(dp, adc).dac).any()
