@@ -84,7 +84,9 @@ def bench_layout(core, controls: bool = False) -> Layout:
     ``adc_valid`` for the sample) and ``rst_cycles`` (cycles of ``rst`` high
     just before it), the :class:`~fbagen.cosim.faults.Control` of each sample.
     """
-    w = {name: Shape.cast(sig.shape).width for name, sig in core.signature.members.items()}
+    members = core.signature.members
+    w = {name: Shape.cast(members[name].shape).width
+         for name in ("adc_data", "dac_data", "accel", "status")}
     cols = (Column("adc", w["adc_data"], True),
             Column("dac", w["dac_data"], True),
             Column("accel", w["accel"], True),
@@ -187,7 +189,7 @@ def make_bench(core, expected: Vectors, *, period_cycles: int, clock_hz: float,
                 "accel": sig["accel"].shape.width, "status": sig["status"].shape.width},
         fields={c.name: layout.field(c.name) for c in layout.columns},
         columns=columns, checked=[c for c in columns if c["name"] not in DRIVEN],
-        controls=ctl is not None)
+        controls=ctl is not None, bus="reg" in sig)
     text = core_verilog(core, module) if verilog is None else verilog
     files = {f"{module}.v": text, f"{TB_MODULE}.v": tb,
              VECTORS_FILE: format_vectors(layout, cols)}
