@@ -225,6 +225,16 @@ def _supervisor_rows(s: dict) -> list[list[str]]:
             for r in (s["architectures"] or {}).get("supervisor", [])]
 
 
+def _coefficient_rows(s: dict) -> list[list[str]]:
+    """The configured core with constant and runtime coefficients (runtime designs only)."""
+    rows = (s["architectures"] or {}).get("coefficients", [])
+    if not any(r["configured"] and r["coefficients"] == "runtime" for r in rows):
+        return []
+    return [[f"{_label(r)}, {r['coefficients']} coefficients", str(r["latency_cycles"]),
+             str(r["interval_cycles"]), str(r["multipliers"]), _f(r["DSP48E1"], "d"),
+             _f(r["LUT"], "d"), _f(r["FF"], "d")] for r in rows]
+
+
 def _label(r: dict) -> str:
     return "parallel" if r["architecture"] == "parallel" else f"serial, {r['lanes']} lanes"
 
@@ -292,6 +302,7 @@ def render_report(summary: dict, plots: dict[str, bytes]) -> str:
         arch_rows=_arch_rows(s),
         arch_note=(s["architectures"] or {}).get("note", ""),
         supervisor_rows=_supervisor_rows(s),
+        coefficient_rows=_coefficient_rows(s),
         cosim_rows=_cosim_rows(s),
         cosim_note=(s["cosim"] or {}).get("note") or "",
         cosim_waves=[{"level": r["level"], "file": r["wave"]}

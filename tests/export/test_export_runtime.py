@@ -5,12 +5,15 @@ import os
 
 import pytest
 
+from fbagen.build.stages import architecture_stage, architecture_table
 from fbagen.config import Architecture, CoefficientMode
 from fbagen.export.lint import lint_verilog, verilator_command
 from fbagen.export.verilog import core_verilog, generate_core
 from fbagen.fixed.coefbank import active_address, coefficient_slots, coefficients, shadow_address
 from fbagen.hdl.core import ControllerCore
 from fbagen.hdl.hardware import build_hardware
+from fbagen.hdl.pipeline import interfaces
+from fbagen.hdl.schedule import schedule
 
 needs_verilator = pytest.mark.skipif(
     verilator_command() is None and not os.environ.get("CI"),
@@ -49,3 +52,31 @@ def test_verilator_lint_is_clean(hardware, arch, lanes):
                                       coefficients=RUNTIME)
     res = lint_verilog(core_verilog(core, "fbagen_core"), "fbagen_core")
     assert res.clean, "\n".join(res.warnings[:10])
+
+
+@pytest.mark.parametrize("mode", [CoefficientMode.CONSTANT, RUNTIME])
+def test_the_build_table_prices_the_runtime_coefficients(hardware, mode):
+    """The configured core's constant and runtime rows (no synthesis asked: no resources)."""
+    cfg, fd = hardware
+    cfg = dataclasses.replace(cfg, hdl=dataclasses.replace(cfg.hdl, coefficients=mode))
+    rows = architecture_table(architecture_stage(cfg, fd, interfaces(cfg), "xc7a35t", False,
+                                                 None))["coefficients"]
+    assert [(r["coefficients"], r["configured"]) for r in rows] == [
+        ("constant", mode is CoefficientMode.CONSTANT), ("runtime", mode is RUNTIME)]
+    for r, rt in zip(rows, (False, True)):
+        sch = schedule(fd.datapath, cfg.hdl.architecture, 1, runtime=rt)
+        assert (r["latency_cycles"], r["interval_cycles"]) == (sch.latency, sch.interval)
+        assert r["LUT"] is None
+    assert rows[1]["multipliers"] == len(coefficient_slots(fd.datapath))
+
+
+def test_the_report_shows_the_runtime_cost_for_a_runtime_design():
+    from fbagen.report.html import _coefficient_rows
+    rows = [{"architecture": "parallel", "lanes": 1, "coefficients": m, "configured": c,
+             "latency_cycles": 9, "interval_cycles": 13, "multipliers": n, "DSP48E1": d,
+             "LUT": 100, "FF": 200} for m, c, n, d in (("constant", False, 40, 50),
+                                                       ("runtime", True, 43, 60))]
+    got = _coefficient_rows({"architectures": {"coefficients": rows}})
+    assert got[1] == ["parallel, runtime coefficients", "9", "13", "43", "60", "100", "200"]
+    rows[0]["configured"], rows[1]["configured"] = True, False
+    assert _coefficient_rows({"architectures": {"coefficients": rows}}) == []
