@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from amaranth.hdl import Fragment
+from amaranth.hdl import ClockDomain, Fragment, Module
 from amaranth.sim import Simulator
 
 from fbagen.config import Architecture, CoefficientMode
@@ -196,3 +196,47 @@ def test_bittrue_vectors_takes_a_schedule(hardware):
     np.testing.assert_array_equal(v.dac, [o.dac for o in outs])
     np.testing.assert_array_equal(w.accel, [o.accel for o in outs])
     assert (v.dac != bittrue_vectors(dp, adc).dac).any()
+
+
+def test_reset_returns_the_bank_to_the_design_set(hardware):
+    """``rst`` after a retune: the core and BitTrue.reset() both go back to the design's set."""
+    dp = hardware[1].datapath
+    core = ControllerCore(datapath=dp, architecture=Architecture.SERIAL, lanes=1,
+                          coefficients=RUNTIME)
+    new = set_b(dp)
+    adc = adc_codes(16, seed=6)
+    top = Module()
+    top.domains.sync = cd = ClockDomain("sync")
+    top.submodules.core = core
+    got, seen = [], {}
+
+    async def tb(ctx):
+        for i, v in enumerate(new):              # the whole set, before sample 0
+            await access(ctx, core.reg, shadow_address(i), v)
+        await access(ctx, core.reg, Register.CONTROL, 1)
+        for k, code in enumerate(adc):
+            if k == 9:
+                ctx.set(cd.rst, 1)
+                await ctx.tick()
+                ctx.set(cd.rst, 0)
+                seen["id"] = (await access(ctx, core.reg, Register.ACTIVE_ID))[1]
+            ctx.set(core.adc_data, code)
+            ctx.set(core.adc_valid, 1)
+            await ctx.tick()
+            ctx.set(core.adc_valid, 0)
+            await ctx.tick().repeat(core.interval - 1)
+            got.append((ctx.get(core.dac_data), ctx.get(core.accel), ctx.get(core.status)))
+
+    sim = Simulator(top)
+    sim.add_clock(1e-8)
+    sim.add_testbench(tb)
+    sim.run()
+    assert seen["id"] == set_id(coefficients(dp))
+    bt = BitTrue(dp)
+    bt.load(new)
+    outs = [bt.step(c) for c in adc[:9]]
+    bt.reset()
+    outs += [bt.step(c) for c in adc[9:]]
+    want = expected(dp, outs)
+    np.testing.assert_array_equal(np.array(got, dtype=object), want)
+    assert (want[:9, :2] != expected(dp, run_schedule(dp, adc[:9], ()))[:, :2]).any()
