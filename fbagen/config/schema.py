@@ -17,7 +17,8 @@ from ..errors import ConfigError
 from ..model import Hold, Plant
 from .table import show
 
-__all__ = ["GainMethod", "ObserverMode", "Rounding", "Architecture", "CoefficientMode", "ScenarioKind",
+__all__ = ["GainMethod", "ObserverMode", "Rounding", "Architecture", "CoefficientMode",
+           "ScenarioKind",
            "MpcConfig", "ObserverConfig", "AdcConfig", "DacConfig", "Scenario",
            "AnalysisConfig", "FixedSpec", "SupervisorSpec", "HdlConfig", "DesignConfig",
            "FRAC_GROUPS",

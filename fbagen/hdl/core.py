@@ -236,7 +236,8 @@ class ControllerCore(wiring.Component):
             wiring.connect(m, wiring.flipped(self.reg), bank.reg)
             m.d.comb += [bank.reject.eq(self.reject), bank.sample.eq(accept)]
             ctx.slots = runtime_slots(dp)
-            ctx.coefs = [Bounded(a, s.min_code, s.max_code) for s, a in zip(bank.slots, bank.active)]
+            ctx.coefs = [Bounded(a, s.min_code, s.max_code)
+                         for s, a in zip(bank.slots, bank.active)]
 
         y = env[dp.inputs[0]]
         with m.If(accept):
@@ -296,7 +297,8 @@ class _Context:
         self.coefs = None       # and the bank's active codes, slot order
 
     def terms(self, k: int, op: Dot):
-        """The products of Dot ``k`` (:func:`~fbagen.hdl.schedule.dot_terms`; runtime: every slot)."""
+        """The products of Dot ``k`` (:func:`~fbagen.hdl.schedule.dot_terms`; runtime: every
+        slot)."""
         if self.slots is None:
             return dot_terms(op, self.dp)
         return dot_terms(op, self.dp, self.slots.get(k, ()))
