@@ -33,6 +33,8 @@ from fbagen.design.observer import ObserverMode  # noqa: E402
 from fbagen.design.synthesis import design_controller, make_loop  # noqa: E402
 from fbagen.model import Hold  # noqa: E402
 from fbagen.design.closed_loop import Loop  # noqa: E402
+from fbagen.fixed.pipeline import fixed_design  # noqa: E402
+from fbagen.fixed.retune import hardware_values, retune  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER_TOML = ROOT / "examples" / "paper.toml"
@@ -138,3 +140,50 @@ if _HDL_SUPPORT not in sys.modules:
                                                    "hdl_support.py")
     sys.modules[_HDL_SUPPORT] = importlib.util.module_from_spec(_spec)
     _spec.loader.exec_module(sys.modules[_HDL_SUPPORT])
+
+
+# Runtime coefficients (issue 14): the runtime example, its fixed design, and the retune of
+# its observer from mu_step_std = 0.1 to 0.01 (a design file that differs only there),
+# each made once per session (the retune re-proves and re-simulates: ~4 s).
+RUNTIME_TOML = ROOT / "examples" / "runtime.toml"
+RUNTIME_MU_LINE = "mu_step_std = 1.0e-1"
+
+
+def runtime_variant(tmp_dir: Path, name: str, old: str, new: str) -> Path:
+    """``examples/runtime.toml`` with the one line ``old`` replaced by ``new``, in ``tmp_dir``."""
+    text = RUNTIME_TOML.read_text()
+    assert text.count(old) == 1, old
+    path = tmp_dir / f"{name}.toml"
+    path.write_text(text.replace(old, new))
+    return path
+
+
+@pytest.fixture
+def make_runtime_variant():
+    """``make_runtime_variant(dir, name, old, new)``, see :func:`runtime_variant`."""
+    return runtime_variant
+
+
+@pytest.fixture(scope="session")
+def runtime_cfg() -> DesignConfig:
+    """``examples/runtime.toml`` (hdl.coefficients = "runtime")."""
+    return load_config(RUNTIME_TOML)
+
+
+@pytest.fixture(scope="session")
+def runtime_fd(runtime_cfg):
+    """The fixed design of ``examples/runtime.toml``: the hardware a retune keeps."""
+    return fixed_design(runtime_cfg, design_controller(runtime_cfg))[0]
+
+
+@pytest.fixture(scope="session")
+def tuned_toml(tmp_path_factory) -> Path:
+    """``examples/runtime.toml`` with observer.mu_step_std = 0.01 (only that line differs)."""
+    return runtime_variant(tmp_path_factory.mktemp("tune"), "tuned", RUNTIME_MU_LINE,
+                           "mu_step_std = 1.0e-2")
+
+
+@pytest.fixture(scope="session")
+def runtime_retune(runtime_cfg, runtime_fd, tuned_toml):
+    """The retune of the runtime example to ``tuned_toml``."""
+    return retune(load_config(tuned_toml), runtime_fd, hardware=hardware_values(runtime_cfg))

@@ -20,7 +20,8 @@ from .qformat import Overflow, QFormat, Rounding
 from .realise import Realisation
 
 __all__ = ["WordLengths", "GROUPS", "group_of", "build_datapath", "quantize_coef",
-           "PROVISIONAL_INT_BITS", "MEASUREMENT", "LOSS_BITS", "supervisor_limits"]
+           "quantize_coef_at", "PROVISIONAL_INT_BITS", "MEASUREMENT", "LOSS_BITS",
+           "supervisor_limits"]
 
 #: Fraction groups: every node takes the fraction bits of its group (the schema's list).
 GROUPS = FRAC_GROUPS
@@ -62,11 +63,16 @@ def quantize_coef(c: float, coef_bits: int) -> tuple[int, int]:
     if c == 0.0:
         return 0, 0
     frac = coef_bits - 1 - math.frexp(abs(c))[1]
-    code = round(c * 2.0 ** frac)
+    code = quantize_coef_at(c, frac)
     while abs(code) >= 1 << (coef_bits - 1):
         frac -= 1
-        code = round(c * 2.0 ** frac)
+        code = quantize_coef_at(c, frac)
     return code, frac
+
+
+def quantize_coef_at(c: float, frac: int) -> int:
+    """The code nearest ``c * 2**frac``: ``c`` at a given exponent (a pinned format)."""
+    return round(c * 2.0 ** frac)
 
 
 #: The gated ADC code (the measurement the controller uses).

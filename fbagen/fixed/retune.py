@@ -1,0 +1,344 @@
+"""A new coefficient set for built hardware: a new design in the hardware's fixed formats.
+
+With ``hdl.coefficients = "runtime"`` only the codes of the coefficient slots
+(:mod:`fbagen.fixed.coefbank`) can change; every node format, every slot's
+width (``coef_bits``) and exponent (``coef_frac``), and every non-linear
+operation (the integrator, the requantisations, the supervisor's thresholds)
+are in the bitstream. :func:`retune` designs the new float controller,
+realises it (:func:`~fbagen.fixed.realise.realise`) and builds its datapath
+with the hardware's word lengths and integer bits
+(:func:`~fbagen.fixed.quantize.build_datapath`), then quantises each
+coefficient at its slot's pinned exponent
+(:func:`~fbagen.fixed.quantize.quantize_coef_at`). It refuses, with one line,
+a set that does not fit the hardware:
+
+* a design-file value the hardware fixed differs (:func:`hardware_values`);
+* the new realisation has another structure (a term that is no slot, a node
+  format or a non-linear operation that differs);
+* a code does not fit its slot's width;
+* the float loop is unstable (:func:`~fbagen.fixed.stability.check_stable`),
+  or the overflow proof (:mod:`fbagen.fixed.ranges`) fails in the existing
+  node formats;
+* a fixed-point criterion fails: a dominant pole moves more than
+  ``fixed.pole_tol``, the bandwidth more than ``fixed.bandwidth_tol_pct``,
+  the rounding noise exceeds ``fixed.noise_ratio_db`` (or the build's own
+  figure, if that was higher), or the one-step error exceeds
+  ``fixed.rms_error_budget_lsb``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+from ..config import DesignConfig
+from ..design.controller import ControllerDesign
+from ..design.synthesis import design_controller
+from ..errors import DesignError
+from ..model.truth import truth_plant
+from .analysis import bandwidth_of
+from .coefbank import coefficient_slots, coefficients, set_id, with_coefficients
+from .compare import one_step_error
+from .datapath import Datapath, Dot
+from .design import (FixedDesign, _proof_row, _radius, band_power_gains, check_gate, noise_ratio_db,
+                     pole_shift, whole_band_power_gains)
+from .linear import LinearLoop
+from .pipeline import _check_proof, budget_scenario, run_fixed_scenario
+from .quantize import build_datapath, quantize_coef_at
+from .ranges import RHO_MAX, InputBounds, node_bounds, peak_gains
+from .realise import realise
+from .stability import check_stable
+
+__all__ = ["Retune", "retune", "hardware_values"]
+
+
+def hardware_values(cfg: DesignConfig) -> dict:
+    """The design-file values a bitstream fixes, ``{TOML key: value}`` (JSON-serialisable).
+
+    The converters, the sample rate and the loop delay (the delay buffer's
+    length), the ``[hdl]`` table, the word-length keys of ``[fixed]`` and the
+    rounding mode, and the supervisor's thresholds. The criteria of ``[fixed]``
+    (``input_full_scale``, the budgets and tolerances) are not fixed: a retune
+    is checked against the new file's.
+    """
+    h, f, s = cfg.hdl, cfg.fixed, cfg.supervisor
+    return {
+        "sampling.rate_hz": cfg.rate_hz,
+        "plant.delay_s": cfg.delay_s,
+        "adc.bits": cfg.adc.bits, "adc.full_scale": cfg.adc.full_scale,
+        "dac.bits": cfg.dac.bits, "dac.full_scale": cfg.dac.full_scale,
+        "dac.anti_windup": cfg.dac.anti_windup,
+        "fixed.rounding": f.rounding.value, "fixed.coef_bits": f.coef_bits,
+        "fixed.frac_bits": None if f.frac_bits is None else dict(sorted(f.frac_bits.items())),
+        "fixed.max_frac_bits": f.max_frac_bits, "fixed.max_coef_bits": f.max_coef_bits,
+        "fixed.headroom_bits": f.headroom_bits,
+        "hdl.architecture": h.architecture.value, "hdl.lanes": h.lanes,
+        "hdl.clock_hz": h.clock_hz, "hdl.analog_delay_s": h.analog_delay_s,
+        "hdl.module": h.module, "hdl.adc_sck_hz": h.adc_sck_hz,
+        "hdl.dac_sclk_hz": h.dac_sclk_hz, "hdl.telemetry_baud": h.telemetry_baud,
+        "hdl.coefficients": h.coefficients.value,
+        "supervisor.enable": s.enable, "supervisor.rail_margin_codes": s.rail_margin_codes,
+        "supervisor.detect_samples": s.detect_samples,
+        "supervisor.hold_samples": s.hold_samples,
+        "supervisor.engage_codes": s.engage_codes, "supervisor.ema_shift": s.ema_shift,
+    }
+
+
+@dataclass(frozen=True, eq=False)
+class Retune:
+    """A coefficient set for the hardware of a :class:`FixedDesign`, with its checks.
+
+    Attributes
+    ----------
+    values : tuple of int
+        The new codes, in slot order.
+    previous : tuple of int
+        The hardware's own set (its reset values).
+    datapath : Datapath
+        The hardware's datapath with the new codes (every format kept).
+    set_id : int
+        :func:`~fbagen.fixed.coefbank.set_id` of ``values``.
+    fixed : FixedDesign
+        The new design in the hardware's formats, with its bounds and proof.
+    changed : int
+        Slots whose code differs from ``previous``.
+    one_step_rms_lsb, one_step_max_lsb : float
+        Fixed against float one-step error of U on the budget run, DAC LSB.
+    noise_ratio_db, noise_ratio_in_band_db : float
+        Datapath rounding noise over the ADC's, whole band and measurement band.
+    pole_shift : float
+        Largest relative move of a dominant closed-loop pole.
+    bandwidth_change_pct : float
+        Quantised against unquantised -10 dB bandwidth.
+    bandwidth_hz : float
+        The quantised loop's bandwidth.
+    spectral_radius : float
+        Of the quantised loop.
+    min_margin : float
+        The smallest ``capacity / bound`` of the overflow proof (at least 1).
+    min_margin_node : str
+    """
+
+    values: tuple[int, ...]
+    previous: tuple[int, ...]
+    datapath: Datapath
+    set_id: int
+    fixed: FixedDesign
+    changed: int
+    one_step_rms_lsb: float
+    one_step_max_lsb: float
+    noise_ratio_db: float
+    noise_ratio_in_band_db: float
+    pole_shift: float
+    bandwidth_change_pct: float
+    bandwidth_hz: float
+    spectral_radius: float
+    min_margin: float
+    min_margin_node: str
+
+    def criteria(self) -> dict:
+        """The re-checked figures, as a JSON-serialisable dict."""
+        return {"changed_slots": self.changed, "one_step_rms_lsb": self.one_step_rms_lsb,
+                "one_step_max_lsb": self.one_step_max_lsb,
+                "noise_ratio_db": self.noise_ratio_db,
+                "noise_ratio_in_band_db": self.noise_ratio_in_band_db,
+                "pole_shift": self.pole_shift, "bandwidth_hz": self.bandwidth_hz,
+                "bandwidth_change_pct": self.bandwidth_change_pct,
+                "spectral_radius": self.spectral_radius, "min_margin": self.min_margin,
+                "min_margin_node": self.min_margin_node}
+
+
+def _show(v) -> str:
+    return "absent" if v is None else repr(v)
+
+
+def _check_hardware(cfg: DesignConfig, fd: FixedDesign, hardware: dict | None) -> None:
+    """Refuse a design-file value that the hardware fixed."""
+    if hardware is not None:
+        new = hardware_values(cfg)
+        for key, old in hardware.items():
+            if key in new and new[key] != old:
+                raise DesignError(f"{key} must be {_show(old)} as in the hardware (only "
+                                  f"coefficients change at runtime), not {_show(new[key])}")
+        return
+    facts = (("sampling.rate_hz", 1 / fd.design.t0, cfg.rate_hz, cfg.t0 == fd.design.t0),
+             ("adc.bits", fd.adc_bits, cfg.adc.bits, None),
+             ("adc.full_scale", fd.adc_lsb * 2 ** (fd.adc_bits - 1), cfg.adc.full_scale,
+              cfg.adc.lsb == fd.adc_lsb),
+             ("dac.bits", fd.dac_bits, cfg.dac.bits, None),
+             ("dac.full_scale", fd.dac_lsb * 2 ** (fd.dac_bits - 1), cfg.dac.full_scale,
+              cfg.dac.lsb == fd.dac_lsb),
+             ("fixed.rounding", fd.word_lengths.rounding.value, cfg.fixed.rounding.value, None))
+    for key, old, new, same in facts:
+        if not (old == new if same is None else same):
+            raise DesignError(f"{key} must be {old!r} as in the hardware (only coefficients "
+                              f"change at runtime), not {new!r}")
+
+
+def _structure(hw: Datapath, new: Datapath) -> None:
+    """Refuse a datapath that is not the hardware's up to the coefficient codes."""
+    new_nodes = {n.name: n for n in new.nodes}
+    for n in hw.nodes:
+        m = new_nodes.pop(n.name, None)
+        if m is None:
+            raise DesignError(f"tune: the new design has no node {n.name!r}, which the "
+                              f"hardware has: another structure needs a new build")
+        if (m.fmt, m.kind, m.role) != (n.fmt, n.kind, n.role):
+            raise DesignError(f"tune: node {n.name!r} would be {m.fmt}, the hardware's is "
+                              f"{n.fmt}: another format needs a new build")
+    if new_nodes:
+        raise DesignError(f"tune: the new design has a node {next(iter(new_nodes))!r} the "
+                          f"hardware does not: another structure needs a new build")
+    if len(new.ops) != len(hw.ops) or new.updates != hw.updates:
+        raise DesignError("tune: the new design has other operations than the hardware: "
+                          "another structure needs a new build")
+    for a, b in zip(hw.ops, new.ops):
+        if isinstance(a, Dot) and isinstance(b, Dot):
+            same = (a.dst, a.base, a.rounding, a.overflow) == (b.dst, b.base, b.rounding,
+                                                               b.overflow)
+        else:
+            same = a == b
+        if not same:
+            raise DesignError(f"tune: the operation writing {a.dst!r} differs from the "
+                              f"hardware's ({type(b).__name__} {_op_text(b)}): another "
+                              f"structure needs a new build")
+
+
+def _op_text(op) -> str:
+    fields = {f.name: getattr(op, f.name) for f in dataclasses.fields(op)
+              if f.name not in ("float_coefs", "coefs", "coef_fracs")}
+    return ", ".join(f"{k}={v!r}" for k, v in fields.items() if not isinstance(v, tuple))
+
+
+def _codes(hw: Datapath, new: Datapath) -> tuple[int, ...]:
+    """The new float coefficients at the hardware's slot exponents."""
+    slots = coefficient_slots(hw)
+    by_term = {(s.dst, s.src): s for s in slots}
+    floats = {}
+    for op in new.ops:
+        if isinstance(op, Dot):
+            for src, c in zip(op.srcs, op.float_coefs):
+                if (op.dst, src) not in by_term:
+                    raise DesignError(
+                        f"tune: the new design has a term {op.dst} <- {src} "
+                        f"(coefficient {c:.6g}) that is no coefficient slot of the hardware: "
+                        f"another structure needs a new build")
+                floats[(op.dst, src)] = c
+    values = []
+    for s in slots:
+        c = floats.get((s.dst, s.src), 0.0)
+        code = quantize_coef_at(c, s.coef_frac)
+        if not s.min_code <= code <= s.max_code:
+            raise DesignError(
+                f"tune: coefficient {s.index} ({s.dst} <- {s.src}) = {c:.6g} needs code "
+                f"{code} at 2**-{s.coef_frac}, beyond its {s.bits}-bit slot "
+                f"({s.min_code} .. {s.max_code}): the new set does not fit the hardware's "
+                f"formats")
+        values.append(code)
+    return tuple(values)
+
+
+def retune(cfg_new: DesignConfig, fd: FixedDesign, *, hardware: dict | None = None,
+           design: ControllerDesign | None = None) -> Retune:
+    """The coefficient set of ``cfg_new`` for the hardware of ``fd``, re-proved and re-checked.
+
+    Parameters
+    ----------
+    cfg_new : DesignConfig
+        The new design file.
+    fd : FixedDesign
+        The hardware's fixed design (its formats are kept; only codes change).
+    hardware : dict, optional
+        :func:`hardware_values` of the hardware's design file: every key must be
+        the same in ``cfg_new``. Without it, the values ``fd`` records are
+        checked (the converters, the sample rate, the rounding).
+    design : ControllerDesign, optional
+        The float design of ``cfg_new``, if already computed.
+
+    Raises
+    ------
+    DesignError
+        One line naming the reason, when the set does not fit the hardware.
+    """
+    _check_hardware(cfg_new, fd, hardware)
+    design = design_controller(cfg_new) if design is None else design
+    if design.delay_samples != fd.design.delay_samples:
+        raise DesignError(f"plant.delay_s must give the hardware's {fd.design.delay_samples}"
+                          f"-sample delay buffer, not {design.delay_samples} samples")
+    check_stable(cfg_new, design)
+    hw = fd.datapath
+    real = realise(design, fd.adc_lsb, fd.dac_lsb)
+    int_bits = {n.name: n.fmt.int_bits for n in hw.nodes}
+    new = build_datapath(real, fd.word_lengths, fd.adc_bits, fd.dac_bits, int_bits,
+                         cfg_new.supervisor)
+    _structure(hw, new)
+    values = _codes(hw, new)
+    # the new codes with the float originals kept (the unquantised loop of the checks)
+    dp = with_coefficients(hw, values)
+    dp = dataclasses.replace(dp, ops=tuple(
+        dataclasses.replace(op, float_coefs=tuple(
+            dict(zip(nop.srcs, nop.float_coefs)).get(s, 0.0) for s in op.srcs))
+        if isinstance(op, Dot) and (nop := _dot_of(new, op.dst)) is not None else op
+        for op in dp.ops))
+    spec = cfg_new.fixed
+    truth = truth_plant(cfg_new.plant, cfg_new.delay_s, cfg_new.t0)
+    loop = LinearLoop(dp, truth, fd.adc_lsb, fd.dac_lsb, True)
+    exact = LinearLoop(dp, truth, fd.adc_lsb, fd.dac_lsb, False)
+    shift, rho_q, _ = pole_shift(loop, exact)
+    if not rho_q < RHO_MAX:
+        raise DesignError(f"tune: the quantised loop is unbounded in the hardware's formats "
+                          f"(spectral radius {rho_q:.6g}, the proof needs below {RHO_MAX:.5f})")
+    gains = peak_gains(loop)
+    inputs = InputBounds(spec.input_full_scale,
+                         0.5 + spec.adc_noise_sigmas * cfg_new.adc.noise_rms_lsb)
+    bounds = node_bounds(loop, gains, inputs)
+    proof = tuple(_proof_row(dp, name, bounds[name]) for name in bounds)
+    wl = fd.word_lengths
+    ratio = noise_ratio_db(loop, whole_band_power_gains(loop, gains), wl.frac, 1 / 12)
+    band = cfg_new.analysis.noise_band_hz
+    ratio_band = noise_ratio_db(loop, band_power_gains(loop, band), wl.frac, 1 / 12)
+    new_fd = dataclasses.replace(
+        fd, design=design, realisation=real, datapath=dp, spec=spec, bounds=bounds,
+        proof=proof, noise_ratio_db=ratio, noise_ratio_in_band_db=ratio_band,
+        pole_shift=shift, spectral_radius={"fixed": rho_q, "float": _radius(exact)},
+        overflow_proved=all(r.proved for r in proof), gains=gains, baseline_datapath=None)
+    try:
+        _check_proof(new_fd, cfg_new)
+        check_gate(dp, bounds, cfg_new.supervisor)
+    except DesignError as exc:
+        raise DesignError(f"{exc}, in the hardware's formats") from None
+    if shift > spec.pole_tol:
+        raise DesignError(f"fixed.pole_tol: the hardware's coefficient formats move a dominant "
+                          f"closed-loop pole by {shift * 100:.3g}% (fixed.pole_tol = "
+                          f"{spec.pole_tol:g})")
+    bw_q, bw_e = bandwidth_of(loop), bandwidth_of(exact)
+    change = abs(bw_q - bw_e) / bw_e * 100
+    if change > spec.bandwidth_tol_pct:
+        raise DesignError(f"fixed.bandwidth_tol_pct: the hardware's coefficient formats move "
+                          f"the bandwidth by {change:.2f}% (fixed.bandwidth_tol_pct = "
+                          f"{spec.bandwidth_tol_pct:g})")
+    for name, got, own in (("whole band", ratio, fd.noise_ratio_db),
+                           (f"{band[0]:g}-{band[1]:g} Hz", ratio_band,
+                            fd.noise_ratio_in_band_db)):
+        limit = max(spec.noise_ratio_db, own)
+        if got > limit + 1e-9:
+            raise DesignError(f"fixed.noise_ratio_db: the rounding noise ({name}) is "
+                              f"{got:.1f} dB in the hardware's fraction bits, above "
+                              f"{limit:.1f} dB (fixed.noise_ratio_db = {spec.noise_ratio_db:g})")
+    err = one_step_error(new_fd, run_fixed_scenario(cfg_new, new_fd, budget_scenario(cfg_new)))
+    if err.rms_lsb > spec.rms_error_budget_lsb:
+        raise DesignError(f"fixed.rms_error_budget_lsb: the one-step error is "
+                          f"{err.rms_lsb:.3g} DAC LSB RMS in the hardware's formats, above the "
+                          f"budget {spec.rms_error_budget_lsb:g}")
+    previous = coefficients(hw)
+    worst = min(proof, key=lambda r: r.margin)
+    return Retune(values, previous, dp, set_id(values), new_fd,
+                  sum(a != b for a, b in zip(values, previous)), err.rms_lsb, err.max_lsb,
+                  ratio, ratio_band, shift, change, bw_q, rho_q, worst.margin, worst.node)
+
+
+def _dot_of(dp: Datapath, dst: str) -> Dot | None:
+    for op in dp.ops:
+        if isinstance(op, Dot) and op.dst == dst:
+            return op
+    return None
