@@ -45,11 +45,15 @@ from .design import (FixedDesign, _proof_row, _radius, band_power_gains, check_g
 from .linear import LinearLoop
 from .pipeline import _check_proof, budget_scenario, run_fixed_scenario
 from .quantize import build_datapath, quantize_coef_at
-from .ranges import RHO_MAX, InputBounds, node_bounds, peak_gains
+from .qformat import Rounding
+from .quantize import WordLengths
+from .ranges import (RHO_MAX, InputBounds, accumulator_bound, int_bits_for, node_bounds,
+                     peak_gains)
+from .record import datapath_from_record, datapath_record
 from .realise import realise
 from .stability import check_stable
 
-__all__ = ["Retune", "retune", "hardware_values"]
+__all__ = ["FixedFormats", "formats_of", "Retune", "retune", "hardware_values"]
 
 
 def hardware_values(cfg: DesignConfig) -> dict:
@@ -82,6 +86,78 @@ def hardware_values(cfg: DesignConfig) -> dict:
         "supervisor.hold_samples": s.hold_samples,
         "supervisor.engage_codes": s.engage_codes, "supervisor.ema_shift": s.ema_shift,
     }
+
+
+@dataclass(frozen=True, eq=False)
+class FixedFormats:
+    """What a bitstream fixes of a :class:`FixedDesign`: all a retune needs of the hardware.
+
+    ``fbagen tune`` recovers it from a build directory (:meth:`from_record` of
+    the register map's ``"hardware"`` entry); :func:`formats_of` takes it from a
+    :class:`FixedDesign` in memory.
+
+    Attributes
+    ----------
+    datapath : Datapath
+        Every format, slot and non-linear operation (and the reset set).
+    word_lengths : WordLengths
+    adc_bits, dac_bits : int
+    adc_lsb, dac_lsb : float
+    t0 : float
+    delay_samples : int
+    noise_ratio_db, noise_ratio_in_band_db : float
+        The build's own rounding-noise figures.
+    hardware : dict or None
+        :func:`hardware_values` of the design file the hardware was built from.
+    """
+
+    datapath: Datapath
+    word_lengths: WordLengths
+    adc_bits: int
+    adc_lsb: float
+    dac_bits: int
+    dac_lsb: float
+    t0: float
+    delay_samples: int
+    noise_ratio_db: float
+    noise_ratio_in_band_db: float
+    hardware: dict | None = None
+
+    def to_record(self) -> dict:
+        """JSON-serialisable data (:meth:`from_record` inverts it)."""
+        wl = self.word_lengths
+        return {"datapath": datapath_record(self.datapath),
+                "word_lengths": {"frac": dict(sorted(wl.frac.items())),
+                                 "coef_bits": wl.coef_bits, "rounding": wl.rounding.value,
+                                 "delta_form": wl.delta_form,
+                                 "term_coef_bits": [[d, s, b] for (d, s), b in
+                                                    sorted(wl.term_coef_bits.items())]},
+                "adc_bits": self.adc_bits, "adc_lsb": self.adc_lsb,
+                "dac_bits": self.dac_bits, "dac_lsb": self.dac_lsb, "t0": self.t0,
+                "delay_samples": self.delay_samples, "noise_ratio_db": self.noise_ratio_db,
+                "noise_ratio_in_band_db": self.noise_ratio_in_band_db,
+                "values": self.hardware}
+
+    @classmethod
+    def from_record(cls, d: dict) -> "FixedFormats":
+        """The formats of a :meth:`to_record` (``ValueError`` if malformed)."""
+        try:
+            w = d["word_lengths"]
+            wl = WordLengths(frac=dict(w["frac"]), coef_bits=w["coef_bits"],
+                             rounding=Rounding(w["rounding"]), delta_form=w["delta_form"],
+                             term_coef_bits={(a, b): n for a, b, n in w["term_coef_bits"]})
+            return cls(datapath_from_record(d["datapath"]), wl, d["adc_bits"], d["adc_lsb"],
+                       d["dac_bits"], d["dac_lsb"], d["t0"], d["delay_samples"],
+                       d["noise_ratio_db"], d["noise_ratio_in_band_db"], d["values"])
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ValueError(f"a malformed hardware record: {exc!r}") from None
+
+
+def formats_of(fd: FixedDesign, hardware: dict | None = None) -> FixedFormats:
+    """The :class:`FixedFormats` of a fixed design (``hardware``: :func:`hardware_values`)."""
+    return FixedFormats(fd.datapath, fd.word_lengths, fd.adc_bits, fd.adc_lsb, fd.dac_bits,
+                        fd.dac_lsb, fd.design.t0, fd.design.delay_samples, fd.noise_ratio_db,
+                        fd.noise_ratio_in_band_db, hardware)
 
 
 @dataclass(frozen=True, eq=False)
@@ -152,8 +228,9 @@ def _show(v) -> str:
     return "absent" if v is None else repr(v)
 
 
-def _check_hardware(cfg: DesignConfig, fd: FixedDesign, hardware: dict | None) -> None:
+def _check_hardware(cfg: DesignConfig, fd: FixedFormats) -> None:
     """Refuse a design-file value that the hardware fixed."""
+    hardware = fd.hardware
     if hardware is not None:
         new = hardware_values(cfg)
         for key, old in hardware.items():
@@ -161,7 +238,7 @@ def _check_hardware(cfg: DesignConfig, fd: FixedDesign, hardware: dict | None) -
                 raise DesignError(f"{key} must be {_show(old)} as in the hardware (only "
                                   f"coefficients change at runtime), not {_show(new[key])}")
         return
-    facts = (("sampling.rate_hz", 1 / fd.design.t0, cfg.rate_hz, cfg.t0 == fd.design.t0),
+    facts = (("sampling.rate_hz", 1 / fd.t0, cfg.rate_hz, cfg.t0 == fd.t0),
              ("adc.bits", fd.adc_bits, cfg.adc.bits, None),
              ("adc.full_scale", fd.adc_lsb * 2 ** (fd.adc_bits - 1), cfg.adc.full_scale,
               cfg.adc.lsb == fd.adc_lsb),
@@ -238,20 +315,21 @@ def _codes(hw: Datapath, new: Datapath) -> tuple[int, ...]:
     return tuple(values)
 
 
-def retune(cfg_new: DesignConfig, fd: FixedDesign, *, hardware: dict | None = None,
-           design: ControllerDesign | None = None) -> Retune:
+def retune(cfg_new: DesignConfig, fd: FixedDesign | FixedFormats, *,
+           hardware: dict | None = None, design: ControllerDesign | None = None) -> Retune:
     """The coefficient set of ``cfg_new`` for the hardware of ``fd``, re-proved and re-checked.
 
     Parameters
     ----------
     cfg_new : DesignConfig
         The new design file.
-    fd : FixedDesign
+    fd : FixedDesign or FixedFormats
         The hardware's fixed design (its formats are kept; only codes change).
     hardware : dict, optional
-        :func:`hardware_values` of the hardware's design file: every key must be
-        the same in ``cfg_new``. Without it, the values ``fd`` records are
-        checked (the converters, the sample rate, the rounding).
+        :func:`hardware_values` of the hardware's design file (for a
+        :class:`FixedDesign`; a :class:`FixedFormats` carries its own): every key
+        must be the same in ``cfg_new``. Without it, the values ``fd`` records
+        are checked (the converters, the sample rate, the rounding).
     design : ControllerDesign, optional
         The float design of ``cfg_new``, if already computed.
 
@@ -260,10 +338,14 @@ def retune(cfg_new: DesignConfig, fd: FixedDesign, *, hardware: dict | None = No
     DesignError
         One line naming the reason, when the set does not fit the hardware.
     """
-    _check_hardware(cfg_new, fd, hardware)
+    if isinstance(fd, FixedDesign):
+        fd = formats_of(fd, hardware)
+    elif hardware is not None:
+        fd = dataclasses.replace(fd, hardware=hardware)
+    _check_hardware(cfg_new, fd)
     design = design_controller(cfg_new) if design is None else design
-    if design.delay_samples != fd.design.delay_samples:
-        raise DesignError(f"plant.delay_s must give the hardware's {fd.design.delay_samples}"
+    if design.delay_samples != fd.delay_samples:
+        raise DesignError(f"plant.delay_s must give the hardware's {fd.delay_samples}"
                           f"-sample delay buffer, not {design.delay_samples} samples")
     check_stable(cfg_new, design)
     hw = fd.datapath
@@ -297,11 +379,12 @@ def retune(cfg_new: DesignConfig, fd: FixedDesign, *, hardware: dict | None = No
     ratio = noise_ratio_db(loop, whole_band_power_gains(loop, gains), wl.frac, 1 / 12)
     band = cfg_new.analysis.noise_band_hz
     ratio_band = noise_ratio_db(loop, band_power_gains(loop, band), wl.frac, 1 / 12)
-    new_fd = dataclasses.replace(
-        fd, design=design, realisation=real, datapath=dp, spec=spec, bounds=bounds,
-        proof=proof, noise_ratio_db=ratio, noise_ratio_in_band_db=ratio_band,
-        pole_shift=shift, spectral_radius={"fixed": rho_q, "float": _radius(exact)},
-        overflow_proved=all(r.proved for r in proof), gains=gains, baseline_datapath=None)
+    acc = {op.dst: int_bits_for(accumulator_bound(op, dp, bounds) * 1.0, dp.acc_frac(op))
+           + dp.acc_frac(op) for op in dp.ops if isinstance(op, Dot)}
+    new_fd = FixedDesign(design, real, dp, wl, spec, fd.adc_lsb, fd.adc_bits, fd.dac_lsb,
+                         fd.dac_bits, bounds, proof, acc, ratio, ratio_band, shift,
+                         {"fixed": rho_q, "float": _radius(exact)},
+                         all(r.proved for r in proof), gains)
     try:
         _check_proof(new_fd, cfg_new)
         check_gate(dp, bounds, cfg_new.supervisor)
