@@ -21,8 +21,7 @@ a set that does not fit the hardware:
   node formats;
 * a fixed-point criterion fails: a dominant pole moves more than
   ``fixed.pole_tol``, the bandwidth more than ``fixed.bandwidth_tol_pct``,
-  the rounding noise exceeds ``fixed.noise_ratio_db`` (or the build's own
-  figure, if that was higher), or the one-step error exceeds
+  the rounding noise exceeds ``fixed.noise_ratio_db``, or the one-step error exceeds
   ``fixed.rms_error_budget_lsb``.
 """
 
@@ -39,21 +38,21 @@ from ..model.truth import truth_plant
 from .analysis import bandwidth_of
 from .coefbank import coefficient_slots, coefficients, set_id, with_coefficients
 from .compare import one_step_error
-from .datapath import Datapath, Dot
+from .datapath import Datapath, Dot, NodeRole
 from .design import (FixedDesign, _proof_row, _radius, band_power_gains, check_gate, noise_ratio_db,
                      pole_shift, whole_band_power_gains)
 from .linear import LinearLoop
 from .pipeline import _check_proof, budget_scenario, run_fixed_scenario
 from .quantize import build_datapath, quantize_coef_at
-from .qformat import Rounding
-from .quantize import WordLengths
+from .quantize import GROUPS, WordLengths
 from .ranges import (RHO_MAX, InputBounds, accumulator_bound, int_bits_for, node_bounds,
                      peak_gains)
 from .record import datapath_from_record, datapath_record
 from .realise import realise
 from .stability import check_stable
 
-__all__ = ["FixedFormats", "formats_of", "Retune", "retune", "hardware_values"]
+__all__ = ["FixedFormats", "formats_of", "word_lengths_of", "Retune", "retune",
+           "hardware_values"]
 
 
 def hardware_values(cfg: DesignConfig) -> dict:
@@ -93,71 +92,81 @@ class FixedFormats:
     """What a bitstream fixes of a :class:`FixedDesign`: all a retune needs of the hardware.
 
     ``fbagen tune`` recovers it from a build directory (:meth:`from_record` of
-    the register map's ``"hardware"`` entry); :func:`formats_of` takes it from a
-    :class:`FixedDesign` in memory.
+    the register map's ``"hardware"`` entry, :mod:`fbagen.export.regmap`);
+    :func:`formats_of` takes it from a :class:`FixedDesign` in memory.
 
     Attributes
     ----------
     datapath : Datapath
         Every format, slot and non-linear operation (and the reset set).
-    word_lengths : WordLengths
-    adc_bits, dac_bits : int
     adc_lsb, dac_lsb : float
+        The converters' LSBs (the units of the realisation).
     t0 : float
     delay_samples : int
-    noise_ratio_db, noise_ratio_in_band_db : float
-        The build's own rounding-noise figures.
     hardware : dict or None
         :func:`hardware_values` of the design file the hardware was built from.
     """
 
     datapath: Datapath
-    word_lengths: WordLengths
-    adc_bits: int
     adc_lsb: float
-    dac_bits: int
     dac_lsb: float
     t0: float
     delay_samples: int
-    noise_ratio_db: float
-    noise_ratio_in_band_db: float
     hardware: dict | None = None
+
+    @property
+    def adc_bits(self) -> int:
+        """Width of the ADC code."""
+        return self.datapath.fmt(self.datapath.the(NodeRole.ADC)).width
+
+    @property
+    def dac_bits(self) -> int:
+        """Width of the DAC code."""
+        return self.datapath.fmt(self.datapath.the(NodeRole.DAC)).width
+
+    @property
+    def word_lengths(self) -> WordLengths:
+        """The word lengths that rebuild :attr:`datapath` (:func:`word_lengths_of`)."""
+        return word_lengths_of(self.datapath)
 
     def to_record(self) -> dict:
         """JSON-serialisable data (:meth:`from_record` inverts it)."""
-        wl = self.word_lengths
-        return {"datapath": datapath_record(self.datapath),
-                "word_lengths": {"frac": dict(sorted(wl.frac.items())),
-                                 "coef_bits": wl.coef_bits, "rounding": wl.rounding.value,
-                                 "delta_form": wl.delta_form,
-                                 "term_coef_bits": [[d, s, b] for (d, s), b in
-                                                    sorted(wl.term_coef_bits.items())]},
-                "adc_bits": self.adc_bits, "adc_lsb": self.adc_lsb,
-                "dac_bits": self.dac_bits, "dac_lsb": self.dac_lsb, "t0": self.t0,
-                "delay_samples": self.delay_samples, "noise_ratio_db": self.noise_ratio_db,
-                "noise_ratio_in_band_db": self.noise_ratio_in_band_db,
+        return {"datapath": datapath_record(self.datapath), "adc_lsb": self.adc_lsb,
+                "dac_lsb": self.dac_lsb, "t0": self.t0, "delay_samples": self.delay_samples,
                 "values": self.hardware}
 
     @classmethod
     def from_record(cls, d: dict) -> "FixedFormats":
         """The formats of a :meth:`to_record` (``ValueError`` if malformed)."""
         try:
-            w = d["word_lengths"]
-            wl = WordLengths(frac=dict(w["frac"]), coef_bits=w["coef_bits"],
-                             rounding=Rounding(w["rounding"]), delta_form=w["delta_form"],
-                             term_coef_bits={(a, b): n for a, b, n in w["term_coef_bits"]})
-            return cls(datapath_from_record(d["datapath"]), wl, d["adc_bits"], d["adc_lsb"],
-                       d["dac_bits"], d["dac_lsb"], d["t0"], d["delay_samples"],
-                       d["noise_ratio_db"], d["noise_ratio_in_band_db"], d["values"])
-        except (KeyError, TypeError, ValueError) as exc:
+            return cls(datapath_from_record(d["datapath"]), float(d["adc_lsb"]),
+                       float(d["dac_lsb"]), float(d["t0"]), int(d["delay_samples"]),
+                       d["values"])
+        except (KeyError, TypeError) as exc:
             raise ValueError(f"a malformed hardware record: {exc!r}") from None
+
+
+def word_lengths_of(dp: Datapath) -> WordLengths:
+    """The :class:`WordLengths` that :func:`build_datapath` builds ``dp``'s formats from.
+
+    The fraction bits of each group are its state's; every term's coefficient
+    width is its operation's (the slot width); rounding and the delta form are
+    the operations'.
+    """
+    frac = {g: dp.fmt(g if g != "u" else dp.the(NodeRole.INTEGRATOR)).frac_bits
+            for g in GROUPS}
+    dots = [op for op in dp.ops if isinstance(op, Dot)]
+    return WordLengths(frac=frac, coef_bits=max(op.coef_bits for op in dots),
+                       rounding=dots[0].rounding,
+                       delta_form=any(op.base is not None for op in dots),
+                       term_coef_bits={(op.dst, s): op.coef_bits for op in dots
+                                       for s in op.srcs})
 
 
 def formats_of(fd: FixedDesign, hardware: dict | None = None) -> FixedFormats:
     """The :class:`FixedFormats` of a fixed design (``hardware``: :func:`hardware_values`)."""
-    return FixedFormats(fd.datapath, fd.word_lengths, fd.adc_bits, fd.adc_lsb, fd.dac_bits,
-                        fd.dac_lsb, fd.design.t0, fd.design.delay_samples, fd.noise_ratio_db,
-                        fd.noise_ratio_in_band_db, hardware)
+    return FixedFormats(fd.datapath, fd.adc_lsb, fd.dac_lsb, fd.design.t0,
+                        fd.design.delay_samples, hardware)
 
 
 @dataclass(frozen=True, eq=False)
@@ -400,14 +409,11 @@ def retune(cfg_new: DesignConfig, fd: FixedDesign | FixedFormats, *,
         raise DesignError(f"fixed.bandwidth_tol_pct: the hardware's coefficient formats move "
                           f"the bandwidth by {change:.2f}% (fixed.bandwidth_tol_pct = "
                           f"{spec.bandwidth_tol_pct:g})")
-    for name, got, own in (("whole band", ratio, fd.noise_ratio_db),
-                           (f"{band[0]:g}-{band[1]:g} Hz", ratio_band,
-                            fd.noise_ratio_in_band_db)):
-        limit = max(spec.noise_ratio_db, own)
-        if got > limit + 1e-9:
+    for name, got in (("whole band", ratio), (f"{band[0]:g}-{band[1]:g} Hz", ratio_band)):
+        if got > spec.noise_ratio_db:
             raise DesignError(f"fixed.noise_ratio_db: the rounding noise ({name}) is "
                               f"{got:.1f} dB in the hardware's fraction bits, above "
-                              f"{limit:.1f} dB (fixed.noise_ratio_db = {spec.noise_ratio_db:g})")
+                              f"fixed.noise_ratio_db = {spec.noise_ratio_db:g}")
     err = one_step_error(new_fd, run_fixed_scenario(cfg_new, new_fd, budget_scenario(cfg_new)))
     if err.rms_lsb > spec.rms_error_budget_lsb:
         raise DesignError(f"fixed.rms_error_budget_lsb: the one-step error is "
