@@ -18,13 +18,14 @@ import time
 from amaranth.back import verilog as amaranth_verilog
 
 from ..boards import load_board
-from ..config import DesignConfig
+from ..config import CoefficientMode, DesignConfig
 from ..errors import FbagenError
 from ..hdl.hardware import Hardware
 from ..hdl.pipeline import DelayBudget
 from ..hdl.top import TOP_MODULE, Top
 from .board import DESIGN_NAME, board_files
 from .lint import LintResult, lint_summary, lint_verilog
+from .regmap import regmap_files
 from .synth import Resources, capacity, for_yosys, overflows, skipped_estimate, synth_estimate
 from .verilog import Generated, core_description, core_verilog, status_fields
 
@@ -145,5 +146,7 @@ def generate_board(cfg: DesignConfig, hardware: Hardware, board_name: str, *,
     files.update(more)
     files.update(board_files(board, text, top_module=TOP_MODULE, core_module=cfg.hdl.module,
                              description=desc, also=tuple(more), **spi))
+    if cfg.hdl.coefficients is CoefficientMode.RUNTIME:     # the register map (HDL Coder style)
+        files.update(regmap_files(cfg, top.core.datapath))
     data = {n: (t.encode() if isinstance(t, str) else t) for n, t in files.items()}
     return Generated(data, desc, emit_s, synth_s, lint_s)

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from amaranth.back import verilog as amaranth_verilog
 from amaranth.hdl import Shape, unsigned
 
-from ..config import Architecture, DesignConfig
+from ..config import Architecture, CoefficientMode, DesignConfig
 from ..errors import FbagenError
 from ..fixed import cost
 from ..fixed.bittrue import COUNTER_BITS, status_layout
@@ -26,6 +26,7 @@ from ..hdl.hardware import Hardware
 from ..hdl.pipeline import DelayBudget
 from ..hdl.schedule import dot_terms
 from .lint import LintResult, lint_summary, lint_verilog
+from .regmap import regmap_files
 from .synth import Resources, skipped_estimate, synth_estimate
 
 __all__ = ["core_verilog", "core_description", "status_fields", "Generated", "generate_core",
@@ -201,5 +202,7 @@ def generate_core(cfg: DesignConfig, hardware: Hardware, *, synth: bool = True,
              f"{module}.json": (json.dumps(desc, indent=2, sort_keys=True) + "\n").encode()}
     if extra is not None:
         files.update({n: t.encode() for n, t in extra(core, budget, text).items()})
+    if cfg.hdl.coefficients is CoefficientMode.RUNTIME:     # the register map (HDL Coder style)
+        files.update(regmap_files(cfg, core.datapath))
     return Generated(files, desc, emit_s, synth_s, lint_s)
 

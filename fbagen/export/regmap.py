@@ -1,0 +1,141 @@
+"""The register map of a runtime-coefficient core, in the style of HDL Coder's IP core report.
+
+With ``hdl.coefficients = "runtime"`` the generated files gain
+``register_map.md``, ``register_map.json`` and ``register_map.h``: every
+register of :mod:`fbagen.fixed.coefbank` with its name, byte offset,
+access, width, reset value and description, and per coefficient slot its
+destination and source node and its fixed format. The JSON also carries the
+hardware's fixed formats (:class:`~fbagen.fixed.retune.FixedFormats`, the
+whole datapath), so ``fbagen tune --against BUILD_DIR`` recovers them from
+the build directory alone (:func:`recover`).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+
+from ..config import DesignConfig
+from ..errors import FbagenError
+from ..fixed.coefbank import (ACTIVE_BASE, ADDRESS_BITS, COMMIT_BIT, DATA_BITS, MAGIC,
+                              MAP_VERSION, SHADOW_BASE, Register, Slot, coefficient_slots,
+                              coefficients, set_id)
+from ..fixed.datapath import Datapath
+from ..fixed.retune import FixedFormats, hardware_values
+from ..model.discretise import split_delay
+from ..resources import render
+from .atomic import MANIFEST
+
+__all__ = ["REGMAP_JSON", "REGMAP_MD", "REGMAP_HEADER", "CONTROL_REGISTERS", "register_map",
+           "regmap_files", "map_header", "recover"]
+
+REGMAP_JSON = "register_map.json"
+REGMAP_MD = "register_map.md"
+REGMAP_HEADER = "register_map.h"
+
+#: ``{register: (access, description)}`` of the control registers (coefbank's map).
+CONTROL_REGISTERS = {
+    Register.MAGIC: ("RO", 'identifies the map: 0x46424147 ("FBAG")'),
+    Register.VERSION: ("RO", "bits 15:0 the map version, bits 31:16 the number of slots"),
+    Register.CONTROL: ("WO", f"bit {COMMIT_BIT} COMMIT: the shadow set becomes active at the "
+                             "next sample"),
+    Register.STATUS: ("RO", "bit 0: a commit is pending"),
+    Register.COMMITS: ("RO", "commits done since reset"),
+    Register.REJECTS: ("RO", "rejected writes and command frames since reset"),
+    Register.ACTIVE_ID: ("RO", "identifier of the active set"),
+    Register.SHADOW_ID: ("RW", "identifier of the shadow set (committed with it)"),
+    Register.COMMIT_SAMPLE: ("RO", "the sample (from 0 at reset) the last commit took "
+                                   "effect at"),
+    Register.SAMPLE: ("RO", "samples since reset"),
+}
+
+
+def _slot_row(s: Slot, code: int, dp: Datapath) -> dict:
+    dst, src = dp.node(s.dst), dp.node(s.src)
+    return {"slot": s.index, "shadow_offset": SHADOW_BASE + 4 * s.index,
+            "active_offset": ACTIVE_BASE + 4 * s.index, "width": s.bits, "reset": code,
+            "dst": s.dst, "src": s.src, "coef_frac": s.coef_frac,
+            "format": f"s{s.bits} x 2^-{s.coef_frac}",
+            "meaning": f"{s.dst} += code * 2^-{s.coef_frac} * {s.src} (node units: "
+                       f"{dst.unit_name or 'code'} per {src.unit_name or 'code'})"}
+
+
+def register_map(cfg: DesignConfig, dp: Datapath) -> dict:
+    """The register map of the runtime core of ``dp`` (JSON-serialisable)."""
+    slots = coefficient_slots(dp)
+    reset = coefficients(dp)
+    sid = set_id(reset)
+    resets = {Register.MAGIC: MAGIC, Register.VERSION: MAP_VERSION | len(slots) << 16,
+              Register.ACTIVE_ID: sid, Register.SHADOW_ID: sid}
+    regs = [{"name": r.name, "offset": int(r), "access": acc, "width": DATA_BITS,
+             "reset": resets.get(r, 0), "description": text}
+            for r, (acc, text) in CONTROL_REGISTERS.items()]
+    formats = FixedFormats(dp, cfg.adc.lsb, cfg.dac.lsb, cfg.t0,
+                           split_delay(cfg.delay_s, cfg.t0).samples, hardware_values(cfg))
+    return {"module": cfg.hdl.module, "map_version": MAP_VERSION, "magic": MAGIC,
+            "address_bits": ADDRESS_BITS, "data_bits": DATA_BITS, "n_slots": len(slots),
+            "shadow_base": SHADOW_BASE, "active_base": ACTIVE_BASE, "commit_bit": COMMIT_BIT,
+            "reset_set_id": sid, "registers": regs,
+            "slots": [_slot_row(s, c, dp) for s, c in zip(slots, reset)],
+            "hardware": formats.to_record()}
+
+
+def map_header(rmap: dict, image: dict | None = None) -> str:
+    """The C header of a register map, with a coefficient set's image if given
+    (:func:`fbagen.export.image.register_image`)."""
+    return render("register_map.h.j2", map=rmap, image=image,
+                  guard="FBAGEN_REGISTER_IMAGE_H" if image else "FBAGEN_REGISTER_MAP_H")
+
+
+def regmap_files(cfg: DesignConfig, dp: Datapath) -> dict[str, bytes]:
+    """``register_map.md``, ``.json`` and ``.h`` of the runtime core of ``dp``."""
+    rmap = register_map(cfg, dp)
+    return {REGMAP_JSON: (json.dumps(rmap, indent=2, sort_keys=True) + "\n").encode(),
+            REGMAP_MD: render("register_map.md.j2", map=rmap).encode(),
+            REGMAP_HEADER: map_header(rmap).encode()}
+
+
+def recover(build_dir: str | Path) -> tuple[FixedFormats, dict]:
+    """The hardware's fixed formats and register map from a build directory, checked.
+
+    The register map must be the one the manifest lists (its SHA-256), and the
+    recovered datapath must give the map's slots and reset set exactly.
+
+    Raises
+    ------
+    FbagenError
+        One line: the directory or its register map is missing (not a runtime
+        build), altered, or inconsistent.
+    """
+    d = Path(build_dir)
+    if not d.is_dir():
+        raise FbagenError(f"--against: {str(d)!r} is not a build directory")
+    path = d / REGMAP_JSON
+    if not path.is_file():
+        raise FbagenError(f"--against: {str(d)!r} has no {REGMAP_JSON}: it is not a build with "
+                          f'hdl.coefficients = "runtime" (its coefficients are constants)')
+    data = path.read_bytes()
+    try:
+        listed = json.loads((d / MANIFEST).read_text())["files"][REGMAP_JSON]
+    except (OSError, ValueError, KeyError, TypeError):
+        listed = None
+    if listed != hashlib.sha256(data).hexdigest():
+        raise FbagenError(f"--against: {REGMAP_JSON} in {str(d)!r} is not the one its "
+                          f"{MANIFEST} lists: rebuild, or restore the file")
+    try:
+        rmap = json.loads(data)
+        formats = FixedFormats.from_record(rmap["hardware"])
+        slots = coefficient_slots(formats.datapath)
+        reset = coefficients(formats.datapath)
+        ok = ([(r["slot"], r["dst"], r["src"], r["width"], r["coef_frac"], r["reset"])
+               for r in rmap["slots"]]
+              == [(s.index, s.dst, s.src, s.bits, s.coef_frac, c) for s, c in zip(slots, reset)]
+              and rmap["reset_set_id"] == set_id(reset))
+    except (ValueError, KeyError, TypeError) as exc:
+        raise FbagenError(f"--against: {REGMAP_JSON} in {str(d)!r} is malformed: "
+                          f"{exc}") from None
+    if not ok:
+        raise FbagenError(f"--against: the datapath in {REGMAP_JSON} does not give its own "
+                          f"slots and reset set: the file is inconsistent; rebuild")
+    return formats, rmap
