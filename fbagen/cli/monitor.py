@@ -118,6 +118,8 @@ def _print(s: dict, plots: list[str]) -> None:
     print(f"sequence gaps: {s['gaps']} ({s['missing_frames']} frames missing)")
     print(f"bad frames: {s['bad_frames']} ({s['partial_frames']} partial, "
           f"{s['skipped_bytes']} bytes skipped)")
+    if s["acks"]:
+        print(f"command acknowledgements: {s['acks']} (not telemetry frames)")
     a = s["accel"]
     print(f"accel ({u}): mean {a['mean']:.6g}, rms {a['rms']:.6g}, std {a['std']:.6g}, "
           f"min {a['min']:.6g}, max {a['max']:.6g}")

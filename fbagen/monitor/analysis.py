@@ -110,6 +110,7 @@ class Analysis:
         return {
             "frames": len(fr), "bytes": fr.bytes_total, "skipped_bytes": fr.skipped_bytes,
             "bad_frames": fr.bad_frames, "partial_frames": fr.partial_frames,
+            "acks": len(fr.acks),
             "missing_frames": fr.missing_frames, "gaps": int(gap_at.size),
             "first_gap": None if not gap_at.size else {
                 "frame": int(gap_at[0]), "after_sequence": int(fr.sequence[gap_at[0] - 1]),

@@ -14,6 +14,13 @@ with the sync byte and is shorter than a frame is a *partial frame* (a
 truncated frame, or the capture ending mid-frame). There is no CRC: a frame
 followed by noise is skipped with it, so that a truncated frame is never
 taken for a whole one.
+
+The same line carries the board's acknowledgements of UART commands
+(:mod:`fbagen.hdl.protocol`: ``0x5C`` and 8 bytes, with a CRC-8), between
+telemetry frames. An acknowledgement is recognised by its sync byte and its
+CRC, where a frame could start; it is a frame boundary like a telemetry
+sync, is decoded into :attr:`Frames.acks` and counted there, never as a gap,
+a bad frame or skipped bytes.
 """
 
 from __future__ import annotations
@@ -23,6 +30,8 @@ from dataclasses import dataclass, field
 from types import MappingProxyType
 
 import numpy as np
+
+from ..hdl.protocol import ACK_SYNC, FRAME_BYTES as ACK_BYTES, Ack, crc8, decode_ack
 
 __all__ = ["StatusField", "status_fields_of", "FrameFormat", "Frames", "decode_frames", "LOCK_FIELD",
            "LOCK_LOSSES_FIELD"]
@@ -164,6 +173,8 @@ class Frames:
     skipped_bytes: int = 0
     bad_frames: int = 0
     partial_frames: int = 0
+    #: The command acknowledgements on the line, ``(offset, Ack)`` in order.
+    acks: tuple[tuple[int, Ack], ...] = ()
 
     def __len__(self) -> int:
         return len(self.sequence)
@@ -186,12 +197,29 @@ class Frames:
                 if f.is_flag and self.fields[f.name][-1]]
 
 
+def _is_ack(data: bytes, p: int) -> bool:
+    """A whole acknowledgement at ``p``: its sync byte and a matching CRC."""
+    return (p + ACK_BYTES <= len(data) and data[p] == ACK_SYNC
+            and crc8(data[p + 1:p + ACK_BYTES - 1]) == data[p + ACK_BYTES - 1])
+
+
+def _boundary(data: bytes, p: int, sync: int) -> bool:
+    """Where a frame may end: the data's end, a telemetry sync or an acknowledgement."""
+    return p == len(data) or data[p] == sync or _is_ack(data, p)
+
+
 def _accept(data: bytes, p: int, size: int, sync: int) -> bool:
-    """A frame at ``p``: its sync byte, and the next frame's (or the end of the data)."""
+    """A frame at ``p``: its sync byte, and the next frame's (or an acknowledgement, or the
+    end of the data)."""
     end = p + size
     if end > len(data) or data[p] != sync:
         return False
-    return end == len(data) or data[end] == sync
+    return _boundary(data, end, sync)
+
+
+def _accept_ack(data: bytes, p: int, sync: int) -> bool:
+    """An acknowledgement at ``p``, followed by a frame boundary."""
+    return _is_ack(data, p) and _boundary(data, p + ACK_BYTES, sync)
 
 
 def decode_frames(data: bytes, fmt: FrameFormat) -> Frames:
@@ -205,6 +233,7 @@ def decode_frames(data: bytes, fmt: FrameFormat) -> Frames:
     data = bytes(data)
     size, sync = fmt.frame_bytes, fmt.sync
     starts: list[int] = []
+    acks: list[tuple[int, Ack]] = []
     skipped = bad = partial = 0
     p, n = 0, len(data)
     while p < n:
@@ -212,8 +241,12 @@ def decode_frames(data: bytes, fmt: FrameFormat) -> Frames:
             starts.append(p)
             p += size
             continue
+        if _accept_ack(data, p, sync):
+            acks.append((p, decode_ack(data[p:p + ACK_BYTES])))
+            p += ACK_BYTES
+            continue
         q = p + 1                               # lost sync: find the next frame
-        while q < n and not _accept(data, q, size, sync):
+        while q < n and not (_accept(data, q, size, sync) or _accept_ack(data, q, sync)):
             q += 1
         bad += 1
         skipped += q - p
@@ -253,4 +286,4 @@ def decode_frames(data: bytes, fmt: FrameFormat) -> Frames:
                           else (1 << f.width) - 1)).astype(np.int64)
               for f in fmt.status_fields}
     return Frames(fmt, off, seq, index, gaps, accel_code, accel_code * fmt.accel_lsb, status,
-                  MappingProxyType(fields), n, skipped, bad, partial)
+                  MappingProxyType(fields), n, skipped, bad, partial, tuple(acks))

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from fbagen.cosim.bfm import UartRxModel, simulate
+from fbagen.hdl.protocol import Ack, Result, encode_ack
 from fbagen.hdl.telemetry import SYNC_BYTE, Telemetry
 from fbagen.monitor import FrameFormat, RunningStats, StatusField, analyse, decode_frames
 
@@ -154,3 +155,27 @@ def test_white_noise_psd_level_and_allan_slope():
     assert a.allan_tau_s[0] == 1 / fs
     assert abs(a.allan_dev[4] / a.allan_dev[0] * 4 - 1) < 0.15          # m = 16: 1/4
     assert a.allan_min == (a.allan_tau_s[-1], a.allan_dev[-1])
+
+
+def test_command_acknowledgements_between_frames_are_counted_apart():
+    # acks (0x5C, 9 bytes, CRC-8) interleaved with telemetry: no gap, no bad frame, no skip
+    tele = [encode(FMT, [k], [k * 1000 - 3000], [k]) for k in range(6)]
+    a1 = encode_ack(Result.OK, 0x400, 0xFFFF_FFFF)
+    a2 = encode_ack(Result.BUSY, 0x008, 1)
+    a3 = encode_ack(Result.OK, 0x018, 0xA5A5_A5A5)     # telemetry sync bytes inside an ack
+    data = tele[0] + a1 + tele[1] + tele[2] + a2 + a3 + tele[3] + tele[4] + tele[5] + a1
+    fr = decode_frames(data, FMT)
+    assert (len(fr), fr.bad_frames, fr.partial_frames, fr.skipped_bytes) == (6, 0, 0, 0)
+    np.testing.assert_array_equal(fr.gaps, 0)
+    np.testing.assert_array_equal(fr.accel_code, [k * 1000 - 3000 for k in range(6)])
+    assert [a for _, a in fr.acks] == [Ack(Result.OK, 0x400, 0xFFFF_FFFF),
+                                       Ack(Result.BUSY, 0x008, 1),
+                                       Ack(Result.OK, 0x018, 0xA5A5_A5A5),
+                                       Ack(Result.OK, 0x400, 0xFFFF_FFFF)]
+    assert [p for p, _ in fr.acks] == [7, 30, 39, 69]
+    # an ack with a bad CRC is not one: it is garbage, and the frame before it (followed by
+    # garbage) is skipped with it, as always
+    bad = bytearray(a1)
+    bad[-1] ^= 1
+    fr = decode_frames(tele[0] + bytes(bad) + tele[1], FMT)
+    assert (len(fr), len(fr.acks), fr.bad_frames, fr.skipped_bytes) == (1, 0, 1, 16)
