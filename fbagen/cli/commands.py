@@ -47,11 +47,12 @@ from ..report.text import compare_text, design_margin_text, simulate_text
 from ..sweep import ProgressBar, results_document, run_sweep, summary_line, write_outputs
 from .overload import cmd_overload  # noqa: F401 -- `fbagen overload` (its own module)
 from .monitor import check_uart_capture, cmd_monitor, write_uart_capture  # noqa: F401
+from .tune import cmd_send, cmd_tune  # noqa: F401
 from .printing import emit, print_architectures, print_core, print_resources, print_top
 
 __all__ = ["cmd_design", "cmd_simulate", "cmd_figures", "cmd_noise", "cmd_quantize",
            "cmd_compare", "cmd_generate", "cmd_cosim", "cmd_build", "cmd_sweep", "cmd_overload",
-           "cmd_monitor"]
+           "cmd_monitor", "cmd_tune", "cmd_send"]
 
 
 def _png(path: str) -> Path:

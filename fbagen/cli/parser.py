@@ -141,6 +141,38 @@ def build_parser() -> argparse.ArgumentParser:
                     help="write accel.png, psd.png and allan.png into DIR (atomically)")
     mo.add_argument("--json", action="store_true", help="print one JSON object")
     mo.set_defaults(command_name="monitor")
+    tu = sub.add_parser("tune", help="a new coefficient set for built runtime hardware: "
+                        "register image, C header, UART frames", description="Design NEW.toml "
+                        "and realise its coefficients in the fixed formats of the hardware in "
+                        "BUILD_DIR (a build or generate directory with hdl.coefficients = "
+                        "\"runtime\"; only the codes can change), re-prove the ranges and "
+                        "re-check the fixed-point criteria in those formats, and write, "
+                        "atomically: OUT/register_image.json, register_image.h and commands.bin "
+                        "(the UART frames for `fbagen send`). A set that does not fit is refused "
+                        "with the reason (exit code 2).")
+    tu.add_argument("config", metavar="NEW.toml", help="the new design file (TOML)")
+    tu.add_argument("--against", required=True, metavar="BUILD_DIR",
+                    help="the directory `fbagen build` or `fbagen generate` wrote for the "
+                    "hardware (it has register_map.json)")
+    tu.add_argument("-o", "--output", metavar="OUT", help="output directory (default: tune)")
+    tu.add_argument("--json", action="store_true", help="print one JSON object")
+    tu.set_defaults(command_name="tune")
+    se = sub.add_parser("send", help="load a coefficient set over the UART, commit it, verify "
+                        "the readback", description="Write the frames of OUT/commands.bin "
+                        "(`fbagen tune`) to the board's UART command channel, each after the "
+                        "previous one's acknowledgement (on the telemetry line), commit, and "
+                        "read back every ACTIVE[i], ACTIVE_ID and COMMITS. Exit code 2 on a "
+                        "rejected frame, a missing acknowledgement or a readback that differs. "
+                        "Needs pyserial.")
+    se.add_argument("image", metavar="OUT", help="the directory `fbagen tune -o` wrote")
+    se.add_argument("--port", required=True, metavar="DEVICE",
+                    help="serial port (e.g. /dev/ttyUSB1) or pyserial URL")
+    se.add_argument("--baud", type=int, metavar="N",
+                    help="line rate (default: the design's hdl.telemetry_baud)")
+    se.add_argument("--timeout", type=float, metavar="S",
+                    help="seconds to wait for each acknowledgement (default 1)")
+    se.add_argument("--json", action="store_true", help="print one JSON object")
+    se.set_defaults(command_name="send")
     sw = sub.add_parser("sweep", help="design / Monte Carlo sweep on Dask: robustness, "
                         "bandwidth, noise", description="Evaluate every case of SWEEP.toml "
                         "(design-file parameters x plant uncertainty: delay, natural "

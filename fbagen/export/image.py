@@ -10,10 +10,22 @@ header :func:`image_header` renders.
 
 from __future__ import annotations
 
-from ..fixed.coefbank import (COMMIT_BIT, Register, Slot, set_words, shadow_address)
-from ..hdl.protocol import write_frame
+import json
 
-__all__ = ["command_frames", "command_bytes", "register_image"]
+from ..fixed.coefbank import (COMMIT_BIT, Register, Slot, coefficient_slots, set_words,
+                              shadow_address)
+from ..fixed.retune import Retune
+from ..hdl.protocol import write_frame
+from .regmap import map_header
+
+__all__ = ["IMAGE_JSON", "IMAGE_HEADER", "COMMANDS_BIN", "IMAGE_FORMAT", "command_frames",
+           "command_bytes", "register_image", "tune_files"]
+
+IMAGE_JSON = "register_image.json"
+IMAGE_HEADER = "register_image.h"
+COMMANDS_BIN = "commands.bin"
+#: The ``format`` of ``register_image.json``.
+IMAGE_FORMAT = "fbagen-register-image/1"
 
 
 def command_frames(values, set_id: int) -> tuple[bytes, ...]:
@@ -41,3 +53,26 @@ def register_image(slots: tuple[Slot, ...], values, set_id: int) -> dict:
             "slots": [{"slot": s.index, "address": shadow_address(s.index), "dst": s.dst,
                        "src": s.src, "bits": s.bits, "coef_frac": s.coef_frac, "code": v,
                        "word": w} for s, v, w in zip(slots, values, words)]}
+
+
+def tune_files(r: Retune, rmap: dict, telemetry: dict | None = None) -> dict[str, bytes]:
+    """``fbagen tune``'s files: ``register_image.json``, ``register_image.h``, ``commands.bin``.
+
+    ``rmap`` is the build's register map (:func:`fbagen.export.regmap.register_map`);
+    ``telemetry`` the build's telemetry frame format (``FrameFormat.as_dict``), which
+    ``fbagen send`` needs to find the acknowledgements between the frames (None for a
+    build without the top level).
+    """
+    img = register_image(coefficient_slots(r.datapath), r.values, r.set_id)
+    frames = command_frames(r.values, r.set_id)
+    values = rmap["hardware"]["values"] or {}
+    doc = {"format": IMAGE_FORMAT, "module": rmap["module"], "n_slots": rmap["n_slots"],
+           "magic": rmap["magic"], "map_version": rmap["map_version"],
+           "reset_set_id": rmap["reset_set_id"], **img,
+           "changed_slots": r.changed, "criteria": r.criteria(),
+           "commands": {"file": COMMANDS_BIN, "frames": len(frames),
+                        "bytes": sum(map(len, frames))},
+           "telemetry_baud": values.get("hdl.telemetry_baud"), "telemetry": telemetry}
+    return {IMAGE_JSON: (json.dumps(doc, indent=2, sort_keys=True) + "\n").encode(),
+            IMAGE_HEADER: map_header(rmap, img).encode(),
+            COMMANDS_BIN: b"".join(frames)}

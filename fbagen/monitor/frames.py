@@ -33,8 +33,8 @@ import numpy as np
 
 from ..hdl.protocol import ACK_SYNC, FRAME_BYTES as ACK_BYTES, Ack, crc8, decode_ack
 
-__all__ = ["StatusField", "status_fields_of", "FrameFormat", "Frames", "decode_frames", "LOCK_FIELD",
-           "LOCK_LOSSES_FIELD"]
+__all__ = ["StatusField", "status_fields_of", "FrameFormat", "Frames", "decode_frames", "find_acks",
+           "LOCK_FIELD", "LOCK_LOSSES_FIELD"]
 
 #: The status field of the lock supervisor's state (0 locked), when the hardware has one.
 LOCK_FIELD = "lock"
@@ -287,3 +287,20 @@ def decode_frames(data: bytes, fmt: FrameFormat) -> Frames:
               for f in fmt.status_fields}
     return Frames(fmt, off, seq, index, gaps, accel_code, accel_code * fmt.accel_lsb, status,
                   MappingProxyType(fields), n, skipped, bad, partial, tuple(acks))
+
+
+def find_acks(data: bytes, fmt: FrameFormat | None = None) -> tuple[tuple[int, Ack], ...]:
+    """The acknowledgements in ``data``, ``(offset, Ack)``: between the telemetry frames of
+    ``fmt`` (:func:`decode_frames`), or, without a format (a line with no telemetry), every
+    sync byte whose CRC matches."""
+    data = bytes(data)
+    if fmt is not None:
+        return decode_frames(data, fmt).acks
+    out, p = [], 0
+    while p < len(data):
+        if _is_ack(data, p):
+            out.append((p, decode_ack(data[p:p + ACK_BYTES])))
+            p += ACK_BYTES
+        else:
+            p += 1
+    return tuple(out)

@@ -8,7 +8,7 @@ from collections.abc import Callable
 
 from ..errors import FbagenError
 
-__all__ = ["read_port", "PYSERIAL_MISSING"]
+__all__ = ["read_port", "open_link", "PYSERIAL_MISSING"]
 
 #: The error when pyserial is not installed.
 PYSERIAL_MISSING = ("monitor: --port needs pyserial, which is not installed "
@@ -54,6 +54,30 @@ def read_port(port: str, baud: int, seconds: float,
     except (serial.SerialException, OSError) as exc:
         raise FbagenError(f"monitor: reading --port {port!r} failed: {_reason(exc)}") from None
     return bytes(buf)
+
+
+def open_link(port: str, baud: int, command: str = "send"):
+    """``port`` opened at ``baud`` (8N1) for both directions, its input flushed; reads wait
+    at most 50 ms. The caller closes it (a pyserial ``Serial``, a context manager).
+
+    Raises
+    ------
+    FbagenError
+        If pyserial is missing or the port cannot be opened (one line).
+    """
+    try:
+        # Optional dependency, only for a serial port: imported here so the rest works without.
+        import serial
+    except ImportError:
+        raise FbagenError(PYSERIAL_MISSING.replace("monitor: --port", f"{command}: --port")
+                          ) from None
+    try:
+        ser = serial.serial_for_url(port, baudrate=baud, bytesize=8, parity="N", stopbits=1,
+                                    timeout=0.05, write_timeout=5.0)
+        ser.reset_input_buffer()
+    except (serial.SerialException, OSError, ValueError) as exc:
+        raise FbagenError(f"{command}: cannot open --port {port!r}: {_reason(exc)}") from None
+    return ser
 
 
 def _reason(exc: Exception) -> str:

@@ -1,0 +1,161 @@
+"""``fbagen send``: load a coefficient set into the board over the UART command channel.
+
+The protocol is :mod:`fbagen.hdl.protocol`; the registers are
+:mod:`fbagen.fixed.coefbank`'s. :func:`send_image` first reads MAGIC and
+VERSION (the board must have this map and as many slots as the image) and
+COMMITS, then writes the frames of ``commands.bin`` (every SHADOW[i],
+SHADOW_ID, the commit), each only after the previous one's acknowledgement,
+waits until STATUS shows no commit pending, and reads back every ACTIVE[i],
+ACTIVE_ID and COMMITS. The acknowledgements come on the telemetry line,
+between the telemetry frames (:func:`~fbagen.monitor.frames.find_acks`); one
+answers a command when it echoes its address (and, for a write, its data),
+or reports a CRC error or a truncation (which echo nothing). Any rejection,
+a missing acknowledgement or a readback that differs is one line.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Protocol
+
+from ..errors import FbagenError
+from ..fixed.coefbank import (MAGIC, MAP_VERSION, Register, active_address, set_words)
+from ..hdl.protocol import FRAME_BYTES, Ack, Op, Result, crc8, read_frame
+from .frames import FrameFormat, find_acks
+
+__all__ = ["Link", "SendResult", "send_image", "register_name"]
+
+#: Bytes kept of a buffer in which no acknowledgement was found (a partial one, or a frame).
+_KEEP = 64
+
+
+class Link(Protocol):
+    """A byte link to the board (a pyserial port): ``write`` bytes, ``read`` what arrived."""
+
+    def write(self, data: bytes) -> int | None: ...
+
+    def read(self, size: int) -> bytes: ...
+
+
+@dataclass(frozen=True)
+class SendResult:
+    """What :func:`send_image` did and read back."""
+
+    frames: int               #: command frames written (the set's, then the readback's)
+    set_id: int
+    commits: int              #: COMMITS after the commit
+    commit_sample: int        #: COMMIT_SAMPLE: the first sample computed with the set
+    seconds: float
+
+    def as_dict(self) -> dict:
+        """The JSON form."""
+        return {"frames": self.frames, "set_id": self.set_id, "commits": self.commits,
+                "commit_sample": self.commit_sample, "seconds": self.seconds,
+                "verified": True}
+
+
+def register_name(addr: int) -> str:
+    """The register at a byte address (``SHADOW[3]``, ``ACTIVE_ID``, ...)."""
+    if addr in Register._value2member_map_:
+        return Register(addr).name
+    base, name = (0x800, "ACTIVE") if addr >= 0x800 else (0x400, "SHADOW")
+    return f"{name}[{(addr - base) // 4}]" if addr >= 0x400 else f"0x{addr:03X}"
+
+
+class _Acks:
+    """Acknowledgements as they arrive on the link."""
+
+    def __init__(self, link: Link, fmt: FrameFormat | None, timeout: float):
+        self.link, self.fmt, self.timeout = link, fmt, timeout
+        self.buf = b""
+        self.sent = 0
+
+    def answer(self, frame: bytes) -> Ack:
+        op, addr = frame[1], int.from_bytes(frame[2:4], "little")
+        data = int.from_bytes(frame[4:8], "little")
+        what = f"the {'write' if op == Op.WRITE else 'read'} of {register_name(addr)}"
+        deadline = time.monotonic() + self.timeout
+        while True:
+            for off, ack in find_acks(self.buf, self.fmt):
+                if ack.result in (Result.CRC, Result.TRUNCATED) or (
+                        ack.addr == addr and (op == Op.READ or ack.result != Result.OK
+                                              or ack.data == data)):
+                    self.buf = self.buf[off + FRAME_BYTES:]
+                    if ack.result != Result.OK:
+                        raise FbagenError(f"send: the board rejected {what} (0x{addr:03X}): "
+                                          f"{ack.result.name}")
+                    return ack
+            if len(self.buf) > 4 * _KEEP:
+                self.buf = self.buf[-_KEEP:]
+            if time.monotonic() > deadline:
+                raise FbagenError(f"send: no acknowledgement of {what} (0x{addr:03X}) within "
+                                  f"{self.timeout:g} s (is the board's UART at this port and "
+                                  f"baud rate?)")
+            self.buf += self.link.read(4096)
+
+    def command(self, frame: bytes) -> Ack:
+        self.link.write(frame)
+        self.sent += 1
+        return self.answer(frame)
+
+    def read(self, addr: int) -> int:
+        return self.command(read_frame(addr)).data
+
+
+def _frames(commands: bytes) -> list[bytes]:
+    if len(commands) % FRAME_BYTES:
+        raise FbagenError(f"send: commands.bin must be whole {FRAME_BYTES}-byte frames, not "
+                          f"{len(commands)} bytes")
+    frames = [commands[i:i + FRAME_BYTES] for i in range(0, len(commands), FRAME_BYTES)]
+    for k, f in enumerate(frames):
+        if f[0] != 0x5A or crc8(f[1:-1]) != f[-1]:
+            raise FbagenError(f"send: frame {k} of commands.bin is not a command frame")
+    return frames
+
+
+def send_image(link: Link, image: dict, commands: bytes, *, timeout: float = 1.0,
+               fmt: FrameFormat | None = None) -> SendResult:
+    """Load and commit the set of ``image`` (``register_image.json``) with ``commands``
+    (``commands.bin``) over ``link``, and verify its readback; see the module.
+
+    Raises
+    ------
+    FbagenError
+        One line: the board is not this map, rejected a frame, did not answer within
+        ``timeout`` seconds, or reads back something else.
+    """
+    t0 = time.monotonic()
+    frames = _frames(commands)
+    values = [row["code"] for row in image["slots"]]
+    sid = int(image["set_id"])
+    acks = _Acks(link, fmt, timeout)
+    magic = acks.read(Register.MAGIC)
+    if magic != MAGIC:
+        raise FbagenError(f"send: the board's MAGIC is 0x{magic:08X}, not 0x{MAGIC:08X}: it "
+                          f"has no fbagen register map")
+    version = acks.read(Register.VERSION)
+    if version != (MAP_VERSION | len(values) << 16):
+        raise FbagenError(f"send: the board has map version {version & 0xFFFF} with "
+                          f"{version >> 16} slots, the image is for version {MAP_VERSION} "
+                          f"with {len(values)}: it was built from another design")
+    commits = acks.read(Register.COMMITS)
+    for f in frames:
+        acks.command(f)
+    deadline = time.monotonic() + timeout
+    while acks.read(Register.STATUS) & 1:
+        if time.monotonic() > deadline:
+            raise FbagenError(f"send: the commit is still pending after {timeout:g} s (is the "
+                              f"core running samples?)")
+    for i, want in enumerate(set_words(values)):
+        got = acks.read(active_address(i))
+        if got != want:
+            raise FbagenError(f"send: ACTIVE[{i}] reads back 0x{got:08X}, not 0x{want:08X}")
+    got_id = acks.read(Register.ACTIVE_ID)
+    if got_id != sid:
+        raise FbagenError(f"send: ACTIVE_ID reads back 0x{got_id:08X}, not 0x{sid:08X}")
+    after = acks.read(Register.COMMITS)
+    if after != commits + 1:
+        raise FbagenError(f"send: COMMITS went from {commits} to {after}, not {commits + 1}")
+    sample = acks.read(Register.COMMIT_SAMPLE)
+    return SendResult(acks.sent, sid, after, sample, time.monotonic() - t0)
