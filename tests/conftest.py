@@ -33,6 +33,9 @@ from fbagen.design.observer import ObserverMode  # noqa: E402
 from fbagen.design.synthesis import design_controller, make_loop  # noqa: E402
 from fbagen.model import Hold  # noqa: E402
 from fbagen.design.closed_loop import Loop  # noqa: E402
+from fbagen.cli.app import main as cli_main  # noqa: E402
+from fbagen.export.atomic import write_tree  # noqa: E402
+from fbagen.export.regmap import regmap_files  # noqa: E402
 from fbagen.fixed.pipeline import fixed_design  # noqa: E402
 from fbagen.fixed.retune import hardware_values, retune  # noqa: E402
 
@@ -187,3 +190,21 @@ def tuned_toml(tmp_path_factory) -> Path:
 def runtime_retune(runtime_cfg, runtime_fd, tuned_toml):
     """The retune of the runtime example to ``tuned_toml``."""
     return retune(load_config(tuned_toml), runtime_fd, hardware=hardware_values(runtime_cfg))
+
+
+@pytest.fixture(scope="session")
+def runtime_build(tmp_path_factory, runtime_cfg, runtime_fd) -> Path:
+    """A build directory of the runtime example as ``fbagen tune`` reads it: the register map
+    files generate writes (``tests/export/test_regmap.py`` checks they are generate's)."""
+    out = tmp_path_factory.mktemp("runtime") / "build"
+    write_tree(out, regmap_files(runtime_cfg, runtime_fd.datapath))
+    return out
+
+
+@pytest.fixture(scope="session")
+def tuned_out(tmp_path_factory, runtime_build, tuned_toml) -> Path:
+    """``fbagen tune tuned.toml --against runtime_build -o OUT`` (through the CLI, once)."""
+    out = tmp_path_factory.mktemp("tuned") / "out"
+    assert cli_main(["tune", str(tuned_toml), "--against", str(runtime_build), "-o",
+                     str(out)]) == 0
+    return out

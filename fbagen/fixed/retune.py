@@ -30,7 +30,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
-from ..config import DesignConfig
+from ..config import Architecture, DesignConfig
 from ..design.controller import ControllerDesign
 from ..design.synthesis import design_controller
 from ..errors import DesignError
@@ -59,7 +59,7 @@ def hardware_values(cfg: DesignConfig) -> dict:
     """The design-file values a bitstream fixes, ``{TOML key: value}`` (JSON-serialisable).
 
     The converters, the sample rate and the loop delay (the delay buffer's
-    length), the ``[hdl]`` table, the word-length keys of ``[fixed]`` and the
+    length), the ``[hdl]`` table (``lanes`` only for the serial core), the word-length keys of ``[fixed]`` and the
     rounding mode, and the supervisor's thresholds. The criteria of ``[fixed]``
     (``input_full_scale``, the budgets and tolerances) are not fixed: a retune
     is checked against the new file's.
@@ -75,7 +75,8 @@ def hardware_values(cfg: DesignConfig) -> dict:
         "fixed.frac_bits": None if f.frac_bits is None else dict(sorted(f.frac_bits.items())),
         "fixed.max_frac_bits": f.max_frac_bits, "fixed.max_coef_bits": f.max_coef_bits,
         "fixed.headroom_bits": f.headroom_bits,
-        "hdl.architecture": h.architecture.value, "hdl.lanes": h.lanes,
+        "hdl.architecture": h.architecture.value,
+        **({"hdl.lanes": h.lanes} if h.architecture is Architecture.SERIAL else {}),
         "hdl.clock_hz": h.clock_hz, "hdl.analog_delay_s": h.analog_delay_s,
         "hdl.module": h.module, "hdl.adc_sck_hz": h.adc_sck_hz,
         "hdl.dac_sclk_hz": h.dac_sclk_hz, "hdl.telemetry_baud": h.telemetry_baud,

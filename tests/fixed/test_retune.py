@@ -53,11 +53,12 @@ def test_retune_to_the_same_file_gives_the_hardware_set(runtime_cfg, runtime_fd)
 
 def test_a_hardware_value_is_refused_with_its_key(runtime_cfg, runtime_fd):
     hw = hardware_values(runtime_cfg)
-    cfg = dataclasses.replace(runtime_cfg, hdl=dataclasses.replace(runtime_cfg.hdl, lanes=2))
+    cfg = dataclasses.replace(runtime_cfg, supervisor=dataclasses.replace(
+        runtime_cfg.supervisor, detect_samples=3))
     with pytest.raises(DesignError) as e:
         retune(cfg, runtime_fd, hardware=hw)
-    assert str(e.value) == ("hdl.lanes must be 1 as in the hardware (only coefficients "
-                            "change at runtime), not 2")
+    assert str(e.value) == ("supervisor.detect_samples must be 1 as in the hardware (only "
+                            "coefficients change at runtime), not 3")
     cfg = dataclasses.replace(runtime_cfg, adc=dataclasses.replace(runtime_cfg.adc,
                                                                    full_scale=70.0))
     with pytest.raises(DesignError) as e:       # without the build's values: what fd records

@@ -1,0 +1,94 @@
+"""The register map of a runtime core (HDL Coder style) and the recovery of its formats."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+
+import pytest
+
+from fbagen.errors import FbagenError
+from fbagen.export.atomic import write_tree
+from fbagen.export.regmap import REGMAP_HEADER, REGMAP_JSON, REGMAP_MD, recover, regmap_files
+from fbagen.export.verilog import generate_core
+from fbagen.fixed.coefbank import (MAGIC, Register, coefficient_slots, coefficients, set_id)
+from fbagen.hdl.hardware import build_hardware
+
+
+@pytest.fixture(scope="module")
+def generated(runtime_cfg, runtime_fd):
+    """``fbagen generate --core-only``'s files for the runtime example (no synthesis)."""
+    return generate_core(runtime_cfg, build_hardware(runtime_cfg, runtime_fd, top=False),
+                         synth=False).files
+
+
+def test_generate_writes_the_register_map_of_a_runtime_core(generated, runtime_cfg, runtime_fd):
+    assert {REGMAP_JSON, REGMAP_MD, REGMAP_HEADER} <= set(generated)
+    assert {n: generated[n] for n in (REGMAP_JSON, REGMAP_MD, REGMAP_HEADER)} == regmap_files(
+        runtime_cfg, runtime_fd.datapath)
+    m = json.loads(generated[REGMAP_JSON])
+    dp = runtime_fd.datapath
+    slots, reset = coefficient_slots(dp), coefficients(dp)
+    assert m["n_slots"] == len(slots) == 43 and m["reset_set_id"] == set_id(reset)
+    assert [(r["name"], r["offset"], r["access"]) for r in m["registers"]][:4] == [
+        ("MAGIC", 0x000, "RO"), ("VERSION", 0x004, "RO"), ("CONTROL", 0x008, "WO"),
+        ("STATUS", 0x00C, "RO")]
+    regs = {r["name"]: r for r in m["registers"]}
+    assert regs["MAGIC"]["reset"] == MAGIC and regs["VERSION"]["reset"] == 1 | 43 << 16
+    assert regs["ACTIVE_ID"]["reset"] == regs["SHADOW_ID"]["reset"] == set_id(reset)
+    assert {r["offset"] for r in m["registers"]} == {int(r) for r in Register}
+    row = m["slots"][13]
+    assert (row["shadow_offset"], row["active_offset"], row["width"], row["dst"], row["src"],
+            row["reset"]) == (0x434, 0x834, slots[13].bits, "du", "y_meas", reset[13])
+    md = generated[REGMAP_MD].decode()
+    assert "| CONTROL | 0x008 | WO | 32 | 0x00000000 |" in md
+    assert f"| 13 | 0x434 | 0x834 | {slots[13].bits} | s{slots[13].bits} x 2^-" \
+           f"{slots[13].coef_frac} | {reset[13]} | du | y_meas |" in md
+    h = generated[REGMAP_HEADER].decode()
+    assert "#define FBAGEN_REG_SHADOW_ID      0x01Cu" in h
+    assert "#define FBAGEN_N_SLOTS          43u" in h
+
+
+@pytest.mark.skipif(shutil.which("gcc") is None, reason="no C compiler")
+def test_the_header_compiles(generated, tmp_path):
+    (tmp_path / REGMAP_HEADER).write_bytes(generated[REGMAP_HEADER])
+    (tmp_path / "t.c").write_text(f'#include "{REGMAP_HEADER}"\n'
+                                  "int main(void) { return (int)(FBAGEN_SHADOW(2) - 0x408u) + "
+                                  "fbagen_reset_set[0] * 0 + fbagen_slot_bits[0] * 0 + "
+                                  "fbagen_slot_frac[0] * 0; }\n")
+    r = subprocess.run(["gcc", "-Wall", "-Werror", "-std=c99", "-o", str(tmp_path / "t"),
+                        str(tmp_path / "t.c")], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert subprocess.run([str(tmp_path / "t")]).returncode == 0
+
+
+def test_recover_gives_the_hardware_formats(runtime_build, runtime_fd, runtime_cfg):
+    formats, rmap = recover(runtime_build)
+    dp = runtime_fd.datapath
+    assert formats.datapath.nodes == dp.nodes and formats.datapath.ops == dp.ops
+    assert (formats.adc_lsb, formats.dac_lsb, formats.t0, formats.delay_samples) == (
+        runtime_cfg.adc.lsb, runtime_cfg.dac.lsb, runtime_cfg.t0, 10)
+    assert formats.word_lengths.frac == runtime_fd.word_lengths.frac
+    assert rmap["reset_set_id"] == set_id(coefficients(dp))
+
+
+def test_recover_refuses_a_constant_build_or_an_altered_map(tmp_path, runtime_build):
+    write_tree(tmp_path / "const", {"fbagen_core.v": b""})
+    with pytest.raises(FbagenError) as e:
+        recover(tmp_path / "const")
+    assert str(e.value) == (f"--against: {str(tmp_path / 'const')!r} has no register_map.json: "
+                            'it is not a build with hdl.coefficients = "runtime" (its '
+                            "coefficients are constants)")
+    altered = tmp_path / "altered"
+    shutil.copytree(runtime_build, altered)
+    m = json.loads((altered / REGMAP_JSON).read_text())
+    m["slots"][0]["reset"] += 1
+    (altered / REGMAP_JSON).write_text(json.dumps(m))
+    with pytest.raises(FbagenError) as e:
+        recover(altered)
+    assert str(e.value) == (f"--against: register_map.json in {str(altered)!r} is not the one "
+                            "its manifest.json lists: rebuild, or restore the file")
+    with pytest.raises(FbagenError) as e:
+        recover(tmp_path / "nowhere")
+    assert str(e.value) == f"--against: {str(tmp_path / 'nowhere')!r} is not a build directory"
