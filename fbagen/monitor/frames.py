@@ -31,7 +31,7 @@ from types import MappingProxyType
 
 import numpy as np
 
-from ..hdl.protocol import ACK_SYNC, FRAME_BYTES as ACK_BYTES, Ack, crc8, decode_ack
+from ..hdl.protocol import ACK_SYNC, FRAME_BYTES as ACK_BYTES, Ack, Result, crc8, decode_ack
 
 __all__ = ["StatusField", "status_fields_of", "FrameFormat", "Frames", "decode_frames", "find_acks",
            "LOCK_FIELD", "LOCK_LOSSES_FIELD"]
@@ -197,9 +197,13 @@ class Frames:
                 if f.is_flag and self.fields[f.name][-1]]
 
 
+_RESULTS = frozenset(int(r) for r in Result)
+
+
 def _is_ack(data: bytes, p: int) -> bool:
-    """A whole acknowledgement at ``p``: its sync byte and a matching CRC."""
+    """A whole acknowledgement at ``p``: its sync byte, a result code and a matching CRC."""
     return (p + ACK_BYTES <= len(data) and data[p] == ACK_SYNC
+            and data[p + 1] in _RESULTS
             and crc8(data[p + 1:p + ACK_BYTES - 1]) == data[p + ACK_BYTES - 1])
 
 

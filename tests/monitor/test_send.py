@@ -1,0 +1,243 @@
+"""``fbagen send`` over a pseudo-terminal, against a Python model of the board's register map.
+
+The model answers command frames as :mod:`fbagen.hdl.protocol` and
+:mod:`fbagen.fixed.coefbank` specify (a commit takes effect at the next sample,
+writes while one is pending are BUSY) and sends telemetry frames between its
+acknowledgements, as the board does. ``send`` is the thing under test.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import pty
+import select
+import threading
+import time
+import tty
+
+import pytest
+
+from fbagen.cli.app import main
+from fbagen.export.atomic import write_tree
+from fbagen.fixed.coefbank import (ACTIVE_BASE, COMMIT_BIT, MAGIC, MAP_VERSION, SHADOW_BASE,
+                                   WRITABLE, Register, coefficient_slots, coefficients, set_id)
+from fbagen.hdl.protocol import (COMMAND_SYNC, FRAME_BYTES, Op, Result, crc8, encode_ack)
+from fbagen.monitor import FrameFormat, StatusField
+
+pytest.importorskip("serial")
+
+#: The telemetry of the model: 7-byte frames whose payload is full of 0x5C and 0xA5 bytes.
+FMT = FrameFormat(sync=0xA5, sequence_bits=8, accel_bits=20, accel_bytes=3, accel_offset=2,
+                  status_bits=12, status_bytes=2, status_offset=5, frame_bytes=7,
+                  status_fields=(StatusField("count", 0, 12),), accel_lsb=1.0, accel_unit="g",
+                  frame_rate_hz=1000.0, baud=115200.0)
+
+
+class Board:
+    """The register map and the command channel of a runtime core, answered in Python."""
+
+    def __init__(self, reset, widths, *, busy_at=None, silent_after=None, corrupt_active=None):
+        self.shadow, self.active = list(reset), list(reset)
+        self.widths = list(widths)
+        self.shadow_id = self.active_id = set_id(reset)
+        self.commits = self.rejects = self.sample = self.commit_sample = 0
+        self.pending = False
+        self.busy_at, self.silent_after, self.corrupt = busy_at, silent_after, corrupt_active
+        self.received: list[tuple[int, int, int]] = []
+        self.seq = 0
+
+    def _word(self, i, v):
+        bits = self.widths[i]
+        v &= (1 << bits) - 1
+        return (v - (1 << bits) if v >> (bits - 1) else v) & 0xFFFF_FFFF
+
+    def read(self, addr):
+        n = len(self.shadow)
+        regs = {Register.MAGIC: MAGIC, Register.VERSION: MAP_VERSION | n << 16,
+                Register.CONTROL: 0, Register.STATUS: int(self.pending),
+                Register.COMMITS: self.commits, Register.REJECTS: self.rejects,
+                Register.ACTIVE_ID: self.active_id, Register.SHADOW_ID: self.shadow_id,
+                Register.COMMIT_SAMPLE: self.commit_sample, Register.SAMPLE: self.sample}
+        if addr in regs:
+            return Result.OK, regs[addr]
+        for base, bank in ((SHADOW_BASE, self.shadow), (ACTIVE_BASE, self.active)):
+            i = (addr - base) // 4
+            if addr % 4 == 0 and 0 <= i < n:
+                w = self._word(i, bank[i])
+                if bank is self.active and i == self.corrupt:
+                    w ^= 1
+                return Result.OK, w
+        return Result.RANGE, 0
+
+    def write(self, addr, data):
+        n = len(self.shadow)
+        i = (addr - SHADOW_BASE) // 4
+        is_shadow = addr % 4 == 0 and 0 <= i < n
+        if not is_shadow and addr not in WRITABLE:
+            return Result.READ_ONLY if self.read(addr)[0] is Result.OK else Result.RANGE
+        if self.pending or (is_shadow and i == self.busy_at):
+            return Result.BUSY
+        if is_shadow:
+            self.shadow[i] = data - (1 << 32) if data >> 31 else data
+        elif addr == Register.SHADOW_ID:
+            self.shadow_id = data
+        elif data >> COMMIT_BIT & 1:
+            self.pending = True
+        return Result.OK
+
+    def answer(self, frame: bytes) -> bytes | None:
+        if crc8(frame[1:-1]) != frame[-1]:
+            self.rejects += 1
+            return encode_ack(Result.CRC, 0, 0)
+        op, addr = frame[1], int.from_bytes(frame[2:4], "little")
+        data = int.from_bytes(frame[4:8], "little")
+        self.received.append((op, addr, data))
+        if self.silent_after is not None and len(self.received) > self.silent_after:
+            return None
+        if op == Op.READ:
+            res, data = self.read(addr)
+        elif op == Op.WRITE:
+            res = self.write(addr, data)
+        else:
+            res = Result.BAD_OP
+        if res is not Result.OK:
+            self.rejects += 1
+        return encode_ack(res, addr, data)
+
+    def tick(self) -> bytes:
+        """One sample: a pending commit takes effect; a telemetry frame."""
+        if self.pending:
+            self.active, self.active_id = list(self.shadow), self.shadow_id
+            self.commits += 1
+            self.commit_sample = self.sample
+            self.pending = False
+        self.sample += 1
+        self.seq = (self.seq + 1) % 256
+        return bytes([0xA5, self.seq, 0x5C, 0xA5, 0x5C, 0x5C, 0x00])
+
+
+def serve(board: Board, master: int, stop: threading.Event) -> None:
+    buf = b""
+    while not stop.is_set():
+        ready, _, _ = select.select([master], [], [], 0.002)
+        out = board.tick()
+        if ready:
+            try:
+                buf += os.read(master, 4096)
+            except OSError:
+                return
+            while True:
+                k = buf.find(bytes([COMMAND_SYNC]))
+                if k < 0:
+                    buf = b""
+                    break
+                buf = buf[k:]
+                if len(buf) < FRAME_BYTES:
+                    break
+                ack = board.answer(buf[:FRAME_BYTES])
+                buf = buf[FRAME_BYTES:]
+                if ack is not None:
+                    out += ack + board.tick()
+        try:
+            os.write(master, out)
+        except OSError:
+            return
+
+
+@pytest.fixture
+def link():
+    """``run(board, out_dir, *args)``: ``fbagen send out_dir --port PTY *args`` against ``board``."""
+    def run(board, out, *args):
+        master, slave = pty.openpty()
+        tty.setraw(slave)
+        stop = threading.Event()
+        t = threading.Thread(target=serve, args=(board, master, stop), daemon=True)
+        t.start()
+        try:
+            return main(["send", str(out), "--port", os.ttyname(slave), "--baud", "115200",
+                         *map(str, args)])
+        finally:
+            stop.set()
+            t.join()
+            os.close(master)
+            os.close(slave)
+    return run
+
+
+@pytest.fixture
+def with_telemetry(tuned_out, tmp_path):
+    """The tune output with the model's telemetry format in its image (as a board build has)."""
+    out = tmp_path / "tele"
+    files = {p.name: p.read_bytes() for p in tuned_out.iterdir() if p.name != "manifest.json"}
+    img = json.loads(files["register_image.json"])
+    img["telemetry"] = FMT.as_dict()
+    files["register_image.json"] = json.dumps(img).encode()
+    write_tree(out, files)
+    return out
+
+
+def _board(runtime_fd, **kw) -> Board:
+    dp = runtime_fd.datapath
+    return Board(coefficients(dp), [s.bits for s in coefficient_slots(dp)], **kw)
+
+
+def test_send_loads_commits_and_verifies(link, with_telemetry, runtime_retune, runtime_fd,
+                                         capsys):
+    board = _board(runtime_fd)
+    assert link(board, with_telemetry, "--json") == 0, capsys.readouterr().err
+    d = json.loads(capsys.readouterr().out)
+    r = runtime_retune
+    assert d["verified"] and d["set_id"] == r.set_id and d["commits"] == 1
+    assert tuple(board.active) == r.values and board.active_id == r.set_id
+    assert board.rejects == 0
+    writes = [(a, v) for op, a, v in board.received if op == Op.WRITE]
+    assert writes == ([(SHADOW_BASE + 4 * i, v & 0xFFFF_FFFF) for i, v in enumerate(r.values)]
+                      + [(Register.SHADOW_ID, r.set_id), (Register.CONTROL, 1)])
+    reads = [a for op, a, _ in board.received if op == Op.READ]
+    assert reads[:3] == [Register.MAGIC, Register.VERSION, Register.COMMITS]
+    assert [a for a in reads if a >= ACTIVE_BASE] == [ACTIVE_BASE + 4 * i for i in range(43)]
+    assert d["commit_sample"] == board.commit_sample > 0
+
+
+def test_send_without_telemetry_format(link, tuned_out, runtime_fd, runtime_retune, capsys):
+    board = _board(runtime_fd)
+    assert link(board, tuned_out) == 0
+    out = capsys.readouterr().out
+    assert out.startswith(f"set 0x{runtime_retune.set_id:08X} loaded and committed over ")
+    assert tuple(board.active) == runtime_retune.values
+
+
+def test_a_rejected_frame_stops_send(link, with_telemetry, runtime_fd, capsys):
+    board = _board(runtime_fd, busy_at=5)
+    assert link(board, with_telemetry) == 2
+    assert capsys.readouterr().err == ("fbagen: error: send: the board rejected the write of "
+                                       "SHADOW[5] (0x414): BUSY\n")
+    assert board.commits == 0 and not board.pending
+    assert [a for op, a, _ in board.received if op == Op.WRITE][-1] == 0x414   # nothing after
+
+
+def test_a_missing_acknowledgement_times_out(link, with_telemetry, runtime_fd, capsys):
+    board = _board(runtime_fd, silent_after=4)     # MAGIC, VERSION, COMMITS, SHADOW[0]; then
+    t = time.monotonic()
+    assert link(board, with_telemetry, "--timeout", "0.3") == 2
+    assert time.monotonic() - t < 5
+    assert capsys.readouterr().err == (
+        "fbagen: error: send: no acknowledgement of the write of SHADOW[1] (0x404) within "
+        "0.3 s (is the board's UART at this port and baud rate?)\n")
+
+
+def test_a_readback_that_differs_is_refused(link, with_telemetry, runtime_fd, runtime_retune,
+                                            capsys):
+    board = _board(runtime_fd, corrupt_active=3)
+    assert link(board, with_telemetry) == 2
+    want = runtime_retune.values[3] & 0xFFFF_FFFF
+    assert capsys.readouterr().err == (f"fbagen: error: send: ACTIVE[3] reads back "
+                                       f"0x{want ^ 1:08X}, not 0x{want:08X}\n")
+
+
+def test_send_refuses_a_directory_without_an_image(tmp_path, capsys):
+    assert main(["send", str(tmp_path), "--port", "/dev/null"]) == 2
+    assert capsys.readouterr().err == (
+        f"fbagen: error: send: {str(tmp_path)!r} has no register_image.json and commands.bin "
+        f"(pass the directory `fbagen tune -o` wrote)\n")
