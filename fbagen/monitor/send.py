@@ -31,7 +31,9 @@ _KEEP = 64
 
 
 class Link(Protocol):
-    """A byte link to the board (a pyserial port): ``write`` bytes, ``read`` what arrived."""
+    """A byte link to the board (a pyserial port): ``write`` bytes, ``read`` up to ``size``
+    bytes (returning early with fewer after a timeout); ``in_waiting`` (optional) the bytes
+    that can be read at once."""
 
     def write(self, data: bytes) -> int | None: ...
 
@@ -92,7 +94,8 @@ class _Acks:
                 raise FbagenError(f"send: no acknowledgement of {what} (0x{addr:03X}) within "
                                   f"{self.timeout:g} s (is the board's UART at this port and "
                                   f"baud rate?)")
-            self.buf += self.link.read(4096)
+            # what has arrived, or wait (up to the port's read timeout) for one byte
+            self.buf += self.link.read(max(1, getattr(self.link, "in_waiting", 0)))
 
     def command(self, frame: bytes) -> Ack:
         self.link.write(frame)
