@@ -138,4 +138,25 @@ def recover(build_dir: str | Path) -> tuple[FixedFormats, dict]:
     if not ok:
         raise FbagenError(f"--against: the datapath in {REGMAP_JSON} does not give its own "
                           f"slots and reset set: the file is inconsistent; rebuild")
+    _check_core(d, rmap["module"], formats.datapath)
     return formats, rmap
+
+
+def _check_core(d: Path, module: str, dp: Datapath) -> None:
+    """The core description beside the map (if any) has the recovered port formats."""
+    path = d / f"{module}.json"
+    if not path.is_file():
+        return
+    try:
+        ports = [p for p in json.loads(path.read_text())["ports"] if "node" in p]
+    except (OSError, ValueError, KeyError, TypeError):
+        ports = None
+    for p in ports or ():
+        f = p["format"]
+        fmt = dp.fmt(p["node"]) if p["node"] in {n.name for n in dp.nodes} else None
+        if fmt is None or (fmt.int_bits, fmt.frac_bits, fmt.signed) != (
+                f["int_bits"], f["frac_bits"], f["signed"]):
+            raise FbagenError(f"--against: port {p['name']} of {path.name} is {f['text']}, "
+                              f"the register map's datapath says "
+                              f"{fmt if fmt is not None else 'no such node'}: they are from "
+                              f"different builds")

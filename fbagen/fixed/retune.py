@@ -366,12 +366,12 @@ def retune(cfg_new: DesignConfig, fd: FixedDesign | FixedFormats, *,
     _structure(hw, new)
     values = _codes(hw, new)
     # the new codes with the float originals kept (the unquantised loop of the checks)
+    floats = {op.dst: dict(zip(op.srcs, op.float_coefs)) for op in new.ops
+              if isinstance(op, Dot)}
     dp = with_coefficients(hw, values)
     dp = dataclasses.replace(dp, ops=tuple(
-        dataclasses.replace(op, float_coefs=tuple(
-            dict(zip(nop.srcs, nop.float_coefs)).get(s, 0.0) for s in op.srcs))
-        if isinstance(op, Dot) and (nop := _dot_of(new, op.dst)) is not None else op
-        for op in dp.ops))
+        dataclasses.replace(op, float_coefs=tuple(floats[op.dst].get(s, 0.0) for s in op.srcs))
+        if isinstance(op, Dot) else op for op in dp.ops))
     spec = cfg_new.fixed
     truth = truth_plant(cfg_new.plant, cfg_new.delay_s, cfg_new.t0)
     loop = LinearLoop(dp, truth, fd.adc_lsb, fd.dac_lsb, True)
@@ -425,10 +425,3 @@ def retune(cfg_new: DesignConfig, fd: FixedDesign | FixedFormats, *,
     return Retune(values, previous, dp, set_id(values), new_fd,
                   sum(a != b for a, b in zip(values, previous)), err.rms_lsb, err.max_lsb,
                   ratio, ratio_band, shift, change, bw_q, rho_q, worst.margin, worst.node)
-
-
-def _dot_of(dp: Datapath, dst: str) -> Dot | None:
-    for op in dp.ops:
-        if isinstance(op, Dot) and op.dst == dst:
-            return op
-    return None

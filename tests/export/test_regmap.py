@@ -92,3 +92,15 @@ def test_recover_refuses_a_constant_build_or_an_altered_map(tmp_path, runtime_bu
     with pytest.raises(FbagenError) as e:
         recover(tmp_path / "nowhere")
     assert str(e.value) == f"--against: {str(tmp_path / 'nowhere')!r} is not a build directory"
+
+
+def test_recover_refuses_a_core_description_of_another_build(tmp_path, runtime_build):
+    other = tmp_path / "other"
+    shutil.copytree(runtime_build, other)
+    port = {"name": "accel", "node": "accel",
+            "format": {"int_bits": 20, "frac_bits": 8, "signed": True, "text": "sQ20.8"}}
+    (other / "fbagen_core.json").write_text(json.dumps({"ports": [port]}))
+    with pytest.raises(FbagenError) as e:
+        recover(other)
+    assert str(e.value) == ("--against: port accel of fbagen_core.json is sQ20.8, the register "
+                            "map's datapath says sQ21.8: they are from different builds")
