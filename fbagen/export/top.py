@@ -143,10 +143,10 @@ def generate_board(cfg: DesignConfig, hardware: Hardware, board_name: str, *,
              f"{cfg.hdl.module}.v": core_text,
              f"{cfg.hdl.module}.json": json.dumps(core_desc, indent=2, sort_keys=True) + "\n"}
     more = extra(top, budget, core_text, text) if extra is not None else {}
+    if cfg.hdl.coefficients is CoefficientMode.RUNTIME:     # the register map (HDL Coder style)
+        more.update(regmap_files(cfg, top.core.datapath))
     files.update(more)
     files.update(board_files(board, text, top_module=TOP_MODULE, core_module=cfg.hdl.module,
                              description=desc, also=tuple(more), **spi))
-    if cfg.hdl.coefficients is CoefficientMode.RUNTIME:     # the register map (HDL Coder style)
-        files.update(regmap_files(cfg, top.core.datapath))
     data = {n: (t.encode() if isinstance(t, str) else t) for n, t in files.items()}
     return Generated(data, desc, emit_s, synth_s, lint_s)
