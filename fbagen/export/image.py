@@ -18,7 +18,8 @@ from ..fixed.retune import Retune
 from ..hdl.protocol import write_frame
 from .regmap import map_header
 
-__all__ = ["IMAGE_JSON", "IMAGE_HEADER", "COMMANDS_BIN", "IMAGE_FORMAT", "command_frames",
+__all__ = ["IMAGE_JSON", "IMAGE_HEADER", "COMMANDS_BIN", "IMAGE_FORMAT", "register_writes",
+           "command_frames",
            "command_bytes", "register_image", "tune_files"]
 
 IMAGE_JSON = "register_image.json"
@@ -28,12 +29,18 @@ COMMANDS_BIN = "commands.bin"
 IMAGE_FORMAT = "fbagen-register-image/1"
 
 
+def register_writes(values, set_id: int) -> tuple[tuple[int, int], ...]:
+    """The register writes ``(byte address, 32-bit word)`` that load and commit a set, in
+    order (the same on AXI4-Lite and the UART)."""
+    writes = [(shadow_address(i), w) for i, w in enumerate(set_words(values))]
+    writes.append((int(Register.SHADOW_ID), int(set_id) & 0xFFFF_FFFF))
+    writes.append((int(Register.CONTROL), 1 << COMMIT_BIT))
+    return tuple(writes)
+
+
 def command_frames(values, set_id: int) -> tuple[bytes, ...]:
     """The command frames that load and commit a set, in the order they are sent."""
-    frames = [write_frame(shadow_address(i), w) for i, w in enumerate(set_words(values))]
-    frames.append(write_frame(Register.SHADOW_ID, int(set_id) & 0xFFFF_FFFF))
-    frames.append(write_frame(Register.CONTROL, 1 << COMMIT_BIT))
-    return tuple(frames)
+    return tuple(write_frame(a, w) for a, w in register_writes(values, set_id))
 
 
 def command_bytes(values, set_id: int) -> bytes:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from fbagen.export.image import command_bytes, command_frames, register_image
+from fbagen.export.image import command_bytes, command_frames, register_image, register_writes
 from fbagen.fixed.coefbank import Register, coefficient_slots
 from fbagen.hdl.protocol import FRAME_BYTES, COMMAND_SYNC, Op, crc8
 
@@ -24,6 +24,7 @@ def test_command_bytes_write_every_slot_then_the_id_then_commit():
         (Op.WRITE, 0x400, 5), (Op.WRITE, 0x404, 0xFFFF_FFFF), (Op.WRITE, 0x408, 131071),
         (Op.WRITE, 0x40C, 0xFFFE_0000), (Op.WRITE, Register.SHADOW_ID, 0xDEADBEEF),
         (Op.WRITE, Register.CONTROL, 1)]
+    assert [_decode(f)[1:] for f in frames] == list(register_writes(values, sid))
     # a pinned frame: CRC-8/SMBUS over op..data
     assert frames[0].hex() == "5a5700040500000044"
 
