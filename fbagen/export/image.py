@@ -19,8 +19,7 @@ from ..hdl.protocol import write_frame
 from .regmap import map_header
 
 __all__ = ["IMAGE_JSON", "IMAGE_HEADER", "COMMANDS_BIN", "IMAGE_FORMAT", "register_writes",
-           "command_frames",
-           "command_bytes", "register_image", "tune_files"]
+           "command_frames", "command_bytes", "register_image", "tune_files"]
 
 IMAGE_JSON = "register_image.json"
 IMAGE_HEADER = "register_image.h"
