@@ -115,3 +115,17 @@ def test_retune_codes_match_a_fresh_quantisation_where_the_exponent_agrees(runti
             same += 1
     assert same > 0
     assert np.all(np.abs(r.values) < 2 ** 17)
+
+
+def test_the_hardware_examples_formats_refuse_the_slower_observer(hw, tmp_path):
+    # examples/hardware.toml's own formats: mu_step_std 0.1 -> 0.01 lets X reach past its
+    # 70 um ADC (why examples/runtime.toml has 75 um)
+    cfg = hw[0]
+    slow = dataclasses.replace(cfg, observer=dataclasses.replace(cfg.observer,
+                                                                 mu_step_std=0.01))
+    with pytest.raises(DesignError) as e:
+        retune(slow, hw[2], hardware=hardware_values(cfg))
+    assert str(e.value) == (
+        "fixed.input_full_scale: overflow not provable: the displacement can reach 70.8 um, "
+        "beyond the ADC full scale 70 (lower fixed.input_full_scale or raise adc.full_scale), "
+        "in the hardware's formats")
