@@ -143,14 +143,23 @@ def recover(build_dir: str | Path) -> tuple[FixedFormats, dict]:
 
 
 def _check_core(d: Path, module: str, dp: Datapath) -> None:
-    """The core description beside the map (if any) has the recovered port formats."""
+    """The core description beside the map (if any) has the recovered port formats and
+    coefficient slots."""
     path = d / f"{module}.json"
     if not path.is_file():
         return
     try:
-        ports = [p for p in json.loads(path.read_text())["ports"] if "node" in p]
+        core = json.loads(path.read_text())
+        ports = [p for p in core["ports"] if "node" in p]
+        listed = [(c["index"], c["dst"], c["src"], c["bits"], c["coef_frac"], c["reset"])
+                  for c in core.get("coefficient_slots", ())]
     except (OSError, ValueError, KeyError, TypeError):
-        ports = None
+        ports, listed = None, []
+    slots = [(s.index, s.dst, s.src, s.bits, s.coef_frac, c)
+             for s, c in zip(coefficient_slots(dp), coefficients(dp))]
+    if listed and listed != slots:
+        raise FbagenError(f"--against: the coefficient slots of {path.name} are not the "
+                          f"register map's: they are from different builds")
     for p in ports or ():
         f = p["format"]
         fmt = dp.fmt(p["node"]) if p["node"] in {n.name for n in dp.nodes} else None

@@ -104,3 +104,20 @@ def test_recover_refuses_a_core_description_of_another_build(tmp_path, runtime_b
         recover(other)
     assert str(e.value) == ("--against: port accel of fbagen_core.json is sQ20.8, the register "
                             "map's datapath says sQ21.8: they are from different builds")
+
+
+def test_recover_checks_the_core_descriptions_slots(generated, tmp_path, runtime_fd):
+    # the core JSON of a runtime core lists its slots: recover compares them
+    d = tmp_path / "b"
+    write_tree(d, generated)
+    formats, _ = recover(d)
+    assert formats.datapath.ops == runtime_fd.datapath.ops
+    core = json.loads(generated["fbagen_core.json"])
+    assert len(core["coefficient_slots"]) == 43
+    core["coefficient_slots"][7]["reset"] += 1
+    files = dict(generated, **{"fbagen_core.json": json.dumps(core).encode()})
+    write_tree(tmp_path / "c", files)
+    with pytest.raises(FbagenError) as e:
+        recover(tmp_path / "c")
+    assert str(e.value) == ("--against: the coefficient slots of fbagen_core.json are not the "
+                            "register map's: they are from different builds")
