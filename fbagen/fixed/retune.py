@@ -59,8 +59,9 @@ def hardware_values(cfg: DesignConfig) -> dict:
     """The design-file values a bitstream fixes, ``{TOML key: value}`` (JSON-serialisable).
 
     The converters, the sample rate and the loop delay (the delay buffer's
-    length), the ``[hdl]`` table (``lanes`` only for the serial core), the word-length keys of ``[fixed]`` and the
-    rounding mode, and the supervisor's thresholds. The criteria of ``[fixed]``
+    length), the ``[hdl]`` table (``lanes`` only for the serial core), the
+    word-length keys of ``[fixed]`` and the rounding mode, and the supervisor's
+    thresholds. The criteria of ``[fixed]``
     (``input_full_scale``, the budgets and tolerances) are not fixed: a retune
     is checked against the new file's.
     """

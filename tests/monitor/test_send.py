@@ -147,7 +147,8 @@ def serve(board: Board, master: int, stop: threading.Event) -> None:
 
 @pytest.fixture
 def link():
-    """``run(board, out_dir, *args)``: ``fbagen send out_dir --port PTY *args`` against ``board``."""
+    """``run(board, out_dir, *args)``: ``fbagen send out_dir --port PTY *args`` against
+    ``board``."""
     def run(board, out, *args):
         master, slave = pty.openpty()
         tty.setraw(slave)
