@@ -354,6 +354,8 @@ def retune(cfg_new: DesignConfig, fd: FixedDesign | FixedFormats, *,
     elif hardware is not None:
         fd = dataclasses.replace(fd, hardware=hardware)
     _check_hardware(cfg_new, fd)
+    if cfg_new.plant.n_axes != 1:
+        raise DesignError(f"plant must have the hardware's one axis, not {cfg_new.plant.n_axes}")
     design = design_controller(cfg_new) if design is None else design
     if design.delay_samples != fd.delay_samples:
         raise DesignError(f"plant.delay_s must give the hardware's {fd.delay_samples}"
