@@ -1,15 +1,21 @@
-"""A cycle-stepped UART transmitter: the host's side of the command channel in a co-simulation.
+"""The host's side of the command channel in a co-simulation: a cycle-stepped UART transmitter, and the line's frames split.
 
 :class:`UartTxModel` puts bytes on a line, 8N1, LSB first, ``divisor`` clock
 cycles per bit, each byte's start bit right after the previous stop bit
 (no idle time), from cycle ``start``; the line idles high before and after.
+:func:`split_line` separates the telemetry frames from the acknowledgements
+the board interleaves on its line (:mod:`fbagen.hdl.telemetry`).
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 
-__all__ = ["UART_BITS", "UartTxModel", "line_cycles"]
+from ..hdl.protocol import ACK_SYNC, FRAME_BYTES, Ack, decode_ack
+from ..hdl.telemetry import SYNC_BYTE
+from .bfm import ProtocolError, TelemetryFrame, decode_telemetry
+
+__all__ = ["UART_BITS", "UartTxModel", "line_cycles", "split_line"]
 
 #: Bits on the line per byte (start, 8 data, stop).
 UART_BITS = 10
@@ -46,3 +52,39 @@ class UartTxModel:
         if bit == UART_BITS - 1:
             return 1
         return self.data[k] >> (bit - 1) & 1
+
+
+def split_line(data: Sequence[int], starts: Sequence[int], *, accel_width: int,
+               status_width: int) -> tuple[list[TelemetryFrame], list[tuple[int, Ack]]]:
+    """Split the telemetry line's bytes into telemetry frames and acknowledgements.
+
+    Returns ``(frames, acks)``; ``acks`` is ``(cycle of the sync byte's start bit,
+    Ack)``. A trailing partial frame is left out.
+
+    Raises
+    ------
+    ProtocolError
+        If a frame starts with neither sync byte, or an acknowledgement's CRC fails.
+    """
+    size = 2 + -(-accel_width // 8) + -(-status_width // 8)
+    frames, acks, i = [], [], 0
+    while i < len(data):
+        if data[i] == ACK_SYNC:
+            if i + FRAME_BYTES > len(data):
+                break
+            try:
+                acks.append((starts[i], decode_ack(bytes(data[i:i + FRAME_BYTES]))))
+            except ValueError as e:
+                raise ProtocolError(f"telemetry line: {e}") from None
+            i += FRAME_BYTES
+        elif data[i] == SYNC_BYTE:
+            if i + size > len(data):
+                break
+            frames += decode_telemetry(data[i:i + size], starts[i:i + size],
+                                       accel_width=accel_width, status_width=status_width)
+            i += size
+        else:
+            raise ProtocolError(f"telemetry line: byte {i} is {data[i]:#04x}, neither a "
+                                f"telemetry (0x{SYNC_BYTE:02x}) nor an acknowledgement "
+                                f"(0x{ACK_SYNC:02x}) sync byte")
+    return frames, acks

@@ -11,6 +11,15 @@ skipped because the previous one is still being sent (only possible if
 ``valid`` comes faster than ``period``) shows as a gap. The start bit of a
 frame begins in the cycle after its ``valid``.
 
+Acknowledgements (``acks=True``, the runtime-coefficient top): the command
+channel's acknowledgement frames (:func:`fbagen.hdl.protocol.encode_ack`:
+``0x5C | result | addr | data | crc``, 9 bytes) share the line. A pending
+acknowledgement is sent as soon as the line is free, before a telemetry
+frame that is due in the same cycle; a telemetry frame that comes due while
+an acknowledgement is on the line is skipped. A skipped frame still counts in
+the sequence, so the host sees an acknowledgement as a sequence gap (one or
+two frames at the shortest decimation).
+
 AXI4-Stream (no TREADY, as the AXI4-Stream specification allows a sink that
 is always ready): ``tdata = Cat(accel, status)`` zero-padded to a multiple of 8
 bits, ``tvalid`` high for one cycle, the cycle after every ``valid``.
@@ -24,6 +33,9 @@ from dataclasses import dataclass
 from amaranth.hdl import Cat, Const, Module, Mux, Signal, signed, unsigned
 from amaranth.lib import wiring
 from amaranth.lib.wiring import In, Out
+
+from .crc import crc8_of
+from .protocol import ACK_SYNC, FRAME_BYTES as ACK_BYTES
 
 __all__ = ["SYNC_BYTE", "SEQUENCE_BITS", "UART_BITS", "FrameLayout", "Telemetry"]
 
@@ -97,6 +109,8 @@ class Telemetry(wiring.Component):
         Send a frame every ``decimation``-th ``valid``. Default: the smallest
         value with ``frame_cycles <= decimation * period``; a given value that
         is smaller raises ValueError.
+    acks : bool
+        Also send the command channel's acknowledgements (the ``ack_*`` ports).
 
     Attributes
     ----------
@@ -110,10 +124,15 @@ class Telemetry(wiring.Component):
         ``Cat(accel, status)``, zero-padded to whole bytes; registered.
     tvalid : Out(1)
         High for one cycle, the cycle after each ``valid``.
+    ack_valid, ack_result, ack_addr, ack_data : In
+        With ``acks``: an acknowledgement to send (``CommandChannel``'s stream).
+    ack_ready : Out(1)
+        With ``acks``: the cycle the acknowledgement is taken (its start bit begins
+        in the next cycle).
     """
 
     def __init__(self, *, accel_width: int, status_width: int, divisor: int, period: int,
-                 decimation: int | None = None):
+                 decimation: int | None = None, acks: bool = False):
         try:
             self._aw = _int_at_least("accel_width", accel_width, 1)
             self._sw = _int_at_least("status_width", status_width, 1)
@@ -132,6 +151,9 @@ class Telemetry(wiring.Component):
             self._MustUse__silence = True
             raise
         self._dec = decimation
+        self._acks = bool(acks)
+        ack_ports = {"ack_valid": In(1), "ack_ready": Out(1), "ack_result": In(8),
+                     "ack_addr": In(16), "ack_data": In(32)} if self._acks else {}
         super().__init__({
             "accel": In(signed(accel_width)),
             "status": In(unsigned(status_width)),
@@ -139,6 +161,7 @@ class Telemetry(wiring.Component):
             "tx": Out(1, init=1),
             "tdata": Out(unsigned(self.tdata_width)),
             "tvalid": Out(1),
+            **ack_ports,
         })
 
     # ------------------------------------------------------------ properties
@@ -195,8 +218,9 @@ class Telemetry(wiring.Component):
         payload_bits = 8 * (nbytes - 2)
         seq = Signal(SEQUENCE_BITS, name="sequence")
         dcount = Signal(range(self._dec), name="decimation_count")
-        frame = Signal(8 * nbytes - 8, name="frame")     # the bytes after the sync byte
-        byte_left = Signal(range(nbytes + 1), name="bytes_left")
+        most = max(nbytes, ACK_BYTES) if self._acks else nbytes
+        frame = Signal(8 * most - 8, name="frame")       # the bytes after the sync byte
+        byte_left = Signal(range(most + 1), name="bytes_left")
         bit_left = Signal(range(UART_BITS + 1), name="bits_left")
         shreg = Signal(UART_BITS - 1, name="uart_shift")  # 8 data + stop, after the start bit
         baud = Signal(range(self._div), name="baud_count")
@@ -234,5 +258,14 @@ class Telemetry(wiring.Component):
                              bit_left.eq(UART_BITS - 1), baud.eq(self._div - 1)]
             with m.Else():                                 # end of the stop bit: idle
                 m.d.sync += [byte_left.eq(0), self.tx.eq(1)]
+        if self._acks:             # an acknowledgement goes first (these assignments win)
+            ack_now = self.ack_valid & (~busy | last)
+            ack_body = Cat(self.ack_result, self.ack_addr, self.ack_data)
+            m.d.comb += self.ack_ready.eq(ack_now)
+            with m.If(ack_now):
+                m.d.sync += [frame.eq(Cat(ack_body, crc8_of(ack_body))),
+                             byte_left.eq(ACK_BYTES),
+                             shreg.eq(Cat(Const(ACK_SYNC, 8), Const(1, 1))),
+                             bit_left.eq(UART_BITS - 1), baud.eq(self._div - 1), self.tx.eq(0)]
         return m
 

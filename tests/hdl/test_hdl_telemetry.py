@@ -5,6 +5,8 @@ import pytest
 from amaranth.hdl import Fragment
 
 from fbagen.cosim.bfm import UartRxModel, decode_telemetry, simulate
+from fbagen.cosim.uart_bfm import split_line
+from fbagen.hdl.protocol import Ack, Result, encode_ack
 from fbagen.hdl.telemetry import Telemetry
 
 
@@ -82,3 +84,49 @@ def test_axi_stream_word_after_every_valid():
     _, valids, stream = run_telemetry(tlm, samples, 100)
     assert [c for c, _ in stream] == [v + 1 for v in valids]
     assert [w for _, w in stream] == [(a & ((1 << aw) - 1)) | s << aw for a, s in samples]
+
+
+def test_acknowledgements_take_the_line_and_show_as_a_sequence_gap():
+    aw, sw, div, period = 16, 8, 4, 200          # 5-byte frame = 200 cycles: back to back
+    tlm = Telemetry(accel_width=aw, status_width=sw, divisor=div, period=period, acks=True)
+    n = 12
+    samples = random_samples(np.random.default_rng(3), n, aw, sw)
+    acks = [(Result.OK, 0x400, 0x1234), (Result.BUSY, 0x8, 1)]
+    offer = {3 * period + 50: 0, 3 * period + 51: 1}      # two acks, while a frame is on the line
+    rx = UartRxModel(div)
+    valids = {2 + k * period: s for k, s in enumerate(samples)}
+    pending, taken = [], []
+
+    def per_cycle(ctx, c):
+        rx.step(ctx.get(tlm.tx))
+        if c in offer:
+            pending.append(acks[offer[c]])
+        ctx.set(tlm.ack_valid, bool(pending))
+        if pending:
+            result, addr, data = pending[0]
+            ctx.set(tlm.ack_result, result)
+            ctx.set(tlm.ack_addr, addr)
+            ctx.set(tlm.ack_data, data)
+            if ctx.get(tlm.ack_ready):           # taken at the end of this cycle
+                taken.append(c)
+                pending.pop(0)
+        accel, status = valids.get(c, (0, 0))
+        ctx.set(tlm.valid, c in valids)
+        ctx.set(tlm.accel, accel)
+        ctx.set(tlm.status, status)
+
+    simulate(tlm, 2 + n * period + tlm.frame_cycles, per_cycle)
+    frames, got = split_line(rx.bytes, rx.starts, accel_width=aw, status_width=sw)
+    assert [a for _, a in got] == [Ack(*a) for a in acks]
+    assert bytes(rx.bytes[5 * 4:5 * 4 + 9]) == encode_ack(*acks[0])   # after frame 3, whole
+    seqs = [f.sequence for f in frames]
+    assert seqs == [0, 1, 2, 3] + seqs[4:] and len(seqs) < n
+    gap = [s for s in range(n) if s not in seqs]
+    assert gap and gap == list(range(4, 4 + len(gap)))   # one run of skipped frames
+    assert [(f.accel, f.status) for f in frames] == [samples[s] for s in seqs]
+
+
+def test_constant_telemetry_has_no_ack_ports():
+    tlm = Telemetry(accel_width=8, status_width=8, divisor=2, period=40)
+    Fragment.get(tlm, None)
+    assert "ack_valid" not in tlm.signature.members
