@@ -18,6 +18,16 @@ cycles from the cycle ``adc_cnv`` rises to the cycle ``dac_ldac_n`` falls.
 The telemetry word of a sample leaves after the core's commit, so its status
 is the one after that sample (as the bit-true model reports it).
 
+With a runtime-coefficient core (``hdl.coefficients = "runtime"``: the core
+has a ``reg`` port) the top also has an AXI4-Lite slave (the ``s_axi_*``
+ports, :class:`~fbagen.hdl.axi_lite.AxiLiteSlave`, on the core clock) and the
+UART command channel (``uart_rx``, :class:`~fbagen.hdl.uart_rx.CommandChannel`,
+at the telemetry's baud rate), both onto the core's register port through a
+:class:`~fbagen.hdl.regarbiter.RegisterArbiter`; their rejects go into the
+core's REJECTS count, and the command channel's acknowledgements go out on
+the telemetry line (:mod:`fbagen.hdl.telemetry`). A constant-coefficient top
+is unchanged.
+
 ``led_sat`` is high once any status flag is set; ``led_run`` toggles every
 :data:`HEARTBEAT_SAMPLES` samples (a 1 Hz blink at 100 kHz).
 """
@@ -28,12 +38,15 @@ from amaranth.hdl import Elaboratable, Module, Signal
 from amaranth.lib import wiring
 from amaranth.lib.wiring import In, Out
 
+from .axi_lite import AxiLiteSlave
 from .core import ControllerCore
 from .parts import AdcTiming, DacTiming
+from .regarbiter import RegisterArbiter
 from .spi_adc import SpiAdcReader
 from .spi_dac import SpiDacWriter
 from .telemetry import Telemetry
 from .timer import SampleTimer
+from .uart_rx import CommandChannel
 
 __all__ = ["Top", "HEARTBEAT_SAMPLES", "TOP_MODULE"]
 
@@ -76,6 +89,9 @@ class Top(wiring.Component):
         ``{status, accel}``, padded to whole bytes; AXI4-Stream without TREADY.
     tlm_tvalid : Out(1)
     led_sat, led_run : Out(1)
+    s_axi_* : AXI4-Lite slave ports (runtime coefficients only)
+    uart_rx : In(1)
+        Command channel UART, 8N1 (runtime coefficients only).
     """
 
     def __init__(self, *, core: ControllerCore, period: int, adc_timing: AdcTiming,
@@ -89,6 +105,11 @@ class Top(wiring.Component):
             _silence(self, core, *made)
             raise
         tlm = self._tlm
+        bus_ports = {}
+        if self._runtime:
+            bus_ports = {name: member for name, member in
+                         self._axi.signature.members.items() if name.startswith("s_axi_")}
+            bus_ports["uart_rx"] = In(1, init=1)
         super().__init__({
             "adc_cnv": Out(1), "adc_sck": Out(1), "adc_sdo": In(1),
             "dac_sync_n": Out(1), "dac_sclk": Out(1), "dac_sdin": Out(1),
@@ -97,6 +118,7 @@ class Top(wiring.Component):
             "tlm_tdata": Out(tlm.signature.members["tdata"].shape),
             "tlm_tvalid": Out(1),
             "led_sat": Out(1), "led_run": Out(1),
+            **bus_ports,
         })
 
     def _build(self, core, period, adc_timing, dac_timing, telemetry_divisor,
@@ -124,17 +146,26 @@ class Top(wiring.Component):
             raise ValueError(f"period must be at least the {need} cycles the ADC read, the "
                              f"core and the DAC frame take, not {period}")
 
+        self._runtime = "reg" in sig
+        if self._runtime:
+            self._axi = AxiLiteSlave()
+            made.append(self._axi)
+            self._cmd = CommandChannel(divisor=telemetry_divisor)
+            made.append(self._cmd)
+            self._arb = RegisterArbiter()
+            made.append(self._arb)
         self._tlm = Telemetry(accel_width=sig["accel"].shape.width,
                               status_width=sig["status"].shape.width,
                               divisor=telemetry_divisor, period=period,
-                              decimation=telemetry_decimation)
+                              decimation=telemetry_decimation, acks=self._runtime)
         made.append(self._tlm)
         # The status after a sample is there from the cycle after the commit.
         self._tlm_delay = max(0, core.schedule.commit_cycle + 1 - core.accel_latency)
 
     def discard(self) -> None:
         """Mark a top that will not be elaborated (a refused design): no unused warnings."""
-        _silence(self, self._core, self._timer, self._adc, self._dac, self._tlm)
+        _silence(self, self._core, self._timer, self._adc, self._dac, self._tlm,
+                 *((self._axi, self._cmd, self._arb) if self._runtime else ()))
 
     # ------------------------------------------------------------ timing
     @property
@@ -176,6 +207,16 @@ class Top(wiring.Component):
         """Cycles from the ``adc_cnv`` rising edge to the ``tlm_tvalid`` cycle."""
         return (self._adc.latency - self._adc.cnv_cycle + self._core.accel_latency
                 + self._tlm_delay + TVALID_DELAY)
+
+    @property
+    def runtime(self) -> bool:
+        """True when the core's coefficients are registers (the top has the bus ports)."""
+        return self._runtime
+
+    @property
+    def command_channel(self) -> CommandChannel | None:
+        """The UART command channel (runtime coefficients), else None."""
+        return self._cmd if self._runtime else None
 
     @property
     def telemetry(self) -> Telemetry:
@@ -222,6 +263,9 @@ class Top(wiring.Component):
             pulse = nxt
         m.d.comb += tlm.valid.eq(pulse)
 
+        if self._runtime:
+            self._elaborate_buses(m)
+
         nf = len(core.flag_names)
         m.d.sync += self.led_sat.eq(core.status[:nf].any() if nf else 0)
         beat = Signal(range(HEARTBEAT_SAMPLES), name="heartbeat")
@@ -231,6 +275,24 @@ class Top(wiring.Component):
             with m.Else():
                 m.d.sync += beat.eq(beat + 1)
         return m
+
+    def _elaborate_buses(self, m: Module) -> None:
+        """The AXI4-Lite slave and the command channel onto the core's register port."""
+        axi, cmd, arb, core, tlm = self._axi, self._cmd, self._arb, self._core, self._tlm
+        m.submodules.axi_lite = axi
+        m.submodules.command = cmd
+        m.submodules.reg_arbiter = arb
+        for name, member in axi.signature.members.items():
+            if name.startswith("s_axi_"):
+                mine, theirs = getattr(self, name), getattr(axi, name)
+                m.d.comb += (theirs.eq(mine) if member.flow is wiring.In else mine.eq(theirs))
+        wiring.connect(m, axi.reg, arb.m0)
+        wiring.connect(m, cmd.reg, arb.m1)
+        wiring.connect(m, arb.bus, core.reg)
+        m.d.comb += [cmd.rx.eq(self.uart_rx), core.reject.eq(axi.reject | cmd.reject),
+                     tlm.ack_valid.eq(cmd.ack_valid), cmd.ack_ready.eq(tlm.ack_ready),
+                     tlm.ack_result.eq(cmd.ack_result), tlm.ack_addr.eq(cmd.ack_addr),
+                     tlm.ack_data.eq(cmd.ack_data)]
 
 
 def _silence(*objs) -> None:
