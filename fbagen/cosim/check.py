@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..fixed.bittrue import BitTrue, StatusField, unpack_status
+from ..fixed.bittrue import BitTrue, StatusField, run_schedule, unpack_status
 from ..fixed.datapath import Datapath
 
 __all__ = ["Vectors", "Mismatch", "Comparison", "bittrue_vectors", "compare"]
@@ -102,8 +102,11 @@ class Comparison:
         return self.mismatches == 0
 
 
-def bittrue_vectors(dp: Datapath, adc, controls=None) -> Vectors:
+def bittrue_vectors(dp: Datapath, adc, controls=None, schedule=()) -> Vectors:
     """The bit-true model run from reset on the given ADC codes.
+
+    ``schedule`` (``((k, values), ...)``, :func:`fbagen.fixed.bittrue.run_schedule`)
+    loads a coefficient set before sample ``k``, as a runtime core's commit does.
 
     ``controls``, one ``(valid, reset_cycles)`` per sample (see
     :mod:`fbagen.cosim.faults`), runs the model as a faulty core is run: a
@@ -115,7 +118,8 @@ def bittrue_vectors(dp: Datapath, adc, controls=None) -> Vectors:
     """
     bt = BitTrue(dp)
     if controls is None:
-        out = [bt.step(int(c)) for c in adc]
+        out = run_schedule(dp, [int(c) for c in adc], tuple(schedule)) if schedule else \
+            [bt.step(int(c)) for c in adc]
         return Vectors.of(adc, [o.dac for o in out], [o.accel for o in out],
                           [o.status.flags for o in out], [o.status.count for o in out],
                           [o.status.lock for o in out], [o.status.lock_losses for o in out])
@@ -126,7 +130,10 @@ def bittrue_vectors(dp: Datapath, adc, controls=None) -> Vectors:
                          f"{len(controls)}")
     dac, accel, flags, count, lock, losses = ([0] * len(adc) for _ in range(6))
     last_dac = last_accel = 0
+    sets = dict(schedule)
     for k, (code, (valid, reset)) in enumerate(zip(adc, controls)):
+        if k in sets:
+            bt.load(sets[k])
         if reset:
             bt.reset()
         if valid:

@@ -33,6 +33,7 @@ from .env import ClosedLoop, Environment, Replay
 from .faults import (FaultKind, apply_shocks, check_faults, controls_of,
                      expected_cycles, telemetry_schedule, with_faults)
 from .registry import Backend, get_backend, registered_backends
+from .retune import RetuneRequest, plan_bus
 from .trace import CoreTrace
 from .wave import CORE_MARKER, TOP_MARKER, WaveFormat, WaveRequest, finish_wave
 
@@ -203,7 +204,8 @@ def cosimulate(cfg: DesignConfig, fixed_design, scenario: Scenario, *,
 def cosimulate_top(cfg: DesignConfig, fixed_design, scenario: Scenario, *,
                    samples: int | None = None, backend: Backend = Backend.AMARANTH,
                    hardware: Hardware | None = None, top=None, faults=(),
-                   wave: WaveRequest | None = None) -> CosimResult:
+                   wave: WaveRequest | None = None,
+                   retune: RetuneRequest | None = None) -> CosimResult:
     """The closed loop with the whole pipeline in it, at its pins, at the real sample period.
 
     The ADC model samples the plant at each CNV rising edge; the DAC model
@@ -228,6 +230,14 @@ def cosimulate_top(cfg: DesignConfig, fixed_design, scenario: Scenario, *,
     :func:`~fbagen.cosim.faults.telemetry_schedule`). A reset that would cut the
     previous sample's DAC frame or a UART frame is refused.
 
+    ``retune`` (:class:`~fbagen.cosim.retune.RetuneRequest`, a runtime-coefficient
+    top) loads and commits a new coefficient set mid-run through the UART
+    command channel or the AXI4-Lite slave (:func:`~fbagen.cosim.retune.plan_bus`),
+    so that sample ``retune.at`` is the first computed with it; the expected words
+    are the bit-true model's with that schedule, and the summary adds the
+    commit sample read back from the hardware (``commit_sample``, with
+    :func:`~fbagen.cosim.retune.bus_summary`'s other keys).
+
     Raises
     ------
     DesignError
@@ -251,6 +261,15 @@ def cosimulate_top(cfg: DesignConfig, fixed_design, scenario: Scenario, *,
         budget = check_delay(cfg, top.core.schedule)
     f0, f1, v = scenario_inputs(cfg, scenario, samples)
     faults = check_faults(faults, f0.shape[0], cfg.adc.bits)
+    script = None
+    if retune is not None:
+        if faults:
+            top.discard()
+            raise DesignError("--retune runs without --fault (a board reset would restore the "
+                              "design's own set)")
+        script = plan_bus(top, retune.values, retune.set_id, retune.at, retune.bus,
+                          f0.shape[0])
+    runner.bus = script
     f0, f1 = apply_shocks(faults, f0, f1)
     env = with_faults(ClosedLoop.for_hardware(cfg, budget.total_delay_s, f0, f1, v), faults,
                       cfg.adc.bits, at_pins=True)
@@ -259,7 +278,8 @@ def cosimulate_top(cfg: DesignConfig, fixed_design, scenario: Scenario, *,
     with _raw_wave(wave) as raw:
         runner.wave = raw
         trace = runner.run_top(top, env, cfg.hdl.clock_hz)
-        expected = bittrue_vectors(fixed_design.datapath, trace.vectors.adc, controls)
+        expected = bittrue_vectors(fixed_design.datapath, trace.vectors.adc, controls,
+                                   () if script is None else script.schedule)
         comp = compare(top.core.datapath, expected, trace.vectors, dac_cycle=trace.dac_cycle,
                        accel_cycle=trace.accel_cycle, latency=top.latency,
                        accel_latency=top.telemetry_latency)

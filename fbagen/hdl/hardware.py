@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ..config import DesignConfig
+from ..config import CoefficientMode, DesignConfig
 from ..errors import DesignError
 from .choose import resolve_architecture
 from .core import ControllerCore
@@ -74,8 +74,10 @@ def build_hardware(cfg: DesignConfig, fixed_design, *, top: bool = True) -> Hard
     if top:
         check_widths(cfg)                      # the parts the top level drives
     io = interfaces(cfg)
-    budget = check_delay(cfg, schedule(fixed_design.datapath, arch, lanes), io)
-    core = ControllerCore.from_design(fixed_design, architecture=arch, lanes=lanes)
+    runtime = cfg.hdl.coefficients is CoefficientMode.RUNTIME
+    budget = check_delay(cfg, schedule(fixed_design.datapath, arch, lanes, runtime=runtime), io)
+    core = ControllerCore.from_design(fixed_design, architecture=arch, lanes=lanes,
+                                      coefficients=cfg.hdl.coefficients)
     if not top:
         return Hardware(io, core, budget)
     pipeline = Top(core=core, period=io.period, adc_timing=io.adc, dac_timing=io.dac,

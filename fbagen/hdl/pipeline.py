@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
-from ..config import Architecture, DesignConfig, HdlConfig
+from ..config import Architecture, CoefficientMode, DesignConfig, HdlConfig
 from ..errors import DesignError
 from .choose import resolve_architecture
 from .parts import AD4003, AD5791, AdcTiming, DacTiming
@@ -224,7 +224,8 @@ def matched_hdl(cfg: DesignConfig, datapath, *, architecture: Architecture | Non
     n = cfg.hdl.lanes if lanes is None else lanes
     if arch is Architecture.AUTO:
         arch, n = resolve_architecture(replace(cfg.hdl, architecture=arch), datapath)
-    core = schedule(datapath, arch, n if arch is Architecture.SERIAL else 1).latency
+    core = schedule(datapath, arch, n if arch is Architecture.SERIAL else 1,
+                    runtime=cfg.hdl.coefficients is CoefficientMode.RUNTIME).latency
     latency = io.adc_cycles + core + io.dac_cycles
     return replace(cfg.hdl, architecture=arch, lanes=n,
                    analog_delay_s=cfg.delay_s - latency / cfg.hdl.clock_hz)

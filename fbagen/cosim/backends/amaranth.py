@@ -45,6 +45,8 @@ class AmaranthBackend:
     name = "amaranth"
     #: ``(path, format)``: dump the next run's waveform there (Amaranth's VCD writer).
     wave = None
+    #: A retune's bus traffic for the next top-level run (:class:`fbagen.cosim.retune.BusScript`).
+    bus = None
 
     def run(self, core, env, period_cycles: int, clock_hz: float) -> CoreTrace:
         """Drive ``env.samples`` samples, one every ``period_cycles`` cycles.
@@ -109,7 +111,8 @@ class AmaranthBackend:
 
     def run_top(self, top, env, clock_hz: float) -> CoreTrace:
         """The whole pipeline at its pins, with the converters' bus-functional models."""
-        rec, wall = run_top_amaranth(top, env, clock_hz, wave=self.wave)
+        rec, wall = run_top_amaranth(top, env, clock_hz, wave=self.wave,
+                                     bus=getattr(self, "bus", None))
         c = rec.columns()
         vec = Vectors.of(c["adc"], c["dac"], c["accel"], c["flags"], c["count"], c.get("lock"),
                          c.get("lock_losses"))

@@ -28,7 +28,10 @@ from amaranth.sim import Simulator
 from ...fixed.bittrue import status_layout, unpack_status
 from ...hdl.parts import AD4003, AD5791
 from ..bfm import Ad4003Model, Ad5791Model, UartRxModel, controller_code, decode_telemetry
+from ..axi_bfm import SLAVE_OUTPUTS, AxiLiteMaster
 from ..faults import controls_of, pin_resets, telemetry_schedule
+from ..retune import RetuneBus, bus_summary, line_check
+from ..uart_bfm import UartTxModel
 
 __all__ = ["TopRecorder", "run_top_amaranth", "vcd_of"]
 
@@ -42,10 +45,20 @@ class TopRecorder:
     env : Environment
         :class:`~fbagen.cosim.env.ClosedLoop` or :class:`~fbagen.cosim.env.Replay`.
     clock_hz : float
+    bus : BusScript, optional
+        A retune (:mod:`fbagen.cosim.retune`): its UART bytes go into ``uart_rx``
+        or its AXI4-Lite transactions through the master model; the run goes on
+        to its ``until`` cycle.
     """
 
-    def __init__(self, top, env, clock_hz: float):
+    def __init__(self, top, env, clock_hz: float, bus=None):
         self.top, self.env, self.n = top, env, env.samples
+        self.bus = bus
+        self.cycle = 0
+        self.uart_in = None if bus is None or bus.bus is not RetuneBus.UART else \
+            UartTxModel(bus.uart_bytes, divisor=top.telemetry.divisor, start=bus.uart_start)
+        self.axi = None if bus is None or bus.bus is not RetuneBus.AXI else \
+            AxiLiteMaster(bus.axi)
         #: The UART frames due, ``(sample, sequence)``; a reset restarts them.
         self.schedule = telemetry_schedule(controls_of(env), top.telemetry.decimation)
         self.adc = Ad4003Model(AD4003(), clock_hz, sample=self._sample)
@@ -73,8 +86,23 @@ class TopRecorder:
     def done(self) -> bool:
         """Every sample's DAC update, telemetry word and UART frame has been seen."""
         tlm = self.top.telemetry
+        if self.bus is not None:
+            return (len(self.dac_codes) >= self.n and len(self.words) >= self.n
+                    and self.cycle >= self.bus.until and not self.uart.busy)
         return (len(self.dac_codes) >= self.n and len(self.words) >= self.n
                 and len(self.uart.bytes) >= len(self.schedule) * tlm.frame_bytes)
+
+    def drive(self, cycle: int, ctx) -> None:
+        """The host's side of a retune in this cycle: ``uart_rx``, or the AXI4-Lite inputs."""
+        top = self.top
+        self.cycle = cycle + 1
+        if not top.runtime:
+            return
+        ctx.set(top.uart_rx, 1 if self.uart_in is None else self.uart_in.level(cycle))
+        if self.axi is not None:
+            drive = self.axi.step(cycle, {n: ctx.get(getattr(top, n)) for n in SLAVE_OUTPUTS})
+            for name, value in drive.items():
+                ctx.set(getattr(top, name), value)
 
     def step(self, cycle: int, pins: dict) -> int:
         """One cycle: step every model with the pins; return SDO for this cycle."""
@@ -110,6 +138,14 @@ class TopRecorder:
     def telemetry_check(self) -> dict:
         """Every complete UART frame against the AXI4-Stream word of its sample."""
         tlm = self.top.telemetry
+        if self.top.runtime:
+            cols = self.columns()
+            out = line_check(self.top, self.uart.bytes, self.uart.starts, controls_of(self.env),
+                             cols["accel"], [w >> self._aw for w in self.words[:self.n]])
+            if self.bus is not None:
+                out.update(bus_summary(self.bus, acks=out["uart_acks"],
+                                       responses=() if self.axi is None else self.axi.responses))
+            return out
         size = tlm.frame_bytes
         whole = len(self.uart.bytes) // size * size
         frames = decode_telemetry(self.uart.bytes[:whole], self.uart.starts[:whole],
@@ -156,10 +192,12 @@ class _BoardReset(Elaboratable):
         return m
 
 
-def run_top_amaranth(top, env, clock_hz: float, *, max_cycles: int | None = None, wave=None):
+def run_top_amaranth(top, env, clock_hz: float, *, max_cycles: int | None = None, wave=None,
+                     bus=None):
     """Run ``top`` against ``env`` until every sample is through; ``(recorder, wall_s)``.
 
-    ``wave`` is ``(path, format)``: the run's VCD goes there. A reset in the
+    ``wave`` is ``(path, format)``: the run's VCD goes there. ``bus`` is a
+    retune's :class:`~fbagen.cosim.retune.BusScript` (see :class:`TopRecorder`). A reset in the
     environment's controls drives the domain's reset at the pins
     (:func:`~fbagen.cosim.faults.pin_resets`).
 
@@ -171,8 +209,9 @@ def run_top_amaranth(top, env, clock_hz: float, *, max_cycles: int | None = None
         If the samples are not through after ``max_cycles`` (default: two periods
         per sample, and two more).
     """
-    rec = TopRecorder(top, env, clock_hz)
-    limit = max_cycles or (env.samples + 2) * top.period * 2
+    rec = TopRecorder(top, env, clock_hz, bus)
+    limit = max_cycles or max((env.samples + 2) * top.period * 2,
+                              0 if bus is None else bus.until + top.period)
     pins = [(name, getattr(top, name)) for name in _PINS]
     resets = pin_resets(controls_of(env), top.period)
     dut = _BoardReset(top) if resets else top
@@ -185,6 +224,7 @@ def run_top_amaranth(top, env, clock_hz: float, *, max_cycles: int | None = None
                                    f"cycles ({len(rec.dac_codes)} DAC updates, "
                                    f"{len(rec.words)} telemetry words)")
             ctx.set(top.adc_sdo, rec.step(cycle, {n: ctx.get(s) for n, s in pins}))
+            rec.drive(cycle, ctx)
             if resets:
                 ctx.set(dut.rst, cycle in resets)
             await ctx.tick()

@@ -306,8 +306,11 @@ def lint_bench(bench: Bench):
 LINT_ARGS = ("--timing", "--default-language", "1364-2005")
 
 
-def bittrue_loop(core, env) -> Vectors:
+def bittrue_loop(core, env, schedule=()) -> Vectors:
     """Run ``env`` with the bit-true model as the controller; its words per sample.
+
+    ``schedule`` (``((k, values), ...)``) loads a coefficient set before sample
+    ``k`` (:meth:`~fbagen.fixed.bittrue.BitTrue.load`), as a runtime core's commit does.
 
     The environment's controls (:func:`~fbagen.cosim.faults.controls_of`) are
     honoured as :func:`fbagen.cosim.check.bittrue_vectors` does: a reset
@@ -320,9 +323,12 @@ def bittrue_loop(core, env) -> Vectors:
     controls = controls_of(env)
     adc, dac, accel, flags, count, lock, losses = ([0] * n for _ in range(7))
     last_dac = last_accel = 0
+    sets = dict(schedule)
     for k in range(n):
         valid, resets = controls[k]
         adc[k] = int(env.sample(k))
+        if k in sets:
+            bt.load(sets[k])
         if resets:
             bt.reset()
         if valid:
