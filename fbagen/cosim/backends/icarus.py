@@ -43,6 +43,8 @@ class IcarusBackend:
     name = "icarus"
     #: ``(path, format)``: dump the next run's waveform there (``$dumpfile``/``$dumpvars``).
     wave = None
+    #: A retune's bus traffic for the next top-level run (:class:`fbagen.cosim.retune.BusScript`).
+    bus = None
 
     def __init__(self, module: str = "fbagen_core"):
         self.module = module
@@ -85,6 +87,7 @@ class IcarusBackend:
         ``wall_s`` of the trace is the ``vvp`` run alone (see :attr:`timings`);
         :attr:`last_top` is the run's :class:`~fbagen.cosim.backends.icarus_top.TopRun`.
         """
-        trace, run, self.timings = run_top_icarus(top, env, clock_hz, wave=self.wave)
+        trace, run, self.timings = run_top_icarus(top, env, clock_hz, wave=self.wave,
+                                                  bus=getattr(self, "bus", None))
         self.last_top = run
         return trace

@@ -44,6 +44,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from amaranth.hdl import Shape
+from amaranth.lib import wiring
 
 from ...errors import DesignError
 from ...export.lint import lint_sources
@@ -55,6 +56,7 @@ from ...resources import render
 from ..bfm import ProtocolError, controller_code, decode_telemetry
 from ..check import Vectors
 from ..faults import NO_CONTROL, controls_of, telemetry_schedule
+from ..retune import RetuneBus, bus_summary, line_check
 from ..trace import CoreTrace
 from ..wave import icarus_dump
 from .icarus_core import (
@@ -82,6 +84,8 @@ TOP_TB_MODULE = "fbagen_top_tb"
 TOP_TEMPLATE = "top_tb.v.j2"
 #: The UART bytes the testbench received: byte (8 bits), start cycle (32 bits).
 UART_FILE = "uart.hex"
+#: The command bytes a retune sends into ``uart_rx`` (a runtime top).
+RX_FILE = "uart_rx.hex"
 RESET_CYCLES = 2
 _CYCLE_BITS = 32
 _VERDICT = re.compile(r"^(PASS|FAIL) samples=(\d+) mismatches=(\d+)$")
@@ -95,7 +99,8 @@ def top_layout(top) -> Layout:
     in it, :func:`~fbagen.cosim.bfm.controller_code`); ``accel_cycle`` is the
     ``tlm_tvalid`` cycle after the CNV rising edge.
     """
-    w = {name: Shape.cast(sig.shape).width for name, sig in top.core.signature.members.items()}
+    w = {name: Shape.cast(sig.shape).width for name, sig in top.core.signature.members.items()
+         if sig.is_port}
     return Layout((Column("adc", w["adc_data"], True),
                    Column("dac", AD5791().bits, True),
                    Column("accel", w["accel"], True),
@@ -155,7 +160,7 @@ class TopBench:
 
 def make_top_bench(top, expected: Vectors, *, clock_hz: float, module: str = TOP_MODULE,
                    verilog: str | None = None, max_cycles: int | None = None,
-                   controls=None) -> TopBench:
+                   controls=None, bus=None) -> TopBench:
     """The testbench, the top's Verilog and the vector file for ``expected``.
 
     ``expected.adc`` is what the ADC model converts, one code per CNV rising
@@ -164,7 +169,10 @@ def make_top_bench(top, expected: Vectors, *, clock_hz: float, module: str = TOP
     ``controls`` (one :class:`~fbagen.cosim.faults.Control` per sample, default
     none): the testbench holds ``rst`` high before a sample with a reset
     (:func:`~fbagen.cosim.faults.pin_resets`), and expects the UART frames of
-    :func:`~fbagen.cosim.faults.telemetry_schedule`.
+    :func:`~fbagen.cosim.faults.telemetry_schedule`. ``bus`` (a runtime top's retune,
+    :class:`~fbagen.cosim.retune.BusScript`): its UART command bytes go into
+    ``uart_rx`` (:data:`RX_FILE`); the AXI4-Lite bus is not driven here (use the
+    Amaranth or Verilator backend for an AXI retune).
     """
     n = len(expected)
     if n < 1:
@@ -184,6 +192,16 @@ def make_top_bench(top, expected: Vectors, *, clock_hz: float, module: str = TOP
                if c[1]]
     reset_expr = " || ".join(f"(cyc >= {a} && cyc <= {b})" for a, b in windows)
     limit = max_cycles if max_cycles is not None else (n + 2) * top.period * 2
+    if bus is not None and bus.bus is not RetuneBus.UART:
+        raise DesignError(f"the icarus backend drives a retune through the UART only, not "
+                          f"{bus.bus.value!r} (use --backend verilator or amaranth for AXI4-Lite)")
+    rx = b"" if bus is None else bus.uart_bytes
+    if bus is not None and max_cycles is None:
+        limit = max(limit, bus.until + top.period)
+    bus_ports = [{"name": name, "input": m.flow == wiring.In,
+                  "width": Shape.cast(m.shape).width}
+                 for name, m in top.signature.members.items()
+                 if name.startswith("s_axi_") or name == "uart_rx"]
     tb = render_top_testbench(
         tb_module=TOP_TB_MODULE, top_module=module, samples=n, max_cycles=limit,
         reset_cycles=RESET_CYCLES, half_period_ps=max(1, round(0.5e12 / clock_hz)),
@@ -195,10 +213,14 @@ def make_top_bench(top, expected: Vectors, *, clock_hz: float, module: str = TOP
         fields={c.name: layout.field(c.name) for c in layout.columns},
         columns=columns, checked=[c for c in columns if c["name"] != "adc"],
         adc_part=AD4003().name, dac_part=AD5791().name, **timing_limits(clock_hz),
-        uart_divisor=tlm.divisor, uart_bytes=uart_bytes, reset_expr=reset_expr)
+        uart_divisor=tlm.divisor, uart_bytes=uart_bytes, reset_expr=reset_expr,
+        bus_ports=bus_ports, rx_file=RX_FILE, rx_bytes=len(rx),
+        rx_start=0 if bus is None else bus.uart_start, until=0 if bus is None else bus.until)
     text = top_verilog(top, module) if verilog is None else verilog
     files = {f"{module}.v": text, f"{TOP_TB_MODULE}.v": tb,
              VECTORS_FILE: format_vectors(layout, cols)}
+    if rx:
+        files[RX_FILE] = "".join(f"{b:02x}\n" for b in rx)
     return TopBench(module, layout, n, uart_bytes, files, tuple(controls))
 
 
@@ -309,9 +331,16 @@ def controller_run(top, run: TopRun) -> TopRun:
 def telemetry_check(top, run: TopRun, controls=None) -> dict:
     """Every complete UART frame against the AXI4-Stream word of its sample.
 
-    ``controls`` as :func:`make_top_bench`'s (a reset restarts the frames).
+    ``controls`` as :func:`make_top_bench`'s (a reset restarts the frames). A
+    runtime top's line (acknowledgements too) is checked by
+    :func:`~fbagen.cosim.retune.line_check`.
     """
     tlm = top.telemetry
+    if getattr(top, "runtime", False):
+        n = len(run.got["accel"])
+        return line_check(top, run.uart["byte"], run.uart["start"],
+                          [NO_CONTROL] * n if controls is None else controls,
+                          run.got["accel"], run.got["status"])
     sig = top.core.signature.members
     aw, sw = Shape.cast(sig["accel"].shape).width, Shape.cast(sig["status"].shape).width
     data, starts = run.uart["byte"], run.uart["start"]
@@ -350,7 +379,8 @@ def lint_top_bench(bench: TopBench):
 
 
 def run_top_icarus(top, env, clock_hz: float, *, module: str = TOP_MODULE,
-                   verilog: str | None = None, wave=None) -> tuple[CoreTrace, TopRun, dict]:
+                   verilog: str | None = None, wave=None,
+                   bus=None) -> tuple[CoreTrace, TopRun, dict]:
     """Run ``env`` through ``top`` in Icarus; ``(trace, run, timings)``.
 
     ``wall_s`` of the trace is the ``vvp`` run alone; ``timings`` has, in
@@ -358,16 +388,19 @@ def run_top_icarus(top, env, clock_hz: float, *, module: str = TOP_MODULE,
     ``compile`` (iverilog) and ``sim`` (vvp). The trace's ``extra`` is the UART
     check (``uart_frames``, ``uart_mismatches``, ...), as the Amaranth top's.
     ``wave`` is ``(path, format)``: the run's waveform goes there
-    (:func:`fbagen.cosim.wave.icarus_dump`).
+    (:func:`fbagen.cosim.wave.icarus_dump`). ``bus`` is a retune's
+    :class:`~fbagen.cosim.retune.BusScript`: the bit-true loop takes its schedule,
+    the testbench sends its bytes, and the trace's ``extra`` adds
+    :func:`~fbagen.cosim.retune.bus_summary`.
     """
     require_tool("iverilog")
     require_tool("vvp")
     t0 = time.perf_counter()
-    expected = bittrue_loop(top.core, env)
+    expected = bittrue_loop(top.core, env, () if bus is None else bus.schedule)
     t1 = time.perf_counter()
     controls = controls_of(env)
     bench = make_top_bench(top, expected, clock_hz=clock_hz, module=module, verilog=verilog,
-                           controls=controls)
+                           controls=controls, bus=bus)
     t2 = time.perf_counter()
     dump = icarus_dump(TOP_TB_MODULE, wave)
     with build_dir() as d:
@@ -375,7 +408,10 @@ def run_top_icarus(top, env, clock_hz: float, *, module: str = TOP_MODULE,
         run = simulate_top_bench(bench, d, dump.vvp_args)
         dump.collect(d)
     trace = trace_of(top.core, controller_run(top, run))
-    trace = replace(trace, extra=telemetry_check(top, run, controls))
+    extra = telemetry_check(top, run, controls)
+    if bus is not None:
+        extra.update(bus_summary(bus, acks=extra["uart_acks"]))
+    trace = replace(trace, extra=extra)
     timings = {"bittrue": t1 - t0, "emit": t2 - t1, "compile": compile_s, "sim": run.wall_s}
     trace = replace(trace, uart=bytes(int(b) for b in run.uart["byte"]))    # as received
     return trace, run, timings
