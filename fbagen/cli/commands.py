@@ -47,6 +47,7 @@ from ..report.text import compare_text, design_margin_text, simulate_text
 from ..sweep import ProgressBar, results_document, run_sweep, summary_line, write_outputs
 from .overload import cmd_overload  # noqa: F401 -- `fbagen overload` (its own module)
 from .monitor import check_uart_capture, cmd_monitor, write_uart_capture  # noqa: F401
+from .retune import check_retune_args, retune_request
 from .printing import emit, print_architectures, print_core, print_resources, print_top
 
 __all__ = ["cmd_design", "cmd_simulate", "cmd_figures", "cmd_noise", "cmd_quantize",
@@ -381,6 +382,7 @@ def cmd_cosim(args) -> int:
                           "its real sample period")
     samples = _cosim_samples(args, cfg, sc)
     check_uart_capture(args)
+    check_retune_args(args)
     if args.wave_window is not None and args.wave is None:
         raise FbagenError("cosim: --wave-window needs --wave FILE.vcd|FILE.fst")
     wave = wave_request(args.wave, args.wave_window) if args.wave is not None else None
@@ -395,7 +397,7 @@ def cmd_cosim(args) -> int:
     t = _progress(what + build_note)
     if args.top:
         res = cosimulate_top(cfg, fd, sc, samples=samples, backend=backend, hardware=hw,
-                             wave=wave)
+                             wave=wave, retune=retune_request(args, cfg, fd))
     else:
         res = cosimulate(cfg, fd, sc, samples=samples, backend=backend, hardware=hw,
                          period_cycles=args.period_cycles, wave=wave)
@@ -410,7 +412,7 @@ def cmd_cosim(args) -> int:
         for k in ("scenario", "backend", "level", "architecture", "lanes", "samples",
                   "latency_cycles", "latency_ns", "mismatches", "bit_exact",
                   "saturation_events", "uart_frames", "uart_mismatches", "wave",
-                  "uart_capture"):
+                  "uart_capture", "retune_bus", "retune_at", "commit_sample", "bus_errors"):
             if k in s:
                 print(f"{k}: {s[k]}")
         print(f"samples_per_s: {s['samples_per_s']:.0f}")
@@ -418,7 +420,8 @@ def cmd_cosim(args) -> int:
             fm = s["first_mismatch"]
             print(f"first mismatch: sample {fm['sample']}, {fm['node']}: expected "
                   f"{fm['expected']}, got {fm['got']}")
-    return 0 if res.bit_exact and not s.get("uart_mismatches") else 1
+    return 0 if res.bit_exact and not s.get("uart_mismatches") \
+        and s.get("retune_committed", True) else 1
 
 
 def cmd_build(args) -> int:

@@ -115,6 +115,16 @@ def build_parser() -> argparse.ArgumentParser:
     cs.add_argument("--uart-capture", metavar="FILE",
                     help="with --top: write the telemetry UART's bytes to FILE (and their frame "
                     "format to FILE.json) for `fbagen monitor --file FILE`")
+    cs.add_argument("--retune", metavar="NEW.toml",
+                    help="with --top and a runtime-coefficient design: load NEW.toml's "
+                    "coefficient set (as `fbagen tune` computes it) mid-run and commit it so "
+                    "that sample --retune-at is the first computed with it")
+    cs.add_argument("--retune-at", type=int, metavar="N",
+                    help="with --retune: the first sample of the new set (its COMMIT_SAMPLE)")
+    cs.add_argument("--retune-bus", default="uart", choices=["uart", "axi"],
+                    help="with --retune: the UART command channel (the `fbagen send` bytes "
+                    "into uart_rx; the default) or AXI4-Lite writes through a bus-functional "
+                    "model (amaranth and verilator)")
     cs.add_argument("--json", action="store_true", help="print one JSON object")
     cs.set_defaults(command_name="cosim")
     mo = sub.add_parser("monitor", help="decode the telemetry UART: gaps, status, lock, "
