@@ -41,6 +41,8 @@ from .uart_bfm import line_cycles, split_line
 __all__ = ["RetuneBus", "RetuneRequest", "BusScript", "plan_bus", "line_check", "bus_summary",
            "AXI_WRITE_CYCLES", "sample_boundary"]
 
+#: The byte a UART retune sends to wait (not a sync byte: the command channel skips it).
+IDLE_FILL = 0xFF
 #: Cycles allowed per AXI4-Lite write when placing the writes before the commit (one
 #: takes 7 through the slave, the arbiter and the bank).
 AXI_WRITE_CYCLES = 16
@@ -74,6 +76,8 @@ class BusScript:
         :class:`~fbagen.cosim.axi_bfm.AxiRead` of COMMIT_SAMPLE).
     until : int
         The run goes on at least to this cycle (the acknowledgements are out).
+    uart_frames : int
+        UART: the command frames in ``uart_bytes``.
     """
 
     bus: RetuneBus
@@ -84,6 +88,7 @@ class BusScript:
     uart_bytes: bytes = b""
     axi: tuple = ()
     until: int = 0
+    uart_frames: int = 0
 
     @property
     def schedule(self) -> tuple[tuple[int, tuple[int, ...]], ...]:
@@ -93,7 +98,7 @@ class BusScript:
     @property
     def frames(self) -> int:
         """UART: command frames sent (the set, SHADOW_ID, the commit and the read)."""
-        return len(self.uart_bytes) // FRAME_BYTES
+        return self.uart_frames
 
 
 def sample_boundary(top, k: int) -> int:
@@ -124,9 +129,15 @@ def plan_bus(top, values, set_id: int, at: int, bus: RetuneBus, samples: int) ->
     tlm = top.telemetry
     ack_cycles = line_cycles(FRAME_BYTES, tlm.divisor)
     if bus is RetuneBus.UART:
-        data = b"".join(command_frames(values, set_id)) + read_frame(Register.COMMIT_SAMPLE)
-        frames = len(data) // FRAME_BYTES
-        commit_end = line_cycles((frames - 1) * FRAME_BYTES, tlm.divisor)
+        load = b"".join(command_frames(values, set_id))
+        frames = len(load) // FRAME_BYTES + 1
+        commit_end = line_cycles(len(load), tlm.divisor)
+        # The read of COMMIT_SAMPLE must come after sample ``at``'s boundary: on a fast
+        # line idle-fill bytes (0xFF, skipped by the channel's hunt for a sync byte) wait.
+        read_done = target + line_cycles(FRAME_BYTES, tlm.divisor)
+        late = sample_boundary(top, at) + 20 - read_done
+        fill = max(0, -(-late // line_cycles(1, tlm.divisor)))
+        data = load + bytes([IDLE_FILL]) * fill + read_frame(Register.COMMIT_SAMPLE)
         start = target - commit_end
         if start < 0:
             need = -(-(commit_end + top.period // 2 - top.adc.latency) // top.period)
@@ -136,7 +147,7 @@ def plan_bus(top, values, set_id: int, at: int, bus: RetuneBus, samples: int) ->
         end = start + line_cycles(len(data), tlm.divisor)
         until = end + 2 * ack_cycles + tlm.frame_cycles
         return BusScript(bus, at, values, set_id, uart_start=start, uart_bytes=data,
-                         until=until)
+                         until=until, uart_frames=frames)
     words = set_words(values)
     writes = [(shadow_address(i), w) for i, w in enumerate(words)]
     writes.append((int(Register.SHADOW_ID), int(set_id) & 0xFFFF_FFFF))
