@@ -15,7 +15,6 @@ sample 1000 takes ~170 s of vvp (bench/retune_cosim.py).
 """
 
 import dataclasses
-import json
 import os
 import shutil
 import subprocess
@@ -77,30 +76,45 @@ def test_axi_retune_at_1000_in_verilator(runtime_cfg, runtime_fd, runtime_retune
 
 
 @needs_verilator
-def test_uart_retune_at_1000_in_verilator_cli(tuned_toml, tmp_path):
-    """`fbagen cosim --retune` through the UART; the capture carries the acknowledgements."""
-    cap = tmp_path / "cap.bin"
-    env = {k: v for k, v in os.environ.items() if k != "FBAGEN_TRACEBACK"}
-    proc = subprocess.run(
-        [sys.executable, "-m", "fbagen.cli", "cosim", str(RUNTIME), "--top", "--backend",
-         "verilator", "--scenario", "sine_200hz", "--samples", "1050", "--retune",
-         str(tuned_toml), "--retune-at", "1000", "--uart-capture", str(cap), "--json"],
-        cwd=ROOT, capture_output=True, text=True, timeout=900, env=env)
-    assert proc.returncode == 0, proc.stderr
-    s = json.loads(proc.stdout)
-    assert (s["bit_exact"], s["mismatches"], s["commit_sample"], s["retune_bus"]) == \
-        (True, 0, 1000, "uart")
-    assert s["retune_committed"] and s["uart_mismatches"] == 0 and s["uart_skipped"] > 0
+def test_uart_retune_at_1000_in_verilator(runtime_cfg, runtime_fd, runtime_retune):
+    """The `fbagen send` bytes into uart_rx; the line's bytes (what --uart-capture writes)
+    carry one acknowledgement per command frame."""
+    sc = runtime_cfg.scenario("sine_200hz")
+    res = cosimulate_top(runtime_cfg, runtime_fd, sc, samples=1050, backend=Backend.VERILATOR,
+                         retune=_request(runtime_retune, 1000, RetuneBus.UART))
+    s = _check(res, 1000, RetuneBus.UART)
+    assert s["uart_skipped"] > 0                     # telemetry frames gave way to the acks
     assert len(s["uart_acks"]) == FRAMES
     assert all(a[0] == Result.OK.name for a in s["uart_acks"])
-    assert s["uart_acks"][-1][1:] == [0x020, 1000]           # the COMMIT_SAMPLE read
-    frames = {a[1]: a[2] for a in s["uart_acks"]}
-    assert frames[0x008] == 1                                  # the commit
-    layout = json.loads(cap.with_name(cap.name + ".json").read_text())
-    data = cap.read_bytes()
-    _, acks = split_line(list(data), [0] * len(data), accel_width=layout["accel_bits"],
-                         status_width=layout["status_bits"])
+    assert s["uart_acks"][-2][1:] == [0x008, 1]      # the commit
+    assert s["uart_acks"][-1][1:] == [0x020, 1000]   # the COMMIT_SAMPLE read
+    data = res.trace.uart
+    top = build_hardware(runtime_cfg, runtime_fd).top
+    top.discard()
+    sig = top.core.signature.members
+    _, acks = split_line(list(data), [0] * len(data), accel_width=sig["accel"].shape.width,
+                         status_width=sig["status"].shape.width)
     assert [[a.result.name, a.addr, a.data] for _, a in acks] == s["uart_acks"]
+    _old_words_differ_from(res, runtime_fd.datapath, 1000)
+
+
+def _cli(*args):
+    env = {k: v for k, v in os.environ.items() if k != "FBAGEN_TRACEBACK"}
+    return subprocess.run([sys.executable, "-m", "fbagen.cli", "cosim", *map(str, args)],
+                          cwd=ROOT, capture_output=True, text=True, timeout=300, env=env)
+
+
+@pytest.mark.parametrize("args,message", [
+    (("--retune", "x.toml", "--retune-at", "5"),
+     "cosim: --retune needs --top (the buses are the top level's)"),
+    (("--top", "--retune", "x.toml"),
+     "cosim: --retune needs --retune-at N (the first sample of the new set)"),
+    (("--top", "--retune-at", "5"), "cosim: --retune-at needs --retune NEW.toml"),
+])
+def test_cli_refuses_a_retune_without_its_arguments(args, message):
+    proc = _cli(RUNTIME, *args)
+    assert proc.returncode == 2 and proc.stderr.strip().splitlines() == [f"fbagen: error: "
+                                                                          f"{message}"]
 
 
 @needs_iverilog
