@@ -143,6 +143,9 @@ class Board:
     io : IoStyle
     adc, dac : ConnectorWiring
     uart_tx, led_sat, led_run : PlatformPin
+    uart_rx : PlatformPin or None
+        ``[uart] rx``: the command channel's input (USB-UART, host to FPGA), which a
+        runtime-coefficient design needs; None when the file has no ``rx``.
     trace_delay_ns : float
         ``[timing] trace_delay_ns``: one-way delay allowance of a converter signal
         between the FPGA pin and the converter pin (board traces, connector, cable).
@@ -165,6 +168,7 @@ class Board:
     led_run: PlatformPin
     trace_delay_ns: float
     analog: Analog
+    uart_rx: PlatformPin | None = None
 
     def platform_class(self) -> type:
         """The amaranth-boards platform class (imported)."""
@@ -376,6 +380,16 @@ def _output_pin(r: _Reader, key: str, platform_cls: type, io: IoStyle) -> Platfo
     return pin
 
 
+def _input_pin(r: _Reader, key: str, platform_cls: type, io: IoStyle) -> PlatformPin:
+    """A one-pin platform input (UART RX) in the board's I/O standard."""
+    pin = _single_pin(r, key, platform_cls, ("i", "io"), "input")
+    std = platform_iostandard(platform_cls, pin)
+    if std is not None and std != io.standard.value:
+        raise r.fail(key, f'= {pin} is IOSTANDARD "{std}" in {platform_cls.__name__}, not '
+                          f'io.standard "{io.standard.value}"')
+    return pin
+
+
 def platform_iostandard(platform_cls: type, pin: PlatformPin) -> str | None:
     """The ``IOSTANDARD`` the platform gives a resource (or subsignal), if any."""
     res = {(x.name, x.number): x for x in platform_cls.resources}[pin.resource, pin.number]
@@ -416,7 +430,9 @@ def _parse(path: Path) -> Board:
     used: dict = {}
     adc = _wiring(r, "adc", ADC_SIGNALS, platform_cls, used)
     dac = _wiring(r, "dac", DAC_SIGNALS, platform_cls, used)
-    uart_tx = _output_pin(r.sub("uart", ("tx",)), "tx", platform_cls, io)
+    ut = r.sub("uart", ("tx", "rx"))
+    uart_tx = _output_pin(ut, "tx", platform_cls, io)
+    uart_rx = _input_pin(ut, "rx", platform_cls, io) if ut.has("rx") else None
     leds = r.sub("leds", ("led_sat", "led_run"))
     led_sat = _output_pin(leds, "led_sat", platform_cls, io)
     led_run = _output_pin(leds, "led_run", platform_cls, io)
@@ -432,7 +448,7 @@ def _parse(path: Path) -> Board:
     analog = Analog(at.text("adc_reference"), at.text("dac_reference"),
                     at.text("coil_driver"))
     return Board(path.stem, path, description, spec, part, clock, clock_hz, reset, io, adc, dac,
-                 uart_tx, led_sat, led_run, float(trace), analog)
+                 uart_tx, led_sat, led_run, float(trace), analog, uart_rx)
 
 
 def load_board(name_or_path: str | Path) -> Board:

@@ -34,7 +34,7 @@ import re
 from dataclasses import dataclass
 
 from amaranth.build import Attrs, Pins, Resource, Subsignal
-from amaranth.hdl import ClockSignal, Elaboratable, Instance, Module, ResetSignal
+from amaranth.hdl import ClockSignal, Const, Elaboratable, Instance, Module, ResetSignal
 from amaranth.lib import io
 from amaranth.vendor import XilinxPlatform
 
@@ -65,6 +65,18 @@ TOP_PORTS: dict[str, str] = {
     "uart_tx": "output", "tlm_tdata": "output", "tlm_tvalid": "output",
     "led_sat": "output", "led_run": "output",
 }
+#: The extra ports of a runtime-coefficient ``fbagen_top`` (:class:`fbagen.hdl.top.Top`): the
+#: UART command channel and the AXI4-Lite slave (:mod:`fbagen.hdl.axi_lite`).
+RUNTIME_PORTS: dict[str, str] = {
+    "uart_rx": "input",
+    **{f"s_axi_{n}": "input" for n in ("awaddr", "awprot", "awvalid", "wdata", "wstrb",
+                                       "wvalid", "bready", "araddr", "arprot", "arvalid",
+                                       "rready")},
+    **{f"s_axi_{n}": "output" for n in ("awready", "wready", "bresp", "bvalid", "arready",
+                                        "rdata", "rresp", "rvalid")},
+}
+#: The AXI4-Lite inputs a board ties off (no bus master on a bare board; the slave idles).
+AXI_TIED = tuple(p for p, d in RUNTIME_PORTS.items() if p.startswith("s_axi_") and d == "input")
 #: The programming script (``vivado -mode batch -source program_fbagen_board.tcl``).
 PROGRAM_SCRIPT = f"program_{DESIGN_NAME}.tcl"
 #: The name the XDC gives the MMCM's output clock (when there is an MMCM).
@@ -74,6 +86,11 @@ SYS_CLOCK = "fbagen_sys"
 DROPPED = (f"{DESIGN_NAME}.debug.v",)
 #: Ports left unconnected on a board (for integration into a larger design).
 UNCONNECTED = ("tlm_tdata", "tlm_tvalid")
+#: The command channel's input resource (a runtime-coefficient top).
+UART_RX = "fbagen_uart_rx"
+#: Widths of the tied AXI4-Lite inputs wider than one bit.
+_AXI_WIDTHS = {"s_axi_awaddr": 12, "s_axi_awprot": 3, "s_axi_wdata": 32, "s_axi_wstrb": 4,
+               "s_axi_araddr": 12, "s_axi_arprot": 3}
 #: The one-pin platform outputs: top port -> (Board attribute, resource name).
 _PLATFORM_OUTPUTS = {"uart_tx": ("uart_tx", "fbagen_uart_tx"),
                      "led_sat": ("led_sat", "fbagen_led_sat"),
@@ -205,7 +222,7 @@ def sys_clock(board: Board, mmcm: MmcmParams | None) -> tuple[str, str, str]:
 
 
 def board_platform(board: Board, clock_hz: float | None = None, *,
-                   adc_timing: AdcTiming | None = None):
+                   adc_timing: AdcTiming | None = None, runtime: bool = False):
     """The board's platform with fbagen's resources added, its default clock and reset set.
 
     The platform class gets :class:`_FbagenChecks` mixed in (the timing gate, the
@@ -234,12 +251,27 @@ def board_platform(board: Board, clock_hz: float | None = None, *,
     platform.default_clk = board.clock.resource
     platform.default_rst = board.reset.resource
     platform.add_resources(_resources(board, platform))
+    if runtime:
+        platform.add_resources([_uart_rx(board, platform)])
+        # The command line is asynchronous: uart_rx goes through a two-flop synchroniser.
+        platform.fbagen_xdc += (f"\n# fbagen: {UART_RX} is asynchronous (a two-flop "
+                                f"synchroniser in the command channel)\n"
+                                f"set_false_path -from [get_ports {UART_RX}_0__io]")
     return platform
 
 
-def pin_table(board: Board, platform=None) -> tuple[PinRow, ...]:
-    """Every board pin of ``fbagen_top``, in port order, with its FPGA ball."""
-    platform = platform or board_platform(board)
+def _uart_rx(board: Board, platform) -> Resource:
+    """The command channel's input pin, as its own one-pin resource."""
+    pins, attrs = _fpga_pin(platform, board.uart_rx)
+    ball = pins.map_names(platform._conn_pins, UART_RX)[0]
+    return Resource(UART_RX, 0, Pins(ball, dir="i", invert=pins.invert),
+                    Attrs(IOSTANDARD=attrs.get("IOSTANDARD", board.io.standard.value)))
+
+
+def pin_table(board: Board, platform=None, runtime: bool = False) -> tuple[PinRow, ...]:
+    """Every board pin of ``fbagen_top``, in port order, with its FPGA ball (``uart_rx``
+    too for a runtime-coefficient top)."""
+    platform = platform or board_platform(board, runtime=runtime)
     std = board.io.standard.value
     rows = []
     for prefix, wiring, signals in (("adc", board.adc, ADC_SIGNALS),
@@ -260,7 +292,12 @@ def pin_table(board: Board, platform=None) -> tuple[PinRow, ...]:
         ball = pins.map_names(platform._conn_pins, pin.resource)[0]
         rows.append(PinRow(port, "in", str(pin), ball, f"{pin.resource}_0__io",
                            attrs.get("IOSTANDARD", std)))
-    order = list(TOP_PORTS)
+    if runtime:
+        pins, attrs = _fpga_pin(platform, board.uart_rx)
+        ball = pins.map_names(platform._conn_pins, UART_RX)[0]
+        rows.append(PinRow("uart_rx", "in", str(board.uart_rx), ball, f"{UART_RX}_0__io",
+                           attrs.get("IOSTANDARD", std)))
+    order = [*TOP_PORTS, *RUNTIME_PORTS]
     return tuple(sorted(rows, key=lambda r: order.index(r.port)))
 
 
@@ -274,10 +311,14 @@ class BoardWrapper(Elaboratable):
     top_module : str
         The Verilog module to instantiate (its file is added to the platform
         by :func:`board_plan`).
+    runtime : bool
+        A runtime-coefficient top: ``uart_rx`` from the board's ``[uart] rx`` pin,
+        and the AXI4-Lite inputs tied to 0 (:data:`AXI_TIED`; its outputs open).
     """
 
-    def __init__(self, *, top_module: str = "fbagen_top"):
+    def __init__(self, *, top_module: str = "fbagen_top", runtime: bool = False):
         self.top_module = top_module
+        self.runtime = runtime
 
     def elaborate(self, platform) -> Module:
         m = Module()
@@ -295,34 +336,45 @@ class BoardWrapper(Elaboratable):
                 ports[f"{d}_{prefix}_{sig}"] = buffer(f"{prefix}_{sig}", getattr(res, sig), d)
         for port, (_, res) in _PLATFORM_OUTPUTS.items():
             ports[f"o_{port}"] = buffer(port, platform.request(res, 0, dir="-"), "o")
+        if self.runtime:
+            ports["i_uart_rx"] = buffer("uart_rx", platform.request(UART_RX, 0, dir="-"), "i")
+            ports.update({f"i_{p}": Const(0, _AXI_WIDTHS.get(p, 1)) for p in AXI_TIED})
         m.submodules.top = Instance(self.top_module, **ports)
         return m
 
 
-def _check_ports(top_verilog: str, top_module: str) -> None:
-    """``top_module`` is in the text and has exactly the ports of :data:`TOP_PORTS`."""
+def _check_ports(top_verilog: str, top_module: str) -> bool:
+    """``top_module`` is in the text and has exactly the ports of :data:`TOP_PORTS` (and,
+    for a runtime-coefficient top, of :data:`RUNTIME_PORTS`); True for a runtime top."""
     head = re.search(rf"^\s*module\s+{re.escape(top_module)}\s*\(([^)]*)\)\s*;", top_verilog,
                      re.M)
     if head is None:
         raise FbagenError(f"{top_module}.v: no module {top_module} in the Verilog")
     ports = {p.strip() for p in head.group(1).split(",") if p.strip()}
-    missing = sorted(set(TOP_PORTS) - ports)
-    extra = sorted(ports - set(TOP_PORTS))
+    runtime = "uart_rx" in ports
+    want = {**TOP_PORTS, **RUNTIME_PORTS} if runtime else TOP_PORTS
+    missing = sorted(set(want) - ports)
+    extra = sorted(ports - set(want))
     if missing or extra:
         raise FbagenError(f"{top_module}.v: module {top_module} must have the ports "
-                          f"{', '.join(TOP_PORTS)}; missing: {', '.join(missing) or 'none'}, "
+                          f"{', '.join(want)}; missing: {', '.join(missing) or 'none'}, "
                           f"unexpected: {', '.join(extra) or 'none'}")
+    return runtime
 
 
 def board_plan(board: Board, top_verilog: str, top_module: str = "fbagen_top", *,
                clock_hz: float | None = None, adc_timing: AdcTiming | None = None):
     """Amaranth's Vivado build plan (``do_build=False``) of ``top_module`` on ``board``
     (arguments as :func:`board_platform`)."""
-    _check_ports(top_verilog, top_module)
-    platform = board_platform(board, clock_hz, adc_timing=adc_timing)
+    runtime = _check_ports(top_verilog, top_module)
+    if runtime and board.uart_rx is None:
+        raise FbagenError(f"board {board.name!r} has no [uart] rx pin: a runtime-coefficient "
+                          f"design needs it for the command channel (add rx = [resource, "
+                          f"number, subsignal] to {board.path.name})")
+    platform = board_platform(board, clock_hz, adc_timing=adc_timing, runtime=runtime)
     platform.add_file(f"{top_module}.v", top_verilog)
-    return platform, platform.prepare(BoardWrapper(top_module=top_module), name=DESIGN_NAME,
-                                      emit_src=False)
+    return platform, platform.prepare(BoardWrapper(top_module=top_module, runtime=runtime),
+                                      name=DESIGN_NAME, emit_src=False)
 
 
 # -- our templates --------------------------------------------------------------------------
@@ -331,15 +383,20 @@ def _generator() -> str:
     return f"fbagen {__version__}"
 
 
-def core_tcl(*, files: tuple[str, ...], top_module: str, part: str, clock_hz: float) -> str:
+def core_tcl(*, files: tuple[str, ...], top_module: str, part: str, clock_hz: float,
+             axi: bool = False) -> str:
     """``vivado_core.tcl``: add ``files`` (Verilog, defining ``top_module``) to the open
-    Vivado project, update the compile order, check the part and the clock constraint."""
+    Vivado project, update the compile order, check the part and the clock constraint.
+
+    ``axi`` (a runtime-coefficient top): also, when a block design is open, add
+    ``top_module`` to it as a module reference whose ``s_axi`` AXI4-Lite interface
+    is on ``clk`` (``ASSOCIATED_BUSIF``) with the active-high ``rst``."""
     for f in files:
         if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*\.v", f):
             raise ValueError(f"core file names must be Verilog identifiers + .v, not {f!r}")
     return render("vivado_core.tcl.j2",
         generator=_generator(), files=files, top_module=top_module, part=part,
-        period_ns=f"{1e9 / clock_hz:.3f}", clock_mhz=f"{clock_hz / 1e6:g}")
+        period_ns=f"{1e9 / clock_hz:.3f}", clock_mhz=f"{clock_hz / 1e6:g}", axi=axi)
 
 
 def program_tcl(board: Board) -> str:
@@ -427,10 +484,12 @@ def board_files(board: Board, top_verilog: str, top_module: str = "fbagen_top", 
                                 adc_timing=adc_timing)
     files: dict[str, str | bytes] = {k: v for k, v in plan.files.items() if k not in DROPPED}
     assert files[f"{top_module}.v"] == top_verilog
-    module = core_module or top_module
+    runtime = _check_ports(top_verilog, top_module)
+    # A runtime design's buses are the top's: vivado_core.tcl adds the top, not the bare core.
+    module = top_module if runtime else (core_module or top_module)
     f_sys = board.clock_hz if clock_hz is None else clock_hz
     files["vivado_core.tcl"] = core_tcl(files=(f"{module}.v",), top_module=module,
-                                        part=board.part.name, clock_hz=f_sys)
+                                        part=board.part.name, clock_hz=f_sys, axi=runtime)
     files[PROGRAM_SCRIPT] = program_tcl(board)
     names = [*files, "README.md", MANIFEST]
     if core_module is not None:
@@ -438,7 +497,7 @@ def board_files(board: Board, top_verilog: str, top_module: str = "fbagen_top", 
     if description is not None:
         names.append(f"{top_module}.json")
     names.extend(also)
-    files["README.md"] = _readme(board, pin_table(board, platform), sorted(set(names)),
+    files["README.md"] = _readme(board, pin_table(board, platform, runtime), sorted(set(names)),
                                  top_module, core_module, description,
                                  any(n.startswith("sim/") for n in also), platform)
     return files

@@ -16,10 +16,13 @@ import json
 import time
 
 from amaranth.back import verilog as amaranth_verilog
+from amaranth.hdl import Shape
+from amaranth.lib import wiring
 
 from ..boards import load_board
 from ..config import DesignConfig
 from ..errors import FbagenError
+from ..fixed.coefbank import ADDRESS_BITS, DATA_BITS
 from ..hdl.hardware import Hardware
 from ..hdl.pipeline import DelayBudget
 from ..hdl.top import TOP_MODULE, Top
@@ -28,7 +31,7 @@ from .lint import LintResult, lint_summary, lint_verilog
 from .synth import Resources, capacity, for_yosys, overflows, skipped_estimate, synth_estimate
 from .verilog import Generated, core_description, core_verilog, status_fields
 
-__all__ = ["top_verilog", "top_description", "generate_board"]
+__all__ = ["top_verilog", "top_description", "bus_description", "generate_board"]
 
 
 def top_verilog(top: Top, module: str = TOP_MODULE) -> str:
@@ -78,6 +81,31 @@ def top_description(cfg: DesignConfig, top: Top, budget: DelayBudget,
                       "status_fields": status_fields(top.core)},
         "lint": lint_summary(lint),
         "resources": None if resources is None else resources.as_dict(),
+        "coefficients": cfg.hdl.coefficients.value,
+        **({"buses": bus_description(top, clk)} if top.runtime else {}),
+    }
+
+
+def bus_description(top: Top, clock_hz: float) -> dict:
+    """The runtime top's buses for its JSON: the AXI4-Lite slave's and the UART command
+    channel's ports, and where the register map and the protocol are described."""
+    members = top.signature.members
+    axi = {name: {"direction": "input" if m.flow is wiring.In else "output",
+                  "bits": Shape.cast(m.shape).width}
+           for name, m in members.items() if name.startswith("s_axi_")}
+    return {
+        "axi4_lite": {"ports": axi, "clock": "clk", "reset": "rst (active high, synchronous)",
+                      "address_bits": ADDRESS_BITS, "data_bits": DATA_BITS,
+                      "responses": "OKAY, or SLVERR for a refused access (busy, read-only, "
+                                   "out of the map, a partial wstrb)",
+                      "register_map": "fbagen.fixed.coefbank (fbagen tune writes it)"},
+        "uart_command": {"port": "uart_rx", "direction": "input",
+                         "baud": clock_hz / top.telemetry.divisor,
+                         "divisor": top.telemetry.divisor,
+                         "frame": "0x5A, op (W/R), addr (LE16), data (LE32), crc8; 8N1 "
+                                  "(fbagen.hdl.protocol)",
+                         "acks": "0x5C, result, addr, data, crc8 on uart_tx, in place of a "
+                                 "telemetry frame (a sequence gap)"},
     }
 
 

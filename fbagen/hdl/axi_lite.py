@@ -123,7 +123,7 @@ class AxiLiteSlave(wiring.Component):
         m.d.sync += [reg.we.eq(0), reg.re.eq(0), self.reject.eq(0)]
         write_ready = aw_have & w_have & ~self.s_axi_bvalid
         read_ready = ar_have & ~self.s_axi_rvalid
-        with m.FSM(name="axi_lite"):
+        with m.FSM(name="axi_lite_fsm"):
             with m.State("IDLE"):
                 with m.If(write_ready & (~read_ready | ~last_write)):
                     m.d.sync += last_write.eq(1)

@@ -12,8 +12,9 @@ at a time:
 
 * bytes before a :data:`~fbagen.hdl.protocol.COMMAND_SYNC` byte are skipped;
 * a frame whose next byte does not come within
-  :data:`~fbagen.hdl.protocol.TIMEOUT_BYTES` byte times is *truncated*
-  (``Result.TRUNCATED``, address and data 0);
+  :data:`~fbagen.hdl.protocol.TIMEOUT_BYTES` byte times, or one of whose bytes
+  has a low stop bit (a framing error), is *truncated* (``Result.TRUNCATED``,
+  address and data 0);
 * a CRC mismatch gives ``Result.CRC`` (address and data 0), an operation byte
   that is neither ``W`` nor ``R`` ``Result.BAD_OP`` and an address above the
   12-bit map ``Result.RANGE`` (both echo the frame's address and data);
@@ -99,7 +100,7 @@ class UartReceiver(wiring.Component):
         bit = Signal(range(8), name="rx_bit")
         shreg = Signal(8, name="rx_shift")
         m.d.sync += [self.valid.eq(0), self.error.eq(0)]
-        with m.FSM(name="uart_rx"):
+        with m.FSM(name="uart_rx_fsm"):
             with m.State("IDLE"):
                 with m.If(~line):       # the pin fell 2 cycles ago: sample mid-bit
                     m.d.sync += count.eq(max(self._div // 2 - 3, 0))
@@ -206,13 +207,16 @@ class CommandChannel(wiring.Component):
             m.d.sync += [ack_result.eq(result), ack_addr.eq(a), ack_data.eq(d), push.eq(1),
                          self.reject.eq(reject)]
 
-        with m.FSM(name="command"):
+        with m.FSM(name="command_fsm"):
             with m.State("HUNT"):
                 with m.If(uart.valid & (uart.data == COMMAND_SYNC)):
                     m.d.sync += [got.eq(0), idle.eq(0)]
                     m.next = "BODY"
             with m.State("BODY"):
-                with m.If(uart.valid):
+                with m.If(uart.error):                 # a byte lost: the frame is cut short
+                    answer(Result.TRUNCATED, 0, 0, 1)
+                    m.next = "HUNT"
+                with m.Elif(uart.valid):
                     m.d.sync += [body.eq(Cat(body[8:], uart.data)), got.eq(got + 1),
                                  idle.eq(0)]
                     with m.If(got == FRAME_BYTES - 2):

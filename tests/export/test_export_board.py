@@ -412,7 +412,7 @@ ARTY = ROOT / "boards" / "arty_a7_35.toml"
      'platform = "amaranth_boards.icebreaker:ICEBreakerPlatform"',
      'platform must be a Xilinx platform class (amaranth.vendor.XilinxPlatform), not '
      '"amaranth_boards.icebreaker:ICEBreakerPlatform"'),
-    ("[leds]", "colour = 1\n[leds]", "uart.colour is not a known key (allowed here: tx)"),
+    ("[leds]", "colour = 1\n[leds]", "uart.colour is not a known key (allowed here: rx, tx)"),
     ("\n[uart]\n", "\n[serial]\n", "serial is not a known key (allowed here: adc, analog, "
      "clock, dac, description, io, leds, part, platform, reset, timing, uart)"),
     ("trace_delay_ns = 1.5", "trace_delay_ns = -1",
