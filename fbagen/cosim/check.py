@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..fixed.bittrue import BitTrue, StatusField, run_schedule, unpack_status
+from ..fixed.bittrue import BitTrue, StatusField, check_schedule, unpack_status
 from ..fixed.datapath import Datapath
 
 __all__ = ["Vectors", "Mismatch", "Comparison", "bittrue_vectors", "compare"]
@@ -105,9 +105,6 @@ class Comparison:
 def bittrue_vectors(dp: Datapath, adc, controls=None, schedule=()) -> Vectors:
     """The bit-true model run from reset on the given ADC codes.
 
-    ``schedule`` (``((k, values), ...)``, :func:`fbagen.fixed.bittrue.run_schedule`)
-    loads a coefficient set before sample ``k``, as a runtime core's commit does.
-
     ``controls``, one ``(valid, reset_cycles)`` per sample (see
     :mod:`fbagen.cosim.faults`), runs the model as a faulty core is run: a
     sample with ``reset_cycles`` > 0 starts from a fresh model (states, flags
@@ -115,11 +112,19 @@ def bittrue_vectors(dp: Datapath, adc, controls=None, schedule=()) -> Vectors:
     state and status are unchanged) and repeats the last DAC code and
     acceleration word (0 before the first). Without ``controls`` every sample
     is valid and nothing resets.
+
+    ``schedule`` is a coefficient-set schedule (runtime coefficients,
+    :func:`fbagen.fixed.bittrue.run_schedule`): ``(k, values)`` loads the set
+    before sample ``k``; a reset returns to the datapath's own set.
     """
     bt = BitTrue(dp)
+    sets = dict(check_schedule(dp, schedule))
     if controls is None:
-        out = run_schedule(dp, [int(c) for c in adc], tuple(schedule)) if schedule else \
-            [bt.step(int(c)) for c in adc]
+        out = []
+        for k, c in enumerate(adc):
+            if k in sets:
+                bt.load(sets[k])
+            out.append(bt.step(int(c)))
         return Vectors.of(adc, [o.dac for o in out], [o.accel for o in out],
                           [o.status.flags for o in out], [o.status.count for o in out],
                           [o.status.lock for o in out], [o.status.lock_losses for o in out])
@@ -130,12 +135,11 @@ def bittrue_vectors(dp: Datapath, adc, controls=None, schedule=()) -> Vectors:
                          f"{len(controls)}")
     dac, accel, flags, count, lock, losses = ([0] * len(adc) for _ in range(6))
     last_dac = last_accel = 0
-    sets = dict(schedule)
     for k, (code, (valid, reset)) in enumerate(zip(adc, controls)):
-        if k in sets:
-            bt.load(sets[k])
         if reset:
             bt.reset()
+        if k in sets:
+            bt.load(sets[k])
         if valid:
             o = bt.step(int(code))
             last_dac, last_accel = o.dac, o.accel
