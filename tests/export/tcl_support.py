@@ -47,6 +47,7 @@ VIVADO_COMMANDS: tuple[str, ...] = (
     "open_hw_manager", "connect_hw_server", "open_hw_target", "get_hw_devices",
     "current_hw_device", "refresh_hw_device", "program_hw_devices", "close_hw_target",
     "disconnect_hw_server", "close_hw_manager",
+    "current_bd_design", "create_bd_cell", "get_bd_pins",
 )
 
 _PRELUDE = r"""
