@@ -36,6 +36,7 @@ import inspect
 import json
 
 from amaranth.hdl import Shape
+from amaranth.lib import wiring
 
 from .. import __version__
 from ..config import DesignConfig
@@ -75,10 +76,16 @@ _CHECK_OBJECTS = ("TimingCheck", "FormatCheck", "timing_check", "checks_at", "fo
 
 
 def _widths(core) -> dict[str, tuple[int, bool]]:
-    w = {n: Shape.cast(s.shape) for n, s in core.signature.members.items()}
+    w = {n: Shape.cast(s.shape) for n, s in core.signature.members.items() if s.is_port}
     return {"adc": (w["adc_data"].width, True), "dac": (w["dac_data"].width, True),
             "accel": (w["accel"].width, True), "status": (w["status"].width, False),
             "dac_cycle": (_CYCLE_BITS, True), "accel_cycle": (_CYCLE_BITS, True)}
+
+
+def _idle_inputs(top) -> list[tuple[str, int]]:
+    """A runtime top's bus inputs at rest: ``uart_rx`` high (idle line), ``s_axi_*`` 0."""
+    return [(n, 1 if n == "uart_rx" else 0) for n, m in top.signature.members.items()
+            if (n == "uart_rx" or n.startswith("s_axi_")) and m.flow is wiring.In]
 
 
 def format_expected(core, rows: dict[str, list[int]], title: str) -> str:
@@ -197,7 +204,7 @@ def cocotb_files(cfg: DesignConfig, core, budget, *, core_text: str, top=None,
             accel_latency=top.telemetry_latency, divisor=tlm.divisor,
             decimation=tlm.decimation, frame_bytes=tlm.frame_bytes,
             accel_width=widths["accel"][0], status_width=widths["status"][0],
-            dac_bits=widths["dac"][0])
+            dac_bits=widths["dac"][0], idle_inputs=_idle_inputs(top))
         files[f"{top_module}.vlt"] = waiver_config(verilog=top_text, file=f"*{top_module}.v")
         levels.append({"name": "top", "module": top_module, "test": "test_top"})
     files["run.py"] = render("cocotb_run.py.j2", generator=gen, levels=levels,
