@@ -20,7 +20,7 @@ from amaranth.hdl import Shape
 from amaranth.lib import wiring
 
 from ..boards import load_board
-from ..config import DesignConfig
+from ..config import CoefficientMode, DesignConfig
 from ..errors import FbagenError
 from ..fixed.coefbank import ADDRESS_BITS, DATA_BITS
 from ..hdl.hardware import Hardware
@@ -28,6 +28,7 @@ from ..hdl.pipeline import DelayBudget
 from ..hdl.top import TOP_MODULE, Top
 from .board import DESIGN_NAME, board_files
 from .lint import LintResult, lint_summary, lint_verilog
+from .regmap import regmap_files
 from .synth import Resources, capacity, for_yosys, overflows, skipped_estimate, synth_estimate
 from .verilog import Generated, core_description, core_verilog, status_fields
 
@@ -170,6 +171,8 @@ def generate_board(cfg: DesignConfig, hardware: Hardware, board_name: str, *,
              f"{cfg.hdl.module}.v": core_text,
              f"{cfg.hdl.module}.json": json.dumps(core_desc, indent=2, sort_keys=True) + "\n"}
     more = extra(top, budget, core_text, text) if extra is not None else {}
+    if cfg.hdl.coefficients is CoefficientMode.RUNTIME:     # the register map (HDL Coder style)
+        more.update(regmap_files(cfg, top.core.datapath))
     files.update(more)
     files.update(board_files(board, text, top_module=TOP_MODULE, core_module=cfg.hdl.module,
                              description=desc, also=tuple(more), **spi))

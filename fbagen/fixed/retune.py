@@ -21,8 +21,7 @@ a set that does not fit the hardware:
   node formats;
 * a fixed-point criterion fails: a dominant pole moves more than
   ``fixed.pole_tol``, the bandwidth more than ``fixed.bandwidth_tol_pct``,
-  the rounding noise exceeds ``fixed.noise_ratio_db`` (or the build's own
-  figure, if that was higher), or the one-step error exceeds
+  the rounding noise exceeds ``fixed.noise_ratio_db``, or the one-step error exceeds
   ``fixed.rms_error_budget_lsb``.
 """
 
@@ -31,7 +30,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
-from ..config import DesignConfig
+from ..config import Architecture, DesignConfig
 from ..design.controller import ControllerDesign
 from ..design.synthesis import design_controller
 from ..errors import DesignError
@@ -39,25 +38,30 @@ from ..model.truth import truth_plant
 from .analysis import bandwidth_of
 from .coefbank import coefficient_slots, coefficients, set_id, with_coefficients
 from .compare import one_step_error
-from .datapath import Datapath, Dot
+from .datapath import Datapath, Dot, NodeRole
 from .design import (FixedDesign, _proof_row, _radius, band_power_gains, check_gate, noise_ratio_db,
                      pole_shift, whole_band_power_gains)
 from .linear import LinearLoop
 from .pipeline import _check_proof, budget_scenario, run_fixed_scenario
 from .quantize import build_datapath, quantize_coef_at
-from .ranges import RHO_MAX, InputBounds, node_bounds, peak_gains
+from .quantize import GROUPS, WordLengths
+from .ranges import (RHO_MAX, InputBounds, accumulator_bound, int_bits_for, node_bounds,
+                     peak_gains)
+from .record import datapath_from_record, datapath_record
 from .realise import realise
 from .stability import check_stable
 
-__all__ = ["Retune", "retune", "hardware_values"]
+__all__ = ["FixedFormats", "formats_of", "word_lengths_of", "Retune", "retune",
+           "hardware_values"]
 
 
 def hardware_values(cfg: DesignConfig) -> dict:
     """The design-file values a bitstream fixes, ``{TOML key: value}`` (JSON-serialisable).
 
     The converters, the sample rate and the loop delay (the delay buffer's
-    length), the ``[hdl]`` table, the word-length keys of ``[fixed]`` and the
-    rounding mode, and the supervisor's thresholds. The criteria of ``[fixed]``
+    length), the ``[hdl]`` table (``lanes`` only for the serial core), the
+    word-length keys of ``[fixed]`` and the rounding mode, and the supervisor's
+    thresholds. The criteria of ``[fixed]``
     (``input_full_scale``, the budgets and tolerances) are not fixed: a retune
     is checked against the new file's.
     """
@@ -72,7 +76,8 @@ def hardware_values(cfg: DesignConfig) -> dict:
         "fixed.frac_bits": None if f.frac_bits is None else dict(sorted(f.frac_bits.items())),
         "fixed.max_frac_bits": f.max_frac_bits, "fixed.max_coef_bits": f.max_coef_bits,
         "fixed.headroom_bits": f.headroom_bits,
-        "hdl.architecture": h.architecture.value, "hdl.lanes": h.lanes,
+        "hdl.architecture": h.architecture.value,
+        **({"hdl.lanes": h.lanes} if h.architecture is Architecture.SERIAL else {}),
         "hdl.clock_hz": h.clock_hz, "hdl.analog_delay_s": h.analog_delay_s,
         "hdl.module": h.module, "hdl.adc_sck_hz": h.adc_sck_hz,
         "hdl.dac_sclk_hz": h.dac_sclk_hz, "hdl.telemetry_baud": h.telemetry_baud,
@@ -82,6 +87,88 @@ def hardware_values(cfg: DesignConfig) -> dict:
         "supervisor.hold_samples": s.hold_samples,
         "supervisor.engage_codes": s.engage_codes, "supervisor.ema_shift": s.ema_shift,
     }
+
+
+@dataclass(frozen=True, eq=False)
+class FixedFormats:
+    """What a bitstream fixes of a :class:`FixedDesign`: all a retune needs of the hardware.
+
+    ``fbagen tune`` recovers it from a build directory (:meth:`from_record` of
+    the register map's ``"hardware"`` entry, :mod:`fbagen.export.regmap`);
+    :func:`formats_of` takes it from a :class:`FixedDesign` in memory.
+
+    Attributes
+    ----------
+    datapath : Datapath
+        Every format, slot and non-linear operation (and the reset set).
+    adc_lsb, dac_lsb : float
+        The converters' LSBs (the units of the realisation).
+    t0 : float
+    delay_samples : int
+    hardware : dict or None
+        :func:`hardware_values` of the design file the hardware was built from.
+    """
+
+    datapath: Datapath
+    adc_lsb: float
+    dac_lsb: float
+    t0: float
+    delay_samples: int
+    hardware: dict | None = None
+
+    @property
+    def adc_bits(self) -> int:
+        """Width of the ADC code."""
+        return self.datapath.fmt(self.datapath.the(NodeRole.ADC)).width
+
+    @property
+    def dac_bits(self) -> int:
+        """Width of the DAC code."""
+        return self.datapath.fmt(self.datapath.the(NodeRole.DAC)).width
+
+    @property
+    def word_lengths(self) -> WordLengths:
+        """The word lengths that rebuild :attr:`datapath` (:func:`word_lengths_of`)."""
+        return word_lengths_of(self.datapath)
+
+    def to_record(self) -> dict:
+        """JSON-serialisable data (:meth:`from_record` inverts it)."""
+        return {"datapath": datapath_record(self.datapath), "adc_lsb": self.adc_lsb,
+                "dac_lsb": self.dac_lsb, "t0": self.t0, "delay_samples": self.delay_samples,
+                "values": self.hardware}
+
+    @classmethod
+    def from_record(cls, d: dict) -> "FixedFormats":
+        """The formats of a :meth:`to_record` (``ValueError`` if malformed)."""
+        try:
+            return cls(datapath_from_record(d["datapath"]), float(d["adc_lsb"]),
+                       float(d["dac_lsb"]), float(d["t0"]), int(d["delay_samples"]),
+                       d["values"])
+        except (KeyError, TypeError) as exc:
+            raise ValueError(f"a malformed hardware record: {exc!r}") from None
+
+
+def word_lengths_of(dp: Datapath) -> WordLengths:
+    """The :class:`WordLengths` that :func:`build_datapath` builds ``dp``'s formats from.
+
+    The fraction bits of each group are its state's; every term's coefficient
+    width is its operation's (the slot width); rounding and the delta form are
+    the operations'.
+    """
+    frac = {g: dp.fmt(g if g != "u" else dp.the(NodeRole.INTEGRATOR)).frac_bits
+            for g in GROUPS}
+    dots = [op for op in dp.ops if isinstance(op, Dot)]
+    return WordLengths(frac=frac, coef_bits=max(op.coef_bits for op in dots),
+                       rounding=dots[0].rounding,
+                       delta_form=any(op.base is not None for op in dots),
+                       term_coef_bits={(op.dst, s): op.coef_bits for op in dots
+                                       for s in op.srcs})
+
+
+def formats_of(fd: FixedDesign, hardware: dict | None = None) -> FixedFormats:
+    """The :class:`FixedFormats` of a fixed design (``hardware``: :func:`hardware_values`)."""
+    return FixedFormats(fd.datapath, fd.adc_lsb, fd.dac_lsb, fd.design.t0,
+                        fd.design.delay_samples, hardware)
 
 
 @dataclass(frozen=True, eq=False)
@@ -152,8 +239,9 @@ def _show(v) -> str:
     return "absent" if v is None else repr(v)
 
 
-def _check_hardware(cfg: DesignConfig, fd: FixedDesign, hardware: dict | None) -> None:
+def _check_hardware(cfg: DesignConfig, fd: FixedFormats) -> None:
     """Refuse a design-file value that the hardware fixed."""
+    hardware = fd.hardware
     if hardware is not None:
         new = hardware_values(cfg)
         for key, old in hardware.items():
@@ -161,7 +249,7 @@ def _check_hardware(cfg: DesignConfig, fd: FixedDesign, hardware: dict | None) -
                 raise DesignError(f"{key} must be {_show(old)} as in the hardware (only "
                                   f"coefficients change at runtime), not {_show(new[key])}")
         return
-    facts = (("sampling.rate_hz", 1 / fd.design.t0, cfg.rate_hz, cfg.t0 == fd.design.t0),
+    facts = (("sampling.rate_hz", 1 / fd.t0, cfg.rate_hz, cfg.t0 == fd.t0),
              ("adc.bits", fd.adc_bits, cfg.adc.bits, None),
              ("adc.full_scale", fd.adc_lsb * 2 ** (fd.adc_bits - 1), cfg.adc.full_scale,
               cfg.adc.lsb == fd.adc_lsb),
@@ -238,20 +326,21 @@ def _codes(hw: Datapath, new: Datapath) -> tuple[int, ...]:
     return tuple(values)
 
 
-def retune(cfg_new: DesignConfig, fd: FixedDesign, *, hardware: dict | None = None,
-           design: ControllerDesign | None = None) -> Retune:
+def retune(cfg_new: DesignConfig, fd: FixedDesign | FixedFormats, *,
+           hardware: dict | None = None, design: ControllerDesign | None = None) -> Retune:
     """The coefficient set of ``cfg_new`` for the hardware of ``fd``, re-proved and re-checked.
 
     Parameters
     ----------
     cfg_new : DesignConfig
         The new design file.
-    fd : FixedDesign
+    fd : FixedDesign or FixedFormats
         The hardware's fixed design (its formats are kept; only codes change).
     hardware : dict, optional
-        :func:`hardware_values` of the hardware's design file: every key must be
-        the same in ``cfg_new``. Without it, the values ``fd`` records are
-        checked (the converters, the sample rate, the rounding).
+        :func:`hardware_values` of the hardware's design file (for a
+        :class:`FixedDesign`; a :class:`FixedFormats` carries its own): every key
+        must be the same in ``cfg_new``. Without it, the values ``fd`` records
+        are checked (the converters, the sample rate, the rounding).
     design : ControllerDesign, optional
         The float design of ``cfg_new``, if already computed.
 
@@ -260,10 +349,16 @@ def retune(cfg_new: DesignConfig, fd: FixedDesign, *, hardware: dict | None = No
     DesignError
         One line naming the reason, when the set does not fit the hardware.
     """
-    _check_hardware(cfg_new, fd, hardware)
+    if isinstance(fd, FixedDesign):
+        fd = formats_of(fd, hardware)
+    elif hardware is not None:
+        fd = dataclasses.replace(fd, hardware=hardware)
+    _check_hardware(cfg_new, fd)
+    if cfg_new.plant.n_axes != 1:
+        raise DesignError(f"plant must have the hardware's one axis, not {cfg_new.plant.n_axes}")
     design = design_controller(cfg_new) if design is None else design
-    if design.delay_samples != fd.design.delay_samples:
-        raise DesignError(f"plant.delay_s must give the hardware's {fd.design.delay_samples}"
+    if design.delay_samples != fd.delay_samples:
+        raise DesignError(f"plant.delay_s must give the hardware's {fd.delay_samples}"
                           f"-sample delay buffer, not {design.delay_samples} samples")
     check_stable(cfg_new, design)
     hw = fd.datapath
@@ -274,12 +369,12 @@ def retune(cfg_new: DesignConfig, fd: FixedDesign, *, hardware: dict | None = No
     _structure(hw, new)
     values = _codes(hw, new)
     # the new codes with the float originals kept (the unquantised loop of the checks)
+    floats = {op.dst: dict(zip(op.srcs, op.float_coefs)) for op in new.ops
+              if isinstance(op, Dot)}
     dp = with_coefficients(hw, values)
     dp = dataclasses.replace(dp, ops=tuple(
-        dataclasses.replace(op, float_coefs=tuple(
-            dict(zip(nop.srcs, nop.float_coefs)).get(s, 0.0) for s in op.srcs))
-        if isinstance(op, Dot) and (nop := _dot_of(new, op.dst)) is not None else op
-        for op in dp.ops))
+        dataclasses.replace(op, float_coefs=tuple(floats[op.dst].get(s, 0.0) for s in op.srcs))
+        if isinstance(op, Dot) else op for op in dp.ops))
     spec = cfg_new.fixed
     truth = truth_plant(cfg_new.plant, cfg_new.delay_s, cfg_new.t0)
     loop = LinearLoop(dp, truth, fd.adc_lsb, fd.dac_lsb, True)
@@ -297,11 +392,12 @@ def retune(cfg_new: DesignConfig, fd: FixedDesign, *, hardware: dict | None = No
     ratio = noise_ratio_db(loop, whole_band_power_gains(loop, gains), wl.frac, 1 / 12)
     band = cfg_new.analysis.noise_band_hz
     ratio_band = noise_ratio_db(loop, band_power_gains(loop, band), wl.frac, 1 / 12)
-    new_fd = dataclasses.replace(
-        fd, design=design, realisation=real, datapath=dp, spec=spec, bounds=bounds,
-        proof=proof, noise_ratio_db=ratio, noise_ratio_in_band_db=ratio_band,
-        pole_shift=shift, spectral_radius={"fixed": rho_q, "float": _radius(exact)},
-        overflow_proved=all(r.proved for r in proof), gains=gains, baseline_datapath=None)
+    acc = {op.dst: int_bits_for(accumulator_bound(op, dp, bounds) * 1.0, dp.acc_frac(op))
+           + dp.acc_frac(op) for op in dp.ops if isinstance(op, Dot)}
+    new_fd = FixedDesign(design, real, dp, wl, spec, fd.adc_lsb, fd.adc_bits, fd.dac_lsb,
+                         fd.dac_bits, bounds, proof, acc, ratio, ratio_band, shift,
+                         {"fixed": rho_q, "float": _radius(exact)},
+                         all(r.proved for r in proof), gains)
     try:
         _check_proof(new_fd, cfg_new)
         check_gate(dp, bounds, cfg_new.supervisor)
@@ -317,14 +413,11 @@ def retune(cfg_new: DesignConfig, fd: FixedDesign, *, hardware: dict | None = No
         raise DesignError(f"fixed.bandwidth_tol_pct: the hardware's coefficient formats move "
                           f"the bandwidth by {change:.2f}% (fixed.bandwidth_tol_pct = "
                           f"{spec.bandwidth_tol_pct:g})")
-    for name, got, own in (("whole band", ratio, fd.noise_ratio_db),
-                           (f"{band[0]:g}-{band[1]:g} Hz", ratio_band,
-                            fd.noise_ratio_in_band_db)):
-        limit = max(spec.noise_ratio_db, own)
-        if got > limit + 1e-9:
+    for name, got in (("whole band", ratio), (f"{band[0]:g}-{band[1]:g} Hz", ratio_band)):
+        if got > spec.noise_ratio_db:
             raise DesignError(f"fixed.noise_ratio_db: the rounding noise ({name}) is "
                               f"{got:.1f} dB in the hardware's fraction bits, above "
-                              f"{limit:.1f} dB (fixed.noise_ratio_db = {spec.noise_ratio_db:g})")
+                              f"fixed.noise_ratio_db = {spec.noise_ratio_db:g}")
     err = one_step_error(new_fd, run_fixed_scenario(cfg_new, new_fd, budget_scenario(cfg_new)))
     if err.rms_lsb > spec.rms_error_budget_lsb:
         raise DesignError(f"fixed.rms_error_budget_lsb: the one-step error is "
@@ -335,10 +428,3 @@ def retune(cfg_new: DesignConfig, fd: FixedDesign, *, hardware: dict | None = No
     return Retune(values, previous, dp, set_id(values), new_fd,
                   sum(a != b for a, b in zip(values, previous)), err.rms_lsb, err.max_lsb,
                   ratio, ratio_band, shift, change, bw_q, rho_q, worst.margin, worst.node)
-
-
-def _dot_of(dp: Datapath, dst: str) -> Dot | None:
-    for op in dp.ops:
-        if isinstance(op, Dot) and op.dst == dst:
-            return op
-    return None
