@@ -32,6 +32,7 @@ from fbagen.errors import DesignError
 from fbagen.export.lint import verilator_command
 from fbagen.hdl.hardware import build_hardware
 from fbagen.hdl.protocol import Result
+from fbagen.monitor import decode_frames, hardware_format
 
 ROOT = Path(__file__).resolve().parents[2]
 RUNTIME = ROOT / "examples" / "runtime.toml"
@@ -89,12 +90,17 @@ def test_uart_retune_at_1000_in_verilator(runtime_cfg, runtime_fd, runtime_retun
     assert s["uart_acks"][-2][1:] == [0x008, 1]      # the commit
     assert s["uart_acks"][-1][1:] == [0x020, 1000]   # the COMMIT_SAMPLE read
     data = res.trace.uart
-    top = build_hardware(runtime_cfg, runtime_fd).top
-    top.discard()
-    sig = top.core.signature.members
+    hw = build_hardware(runtime_cfg, runtime_fd)
+    hw.top.discard()
+    sig = hw.top.core.signature.members
     _, acks = split_line(list(data), [0] * len(data), accel_width=sig["accel"].shape.width,
                          status_width=sig["status"].shape.width)
     assert [[a.result.name, a.addr, a.data] for _, a in acks] == s["uart_acks"]
+    # fbagen monitor's decoder on the same bytes (what --uart-capture writes): the
+    # acknowledgements counted apart, the skipped telemetry frames one sequence gap.
+    fr = decode_frames(bytes(data), hardware_format(runtime_cfg, hw))
+    assert [[a.result.name, a.addr, a.data] for _, a in fr.acks] == s["uart_acks"]
+    assert len(fr.sequence) == s["uart_frames"]
     _old_words_differ_from(res, runtime_fd.datapath, 1000)
 
 
