@@ -141,14 +141,7 @@ def test_axi_retune_in_amaranth(runtime_cfg, runtime_fd, runtime_retune):
                          retune=_request(runtime_retune, 3, RetuneBus.AXI))
     _check(res, 3, RetuneBus.AXI)
     _old_words_differ_from(res, runtime_fd.datapath, 3)
-
-
-def test_the_check_fails_when_the_schedule_is_off_by_one(runtime_cfg, runtime_fd,
-                                                         runtime_retune):
-    """The same run checked against the set from sample 4: the words differ at sample 3."""
-    sc = runtime_cfg.scenario("sine_200hz")
-    res = cosimulate_top(runtime_cfg, runtime_fd, sc, samples=6, backend=Backend.AMARANTH,
-                         retune=_request(runtime_retune, 3, RetuneBus.AXI))
+    # The checker can fail: against the set from sample 4 the words differ at sample 3.
     late = bittrue_vectors(runtime_fd.datapath, res.trace.vectors.adc,
                            schedule=((4, runtime_retune.values),))
     assert np.asarray(late.dac)[3] != np.asarray(res.trace.vectors.dac)[3]
