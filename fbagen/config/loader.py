@@ -335,6 +335,10 @@ def _hdl(t: Table, rate_hz: float) -> HdlConfig:
                           f"integer of at least 2, not {show(baud)}")
     coefficients = CoefficientMode(t.string("coefficients", d.coefficients.value,
                                             choices=[c.value for c in CoefficientMode]))
+    if coefficients is CoefficientMode.RUNTIME and round(div) < 4:
+        raise ConfigError(f"hdl.telemetry_baud must be at most hdl.clock_hz / 4 "
+                          f"({clock / 4:g}) with hdl.coefficients = \"runtime\" (the UART "
+                          f"command channel samples mid-bit), not {show(baud)}")
     t.finish()
     return HdlConfig(arch, lanes, clock, analog, module, sck, sclk, baud, coefficients)
 

@@ -1,10 +1,15 @@
 """The UART receiver and the command channel against a plain register file, driven at the pin."""
 
+import tomllib
+from pathlib import Path
+
 import pytest
 from amaranth.hdl import Module
 from amaranth.lib import wiring
 
+from fbagen.config import parse_config
 from fbagen.cosim.bfm import simulate
+from fbagen.errors import ConfigError
 from fbagen.cosim.uart_bfm import UART_BITS, UartTxModel, line_cycles
 from fbagen.hdl.protocol import (COMMAND_SYNC, TIMEOUT_BYTES, Op, Result, crc8, encode_command,
                                  read_frame,
@@ -14,6 +19,7 @@ from fbagen.hdl.uart_rx import CommandChannel, UartReceiver
 from regfile_support import RO_VALUE, RegFile, watch
 
 DIV = 8
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_receiver_bytes_and_framing_error():
@@ -118,3 +124,14 @@ def test_truncated_frame_times_out_then_the_next_frame_works():
     acks, log, rejects = run_channel([(3, cut), (later, write_frame(0x0, 3) + read_frame(0x0))])
     assert acks == [(Result.TRUNCATED, 0, 0), (Result.OK, 0, 3), (Result.OK, 0, 3)]
     assert len(rejects) == 1 and len(log) == 2
+
+
+def test_a_runtime_design_needs_four_cycles_per_bit():
+    text = (ROOT / "examples" / "runtime.toml").read_text()
+    assert text.count("telemetry_baud = 4.0e6") == 1
+    with pytest.raises(ConfigError) as e:
+        parse_config(tomllib.loads(text.replace("telemetry_baud = 4.0e6",
+                                                "telemetry_baud = 50.0e6")), ROOT, "fast")
+    assert str(e.value) == ('hdl.telemetry_baud must be at most hdl.clock_hz / 4 (2.5e+07) '
+                            'with hdl.coefficients = "runtime" (the UART command channel '
+                            'samples mid-bit), not 50000000.0')
