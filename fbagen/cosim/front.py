@@ -33,7 +33,7 @@ from .env import ClosedLoop, Environment, Replay
 from .faults import (FaultKind, apply_shocks, check_faults, controls_of,
                      expected_cycles, telemetry_schedule, with_faults)
 from .registry import Backend, get_backend, registered_backends
-from .retune import RetuneRequest, plan_bus
+from .retune import RetuneBus, RetuneRequest, plan_bus
 from .trace import CoreTrace
 from .wave import CORE_MARKER, TOP_MARKER, WaveFormat, WaveRequest, finish_wave
 
@@ -267,6 +267,11 @@ def cosimulate_top(cfg: DesignConfig, fixed_design, scenario: Scenario, *,
             top.discard()
             raise DesignError("--retune runs without --fault (a board reset would restore the "
                               "design's own set)")
+        if backend is Backend.ICARUS and retune.bus is not RetuneBus.UART:
+            top.discard()
+            raise DesignError("the icarus backend drives a retune through the UART only "
+                              "(--retune-bus uart), not AXI4-Lite: use --backend verilator "
+                              "or amaranth for it")
         script = plan_bus(top, retune.values, retune.set_id, retune.at, retune.bus,
                           f0.shape[0])
     runner.bus = script

@@ -161,6 +161,15 @@ def test_a_retune_that_does_not_fit_is_refused(runtime_cfg, runtime_fd, runtime_
     assert str(e.value) == message
 
 
+def test_icarus_refuses_an_axi_retune(runtime_cfg, runtime_fd, runtime_retune):
+    with pytest.raises(DesignError) as e:
+        cosimulate_top(runtime_cfg, runtime_fd, runtime_cfg.scenario("sine_200hz"), samples=10,
+                       backend=Backend.ICARUS, retune=_request(runtime_retune, 5, RetuneBus.AXI))
+    assert str(e.value) == ("the icarus backend drives a retune through the UART only "
+                            "(--retune-bus uart), not AXI4-Lite: use --backend verilator or "
+                            "amaranth for it")
+
+
 def test_a_constant_design_is_refused(hardware):
     cfg, fd = hardware
     top = build_hardware(cfg, fd).top
