@@ -1,4 +1,4 @@
-"""``fbagen cosim --retune NEW.toml --retune-at N [--retune-bus uart|axi]``: the arguments and the set."""
+"""``fbagen cosim --retune NEW.toml --retune-at N [--retune-bus uart|axi]``: arguments and set."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ __all__ = ["check_retune_args", "retune_request"]
 
 
 def check_retune_args(args) -> None:
-    """Refuse, before any work, a retune without ``--top``, without ``--retune-at``, or the reverse."""
+    """Refuse, before any work, a retune without ``--top`` or ``--retune-at``, or the reverse."""
     if args.retune is None:
         if args.retune_at is not None:
             raise FbagenError("cosim: --retune-at needs --retune NEW.toml")

@@ -1,4 +1,4 @@
-"""The host's side of the command channel in a co-simulation: a cycle-stepped UART transmitter, and the line's frames split.
+"""The host's side of the command channel in a co-simulation: a UART transmitter, the line split.
 
 :class:`UartTxModel` puts bytes on a line, 8N1, LSB first, ``divisor`` clock
 cycles per bit, each byte's start bit right after the previous stop bit

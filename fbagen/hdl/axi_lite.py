@@ -54,7 +54,7 @@ class Resp(enum.IntEnum):
 
 
 class AxiLiteSlave(wiring.Component):
-    """AXI4-Lite slave (32-bit data, :data:`ADDRESS_BITS`-bit byte addresses) on the ``sync`` domain.
+    """AXI4-Lite slave (32-bit data, 12-bit byte addresses) on the ``sync`` domain.
 
     Attributes
     ----------

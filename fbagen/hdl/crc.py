@@ -1,4 +1,4 @@
-"""The protocol's CRC-8 as combinational logic: one XOR tree per CRC bit, derived from :func:`~fbagen.hdl.protocol.crc8`.
+"""The protocol's CRC-8 as combinational logic: one XOR tree per CRC bit, from ``crc8`` itself.
 
 :func:`~fbagen.hdl.protocol.crc8` has initial value 0 and no final XOR, so it
 is linear over GF(2): the CRC of a message is the XOR of the CRCs of its set
@@ -19,12 +19,12 @@ __all__ = ["crc8_of"]
 
 @functools.lru_cache(maxsize=None)
 def _columns(nbytes: int) -> tuple[int, ...]:
-    """``crc8`` of the message with only bit ``i`` set (bit ``i`` = bit ``i % 8`` of byte ``i // 8``)."""
+    """``crc8`` of the message with only bit ``i`` set (bit ``i % 8`` of byte ``i // 8``)."""
     return tuple(crc8((1 << i).to_bytes(nbytes, "little")) for i in range(8 * nbytes))
 
 
 def crc8_of(value: Value) -> Value:
-    """The 8-bit :func:`crc8` of ``value``'s bytes, little-endian (``len(value)`` a multiple of 8)."""
+    """The 8-bit :func:`crc8` of ``value``'s bytes, little-endian (whole bytes only)."""
     n = len(value)
     if n == 0 or n % 8:
         raise ValueError(f"the CRC input must be a whole number of bytes, not {n} bits")

@@ -1,4 +1,4 @@
-"""The UART command channel: an 8N1 receiver and the decoder of :mod:`fbagen.hdl.protocol` command frames.
+"""The UART command channel: an 8N1 receiver and the decoder of the command frames.
 
 :class:`UartReceiver` synchronises the ``rx`` pin with two flip-flops, finds
 a start bit on a falling edge, checks it again half a bit later and samples

@@ -1,4 +1,4 @@
-"""A retune at the pins: a new coefficient set loaded and committed mid-run, bit-exact with the schedule.
+"""A retune at the pins: a new coefficient set committed mid-run, bit-exact with the schedule.
 
 examples/runtime.toml retuned from observer.mu_step_std = 0.1 to 0.01
 (tests/conftest.py ``runtime_retune``): through the UART command channel

@@ -1,4 +1,4 @@
-"""The AXI4-Lite slave against a plain register file, driven by the cycle-stepped AXI master model."""
+"""The AXI4-Lite slave against a plain register file, driven by the AXI master model."""
 
 import pytest
 from amaranth.hdl import Module

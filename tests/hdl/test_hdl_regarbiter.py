@@ -1,4 +1,4 @@
-"""The register arbiter: two masters that start at once on a plain register file both get their answers."""
+"""The register arbiter: two masters that start at once on a register file both get answers."""
 
 from amaranth.hdl import Module
 from amaranth.lib import wiring
