@@ -428,7 +428,7 @@ def _wiring(board: Board, rows: tuple[PinRow, ...]) -> list[dict]:
 
 def _readme(board: Board, rows: tuple[PinRow, ...], files: list[str], top_module: str,
             core_module: str | None, description: dict | None, testbenches: bool,
-            platform=None) -> str:
+            platform=None, runtime: bool = False) -> str:
     d = description or {}
     latency = d.get("latency") or {}
     mmcm, timing = platform.fbagen_mmcm, platform.fbagen_timing
@@ -442,7 +442,7 @@ def _readme(board: Board, rows: tuple[PinRow, ...], files: list[str], top_module
             board.io.standard.value], program=PROGRAM_SCRIPT, sys_clock=SYS_CLOCK,
         drive_ma=board.io.drive_ma, slew=board.io.slew.value,
         latency_cycles=latency.get("cycles"), latency_ns=latency.get("ns"),
-        resources=d.get("resources"), testbenches=testbenches)
+        resources=d.get("resources"), testbenches=testbenches, axi=runtime)
 
 
 def board_files(board: Board, top_verilog: str, top_module: str = "fbagen_top", *,
@@ -499,5 +499,5 @@ def board_files(board: Board, top_verilog: str, top_module: str = "fbagen_top", 
     names.extend(also)
     files["README.md"] = _readme(board, pin_table(board, platform, runtime), sorted(set(names)),
                                  top_module, core_module, description,
-                                 any(n.startswith("sim/") for n in also), platform)
+                                 any(n.startswith("sim/") for n in also), platform, runtime)
     return files

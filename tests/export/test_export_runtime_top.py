@@ -49,6 +49,10 @@ def test_board_files_wire_uart_rx_and_tie_the_axi_inputs(runtime_top, tmp_path):
     assert f"set_false_path -from [get_ports {UART_RX}_0__io]" in xdc
     assert "A9" in xdc
     assert "fbagen_top.v" in files["vivado_core.tcl"]      # the top (its buses), not the core
+    readme = files["README.md"]
+    assert "`source vivado_core.tcl`: it adds `fbagen_top.v`" in readme
+    assert "the AXI4-Lite slave `s_axi_*` is tied off here" in readme
+    assert "| `uart_rx` | in | uart#0.rx | A9 |" in readme
 
 
 @needs_tclsh
