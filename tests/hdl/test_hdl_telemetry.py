@@ -124,9 +124,6 @@ def test_acknowledgements_take_the_line_and_show_as_a_sequence_gap():
     gap = [s for s in range(n) if s not in seqs]
     assert gap and gap == list(range(4, 4 + len(gap)))   # one run of skipped frames
     assert [(f.accel, f.status) for f in frames] == [samples[s] for s in seqs]
-
-
-def test_constant_telemetry_has_no_ack_ports():
-    tlm = Telemetry(accel_width=8, status_width=8, divisor=2, period=40)
-    Fragment.get(tlm, None)
-    assert "ack_valid" not in tlm.signature.members
+    constant = Telemetry(accel_width=aw, status_width=sw, divisor=div, period=period)
+    Fragment.get(constant, None)
+    assert "ack_valid" not in constant.signature.members     # the constant top is unchanged
