@@ -10,7 +10,7 @@ the COMMIT_SAMPLE read back over the same bus equal to ``--at``. The table
 gives the wall time of the simulator run and the samples per second.
 
 The tests (tests/cosim/test_cosim_retune.py) run the Verilator ones at sample
-1000; Icarus at 4 Mbaud needs ~170 s of vvp for 1200 samples, so its test uses a
+1000; Icarus at 4 Mbaud needs 76-166 s of vvp for 1200 samples, so its test uses a
 25 Mbaud line and sample 20, and this script runs the real one.
 
     python bench/bench_retune.py [--json] [--at 1000] [--samples 1200]

@@ -11,7 +11,7 @@ without the tools outside CI are skipped; with CI set they must run.
 The Icarus run uses the same hardware with a 25 Mbaud line (divisor 4) so
 the 46 command frames take 17 samples rather than 102 (a retune at
 sample 20 of 30); the 4 Mbaud run at
-sample 1000 takes ~170 s of vvp (bench/retune_cosim.py).
+sample 1000 takes 76-166 s of vvp (bench/bench_retune.py).
 """
 
 import dataclasses
