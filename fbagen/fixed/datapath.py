@@ -49,6 +49,8 @@ class NodeRole(enum.Enum):
     ESTIMATE_INIT = "estimate_init"      #: an observer state re-initialised from the measurement
     LOCK_STATE = "lock_state"            #: the supervisor's state (:class:`LockState`)
     LOSSES = "losses"                    #: the loss-of-lock counter
+    DAC_HISTORY = "dac_history"          #: a past DAC code D(k - d), a delay-line slot
+    DIFFERENCE = "difference"            #: a state ``a - b`` kept for the rows that read both
 
 
 class LockState(enum.IntEnum):
@@ -239,6 +241,9 @@ class Datapath:
         The ADC-code node(s).
     outputs : dict-like tuple of (role, node)
         ``("dac", ...)``, ``("accel", ...)``.
+    differences : tuple of (str, str, str)
+        ``(d, a, b)``: the state ``d`` (role :attr:`NodeRole.DIFFERENCE`) is always
+        ``a - b`` (in its format; it is updated from their next values).
     """
 
     nodes: tuple[Node, ...]
@@ -246,6 +251,16 @@ class Datapath:
     updates: tuple[tuple[str, str], ...]
     inputs: tuple[str, ...]
     outputs: tuple[tuple[str, str], ...]
+    differences: tuple[tuple[str, str, str], ...] = ()
+
+    def consistent(self, state: dict) -> dict:
+        """``state`` (codes) with every difference state set from its two states."""
+        out = dict(state)
+        for d, a, b in self.differences:
+            f = self.fmt(d).frac_bits
+            out[d] = (out[a] << (f - self.fmt(a).frac_bits)) - \
+                (out[b] << (f - self.fmt(b).frac_bits))
+        return out
 
     def node(self, name: str) -> Node:
         """The node called ``name``."""
@@ -299,3 +314,15 @@ class Datapath:
     def acc_frac(self, op: Dot) -> int:
         """Fraction bits of a :class:`Dot`'s accumulator."""
         return max(self.fmt(s).frac_bits + cf for s, cf in zip(op.srcs, op.coef_fracs))
+
+    def is_exact(self, op: Dot) -> bool:
+        """Whether a :class:`Dot` never rounds: no product has a bit below the destination's LSB.
+
+        (E.g. a difference of two nodes with at most the destination's fraction bits.)
+        """
+        f = self.fmt(op.dst).frac_bits
+        for s, c, cf in zip(op.srcs, op.coefs, op.coef_fracs):
+            c = int(c)
+            if c and self.fmt(s).frac_bits + cf - ((c & -c).bit_length() - 1) > f:
+                return False
+        return True

@@ -132,7 +132,7 @@ def _rounding_power(loop: LinearLoop, power: np.ndarray, frac: dict, group: str 
     total = 0.0
     for op in loop.dp.ops:
         g = group_of(op.dst)
-        if isinstance(op, Dot) and (group is None or g == group):
+        if isinstance(op, Dot) and (group is None or g == group) and not loop.dp.is_exact(op):
             total += power[loop.input_index(LoopInput.OP, op.dst)] * 4.0 ** -frac[g] / 12
     return total
 

@@ -139,7 +139,13 @@ def build_datapath(real: Realisation, wl: WordLengths, adc_bits: int, dac_bits: 
     # supervisor, which watches the DAC, sees it), never a +-FS limit cycle inside the range.
     add("du", NodeKind.COMB, fr["u"], max(ib.get("du", PROVISIONAL_INT_BITS), dac_bits + 1),
         NodeRole.INCREMENT)
-    ops.append(_dot(real, "du", None, nodes, wl, rename=rename))
+    rows, diffs = _shared_differences(real, nodes)
+    for name, (a, b) in diffs.items():    # exact by construction: no rounding, no saturation
+        fa, fb = nodes[a].fmt, nodes[b].fmt
+        nodes[name] = Node(name, QFormat(max(fa.int_bits, fb.int_bits) + 1,
+                                         max(fa.frac_bits, fb.frac_bits)), NodeKind.STATE,
+                           nodes[a].unit, nodes[a].unit_name, NodeRole.DIFFERENCE)
+    ops.append(_dot(real, "du", None, nodes, wl, terms=rows["du"], rename=rename))
     add("u_next", NodeKind.COMB, fr["u"], dac_bits, NodeRole.INTEGRATOR_NEXT)
     add("du_eff", NodeKind.COMB, fr["u"], dac_bits + 1, NodeRole.APPLIED_INCREMENT)
     if supervisor.enable:
@@ -148,20 +154,20 @@ def build_datapath(real: Realisation, wl: WordLengths, adc_bits: int, dac_bits: 
         ops.append(Integrate("u_next", u, "du", "du_eff"))
     add("dac", NodeKind.COMB, 0, dac_bits, NodeRole.DAC)
     ops.append(Requant("dac", "u_next", wl.rounding, Overflow.SATURATE))
-    for ref, held in real.references:     # U(k - d), and the DAC code it was at k - d
-        add(ref, NodeKind.COMB, fr["u"], dac_bits)
-        ops.append(_dot(real, ref, None, nodes, wl))
-        add(held, NodeKind.COMB, 0, dac_bits)
-        ops.append(Requant(held, ref, wl.rounding, Overflow.SATURATE))
+    # The DAC codes the coil held, D(k - 1) .. D(k - d): a delay line (F_hat reads D(k - d)).
+    dn = nodes["dac"]
+    history = [f"dac_km{j}" for j in range(1, max(real.reference_delays, default=0) + 1)]
+    for h in history:
+        nodes[h] = Node(h, dn.fmt, NodeKind.STATE, dn.unit, dn.unit_name, NodeRole.DAC_HISTORY)
     add("accel", NodeKind.COMB, fr["u"], role=NodeRole.ACCEL)
     ops.append(_dot(real, "accel", None, nodes, wl, rename=rename))
     for a in real.deltas:
         add(f"{a}_next", NodeKind.COMB, fr[group_of(a)], nodes[a].fmt.int_bits,
             NodeRole.ESTIMATE_NEXT)
         if wl.delta_form:
-            ops.append(_dot(real, f"{a}_next", a, nodes, wl, row=a, rename=rename))
+            ops.append(_dot(real, f"{a}_next", a, nodes, wl, terms=rows[a], rename=rename))
         else:   # direct form: the coefficient on the state itself is 1 + (A - I)_aa
-            row = dict(real.rows[a])
+            row = dict(rows[a])
             row[a] = row.get(a, 0.0) + 1.0
             ops.append(_dot(real, f"{a}_next", None, nodes, wl, terms=row, rename=rename))
     upd = {a: f"{a}_next" for a in real.deltas}
@@ -171,11 +177,19 @@ def build_datapath(real: Realisation, wl: WordLengths, adc_bits: int, dac_bits: 
     buf = list(real.buffer)                      # oldest first
     updates += [(buf[j], buf[j + 1]) for j in range(len(buf) - 1)]
     updates += [(buf[-1], "du_eff"), (u, "u_next")]
+    updates += [(h, src) for h, src in zip(history, ["dac"] + history[:-1])]
+    nxt = dict(updates)
+    for name, (a, b) in diffs.items():           # its next value from theirs
+        nodes[f"{name}_next"] = replace(nodes[name], name=f"{name}_next", kind=NodeKind.COMB,
+                                        role=None)
+        ops.append(_dot(real, f"{name}_next", None, nodes, wl, terms={nxt[a]: 1.0, nxt[b]: -1.0}))
+        updates.append((name, f"{name}_next"))
     if supervisor.enable:
         updates += [("lock", "lock_next"), ("lock_count", "lock_count_next"),
                     ("lock_losses", "lock_losses_next"), ("u_hold", "u_hold_next")]
     return Datapath(tuple(nodes.values()), tuple(ops), tuple(updates), (y,),
-                    (("dac", "dac"), ("accel", "accel")))
+                    (("dac", "dac"), ("accel", "accel")),
+                    tuple((d, a, b) for d, (a, b) in diffs.items()))
 
 
 def _supervisor_ops(real, wl, adc_bits, spec, nodes, ops, upd, add, y, u) -> None:
@@ -213,6 +227,30 @@ def _supervisor_ops(real, wl, adc_bits, spec, nodes, ops, upd, add, y, u) -> Non
         add(f"{a}_upd", NodeKind.COMB, nodes[a].fmt.frac_bits, nodes[a].fmt.int_bits)
         ops.append(Select(f"{a}_upd", "lock_hold", init, f"{a}_next"))
         upd[a] = f"{a}_upd"
+
+
+def _shared_differences(real, nodes) -> tuple[dict, dict]:
+    """The rows with every state pair ``(a, b)`` of opposite coefficients read as ``a - b``.
+
+    ``c a - c b = c (a - b)`` exactly (the products are summed exactly), so one
+    multiplier by ``c`` serves the pair: in a ZOH design ``mu1_hat`` and the oldest
+    buffer slot always come so (the force acting over the sample is ``mu1 - dU(k - l)``).
+    The difference is a state of its own, updated from the two states' next values
+    in the same sample, exact by construction. Returns ``(rows, {name: (a, b)})``.
+    """
+    rows = {dst: dict(real.rows[dst]) for dst in ("du", *real.deltas)}
+    diffs: dict = {}
+    for dst, row in rows.items():
+        srcs = [s for s in row if s in nodes and nodes[s].kind is NodeKind.STATE]
+        for i, a in enumerate(srcs):
+            for b in srcs[i + 1:]:
+                if a in row and b in row and nodes[a].unit == nodes[b].unit \
+                        and abs(row[a] + row[b]) <= 1e-12 * abs(row[a]):
+                    name = f"{a}_less_{b}"
+                    diffs[name] = (a, b)
+                    row[name] = row.pop(a)
+                    del row[b]
+    return rows, diffs
 
 
 def _unit_key(name: str) -> str:

@@ -102,6 +102,8 @@ def rounding_error_bound(op, dp: Datapath) -> float:
     if isinstance(op, (Integrate, Gate, Select, Supervise)):   # exact (in the envelope)
         return 0.0
     lsb = 2.0 ** -dp.fmt(op.dst).frac_bits
+    if isinstance(op, Dot) and dp.is_exact(op):
+        return 0.0
     if isinstance(op, Requant):
         if dp.fmt(op.src).frac_bits <= dp.fmt(op.dst).frac_bits:
             return 0.0

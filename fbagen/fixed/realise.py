@@ -55,6 +55,8 @@ class Realisation:
     references : tuple of (str, str)
         ``(U(k - d) node, its DAC-code node)`` for each delay ``d`` of ``U_ref``;
         the accel row reads the DAC-code nodes.
+    reference_delays : tuple of int
+        The delay ``d`` of each reference.
     plant_tau_samples : float
         The slowest time constant of the design model's plant (``1/(zeta omega_n)``), in samples.
     """
@@ -69,6 +71,7 @@ class Realisation:
     ell: int
     references: tuple[tuple[str, str], ...] = ()
     plant_tau_samples: float = 0.0
+    reference_delays: tuple[int, ...] = ()
 
 
 def state_names(n: int, ell: int) -> tuple[list[str], list[str], list[str], list[str]]:
@@ -183,7 +186,8 @@ def realise(design: ControllerDesign, adc_lsb: float, dac_lsb: float) -> Realisa
     rho = float(np.max(np.abs(np.linalg.eigvals(app))))
     tau = -1.0 / np.log(rho) if 0 < rho < 1 else 0.0
     return Realisation(_prune(rows), units, tuple(alpha), tuple(buf), tuple(integ),
-                       tuple(inputs), n, ell, tuple(refs), tau)
+                       tuple(inputs), n, ell, tuple(refs), tau,
+                       tuple(d for _ in range(n) for d in weights))
 
 
 def _prune(rows: dict, rel: float = 1e-12) -> dict:

@@ -324,5 +324,5 @@ def _rounding_asd(loop: LinearLoop, freq: np.ndarray, cfg: DesignConfig) -> np.n
     """ASD of the DAC output due to the datapath's own rounding (every Dot node)."""
     dp = loop.dp
     ins = [(loop.input_index(LoopInput.OP, op.dst), 4.0 ** -dp.fmt(op.dst).frac_bits / 12)
-           for op in dp.ops if isinstance(op, Dot)]
+           for op in dp.ops if isinstance(op, Dot) and not dp.is_exact(op)]
     return _output_asd(loop, freq, cfg, ins)

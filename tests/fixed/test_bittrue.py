@@ -7,7 +7,7 @@ import pytest
 import scipy.signal
 
 from fbagen.fixed.bittrue import BitTrue, dot_code
-from fbagen.fixed.datapath import Dot, Requant
+from fbagen.fixed.datapath import Dot, NodeRole
 from fbagen.fixed.linear import linear_step
 from fbagen.fixed.loop import run_fixed_loop
 from fbagen.fixed.qformat import Overflow
@@ -39,9 +39,8 @@ def test_rounding_error_is_within_half_lsb(hw):
     """Nodes that read only the state and the input (``du``, ``accel``) differ from the
     exact real value of the same integer sum by at most half their LSB (convergent).
 
-    ``accel`` reads the DAC code ``U(k - d)`` had (a :class:`Requant` to the DAC LSB):
-    that rounding is the DAC's and is given to the real step as its error, and
-    is itself at most half a DAC LSB."""
+    ``accel`` reads the DAC code of sample ``k - d`` from the delay line of DAC codes
+    (a state: no rounding of its own)."""
     _, _, fd, _, _ = hw
     dp = fd.datapath
     bt = BitTrue(dp)
@@ -57,11 +56,8 @@ def test_rounding_error_is_within_half_lsb(hw):
         y = int(rng.integers(-3000, 3000))
         bt.step(y)
         real_state = {n: c * 2.0 ** -dp.fmt(n).frac_bits for n, c in st.items()}
+        assert any(dp.node(s).role is NodeRole.DAC_HISTORY for s in accel_srcs)
         _, env = linear_step(dp, real_state, {"y": float(y)}, {}, quantized=True)
-        held = {op.dst: bt.env[op.dst] - env[op.src] for op in dp.ops
-                if isinstance(op, Requant) and op.dst in accel_srcs}
-        assert held and all(abs(e) <= 0.5 for e in held.values()), held
-        _, env = linear_step(dp, real_state, {"y": float(y)}, held, quantized=True)
         for node in worst:
             lsb = 2.0 ** -dp.fmt(node).frac_bits
             err = abs(bt.env[node] * lsb - env[node]) / lsb
@@ -110,8 +106,8 @@ def test_saturated_node_sits_on_its_rail(hw):
 
 
 def test_f_hat_is_built_from_the_codes_the_dac_held(hw):
-    """``accel`` (F_hat) reads ``U(k - d)`` requantised to the DAC LSB: exactly the DAC
-    code of sample ``k - d``, so F_hat is offset by the force the coil really applied."""
+    """``accel`` (F_hat) reads the DAC code of sample ``k - d`` (a delay line of DAC codes),
+    so F_hat is offset by the force the coil really applied."""
     cfg, _, fd, _, truth = hw
     dp = fd.datapath
     n = 3000
@@ -121,14 +117,14 @@ def test_f_hat_is_built_from_the_codes_the_dac_held(hw):
     run = run_fixed_loop(dp, truth, fd.adc_lsb, fd.adc_bits, fd.dac_lsb, f, f, v,
                          record_states=False)
     accel = next(op for op in dp.ops if op.dst == dp.output("accel"))
-    held = [op for op in dp.ops if isinstance(op, Requant) and op.dst in accel.srcs]
+    held = [s for s in accel.srcs if dp.node(s).role is NodeRole.DAC_HISTORY]
     assert len(held) == len(fd.realisation.references) == 1
-    (d,) = (int(op.dst.removeprefix("dac_km")) for op in held)
+    (d,) = fd.realisation.reference_delays
     bt = BitTrue(dp)
     got = np.zeros(n, dtype=np.int64)
     for k, code in enumerate(run.adc):
+        got[k] = bt.state[held[0]]          # what accel reads in sample k
         bt.step(int(code))
-        got[k] = bt.env[held[0].dst]
     np.testing.assert_array_equal(got[d:], run.dac[:-d])
     assert np.ptp(run.dac) > 1000                    # the DAC really moves
 

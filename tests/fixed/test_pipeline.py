@@ -101,23 +101,30 @@ def test_quantize_summary_tables(hw):
 
 
 def test_word_lengths_minimise_dsp_tiles(hw):
-    """Issue 13: the parallel core takes 49 DSP48E1 tiles (93 with one width and a plain
+    """Issue 13: the parallel core takes 43 DSP48E1 tiles (81 with one width and a plain
     multiply per product), the 1-lane serial core 2; every criterion still holds.
 
-    The issue's goal of 45 is missed on the retuned example: its delay-buffer words are
-    29 bits (dac.bits + 1 integer bits, the held coil's jump, and the 8 fraction bits the
-    in-band noise budget needs), past the DSP48E1's 25-bit port, so the 10 buffer
-    products take two tiles each and narrowing their coefficients saves none."""
+    The delay-buffer words stay 29 bits (dac.bits + 1 integer bits, the held coil's jump,
+    and the 8 fraction bits the in-band noise budget needs), past the DSP48E1's 25-bit
+    port, so the 10 buffer products take two tiles each; ``mu1_hat`` and the oldest slot,
+    which every row reads with opposite coefficients, are one state ``mu1_hat - dU(k-l)``
+    and one product per row (6 tiles fewer than 49)."""
     cfg, _, fd, err, _ = hw
     rm = quantize_summary(cfg, fd, err)["resource_model"]
-    assert rm["parallel"]["before"]["DSP48E1"] == 93          # one width, plain $mul
-    assert rm["parallel"]["after"]["DSP48E1"] == 49
+    assert rm["parallel"]["before"]["DSP48E1"] == 81          # one width, plain $mul
+    assert rm["parallel"]["after"]["DSP48E1"] == 43
     assert rm["serial_1"]["after"]["DSP48E1"] <= 2
-    assert fd.datapath.fmt("du_km1").width == 29
+    dp = fd.datapath
+    assert dp.fmt("du_km1").width == 29
     assert fd.word_lengths.term_coef_bits == {}                # nothing a narrower one saves
     assert fd.baseline_datapath is None                        # so no one-width baseline kept
     # the buffer holds the applied increment's format, not the increment's
-    assert fd.datapath.fmt("du_km1") == fd.datapath.fmt("du_eff")
+    assert dp.fmt("du_km1") == dp.fmt("du_eff")
+    (d, a, b), = dp.differences
+    assert (a, b) == ("muhat", "du_km10")
+    for op in dp.ops:
+        if op.dst in ("du", "xhat_next", "vhat_next"):
+            assert d in op.srcs and a not in op.srcs and b not in op.srcs
 
 
 def _with(cfg, **fixed):

@@ -7,7 +7,8 @@ from fbagen.fixed.batch import compile_datapath
 from fbagen.fixed.datapath import NodeRole
 from fbagen.fixed.linear import LinearLoop, LoopInput
 from fbagen.fixed.loop import run_fixed_loop
-from fbagen.fixed.ranges import int_bits_for, peak_gains, worst_case_input
+from fbagen.fixed.ranges import (int_bits_for, peak_gains, rounding_error_bound,
+                                worst_case_input)
 
 
 def test_int_bits_for():
@@ -63,3 +64,23 @@ def test_the_delay_buffer_holds_the_applied_increment(hw):
     for b in dp.with_role(NodeRole.BUFFER):
         assert dp.fmt(b).int_bits >= eff.int_bits and dp.fmt(b).frac_bits == eff.frac_bits, b
     compile_datapath(dp, 1 << (cfg.adc.bits - 1))         # bounded: the batch engine runs it
+
+
+def test_an_exact_dot_adds_no_rounding_error(hw):
+    """The difference state's update ``mu1_hat - dU(k-l)`` (unit coefficients, the finer
+    fraction of the two) never rounds: no error in the proof, and the bit-true run keeps
+    the state equal to the difference of its parts."""
+    cfg, _, fd, _, truth = hw
+    dp = fd.datapath
+    (d, a, b), = dp.differences
+    upd = next(op for op in dp.ops if op.dst == f"{d}_next")
+    assert dp.is_exact(upd) and rounding_error_bound(upd, dp) == 0.0
+    du = next(op for op in dp.ops if op.dst == "du")
+    assert not dp.is_exact(du) and rounding_error_bound(du, dp) > 0.0
+    n = 400
+    f = np.full((n, 1), 0.5 * fd.spec.input_full_scale)
+    run = run_fixed_loop(dp, truth, fd.adc_lsb, fd.adc_bits, fd.dac_lsb, f, f)
+    got = np.array([s[run.state_names.index(d)] for s in run.states])
+    want = np.array([dp.consistent(dict(zip(run.state_names, s)))[d] for s in run.states])
+    np.testing.assert_array_equal(got, want)
+    assert np.ptp(got) > 1000                        # it really moves

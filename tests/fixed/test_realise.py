@@ -14,7 +14,8 @@ from fbagen.fixed.realise import realise
 
 def _random_state(fd, rng):
     names = [s.name for s in fd.datapath.states()]
-    return names, tuple(int(rng.integers(-2000, 2000)) for _ in names)
+    state = fd.datapath.consistent({n: int(rng.integers(-2000, 2000)) for n in names})
+    return names, tuple(state[n] for n in names)
 
 
 @pytest.mark.parametrize("seed", range(5))

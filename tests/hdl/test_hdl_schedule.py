@@ -99,9 +99,11 @@ def test_node_ranges_hold_formats_and_the_exact_delta(hardware):
     _, fd = hardware
     dp = fd.datapath
     rng = node_ranges(dp)
+    exact = {op.dst for op in dp.ops if isinstance(op, Dot) and dp.is_exact(op)}
+    assert exact == {"muhat_less_du_km10_next"}   # a difference, exact by construction
     for n in dp.nodes:
         lo, hi = rng[n.name]
-        if n.role is NodeRole.ESTIMATE_INIT:      # an exact left shift of the measurement
+        if n.role is NodeRole.ESTIMATE_INIT or n.name in exact:   # exact: within the format
             assert n.fmt.min_code <= lo <= hi <= n.fmt.max_code
         elif n.name != "du_eff":
             assert (lo, hi) == (n.fmt.min_code, n.fmt.max_code) or n.kind is NodeKind.STATE

@@ -86,7 +86,7 @@ def test_a_broken_dac_sclk_is_caught_by_the_model(hardware):
 @pytest.mark.parametrize("over,error,message", [
     (dict(period=0), ValueError, "period must be a positive integer, not 0"),
     (dict(period=100), ValueError,
-     "period must be at least the 117 cycles the ADC read, the core and the DAC frame take, "
+     "period must be at least the 118 cycles the ADC read, the core and the DAC frame take, "
      "not 100"),
     (dict(adc_timing="fast"), TypeError, "adc_timing must be an AdcTiming, not str"),
     (dict(core=None), TypeError, "core must be a ControllerCore, not NoneType"),
