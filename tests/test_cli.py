@@ -284,7 +284,7 @@ def test_quantize_text_shows_widths_tiles_and_cost():
                      re.M)
     assert re.search(r"^du +du_km1 .* 20 +29 +2$", out, re.M)       # a 29-bit buffer slot: two
     m = re.search(r"^parallel +model: DSP48E1 (\d+) -> (\d+), LUT \d+ -> \d+", out, re.M)
-    assert m and (int(m[1]), int(m[2])) == (93, 49)
+    assert m and (int(m[1]), int(m[2])) == (81, 43)   # mu1_hat - dU(k-l): one product per row
     assert re.search(r"^serial_1 +model: DSP48E1 \d+ -> [12],", out, re.M)
     assert "coefficients narrowed" not in out         # 29-bit buffer words: none saves a tile
     # the architecture table: every core, exactly one marked as the "auto" choice

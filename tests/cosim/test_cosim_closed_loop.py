@@ -65,9 +65,9 @@ def test_a_delay_that_does_not_add_up_is_refused(hardware, support):
         build_core(bad, fd)
     assert str(exc.value) == (
         "plant.delay_s = 0.0001 s must equal hdl.analog_delay_s + the pipeline's latency within "
-        "one clock cycle (10 ns at hdl.clock_hz = 1e+08), not 9.789e-05 s + ADC 103 + core 20 "
-        "(serial, 1 lane) + DAC 99 cycles = 222 cycles, 2220 ns = 0.00010011 s, +11 cycles off; "
-        "set hdl.analog_delay_s = 9.778e-05")
+        "one clock cycle (10 ns at hdl.clock_hz = 1e+08), not 9.789e-05 s + ADC 103 + core 19 "
+        "(serial, 1 lane) + DAC 99 cycles = 221 cycles, 2210 ns = 0.0001001 s, +10 cycles off; "
+        "set hdl.analog_delay_s = 9.779e-05")
 
 
 def test_within_one_cycle_is_accepted_and_the_plant_gets_the_real_delay(hardware, support):

@@ -37,7 +37,7 @@ def _serial_toml(tmp_path: Path) -> Path:
     old = 'architecture = "parallel"'
     assert old in text and "analog_delay_s = 9.789e-05" in text
     text = text.replace(old, 'architecture = "serial"').replace(
-        "analog_delay_s = 9.789e-05", "analog_delay_s = 9.778e-05")
+        "analog_delay_s = 9.789e-05", "analog_delay_s = 9.779e-05")
     p = tmp_path / "serial.toml"
     p.write_text(text)
     return p
@@ -102,9 +102,9 @@ def test_generate_delay_mismatch_is_one_line_and_writes_nothing(tmp_path):
     proc = fbagen("generate", p, "--core-only", "-o", tmp_path / "out", "--no-synth")
     _one_error(proc, "plant.delay_s = 0.0001 s must equal hdl.analog_delay_s + the pipeline's "
                      "latency within one clock cycle (10 ns at hdl.clock_hz = 1e+08), not "
-                     "9.789e-05 s + ADC 103 + core 20 (serial, 1 lane) + DAC 99 cycles = 222 "
-                     "cycles, 2220 ns = 0.00010011 s, +11 cycles off; set hdl.analog_delay_s "
-                     "= 9.778e-05")
+                     "9.789e-05 s + ADC 103 + core 19 (serial, 1 lane) + DAC 99 cycles = 221 "
+                     "cycles, 2210 ns = 0.0001001 s, +10 cycles off; set hdl.analog_delay_s "
+                     "= 9.779e-05")
     assert sorted(x.name for x in tmp_path.iterdir()) == ["bad.toml"]
 
 

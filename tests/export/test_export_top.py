@@ -152,9 +152,9 @@ def test_the_board_design_passes_synth_xilinx_for_the_part(board, top_text):
     b = load_board(board)
     wrapper = board_files(b, top_text)[f"{DESIGN_NAME}.v"]
     res = synth_estimate(for_yosys(wrapper) + top_text, DESIGN_NAME)
-    # 93 before issue 13's word lengths and the retune (which alone gave 87): it fits the Arty
-    # A7-35T's 90 DSP48E1 with room to spare.
-    assert res.dsp48e1 == 49 and 1000 < res.lut <= 3000 and res.ff > 1000   # 2985 LUT
+    # 93 before issue 13's word lengths and the retune (which alone gave 87), 49 before the
+    # difference state mu1_hat - dU(k-l): it fits the Arty A7-35T's 90 DSP48E1 with room to spare.
+    assert res.dsp48e1 == 43 and 1000 < res.lut <= 2500 and res.ff > 1000, res   # 2455 LUT
     # The buffers of the board's pins are there: 3 ADC, 6 DAC, UART, 2 LEDs, clock, reset.
     assert res.cells.get("IBUF", 0) + res.cells.get("OBUF", 0) + \
         res.cells.get("OBUFT", 0) + res.cells.get("IOBUF", 0) >= 14
