@@ -305,10 +305,13 @@ class Datapath:
         """Indices of the operations with a status flag (:meth:`saturating_ops`), in op order.
 
         Not a :class:`Select`, nor the re-initial values of the estimates
-        (used only while acquiring; they carry no status event).
+        (used only while acquiring; they carry no status event), nor the update of
+        a difference state (exact and within its format by construction).
         """
+        upd = dict(self.updates)
+        exact = {upd[d] for d, _, _ in self.differences}
         return tuple(k for k, op in enumerate(self.ops)
-                     if not isinstance(op, Select)
+                     if not isinstance(op, Select) and op.dst not in exact
                      and self.node(op.dst).role is not NodeRole.ESTIMATE_INIT)
 
     def acc_frac(self, op: Dot) -> int:

@@ -13,10 +13,11 @@ With the observer folded into the gain, one sample is
 * ``U' = sat(U + du)``, ``du_eff = U' - U`` (anti-windup),
 * ``alpha_p' = alpha_p + K_d . [alpha_p, buf, y, du_eff]`` (delta form),
 * ``accel = F_hat = U_ref + mu1_hat``, with ``U_ref = sum_d w_d D(k - d)``: ``D(k - d)``
-  is ``U(k - d) = U - sum_{j<d} buf`` rounded to the DAC resolution, which is exactly
-  the code the DAC held at ``k - d``. From the unrounded ``U`` instead, F_hat would
-  carry the DAC's rounding error (LSB/sqrt(12), white) unshaped: the loop shapes
-  it out of ``U``'s band, and the force acting on the mass is the DAC's.
+  is the code the DAC held at ``k - d`` (``U(k - d) = U - sum_{j<d} buf`` rounded to
+  the DAC resolution; the datapath keeps the past DAC codes in a delay line). From
+  the unrounded ``U`` instead, F_hat would carry the DAC's rounding error
+  (LSB/sqrt(12), white) unshaped: the loop shapes it out of ``U``'s band, and the
+  force acting on the mass is the DAC's.
 
 The delta form keeps the identity part of the state matrix exact, and its
 accumulator carries only the increment. With a per-coefficient exponent (see

@@ -75,7 +75,7 @@ def test_the_expected_files_hold_the_bit_true_loop(shipped, support):
     rows = [ln.split() for ln in files[f"{COCOTB_DIR}/{EXPECTED_CORE}"].splitlines()
             if not ln.startswith("#")]
     assert len(rows) == CORE_SAMPLES
-    # The status column is the whole word: flags, count, lock state, loss counter (36 bits).
+    # The status column is the whole word: flags, count, lock state, loss counter (34 bits).
     nf = len(support.load_hardware()[1].datapath.saturating_ops())
     assert f"status u{nf + 16 + 1 + 8}," in files[f"{COCOTB_DIR}/{EXPECTED_CORE}"]
     assert all(len(r[3]) == -(-(nf + 25) // 4) for r in rows)
