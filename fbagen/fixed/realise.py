@@ -13,10 +13,11 @@ With the observer folded into the gain, one sample is
 * ``U' = sat(U + du)``, ``du_eff = U' - U`` (anti-windup),
 * ``alpha_p' = alpha_p + K_d . [alpha_p, buf, y, du_eff]`` (delta form),
 * ``accel = F_hat = U_ref + mu1_hat``, with ``U_ref = sum_d w_d D(k - d)``: ``D(k - d)``
-  is ``U(k - d) = U - sum_{j<d} buf`` rounded to the DAC resolution, which is exactly
-  the code the DAC held at ``k - d``. From the unrounded ``U`` instead, F_hat would
-  carry the DAC's rounding error (LSB/sqrt(12), white) unshaped: the loop shapes
-  it out of ``U``'s band, and the force acting on the mass is the DAC's.
+  is the code the DAC held at ``k - d`` (``U(k - d) = U - sum_{j<d} buf`` rounded to
+  the DAC resolution; the datapath keeps the past DAC codes in a delay line). From
+  the unrounded ``U`` instead, F_hat would carry the DAC's rounding error
+  (LSB/sqrt(12), white) unshaped: the loop shapes it out of ``U``'s band, and the
+  force acting on the mass is the DAC's.
 
 The delta form keeps the identity part of the state matrix exact, and its
 accumulator carries only the increment. With a per-coefficient exponent (see
@@ -55,6 +56,8 @@ class Realisation:
     references : tuple of (str, str)
         ``(U(k - d) node, its DAC-code node)`` for each delay ``d`` of ``U_ref``;
         the accel row reads the DAC-code nodes.
+    reference_delays : tuple of int
+        The delay ``d`` of each reference.
     plant_tau_samples : float
         The slowest time constant of the design model's plant (``1/(zeta omega_n)``), in samples.
     """
@@ -69,6 +72,7 @@ class Realisation:
     ell: int
     references: tuple[tuple[str, str], ...] = ()
     plant_tau_samples: float = 0.0
+    reference_delays: tuple[int, ...] = ()
 
 
 def state_names(n: int, ell: int) -> tuple[list[str], list[str], list[str], list[str]]:
@@ -183,7 +187,8 @@ def realise(design: ControllerDesign, adc_lsb: float, dac_lsb: float) -> Realisa
     rho = float(np.max(np.abs(np.linalg.eigvals(app))))
     tau = -1.0 / np.log(rho) if 0 < rho < 1 else 0.0
     return Realisation(_prune(rows), units, tuple(alpha), tuple(buf), tuple(integ),
-                       tuple(inputs), n, ell, tuple(refs), tau)
+                       tuple(inputs), n, ell, tuple(refs), tau,
+                       tuple(d for _ in range(n) for d in weights))
 
 
 def _prune(rows: dict, rel: float = 1e-12) -> dict:
