@@ -20,12 +20,12 @@ def test_tune_writes_the_image_header_and_frames(tuned_out, runtime_retune, runt
     img = json.loads((tuned_out / "register_image.json").read_text())
     assert img["set_id"] == r.set_id and img["changed_slots"] == r.changed == 10
     assert [s["code"] for s in img["slots"]] == list(r.values)
-    assert [s["address"] for s in img["slots"]] == [shadow_address(i) for i in range(43)]
+    assert [s["address"] for s in img["slots"]] == [shadow_address(i) for i in range(29)]
     assert img["reset_set_id"] == json.loads(
         (runtime_build / "register_map.json").read_text())["reset_set_id"]
     assert img["telemetry"] is None              # the fixture's build has no top level
     assert (tuned_out / "commands.bin").read_bytes() == command_bytes(r.values, r.set_id)
-    assert img["commands"] == {"file": "commands.bin", "frames": 45, "bytes": 405}
+    assert img["commands"] == {"file": "commands.bin", "frames": 31, "bytes": 279}
     h = (tuned_out / "register_image.h").read_text()
     assert f"#define FBAGEN_SET_ID           0x{r.set_id:08X}u" in h
     assert f"    {r.values[0]},  /* SHADOW[0] @ 0x400: du <- xhat */" in h

@@ -1,7 +1,8 @@
 """The runtime coefficient set of a datapath, and the register map that holds it.
 
 With ``hdl.coefficients = "runtime"`` every :class:`~fbagen.fixed.datapath.Dot`
-coefficient is a register. A *slot* is one coefficient: the ``term``-th term
+coefficient is a register, but for the structural ones of a difference
+state's update. A *slot* is one coefficient: the ``term``-th term
 of the ``op``-th operation, with the signed width of that operation's
 coefficient port (``coef_bits``) and its fixed exponent (``coef_frac``). The
 slots are numbered in operation order, then term order; that numbering is
@@ -42,7 +43,7 @@ from dataclasses import dataclass
 from .datapath import Datapath, Dot
 
 __all__ = ["Slot", "Register", "MAGIC", "MAP_VERSION", "SHADOW_BASE", "ACTIVE_BASE",
-           "MAX_SLOTS", "ADDRESS_BITS", "WRITABLE", "COMMIT_BIT", "DATA_BITS", "coefficient_slots", "coefficients",
+           "MAX_SLOTS", "ADDRESS_BITS", "WRITABLE", "COMMIT_BIT", "DATA_BITS", "coefficient_slots", "structural_dots", "coefficients",
            "with_coefficients", "set_words", "set_id", "shadow_address", "active_address"]
 
 #: The MAGIC register's value.
@@ -104,16 +105,28 @@ class Slot:
 
 
 def coefficient_slots(dp: Datapath) -> tuple[Slot, ...]:
-    """The slots of ``dp``, in register order (operation order, then term order)."""
+    """The slots of ``dp``, in register order (operation order, then term order).
+
+    Not the update of a difference state (:attr:`Datapath.differences`): its
+    ±1 coefficients are structure, not tuning (the state must stay the
+    difference of its two states), so they stay constants.
+    """
+    structural = structural_dots(dp)
     out = []
     for k, op in enumerate(dp.ops):
-        if isinstance(op, Dot):
+        if isinstance(op, Dot) and op.dst not in structural:
             for t, (src, cf) in enumerate(zip(op.srcs, op.coef_fracs)):
                 out.append(Slot(len(out), k, t, op.dst, src, op.coef_bits, cf))
     if len(out) > MAX_SLOTS:
         raise ValueError(f"the datapath must have at most {MAX_SLOTS} coefficients, "
                          f"not {len(out)}")
     return tuple(out)
+
+
+def structural_dots(dp: Datapath) -> frozenset[str]:
+    """The destinations of the Dots whose coefficients are structure: the difference states' updates."""
+    updates = dict(dp.updates)
+    return frozenset(updates[d] for d, _, _ in dp.differences)
 
 
 def coefficients(dp: Datapath) -> tuple[int, ...]:

@@ -54,7 +54,8 @@ def datapath_record(dp: Datapath) -> dict:
     return {"version": RECORD_VERSION, "nodes": [_node(n) for n in dp.nodes],
             "ops": [_op(op) for op in dp.ops],
             "updates": [list(u) for u in dp.updates], "inputs": list(dp.inputs),
-            "outputs": [list(o) for o in dp.outputs]}
+            "outputs": [list(o) for o in dp.outputs],
+            "differences": [list(d) for d in dp.differences]}
 
 
 def _op_from(d: dict):
@@ -90,6 +91,7 @@ def datapath_from_record(d: dict) -> Datapath:
                       for n in d["nodes"])
         ops = tuple(_op_from(o) for o in d["ops"])
         return Datapath(nodes, ops, tuple(tuple(u) for u in d["updates"]),
-                        tuple(d["inputs"]), tuple(tuple(o) for o in d["outputs"]))
+                        tuple(d["inputs"]), tuple(tuple(o) for o in d["outputs"]),
+                        tuple(tuple(x) for x in d["differences"]))
     except (KeyError, TypeError, ValueError) as exc:
         raise ValueError(f"a malformed datapath record: {exc!r}") from None

@@ -36,7 +36,8 @@ from ..design.synthesis import design_controller
 from ..errors import DesignError
 from ..model.truth import truth_plant
 from .analysis import bandwidth_of
-from .coefbank import coefficient_slots, coefficients, set_id, with_coefficients
+from .coefbank import (coefficient_slots, coefficients, set_id, structural_dots,
+                       with_coefficients)
 from .compare import one_step_error
 from .datapath import Datapath, Dot, NodeRole
 from .design import (FixedDesign, _proof_row, _radius, band_power_gains, check_gate, noise_ratio_db,
@@ -277,7 +278,8 @@ def _structure(hw: Datapath, new: Datapath) -> None:
     if new_nodes:
         raise DesignError(f"tune: the new design has a node {next(iter(new_nodes))!r} the "
                           f"hardware does not: another structure needs a new build")
-    if len(new.ops) != len(hw.ops) or new.updates != hw.updates:
+    if len(new.ops) != len(hw.ops) or new.updates != hw.updates \
+            or new.differences != hw.differences:
         raise DesignError("tune: the new design has other operations than the hardware: "
                           "another structure needs a new build")
     for a, b in zip(hw.ops, new.ops):
@@ -303,8 +305,13 @@ def _codes(hw: Datapath, new: Datapath) -> tuple[int, ...]:
     slots = coefficient_slots(hw)
     by_term = {(s.dst, s.src): s for s in slots}
     floats = {}
-    for op in new.ops:
-        if isinstance(op, Dot):
+    structural = structural_dots(hw)
+    for a, op in zip(hw.ops, new.ops):
+        if isinstance(op, Dot) and op.dst in structural:
+            if (op.srcs, op.coefs, op.coef_fracs) != (a.srcs, a.coefs, a.coef_fracs):
+                raise DesignError(f"tune: the structural coefficients of {op.dst!r} differ "
+                                  f"from the hardware's: another structure needs a new build")
+        elif isinstance(op, Dot):
             for src, c in zip(op.srcs, op.float_coefs):
                 if (op.dst, src) not in by_term:
                     raise DesignError(

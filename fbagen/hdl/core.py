@@ -301,7 +301,7 @@ class _Context:
         slot)."""
         if self.slots is None:
             return dot_terms(op, self.dp)
-        return dot_terms(op, self.dp, self.slots.get(k, ()))
+        return dot_terms(op, self.dp, self.slots.get(k))
 
     def at(self, cycle: int):
         """True in the given cycle of a sample.

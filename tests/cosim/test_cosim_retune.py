@@ -9,7 +9,7 @@ telemetry word matches the bit-true model with the set from sample N. Runs
 without the tools outside CI are skipped; with CI set they must run.
 
 The Icarus run uses the same hardware with a 25 Mbaud line (divisor 4) so
-the 46 command frames take 17 samples rather than 102 (a retune at
+the 32 command frames take 12 samples rather than 71 (a retune at
 sample 20 of 30); the 4 Mbaud run at
 sample 1000 takes 76-166 s of vvp (bench/bench_retune.py).
 """
@@ -43,7 +43,7 @@ needs_iverilog = pytest.mark.skipif(not os.environ.get("CI") and shutil.which("i
                                     reason="iverilog is not installed (apt-get install iverilog)")
 
 #: The set's 43 coefficients, SHADOW_ID, the commit, the COMMIT_SAMPLE read.
-FRAMES = 46
+FRAMES = 32
 
 
 def _request(rt, at, bus):
@@ -148,8 +148,8 @@ def test_axi_retune_in_amaranth(runtime_cfg, runtime_fd, runtime_retune):
 
 
 @pytest.mark.parametrize("bus,at,message", [
-    (RetuneBus.UART, 101, "--retune-at must be at least 102: the 46 UART command frames take "
-                          "101250 cycles before the commit, not 101"),
+    (RetuneBus.UART, 70, "--retune-at must be at least 71: the 32 UART command frames take "
+                         "69750 cycles before the commit, not 70"),
     (RetuneBus.AXI, 0, "--retune-at must be a sample from 1 to 1999 (the run has 2000 "
                        "samples), not 0"),
 ])

@@ -38,5 +38,5 @@ def test_register_image_rows(runtime_retune):
     assert [row["code"] for row in rows] == list(r.values)
     assert [row["address"] for row in rows] == [0x400 + 4 * i for i in range(len(slots))]
     assert all(row["word"] == row["code"] & 0xFFFF_FFFF for row in rows)
-    with pytest.raises(ValueError, match="must have 43 codes, not 2"):
+    with pytest.raises(ValueError, match="must have 29 codes, not 2"):
         register_image(slots, (1, 2), 0)

@@ -30,24 +30,24 @@ def test_generate_writes_the_register_map_of_a_runtime_core(generated, runtime_c
     m = json.loads(generated[REGMAP_JSON])
     dp = runtime_fd.datapath
     slots, reset = coefficient_slots(dp), coefficients(dp)
-    assert m["n_slots"] == len(slots) == 43 and m["reset_set_id"] == set_id(reset)
+    assert m["n_slots"] == len(slots) == 29 and m["reset_set_id"] == set_id(reset)
     assert [(r["name"], r["offset"], r["access"]) for r in m["registers"]][:4] == [
         ("MAGIC", 0x000, "RO"), ("VERSION", 0x004, "RO"), ("CONTROL", 0x008, "WO"),
         ("STATUS", 0x00C, "RO")]
     regs = {r["name"]: r for r in m["registers"]}
-    assert regs["MAGIC"]["reset"] == MAGIC and regs["VERSION"]["reset"] == 1 | 43 << 16
+    assert regs["MAGIC"]["reset"] == MAGIC and regs["VERSION"]["reset"] == 1 | 29 << 16
     assert regs["ACTIVE_ID"]["reset"] == regs["SHADOW_ID"]["reset"] == set_id(reset)
     assert {r["offset"] for r in m["registers"]} == {int(r) for r in Register}
-    row = m["slots"][13]
+    row = m["slots"][11]
     assert (row["shadow_offset"], row["active_offset"], row["width"], row["dst"], row["src"],
-            row["reset"]) == (0x434, 0x834, slots[13].bits, "du", "y_meas", reset[13])
+            row["reset"]) == (0x42C, 0x82C, slots[11].bits, "du", "y_meas", reset[11])
     md = generated[REGMAP_MD].decode()
     assert "| CONTROL | 0x008 | WO | 32 | 0x00000000 |" in md
-    assert f"| 13 | 0x434 | 0x834 | {slots[13].bits} | s{slots[13].bits} x 2^-" \
-           f"{slots[13].coef_frac} | {reset[13]} | du | y_meas |" in md
+    assert f"| 11 | 0x42C | 0x82C | {slots[11].bits} | s{slots[11].bits} x 2^-" \
+           f"{slots[11].coef_frac} | {reset[11]} | du | y_meas |" in md
     h = generated[REGMAP_HEADER].decode()
     assert "#define FBAGEN_REG_SHADOW_ID      0x01Cu" in h
-    assert "#define FBAGEN_N_SLOTS          43u" in h
+    assert "#define FBAGEN_N_SLOTS          29u" in h
 
 
 @pytest.mark.skipif(shutil.which("gcc") is None, reason="no C compiler")
@@ -113,7 +113,7 @@ def test_recover_checks_the_core_descriptions_slots(generated, tmp_path, runtime
     formats, _ = recover(d)
     assert formats.datapath.ops == runtime_fd.datapath.ops
     core = json.loads(generated["fbagen_core.json"])
-    assert len(core["coefficient_slots"]) == 43
+    assert len(core["coefficient_slots"]) == 29
     core["coefficient_slots"][7]["reset"] += 1
     files = dict(generated, **{"fbagen_core.json": json.dumps(core).encode()})
     write_tree(tmp_path / "c", files)

@@ -18,12 +18,18 @@ def dp(hw):
 
 def test_slots_follow_operation_then_term_order(dp):
     slots = coefficient_slots(dp)
-    dots = [(k, op) for k, op in enumerate(dp.ops) if isinstance(op, Dot)]
+    updates = dict(dp.updates)
+    structural = {updates[d] for d, _, _ in dp.differences}
+    assert structural, "the hardware example has a difference state"
+    dots = [(k, op) for k, op in enumerate(dp.ops)
+            if isinstance(op, Dot) and op.dst not in structural]
     assert len(slots) == sum(len(op.coefs) for _, op in dots)
     assert [(s.op, s.term) for s in slots] == [(k, t) for k, op in dots
                                                 for t in range(len(op.coefs))]
     assert [s.index for s in slots] == list(range(len(slots)))
     assert all(s.bits == dp.ops[s.op].coef_bits for s in slots)
+    # The difference state's update keeps its +-1 coefficients as constants.
+    assert not {s.dst for s in slots} & structural
 
 
 def test_with_coefficients_round_trips_and_keeps_formats(dp):

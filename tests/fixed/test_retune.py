@@ -36,7 +36,7 @@ def test_retune_keeps_every_format_and_changes_the_codes(runtime_retune, runtime
     for s, v in zip(coefficient_slots(hw), r.values):
         op = r.datapath.ops[s.op]
         assert v == quantize_coef_at(op.float_coefs[s.term], s.coef_frac)
-    # the re-checked criteria (measured: 10 of 43 slots, 0.30 LSB, -22.8 dB in band)
+    # the re-checked criteria (measured: 10 of 29 slots, 0.30 LSB, -22.8 dB in band)
     assert r.one_step_rms_lsb <= 0.5 and r.noise_ratio_in_band_db <= -20
     assert r.min_margin >= 1 and r.fixed.overflow_proved
     # the new set changes what the hardware computes

@@ -122,7 +122,8 @@ def test_retune_over_reg_is_bit_exact_with_run_schedule(hardware, arch, lanes):
 
     got = run_core(core, adc, bus)
     k = seen[Register.COMMIT_SAMPLE]
-    assert seen["sample_at_commit"] <= k <= seen["sample_at_commit"] + 1 and 5 < k < len(adc) - 5
+    # SAMPLE, read just after the commit, is k, or k + 1 if sample k was accepted between.
+    assert seen["sample_at_commit"] - 1 <= k <= seen["sample_at_commit"] and 5 < k < len(adc) - 5
     assert (seen[Register.COMMITS], seen[Register.ACTIVE_ID], seen[Register.STATUS]) == \
         (1, set_id(new), 0)
     assert seen["active"] == new[changed[0]] & 0xFFFF_FFFF
