@@ -165,7 +165,7 @@ def test_bittrue_load_keeps_the_states(hardware):
 def test_run_schedule_refuses_a_bad_schedule(hardware):
     dp = hardware[1].datapath
     values = coefficients(dp)
-    for schedule, message in [
+    for sched, message in [
         (((-1, values),), r"^schedule\[0\]'s sample must be an integer above -1, not -1$"),
         (((5, values), (5, values)),
          r"^schedule\[1\]'s sample must be an integer above 5, not 5$"),
@@ -173,7 +173,7 @@ def test_run_schedule_refuses_a_bad_schedule(hardware):
         ((7,), r"^schedule\[0\] must be a \(sample, values\) pair, not 7$"),
     ]:
         with pytest.raises(ValueError, match=message):
-            run_schedule(dp, [0, 0], schedule)
+            run_schedule(dp, [0, 0], sched)
 
 
 def test_bittrue_reset_returns_to_the_design_set(hardware):
