@@ -24,7 +24,7 @@ from ..hdl.choose import resolve_architecture
 from ..hdl.core import ControllerCore
 from ..hdl.schedule import schedule
 
-__all__ = ["coefficient_jobs", "coefficient_rows"]
+__all__ = ["coefficient_jobs"]
 
 
 def coefficient_jobs(cfg: DesignConfig, fd: FixedDesign, synth: bool,
@@ -58,15 +58,3 @@ def coefficient_jobs(cfg: DesignConfig, fd: FixedDesign, synth: bool,
             futs.append(executor.submit(synth_estimate, core_verilog(core, cfg.hdl.module),
                                         cfg.hdl.module))
     return tuple(rows), tuple(futs)
-
-
-def coefficient_rows(rows: tuple[dict, ...], futures: tuple[Future | None, ...]) -> list[dict]:
-    """Wait for the synthesis and fill in the resources."""
-    out = []
-    for row, fut in zip(rows, futures):
-        row = dict(row)
-        if fut is not None:
-            res = fut.result()
-            row.update({"DSP48E1": res.dsp48e1, "LUT": res.lut, "FF": res.ff})
-        out.append(row)
-    return out

@@ -38,8 +38,9 @@ from ..hdl.hardware import Hardware, build_hardware
 from ..hdl.pipeline import Interfaces, matched_hdl
 from ..hdl.schedule import schedule
 from .options import DEFAULT_SAMPLES, Log
-from .coefficient_cost import coefficient_jobs, coefficient_rows
-from .supervisor_cost import supervisor_jobs, supervisor_rows
+from .coefficient_cost import coefficient_jobs
+from .rows import filled_rows
+from .supervisor_cost import supervisor_jobs
 
 __all__ = ["ARCHITECTURES", "PAPER_CLAIMS", "PAPER_SQUARES", "PAPER_SINES", "FloatStage",
            "float_stage", "PaperRun", "paper_stage", "FixedStage", "fixed_stage",
@@ -262,8 +263,8 @@ def architecture_table(jobs: ArchitectureJobs) -> dict:
             row["over"] = over
         rows.append(row)
     return {"rows": rows, "device": jobs.device, "note": jobs.note,
-            "supervisor": supervisor_rows(jobs.supervisor, jobs.supervisor_futures),
-            "coefficients": coefficient_rows(jobs.coefficients, jobs.coefficient_futures)}
+            "supervisor": filled_rows(jobs.supervisor, jobs.supervisor_futures),
+            "coefficients": filled_rows(jobs.coefficients, jobs.coefficient_futures)}
 
 
 _TIMING_KEYS = {"wall_s", "samples_per_s", "cached"}

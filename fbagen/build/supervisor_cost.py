@@ -20,7 +20,7 @@ from ..fixed.quantize import build_datapath
 from ..hdl.core import ControllerCore
 from ..hdl.schedule import schedule
 
-__all__ = ["unsupervised_datapath", "supervisor_jobs", "supervisor_rows"]
+__all__ = ["unsupervised_datapath", "supervisor_jobs"]
 
 
 def unsupervised_datapath(fd: FixedDesign) -> Datapath | None:
@@ -58,15 +58,3 @@ def supervisor_jobs(cfg: DesignConfig, fd: FixedDesign, synth: bool,
         else:
             futs.append(None)
     return tuple(rows), tuple(futs)
-
-
-def supervisor_rows(rows: tuple[dict, ...], futures: tuple[Future | None, ...]) -> list[dict]:
-    """Wait for the synthesis and fill in the resources."""
-    out = []
-    for row, fut in zip(rows, futures):
-        row = dict(row)
-        if fut is not None:
-            res = fut.result()
-            row.update({"DSP48E1": res.dsp48e1, "LUT": res.lut, "FF": res.ff})
-        out.append(row)
-    return out
