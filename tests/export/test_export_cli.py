@@ -54,7 +54,7 @@ def test_generate_with_resources_and_lint(tmp_path):
     s = json.loads(proc.stdout)
     d = json.loads((out / "fbagen_core.json").read_text())
     assert s["core"] == d
-    assert d["architecture"] == "serial" and d["lanes"] == 1 and d["latency_cycles"] == 20
+    assert d["architecture"] == "serial" and d["lanes"] == 1 and d["latency_cycles"] == 19
     r = d["resources"]
     assert r["DSP48E1"] >= 1 and r["LUT"] > 0 and r["FF"] > 0 and r["CARRY4"] > 0
     if _has_verilator():

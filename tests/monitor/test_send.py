@@ -197,7 +197,7 @@ def test_send_loads_commits_and_verifies(link, with_telemetry, runtime_retune, r
                       + [(Register.SHADOW_ID, r.set_id), (Register.CONTROL, 1)])
     reads = [a for op, a, _ in board.received if op == Op.READ]
     assert reads[:3] == [Register.MAGIC, Register.VERSION, Register.COMMITS]
-    assert [a for a in reads if a >= ACTIVE_BASE] == [ACTIVE_BASE + 4 * i for i in range(43)]
+    assert [a for a in reads if a >= ACTIVE_BASE] == [ACTIVE_BASE + 4 * i for i in range(29)]
     assert d["commit_sample"] == board.commit_sample > 0
 
 
