@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import subprocess
 
@@ -50,7 +51,8 @@ def test_generate_writes_the_register_map_of_a_runtime_core(generated, runtime_c
     assert "#define FBAGEN_N_SLOTS          29u" in h
 
 
-@pytest.mark.skipif(shutil.which("gcc") is None, reason="no C compiler")
+@pytest.mark.skipif(not os.environ.get("CI") and shutil.which("gcc") is None,
+                    reason="no C compiler (gcc) here; CI installs it and runs this")
 def test_the_header_compiles(generated, tmp_path):
     (tmp_path / REGMAP_HEADER).write_bytes(generated[REGMAP_HEADER])
     (tmp_path / "t.c").write_text(f'#include "{REGMAP_HEADER}"\n'

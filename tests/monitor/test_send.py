@@ -25,7 +25,6 @@ from fbagen.fixed.coefbank import (ACTIVE_BASE, COMMIT_BIT, MAGIC, MAP_VERSION, 
 from fbagen.hdl.protocol import (COMMAND_SYNC, FRAME_BYTES, Op, Result, crc8, encode_ack)
 from fbagen.monitor import FrameFormat, StatusField
 
-pytest.importorskip("serial")
 
 #: The telemetry of the model: 7-byte frames whose payload is full of 0x5C and 0xA5 bytes.
 FMT = FrameFormat(sync=0xA5, sequence_bits=8, accel_bits=20, accel_bytes=3, accel_offset=2,
