@@ -19,6 +19,7 @@ from fbagen.fixed.datapath import Datapath, Node, NodeKind, Requant
 from fbagen.fixed.pipeline import fixed_design, run_fixed_scenario
 from fbagen.fixed.qformat import Overflow, QFormat, Rounding
 from fbagen.hdl.pipeline import matched_hdl
+from fbagen.hdl.protocol import Result
 from fbagen.config import Architecture
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -173,3 +174,22 @@ def hardware():
 def arch(request):
     """``(Architecture, lanes)``: parallel, serial with 1 lane, serial with 3 lanes."""
     return request.param
+
+
+async def register_access(ctx, reg, addr, data=None):
+    """One access on a register port (a write when ``data`` is given): ``(result, rdata)``.
+
+    Checks the port timing too: ``ack`` is high exactly in the cycle after the request.
+    """
+    ctx.set(reg.addr, addr)
+    ctx.set(reg.wdata, 0 if data is None else data & 0xFFFF_FFFF)
+    ctx.set(reg.we if data is not None else reg.re, 1)
+    assert not ctx.get(reg.ack)
+    await ctx.tick()
+    ctx.set(reg.we, 0)
+    ctx.set(reg.re, 0)
+    assert ctx.get(reg.ack)
+    out = Result(ctx.get(reg.result)), ctx.get(reg.rdata)
+    await ctx.tick()
+    assert not ctx.get(reg.ack)
+    return out

@@ -8,27 +8,13 @@ from amaranth.sim import Simulator
 from fbagen.fixed.coefbank import (MAGIC, MAP_VERSION, Register, active_address, coefficients,
                                    set_id, shadow_address)
 from fbagen.hdl.bank import CoefficientBank
+from fbagen_tests_hdl_support import register_access
 from fbagen.hdl.protocol import Result
 
 
 async def access(ctx, bank, addr, data=None):
-    """One register access (a write when ``data`` is given): ``(result, rdata)``.
-
-    Checks the port timing too: ``ack`` is high exactly in the cycle after the request.
-    """
-    reg = bank.reg
-    ctx.set(reg.addr, addr)
-    ctx.set(reg.wdata, 0 if data is None else data & 0xFFFF_FFFF)
-    ctx.set(reg.we if data is not None else reg.re, 1)
-    assert not ctx.get(reg.ack)
-    await ctx.tick()
-    ctx.set(reg.we, 0)
-    ctx.set(reg.re, 0)
-    assert ctx.get(reg.ack)
-    out = Result(ctx.get(reg.result)), ctx.get(reg.rdata)
-    await ctx.tick()
-    assert not ctx.get(reg.ack)
-    return out
+    """One access on the bank's register port: ``(result, rdata)``, its timing checked."""
+    return await register_access(ctx, bank.reg, addr, data)
 
 
 async def read(ctx, bank, addr):

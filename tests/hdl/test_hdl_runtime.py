@@ -13,6 +13,7 @@ from fbagen.fixed.coefbank import (Register, active_address, coefficient_slots, 
 from fbagen.hdl.core import ControllerCore
 from fbagen.hdl.protocol import Result
 from fbagen.hdl.schedule import schedule
+from fbagen_tests_hdl_support import register_access
 
 ARCHS = [(Architecture.PARALLEL, 1), (Architecture.SERIAL, 1)]
 IDS = ["parallel", "serial1"]
@@ -67,17 +68,6 @@ def expected(dp, outs):
                      for o in outs], dtype=object)
 
 
-async def access(ctx, reg, addr, data=None):
-    ctx.set(reg.addr, addr)
-    ctx.set(reg.wdata, 0 if data is None else data & 0xFFFF_FFFF)
-    ctx.set(reg.we if data is not None else reg.re, 1)
-    await ctx.tick()
-    ctx.set(reg.we, 0)
-    ctx.set(reg.re, 0)
-    assert ctx.get(reg.ack)
-    out = Result(ctx.get(reg.result)), ctx.get(reg.rdata)
-    await ctx.tick()
-    return out
 
 
 def test_constructor_checks_the_mode(hardware):
@@ -111,14 +101,14 @@ def test_retune_over_reg_is_bit_exact_with_run_schedule(hardware, arch, lanes):
     async def bus(ctx):
         await ctx.tick().repeat(5 * core.interval + 3)          # mid-run, between samples
         for i in changed:
-            assert await access(ctx, core.reg, shadow_address(i), new[i]) == (Result.OK, 0)
-        assert await access(ctx, core.reg, Register.SHADOW_ID, set_id(new)) == (Result.OK, 0)
-        assert await access(ctx, core.reg, Register.CONTROL, 1) == (Result.OK, 0)
-        seen["sample_at_commit"] = (await access(ctx, core.reg, Register.SAMPLE))[1]
+            assert await register_access(ctx, core.reg, shadow_address(i), new[i]) == (Result.OK, 0)
+        assert await register_access(ctx, core.reg, Register.SHADOW_ID, set_id(new)) == (Result.OK, 0)
+        assert await register_access(ctx, core.reg, Register.CONTROL, 1) == (Result.OK, 0)
+        seen["sample_at_commit"] = (await register_access(ctx, core.reg, Register.SAMPLE))[1]
         await ctx.tick().repeat(2 * core.interval)
         for r in (Register.COMMIT_SAMPLE, Register.COMMITS, Register.ACTIVE_ID, Register.STATUS):
-            seen[r] = (await access(ctx, core.reg, r))[1]
-        seen["active"] = (await access(ctx, core.reg, active_address(changed[0])))[1]
+            seen[r] = (await register_access(ctx, core.reg, r))[1]
+        seen["active"] = (await register_access(ctx, core.reg, active_address(changed[0])))[1]
 
     got = run_core(core, adc, bus)
     k = seen[Register.COMMIT_SAMPLE]
@@ -213,14 +203,14 @@ def test_reset_returns_the_bank_to_the_design_set(hardware):
 
     async def tb(ctx):
         for i, v in enumerate(new):              # the whole set, before sample 0
-            await access(ctx, core.reg, shadow_address(i), v)
-        await access(ctx, core.reg, Register.CONTROL, 1)
+            await register_access(ctx, core.reg, shadow_address(i), v)
+        await register_access(ctx, core.reg, Register.CONTROL, 1)
         for k, code in enumerate(adc):
             if k == 9:
                 ctx.set(cd.rst, 1)
                 await ctx.tick()
                 ctx.set(cd.rst, 0)
-                seen["id"] = (await access(ctx, core.reg, Register.ACTIVE_ID))[1]
+                seen["id"] = (await register_access(ctx, core.reg, Register.ACTIVE_ID))[1]
             ctx.set(core.adc_data, code)
             ctx.set(core.adc_valid, 1)
             await ctx.tick()
