@@ -102,7 +102,8 @@ def test_retune_over_reg_is_bit_exact_with_run_schedule(hardware, arch, lanes):
         await ctx.tick().repeat(5 * core.interval + 3)          # mid-run, between samples
         for i in changed:
             assert await register_access(ctx, core.reg, shadow_address(i), new[i]) == (Result.OK, 0)
-        assert await register_access(ctx, core.reg, Register.SHADOW_ID, set_id(new)) == (Result.OK, 0)
+        assert await register_access(ctx, core.reg, Register.SHADOW_ID, set_id(new)) \
+            == (Result.OK, 0)
         assert await register_access(ctx, core.reg, Register.CONTROL, 1) == (Result.OK, 0)
         seen["sample_at_commit"] = (await register_access(ctx, core.reg, Register.SAMPLE))[1]
         await ctx.tick().repeat(2 * core.interval)
