@@ -231,6 +231,7 @@ class ControllerCore(wiring.Component):
         accept = self.adc_valid & ~busy
         ctx = _Context(m, dp, sch, env, hits, busy, t)
         ctx.accept, ctx.adc_data = accept, self.adc_data
+        ctx.outputs = set(self._port_nodes.values()) | set(lock_nodes(dp) or ())
         if self._bank is not None:
             bank = m.submodules.bank = self._bank
             wiring.connect(m, wiring.flipped(self.reg), bank.reg)
@@ -272,7 +273,8 @@ class ControllerCore(wiring.Component):
         n_hit = arith.tree_sum([h.as_unsigned() for h in flag_hits])
         total = count + n_hit
         with m.If(busy & (t == sch.commit_cycle)):
-            m.d.sync += [env[s].value.eq(env[src].value) for s, src in dp.updates]
+            m.d.sync += [env[s].value.eq(env[src].value) for s, src in dp.updates
+                         if s not in ctx.rams]
             m.d.sync += flags.eq(flags | Cat(*flag_hits))
             m.d.sync += count.eq(Mux(total > top, top, total))
         m.d.sync += [self.dac_valid.eq(busy & (t == sch.dac_cycle - 1)),
@@ -294,6 +296,7 @@ class _Context:
         self.m, self.dp, self.sch, self.env, self.hits, self.busy, self.t = \
             m, dp, sch, env, hits, busy, t
         self.slots = None       # runtime coefficients: {op index: its slots}
+        self.rams = {}          # serial: delay-buffer members in RAM, {node: (ram, index)}
         self.coefs = None       # and the bank's active codes, slot order
 
     def terms(self, k: int, op: Dot):

@@ -34,6 +34,7 @@ from ..fixed.datapath import Dot
 from ..fixed.qformat import Overflow, Rounding
 from . import arith, dsp
 from .arith import Bounded
+from .delay_ram import ChainRam, delay_chains
 
 __all__ = ["build_serial_dots"]
 
@@ -115,13 +116,30 @@ def _lane(ctx, p: int, lane_terms: dict, preload: int = 0):
     # A cycle without a term has the coefficient 0, so its product is 0
     # whatever the operand.
     # Sources of one width side by side: a subtree of narrow words sign-extends once.
-    srcs = sorted(dict.fromkeys(t.src for t in terms), key=lambda x: len(env[x].value))
+    # A delay buffer in RAM (ctx.rams) is one input: the member is its read address.
+    rams = ctx.rams
+    key = {t.src: rams[t.src][0].chain.key if t.src in rams else t.src for t in terms}
+    inputs = {}
+    for t in terms:
+        k = key[t.src]
+        if k not in inputs:
+            inputs[k] = env[t.src] if t.src not in rams else None
+    rows = {}
+    for k in inputs:
+        if inputs[k] is None:
+            ram = next(r for r, _ in rams.values() if r.chain.key == k)
+            row = ram.row_signal(p)
+            rows[k] = row
+            inputs[k] = ram.reader(p, row)
+    srcs = sorted(inputs, key=lambda x: len(inputs[x].value))
     sel = Signal(range(max(len(srcs), 1)), name=f"lane{p}_src")
     with m.Switch(ctx.t):
         for s in slots:
             with m.Case(s.cycle):
                 if s.term is not None:
-                    m.d.comb += sel.eq(srcs.index(s.term.src))
+                    m.d.comb += sel.eq(srcs.index(key[s.term.src]))
+                    if s.term.src in rams:
+                        m.d.comb += rows[key[s.term.src]].eq(rams[s.term.src][1] + 1)
                     coef = s.term.coef if s.term.slot is None else ctx.coefs[s.term.slot].value
                     m.d.sync += [b.eq(coef), sh.eq(shifts.index(s.term.shift))]
                 else:
@@ -132,7 +150,7 @@ def _lane(ctx, p: int, lane_terms: dict, preload: int = 0):
             m.d.comb += sel.eq(0)
             m.d.sync += [b.eq(0), sh.eq(0), first.eq(0)]
     if srcs:
-        m.d.sync += a.eq(_mux_tree([env[x].value for x in srcs], sel))
+        m.d.sync += a.eq(_mux_tree([inputs[x].value for x in srcs], sel))
 
     prod = Signal(arith.shape_for(p_lo, p_hi), name=f"lane{p}_prod")
     sh2 = Signal.like(sh, name=f"lane{p}_sh2")
@@ -273,6 +291,11 @@ def build_serial_dots(ctx, lanes: int) -> None:
             lo, hi = lo + t_lo, hi + t_hi
         sums[k] = (lo << offsets.get(k, 0), hi << offsets.get(k, 0))
     lane_terms = _lane_terms(ctx, offsets)
+    ctx.rams = {}
+    commit = ctx.busy & (ctx.t == ctx.sch.commit_cycle)
+    for i, ch in enumerate(delay_chains(dp, ctx.outputs)):
+        ram = ChainRam(m, ch, env, commit, f"delay{i}")
+        ctx.rams.update({x: (ram, j) for j, x in enumerate(ch.members)})
     # The shared stage rounds by truncation: lane 0 starts every sum at half an LSB.
     rounding = next((op.rounding for k, op in dots if k in with_terms), None)
     half = 1 << (shift - 1) if shared and shift > 0 and rounding is not Rounding.FLOOR else 0
