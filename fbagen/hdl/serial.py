@@ -29,7 +29,7 @@ from dataclasses import replace
 from amaranth.hdl import Cat, Const, Mux, Signal, Value
 
 from ..fixed import qformat
-from ..fixed.cost import free_coef_bits, mul_plan, shift_classes, signed_width
+from ..fixed.cost import PORT_A, free_coef_bits, mul_plan, shift_classes, signed_width
 from ..fixed.datapath import Dot
 from ..fixed.qformat import Overflow, Rounding
 from . import arith, dsp
@@ -39,38 +39,69 @@ from .delay_ram import ChainRam, delay_chains
 __all__ = ["build_serial_dots"]
 
 
-def _term_range(env, term) -> tuple[int, int]:
-    a, b = term.product_range(env[term.src].lo, env[term.src].hi)
+def _keys(ctx) -> dict:
+    """``{src: its operand multiplexer input}``: a delay buffer in RAM is one input."""
+    return {x: (ram.chain.key if x in ctx.rams else x)
+            for x, (ram, _) in ctx.rams.items()} | \
+        {t.src: t.src for t in (s.term for s in ctx.sch.slots if s.term is not None)
+         if t.src not in ctx.rams}
+
+
+def _operand_range(ctx, src: str, pre: dict) -> tuple[int, int]:
+    """The interval of ``src`` as the lane's operand: shifted left by its input's ``pre``."""
+    q = pre.get(_keys(ctx)[src], 0)
+    return ctx.env[src].lo << q, ctx.env[src].hi << q
+
+
+def _term_range(ctx, term, pre: dict) -> tuple[int, int]:
+    a, b = term.product_range(*_operand_range(ctx, term.src, pre))
     return a << term.shift, b << term.shift
 
 
-def _lane_terms(ctx, offsets: dict) -> dict:
-    """``{(op, term): lane term}``: the terms, each shifted by its Dot's offset, in few classes.
+def _lane_terms(ctx, offsets: dict) -> tuple[dict, dict]:
+    """``{(op, term): lane term}`` and ``{operand input: its pre-shift}``, in few shift classes.
 
-    A term's coefficient may take the bits the lane multiplier holds for free
-    (:func:`~fbagen.fixed.cost.free_coef_bits`); pre-shifting it by ``r`` bits and
-    shifting the product ``r`` bits less is exact, and lets the terms share the
-    classes of :func:`~fbagen.fixed.cost.shift_classes`: a narrower shift
-    multiplexer after the multiplier.
+    Each term is shifted by its Dot's offset. A term's coefficient may take
+    the bits the lane multiplier holds for free
+    (:func:`~fbagen.fixed.cost.free_coef_bits`), and an operand input the data
+    bits it holds for no more tiles: pre-shifting the coefficient by ``r``
+    bits or the operand by ``q`` bits (zeros in at the bottom) and shifting
+    the product as much less is exact. Each operand input is pre-shifted as
+    far as its narrowest term allows, then the terms share the classes of
+    :func:`~fbagen.fixed.cost.shift_classes`: a narrower shift multiplexer
+    after the multiplier (one class: none).
     """
     terms = {(s.op, replace(s.term, shift=s.term.shift + offsets.get(s.op, 0))): s.term
              for s in ctx.sch.slots if s.term is not None}
     if not terms:
-        return {}
+        return {}, {}
 
     def width(t):                       # a runtime coefficient: its slot's width
         return signed_width(t.coef) if t.slot is None else t.bits
 
-    wd = max(dsp.as_signed(ctx.env[t.src])[1] for _, t in terms)
-    wc = max(width(t) for _, t in terms)
-    free = free_coef_bits(wd, max(wc, 3))
-    key = {t: (t.shift, 0 if t.slot is not None else free - width(t)) for _, t in terms}
+    keys = _keys(ctx)
+    data = {t.src: dsp.as_signed(ctx.env[t.src])[1] for _, t in terms}
+    wd = max(data.values())
+    wc = max(max(width(t) for _, t in terms), 3)
+    free = free_coef_bits(wd, wc)
+    base = mul_plan(wd, free)
+    wmax = wd
+    while wmax < 2 * PORT_A and (mul_plan(wmax + 1, free).tiles, mul_plan(wmax + 1, free).lut) \
+            <= (base.tiles, base.lut):
+        wmax += 1
+    pre = {}
+    for _, t in terms:
+        k = keys[t.src]
+        q = min(wmax - data[t.src], t.shift)
+        pre[k] = min(pre.get(k, q), q)
+    key = {t: (t.shift - pre[keys[t.src]], 0 if t.slot is not None else free - width(t))
+           for _, t in terms}
     cls = shift_classes(list(key.values()))
     out = {}
     for (k, t), orig in terms.items():
         c = cls[key[t]]
-        out[(k, orig)] = replace(t, coef=t.coef << (t.shift - c), shift=c)
-    return out
+        out[(k, orig)] = replace(t, coef=t.coef << (key[t][0] - c), shift=c)
+    return out, pre
 
 
 def _mux_tree(values: list, sel: Value) -> Value:
@@ -83,17 +114,35 @@ def _mux_tree(values: list, sel: Value) -> Value:
     return level[0]
 
 
-def _lane(ctx, p: int, lane_terms: dict, preload: int = 0):
+def _inputs(ctx, p: int, terms: list, pre: dict) -> tuple[dict, dict]:
+    """Lane ``p``'s operand inputs ``{key: pre-shifted value}``, and the RAM row signals."""
+    keys, inputs, rows = _keys(ctx), {}, {}
+    for t in terms:
+        k = keys[t.src]
+        if k in inputs:
+            continue
+        if t.src in ctx.rams:
+            ram = ctx.rams[t.src][0]
+            rows[k] = ram.row_signal(p)
+            v = ram.reader(p, rows[k])
+        else:
+            v = ctx.env[t.src]
+        q = pre.get(k, 0)
+        inputs[k] = Bounded(v.value << q, v.lo << q, v.hi << q) if q else v
+    return inputs, rows
+
+
+def _lane(ctx, p: int, lane_terms: dict, pre: dict, preload: int = 0):
     """Build lane ``p``; return its accumulator (each Dot's sum starts at ``preload``)."""
-    m, env, sch = ctx.m, ctx.env, ctx.sch
+    m, sch = ctx.m, ctx.sch
     slots = [s if s.term is None else replace(s, term=lane_terms[(s.op, s.term)])
              for s in sch.slots if s.lane == p]
     terms = [s.term for s in slots if s.term is not None]
     # A padding cycle has the coefficient 0: any shift will do (no class of its own).
     shifts = sorted({t.shift for t in terms}) or [0]
-    a_lo, a_hi = arith.hull((0, 0), *[env[t.src] for t in terms])
+    a_lo, a_hi = arith.hull((0, 0), *[_operand_range(ctx, t.src, pre) for t in terms])
     b_lo, b_hi = arith.hull((0, 0), *[t.coef_range for t in terms])
-    p_lo, p_hi = arith.hull((0, 0), *[t.product_range(env[t.src].lo, env[t.src].hi)
+    p_lo, p_hi = arith.hull((0, 0), *[t.product_range(*_operand_range(ctx, t.src, pre))
                                       for t in terms])
     # Every partial sum the accumulator can hold: the prefixes of each Dot's terms.
     acc_rng = [(0, 0)]
@@ -101,7 +150,7 @@ def _lane(ctx, p: int, lane_terms: dict, preload: int = 0):
     for s in slots:
         lo, hi = (preload, preload) if s.first else run[s.op]
         if s.term is not None:
-            t_lo, t_hi = _term_range(env, s.term)
+            t_lo, t_hi = _term_range(ctx, s.term, pre)
             lo, hi = lo + t_lo, hi + t_hi
         run[s.op] = (lo, hi)
         acc_rng.append((lo, hi))
@@ -111,35 +160,23 @@ def _lane(ctx, p: int, lane_terms: dict, preload: int = 0):
     b = Signal(arith.shape_for(b_lo, b_hi), name=f"lane{p}_b")
     sh = Signal(range(len(shifts)), name=f"lane{p}_sh")
     first = Signal(name=f"lane{p}_first")
-    # The operand is chosen by a source index (a ROM of the cycle) through a
-    # binary multiplexer tree, not by a case per cycle: one input per source.
+    # The operand is chosen by an input index (a ROM of the cycle) through a
+    # binary multiplexer tree, not by a case per cycle: one input per source,
+    # or per delay buffer in RAM (the member is then the RAM's read row).
     # A cycle without a term has the coefficient 0, so its product is 0
     # whatever the operand.
-    # Sources of one width side by side: a subtree of narrow words sign-extends once.
-    # A delay buffer in RAM (ctx.rams) is one input: the member is its read address.
-    rams = ctx.rams
-    key = {t.src: rams[t.src][0].chain.key if t.src in rams else t.src for t in terms}
-    inputs = {}
-    for t in terms:
-        k = key[t.src]
-        if k not in inputs:
-            inputs[k] = env[t.src] if t.src not in rams else None
-    rows = {}
-    for k in inputs:
-        if inputs[k] is None:
-            ram = next(r for r, _ in rams.values() if r.chain.key == k)
-            row = ram.row_signal(p)
-            rows[k] = row
-            inputs[k] = ram.reader(p, row)
+    # Inputs of one width side by side: a subtree of narrow words sign-extends once.
+    keys = _keys(ctx)
+    inputs, rows = _inputs(ctx, p, terms, pre)
     srcs = sorted(inputs, key=lambda x: len(inputs[x].value))
     sel = Signal(range(max(len(srcs), 1)), name=f"lane{p}_src")
     with m.Switch(ctx.t):
         for s in slots:
             with m.Case(s.cycle):
                 if s.term is not None:
-                    m.d.comb += sel.eq(srcs.index(key[s.term.src]))
-                    if s.term.src in rams:
-                        m.d.comb += rows[key[s.term.src]].eq(rams[s.term.src][1] + 1)
+                    m.d.comb += sel.eq(srcs.index(keys[s.term.src]))
+                    if s.term.src in ctx.rams:
+                        m.d.comb += rows[keys[s.term.src]].eq(ctx.rams[s.term.src][1] + 1)
                     coef = s.term.coef if s.term.slot is None else ctx.coefs[s.term.slot].value
                     m.d.sync += [b.eq(coef), sh.eq(shifts.index(s.term.shift))]
                 else:
@@ -287,19 +324,18 @@ def build_serial_dots(ctx, lanes: int) -> None:
     for k, op in dots:
         lo = hi = 0
         for t in ctx.terms(k, op):
-            t_lo, t_hi = _term_range(env, t)
+            t_lo, t_hi = _term_range(ctx, t, {})
             lo, hi = lo + t_lo, hi + t_hi
         sums[k] = (lo << offsets.get(k, 0), hi << offsets.get(k, 0))
-    lane_terms = _lane_terms(ctx, offsets)
-    ctx.rams = {}
     commit = ctx.busy & (ctx.t == ctx.sch.commit_cycle)
     for i, ch in enumerate(delay_chains(dp, ctx.outputs)):
         ram = ChainRam(m, ch, env, commit, f"delay{i}")
         ctx.rams.update({x: (ram, j) for j, x in enumerate(ch.members)})
+    lane_terms, pre = _lane_terms(ctx, offsets)
     # The shared stage rounds by truncation: lane 0 starts every sum at half an LSB.
     rounding = next((op.rounding for k, op in dots if k in with_terms), None)
     half = 1 << (shift - 1) if shared and shift > 0 and rounding is not Rounding.FLOOR else 0
-    accs = [_lane(ctx, p, lane_terms, half if p == 0 else 0)
+    accs = [_lane(ctx, p, lane_terms, pre, half if p == 0 else 0)
             for p in range(lanes)] if with_terms else []
     if lanes > 1 and with_terms:
         r_lo, r_hi = arith.hull(*[sums[k] for k in with_terms])
