@@ -156,6 +156,47 @@ def test_reset_mid_run_matches_a_bittrue_reset(hardware):
     np.testing.assert_array_equal(got, want)
 
 
+@pytest.mark.parametrize("lanes", [1, 3])
+def test_reset_clears_the_delay_buffer_in_ram(hardware, lanes):
+    """The serial core's delay buffer is a RAM, which ``rst`` cannot clear: after the reset
+    its words read as 0 until written again, as the registers it replaces."""
+    _, fd = hardware
+    core = ControllerCore.from_design(fd, architecture=Architecture.SERIAL, lanes=lanes)
+    ram = [x for x in fd.datapath.nodes if x.name.startswith("du_km")]
+    adc = [int(2000 * np.sin(0.3 * k)) for k in range(40)]
+    bt = BitTrue(fd.datapath)
+    want, nf = [], len(core.flag_names)
+    for k, code in enumerate(adc):
+        if k == 25:
+            assert all(bt.state[x.name] != 0 for x in ram)      # a full buffer is forgotten
+            bt.reset()
+        o = bt.step(code)
+        want.append((o.dac, o.status.flags | o.status.count << nf))
+    top = Module()
+    top.domains.sync = cd = ClockDomain("sync")
+    top.submodules.core = core
+    got = []
+
+    async def tb(ctx):
+        for k, code in enumerate(adc):
+            if k == 25:
+                ctx.set(cd.rst, 1)
+                await ctx.tick()
+                ctx.set(cd.rst, 0)
+            ctx.set(core.adc_data, code)
+            ctx.set(core.adc_valid, 1)
+            await ctx.tick()
+            ctx.set(core.adc_valid, 0)
+            await ctx.tick().repeat(core.interval - 1)
+            got.append((ctx.get(core.dac_data), ctx.get(core.status) & ((1 << nf + COUNTER_BITS) - 1)))
+
+    sim = Simulator(top)
+    sim.add_clock(1e-8)
+    sim.add_testbench(tb)
+    sim.run()
+    np.testing.assert_array_equal(got, want)
+
+
 def test_idle_cycles_change_nothing(hardware):
     """The real sample period (1000 cycles at 100 MHz) gives the words of the shortest one."""
     cfg, fd = hardware
