@@ -42,7 +42,8 @@ from .arith import Bounded
 from .bank import CoefficientBank
 from .parallel import build_parallel_dots
 from .regbus import RegisterSignature
-from .schedule import Schedule, dot_terms, is_input_gate, node_ranges, runtime_slots, schedule
+from .schedule import (Schedule, dot_terms, is_input_gate, node_ranges, op_sources, runtime_slots,
+                       schedule)
 from .serial import build_serial_dots
 
 __all__ = ["ControllerCore"]
@@ -273,8 +274,11 @@ class ControllerCore(wiring.Component):
         n_hit = arith.tree_sum([h.as_unsigned() for h in flag_hits])
         total = count + n_hit
         with m.If(busy & (t == sch.commit_cycle)):
-            m.d.sync += [env[s].value.eq(env[src].value) for s, src in dp.updates
-                         if s not in ctx.rams]
+            for s, src in dp.updates:
+                if s in ctx.rams:
+                    continue
+                with m.If(ctx.commit_enables.get(s, 1)):
+                    m.d.sync += env[s].value.eq(env[src].value)
             m.d.sync += flags.eq(flags | Cat(*flag_hits))
             m.d.sync += count.eq(Mux(total > top, top, total))
         m.d.sync += [self.dac_valid.eq(busy & (t == sch.dac_cycle - 1)),
@@ -297,6 +301,7 @@ class _Context:
             m, dp, sch, env, hits, busy, t
         self.slots = None       # runtime coefficients: {op index: its slots}
         self.rams = {}          # serial: delay-buffer members in RAM, {node: (ram, index)}
+        self.commit_enables = {}    # {state: the signal that lets the commit update it}
         self.coefs = None       # and the bank's active codes, slot order
 
     def terms(self, k: int, op: Dot):
@@ -417,10 +422,24 @@ def _supervise(ctx: _Context, k: int, op: Supervise) -> None:
                             uh + ((u - uh) >> op.ema_shift), uh),
         op.hold: nxt_state,
     }
+    # u_hold' is u_hold unless averaging: the commit's enable, not a multiplexer, when
+    # only the state update reads u_hold' (its register holds the average).
+    state = {src: st for st, src in dp.updates}.get(op.u_hold_next)
+    if state is not None and not _read(dp, op.u_hold_next):
+        average = Signal(name=f"{op.u_hold_next}_en")
+        with ctx.m.If(ctx.at(tm.start)):
+            ctx.m.d.sync += average.eq(locked & ~saturated)
+        ctx.commit_enables[state] = average
+        values[op.u_hold_next] = uh + ((u - uh) >> op.ema_shift)
     for name, v in values.items():
         fmt = dp.fmt(name)
         ctx.write(k, name, Bounded(v, fmt.min_code, fmt.max_code),
                   locked & lost if name == op.state_next else None, tm.start)
+
+
+def _read(dp: Datapath, node: str) -> bool:
+    """Whether an operation or an output reads ``node`` (the state updates aside)."""
+    return any(node in op_sources(op) for op in dp.ops) or node in dict(dp.outputs).values()
 
 
 def _requant(ctx: _Context, k: int, op: Requant) -> None:
