@@ -261,7 +261,7 @@ class ControllerCore(wiring.Component):
                 _requant(ctx, k, op)
             elif isinstance(op, Gate):
                 _gate(ctx, k, op)
-            elif isinstance(op, Select):
+            elif isinstance(op, Select) and k not in ctx.built:
                 _select(ctx, k, op)
             elif isinstance(op, Supervise):
                 _supervise(ctx, k, op)
@@ -302,6 +302,7 @@ class _Context:
         self.slots = None       # runtime coefficients: {op index: its slots}
         self.rams = {}          # serial: delay-buffer members in RAM, {node: (ram, index)}
         self.commit_enables = {}    # {state: the signal that lets the commit update it}
+        self.built = set()      # indices of the operations the Dot builder realised too
         self.coefs = None       # and the bank's active codes, slot order
 
     def terms(self, k: int, op: Dot):
@@ -319,17 +320,19 @@ class _Context:
         """
         return self.t == cycle if cycle >= 1 else self.busy & (self.t == cycle)
 
-    def write(self, k: int, dst: str, value: Bounded, hit, cycle: int) -> None:
+    def write(self, k: int, dst: str, value: Bounded, hit, cycle: int, enable=None) -> None:
         """Load ``dst`` and operation ``k``'s hit flag at the end of ``cycle``.
 
         Cycle 0 is the cycle a sample is accepted (``adc_valid`` while idle).
+        With ``enable``, ``dst`` is loaded only when it is high (the flag always).
         """
         reg = self.env[dst]
         if not (reg.lo <= value.lo and value.hi <= reg.hi):
             raise AssertionError(f"internal: {dst} interval [{value.lo}, {value.hi}] exceeds its "
                                  f"register [{reg.lo}, {reg.hi}]")
         with self.m.If(self.accept if cycle == 0 else self.at(cycle)):
-            self.m.d.sync += reg.value.eq(value.value)
+            with self.m.If(1 if enable is None else enable):
+                self.m.d.sync += reg.value.eq(value.value)
             if hit is not None:
                 self.m.d.sync += self.hits[k].eq(hit)
 

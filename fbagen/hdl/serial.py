@@ -30,11 +30,12 @@ from amaranth.hdl import Cat, Const, Mux, Signal, Value
 
 from ..fixed import qformat
 from ..fixed.cost import PORT_A, free_coef_bits, mul_plan, shift_classes, signed_width
-from ..fixed.datapath import Dot
+from ..fixed.datapath import Dot, Select
 from ..fixed.qformat import Overflow, Rounding
 from . import arith, dsp
 from .arith import Bounded
 from .delay_ram import ChainRam, delay_chains
+from .schedule import op_results, op_sources
 
 __all__ = ["build_serial_dots"]
 
@@ -238,6 +239,39 @@ def _case_mux(ctx, name: str, cases: dict, lo: int, hi: int):
     return sig
 
 
+def _readers(dp, node: str) -> int:
+    """How many things read ``node``: operations, state updates and outputs."""
+    return (sum(node in op_sources(op) for op in dp.ops)
+            + sum(src == node for _, src in dp.updates)
+            + sum(n == node for _, n in dp.outputs))
+
+
+def _bus_selects(ctx, dots: list) -> dict:
+    """``{Select index: (dst of a or None, dst of b)}``: Selects made of the shared stage's writes.
+
+    ``Select(dst, cond, a, b)`` where ``b`` and ``a`` (or ``a == 0``) are Dots
+    of the shared stage read by nothing else, and ``cond`` is ready when
+    both are written: the stage writes ``dst`` itself, ``b`` when ``cond`` is
+    0 and ``a`` when it is 1 (``a == 0``: the stage's word forced to 0), and
+    the multiplexer of the Select is not needed.
+    """
+    dp, sch = ctx.dp, ctx.sch
+    cyc = {op.dst: sch.ops[k].ready - 1 for k, op in dots}
+    ready = {d: t.ready for t in sch.ops for d in op_results(dp.ops[t.index])}
+    out = {}
+    for k, op in enumerate(dp.ops):
+        if not isinstance(op, Select) or not isinstance(op.b, str):
+            continue
+        pair = (op.a if isinstance(op.a, str) else None, op.b)
+        if (op.a != 0 and pair[0] is None) or op.a == op.b:
+            continue
+        used = [x for x in pair if x is not None]
+        if all(x in cyc and _readers(dp, x) == 1 and ready.get(op.cond, 1) <= cyc[x]
+               and dp.fmt(x) == dp.fmt(op.dst) for x in used):
+            out[k] = pair
+    return out
+
+
 def _shared_finish(ctx, dots: list, total: Bounded, sums: dict, shift: int, half: int) -> None:
     """One rounding, base adder and saturation for every Dot (each in its own cycle).
 
@@ -255,7 +289,7 @@ def _shared_finish(ctx, dots: list, total: Bounded, sums: dict, shift: int, half
     and the saturated word is the sign bit over its complement: no comparator
     against limits that differ per Dot.
     """
-    dp, env = ctx.dp, ctx.env
+    m, dp, env = ctx.m, ctx.dp, ctx.env
     rounding = dots[0][1].rounding
     cyc = {k: ctx.sch.ops[k].ready - 1 for k, _ in dots}
     t_lo, t_hi = total.lo, total.hi
@@ -294,6 +328,22 @@ def _shared_finish(ctx, dots: list, total: Bounded, sums: dict, shift: int, half
     out_w = min(len(v), max(widths))
     bits = [Mux(fit, v[i], Mux(is_top[i + 1], sign, ~sign) if i + 1 in is_top else ~sign)
             for i in range(out_w)]
+    # The Selects the stage writes: {Dot's dst: (the Select's dst, when)}; a Select
+    # of a Dot and 0 forces the word to 0 in that Dot's cycle.
+    target, zero = {}, []
+    for j, (a, b) in _bus_selects(ctx, dots).items():
+        sel = dp.ops[j]
+        cond = ctx.env[sel.cond].value != 0
+        target[b] = (sel.dst, ~cond if a is not None else None)
+        if a is None:
+            zero.append(ctx.at(cyc[next(k for k, op in dots if op.dst == b)]) & cond)
+        else:
+            target[a] = (sel.dst, cond)
+        ctx.built.add(j)
+    if zero:
+        forced = Signal(name="serial_zero")
+        m.d.comb += forced.eq(Cat(*zero).any())
+        bits = [b & ~forced for b in bits]
     out = Cat(*bits)
     for k, op in dots:
         f, (s_lo, s_hi) = fmts[k], sums[k]
@@ -305,10 +355,15 @@ def _shared_finish(ctx, dots: list, total: Bounded, sums: dict, shift: int, half
             lo, hi = max(lo, f.min_code) if lo <= f.max_code else f.max_code, \
                 min(hi, f.max_code) if hi >= f.min_code else f.min_code
             hit = ~fits[f.width]
+        dst, enable = target.get(op.dst, (op.dst, None))
+        if dst != op.dst and enable is None:        # forced to 0 in this cycle
+            lo, hi = min(lo, 0), max(hi, 0)
         shape = arith.shape_for(lo, hi)
+        if dst != op.dst:       # the Select's register: one slice for both its writes
+            shape = env[dst].value.shape()
         val = out[:shape.width]
-        ctx.write(k, op.dst, Bounded(val.as_signed() if shape.signed else val, lo, hi), hit,
-                  cyc[k])
+        ctx.write(k, dst, Bounded(val.as_signed() if shape.signed else val, lo, hi), hit,
+                  cyc[k], enable)
 
 
 def build_serial_dots(ctx, lanes: int) -> None:
