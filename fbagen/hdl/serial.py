@@ -174,10 +174,12 @@ def _lane(ctx, p: int, lane_terms: dict, pre: dict, preload: int = 0):
     with m.Switch(ctx.t):
         for s in slots:
             with m.Case(s.cycle):
+                # Every case assigns every row (a complete case for the lint).
+                m.d.comb += [row.eq(ctx.rams[s.term.src][1] + 1
+                                    if s.term is not None and keys[s.term.src] == k else 0)
+                             for k, row in rows.items()]
                 if s.term is not None:
                     m.d.comb += sel.eq(srcs.index(keys[s.term.src]))
-                    if s.term.src in ctx.rams:
-                        m.d.comb += rows[keys[s.term.src]].eq(ctx.rams[s.term.src][1] + 1)
                     coef = s.term.coef if s.term.slot is None else ctx.coefs[s.term.slot].value
                     m.d.sync += [b.eq(coef), sh.eq(shifts.index(s.term.shift))]
                 else:
@@ -185,7 +187,7 @@ def _lane(ctx, p: int, lane_terms: dict, pre: dict, preload: int = 0):
                     m.d.sync += [b.eq(0), sh.eq(0)]
                 m.d.sync += first.eq(s.first)
         with m.Default():       # every case assigns sel: a complete case for the lint
-            m.d.comb += sel.eq(0)
+            m.d.comb += [sel.eq(0)] + [row.eq(0) for row in rows.values()]
             m.d.sync += [b.eq(0), sh.eq(0), first.eq(0)]
     if srcs:
         m.d.sync += a.eq(_mux_tree([inputs[x].value for x in srcs], sel))
