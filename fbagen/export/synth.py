@@ -2,7 +2,8 @@
 
 The core is synthesised out of context (``-noiopad``: no I/O buffers, it sits
 inside a larger design) and the 7-series primitives are counted: DSP48E1,
-LUTs (LUT1..LUT6), flip-flops (FDRE/FDSE/FDCE/FDPE) and CARRY4. Yosys runs in
+LUTs (LUT1..LUT6, and the LUTs of distributed RAM), flip-flops
+(FDRE/FDSE/FDCE/FDPE) and CARRY4. Yosys runs in
 a subprocess: the first run on a machine compiles the WebAssembly module
 (about 45 s and 1.6 GB, cached under ``~/.cache``); later runs take seconds.
 """
@@ -25,7 +26,8 @@ from ..errors import ToolMissing
 from ..fixed.cost import PART_CAPACITY
 
 __all__ = ["Resources", "yosys_available", "synth_estimate", "SYNTH_SCRIPT", "CAPACITY",
-           "capacity", "overflows", "for_yosys", "NOT_INSTALLED", "NO_SYNTH", "skipped_estimate"]
+           "capacity", "overflows", "for_yosys", "NOT_INSTALLED", "NO_SYNTH", "skipped_estimate",
+           "LUTRAM_LUTS", "count_cells"]
 
 #: The synthesis command (``{top}`` is the module, ``{family}`` the Yosys family).
 SYNTH_SCRIPT = "synth_xilinx -family {family} -noiopad -flatten -top {top}"
@@ -56,10 +58,11 @@ class Resources:
     carry4: int
     cells: dict = field(default_factory=dict)
     tool: str = ""
+    lutram: int = 0     #: of ``lut``: the LUTs used as distributed RAM or shift registers
 
     def as_dict(self) -> dict:
         """The JSON form (``{"DSP48E1": ..., "LUT": ..., "FF": ..., "CARRY4": ...}``)."""
-        return {"DSP48E1": self.dsp48e1, "LUT": self.lut, "FF": self.ff,
+        return {"DSP48E1": self.dsp48e1, "LUT": self.lut, "LUTRAM": self.lutram, "FF": self.ff,
                 "CARRY4": self.carry4, "cells": dict(sorted(self.cells.items())),
                 "tool": self.tool}
 
@@ -77,11 +80,25 @@ def skipped_estimate(synth: bool) -> str | None:
     return None if yosys_available() else NOT_INSTALLED
 
 
+#: The LUTs of each distributed-RAM and shift-register primitive (UG474, 7 Series CLB):
+#: "LUT as memory" is part of the slice LUT count Vivado reports, so it is counted as LUT.
+LUTRAM_LUTS: dict[str, int] = {
+    "RAM32X1S": 1, "RAM64X1S": 1, "RAM32X1D": 2, "RAM64X1D": 2, "RAM128X1S": 2,
+    "RAM128X1D": 4, "RAM256X1S": 4, "RAM32M": 4, "RAM64M": 4, "SRL16E": 1, "SRLC32E": 1,
+}
+
+
 def count_cells(cells: dict, tool: str = "") -> Resources:
-    """Resources from Yosys's ``num_cells_by_type``."""
-    lut = sum(n for c, n in cells.items() if c.startswith("LUT") and c[3:].isdigit())
+    """Resources from Yosys's ``num_cells_by_type``.
+
+    ``lut`` counts the logic LUTs (LUT1..LUT6) and the LUTs that distributed RAM
+    and shift registers take (:data:`LUTRAM_LUTS`); ``lutram`` is that second part.
+    """
+    ram = sum(LUTRAM_LUTS[c] * n for c, n in cells.items() if c in LUTRAM_LUTS)
+    lut = sum(n for c, n in cells.items() if c.startswith("LUT") and c[3:].isdigit()) + ram
     ff = sum(cells.get(c, 0) for c in ("FDRE", "FDSE", "FDCE", "FDPE"))
-    return Resources(cells.get("DSP48E1", 0), lut, ff, cells.get("CARRY4", 0), dict(cells), tool)
+    return Resources(cells.get("DSP48E1", 0), lut, ff, cells.get("CARRY4", 0), dict(cells), tool,
+                     ram)
 
 
 def capacity(device: str) -> tuple[int, int, int] | None:

@@ -34,6 +34,13 @@ def test_count_cells_sums_the_primitives():
     assert r.as_dict()["LUT"] == 7
 
 
+def test_count_cells_counts_distributed_ram_as_luts():
+    """LUT as memory is slice LUTs, as Vivado counts them: a RAM32M is four."""
+    r = count_cells({"LUT3": 10, "RAM32M": 5, "SRLC32E": 2, "FDRE": 3})
+    assert (r.lut, r.lutram, r.ff) == (32, 22, 3)
+    assert r.as_dict()["LUTRAM"] == 22
+
+
 @needs_yosys
 @pytest.mark.parametrize("architecture,dsp", [(Architecture.PARALLEL, 3),
                                               (Architecture.SERIAL, 1)],
@@ -47,3 +54,19 @@ def test_dsp_count_per_architecture(architecture, dsp):
     assert res.lut > 0 and res.ff > 0 and res.carry4 > 0
     assert "synth_xilinx -family xc7" in res.tool
     assert not any(c in res.cells for c in ("IBUF", "OBUF"))      # out of context
+
+
+@needs_yosys
+@pytest.mark.parametrize("lanes,dsp,lut", [(1, 2, 900)], ids=["serial1"])
+def test_the_hardware_serial_core_fits_its_budget(hardware, lanes, dsp, lut):
+    """Issue 13's goal for the serial core: at most 2 DSP48E1 and 900 LUT (LUTRAM included).
+
+    The delay buffer is distributed RAM (its words are not flip-flops), the operand
+    inputs are pre-shifted into two shift classes, and the supervisor's Selects are
+    written by the shared output stage: 1061 LUT before these, with 1370 FF.
+    """
+    _, fd = hardware
+    core = ControllerCore.from_design(fd, architecture=Architecture.SERIAL, lanes=lanes)
+    res = synth_estimate(core_verilog(core, "fbagen_core"), "fbagen_core")
+    assert res.dsp48e1 <= dsp and res.lut <= lut, res
+    assert res.lutram > 0 and res.ff < 1100, res
