@@ -26,6 +26,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from .chains import delay_chains
 from .datapath import Datapath, Dot
 
 __all__ = ["PORT_A", "PORT_B", "LUT_CHUNK_BITS", "PART_CAPACITY", "Chunk", "MulPlan",
@@ -320,7 +321,14 @@ def serial_cost(dp: Datapath, lanes: int = 1, naive: bool = False) -> Cost:
         wc = max(t[2] for t in terms)
         plan = mul_plan(wd, max(wc, 3))
         tiles, mlut = plan.tiles, plan.lut
-    sources = len({t[0] for t in terms})
+    # A delay chain in distributed RAM (fbagen.fixed.chains) is one operand input;
+    # its words are RAM32M (6 bits of 32 rows in 4 LUTs) or RAM64M (3 of 64), per lane.
+    chains = delay_chains(dp)
+    key = {x: c.key for c in chains for x in c.members}
+    sources = len({key.get(t[0], t[0]) for t in terms})
+    ram_lut = sum(4 * math.ceil(dp.fmt(c.head).width / (6 if c.depth <= 32 else 3))
+                  for c in chains)
+    ram_ff = sum(dp.fmt(x).width for c in chains for x in c.members)
     dots = [op for op in dp.ops if isinstance(op, Dot) and _spans(op, dp)]
     spans = {id(op): _tree_luts(_spans(op, dp))[1] for op in dots}
     lo = min(sp[0] for sp in spans.values())
@@ -336,7 +344,7 @@ def serial_cost(dp: Datapath, lanes: int = 1, naive: bool = False) -> Cost:
         max(dp.fmt(op.dst).width for op in dots)
     # operand multiplexer (a LUT6 selects 4 inputs), coefficient ROM, the shift
     # multiplexer, the accumulator, and the shared rounding and saturation
-    lut = lanes * (mlut + wd * math.ceil(sources / 4) + wc * 2
+    lut = lanes * (mlut + wd * math.ceil(sources / 4) + wc * 2 + ram_lut
                    + (prod + 20) * math.ceil(shifts / 4) + acc) + finish + _other_luts(dp)
-    ff = lanes * (2 * wd + 2 * wc + prod + acc) + sum(n.fmt.width for n in dp.nodes)
+    ff = lanes * (2 * wd + 2 * wc + prod + acc) + sum(n.fmt.width for n in dp.nodes) - ram_ff
     return Cost(lanes * tiles, lut, ff, lanes)

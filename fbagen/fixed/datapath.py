@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 from .qformat import Overflow, QFormat, Rounding
 
 __all__ = ["NodeKind", "NodeRole", "Node", "Dot", "Integrate", "Requant", "Gate", "Select",
-           "Supervise", "LockState", "Op", "Datapath"]
+           "Supervise", "LockState", "Op", "Datapath", "op_sources", "op_results"]
 
 
 class NodeKind(enum.Enum):
@@ -223,6 +223,30 @@ class Supervise:
 
 
 Op = Dot | Integrate | Requant | Gate | Select | Supervise
+
+
+def op_sources(op) -> tuple[str, ...]:
+    """Every node an operation reads."""
+    if isinstance(op, Dot):
+        return tuple(op.srcs) + ((op.base,) if op.base is not None else ())
+    if isinstance(op, Integrate):
+        hold = (op.hold, op.hold_value) if op.hold is not None else ()
+        return (op.state, op.src) + hold
+    if isinstance(op, Gate):
+        return (op.src, op.alt)
+    if isinstance(op, Select):
+        return (op.cond,) + tuple(v for v in (op.a, op.b) if isinstance(v, str))
+    if isinstance(op, Supervise):
+        return op.sources
+    return (op.src,)
+
+
+def op_results(op) -> tuple[str, ...]:
+    """Every node an operation writes."""
+    if isinstance(op, Supervise):
+        return op.results
+    return (op.dst, op.delta) if isinstance(op, Integrate) else (op.dst,)
+
 
 
 @dataclass(frozen=True)

@@ -232,7 +232,6 @@ class ControllerCore(wiring.Component):
         accept = self.adc_valid & ~busy
         ctx = _Context(m, dp, sch, env, hits, busy, t)
         ctx.accept, ctx.adc_data = accept, self.adc_data
-        ctx.outputs = set(self._port_nodes.values()) | set(lock_nodes(dp) or ())
         if self._bank is not None:
             bank = m.submodules.bank = self._bank
             wiring.connect(m, wiring.flipped(self.reg), bank.reg)

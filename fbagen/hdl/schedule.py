@@ -41,7 +41,8 @@ from dataclasses import dataclass
 from ..config import Architecture
 from ..fixed import coefbank
 from ..fixed.cost import odd_part
-from ..fixed.datapath import Datapath, Dot, Gate, Integrate, NodeKind, Requant, Select, Supervise
+from ..fixed.datapath import (Datapath, Dot, Gate, Integrate, NodeKind, Requant, Select,
+                               Supervise, op_results, op_sources)
 from ..fixed.qformat import Overflow, shift_round
 
 __all__ = ["Term", "OpTiming", "Slot", "Schedule", "schedule", "dot_terms", "op_sources",
@@ -176,29 +177,6 @@ def dot_terms(op: Dot, dp: Datapath, slots=None) -> tuple[Term, ...]:
             odd, k = odd_part(int(c))
             out.append(Term(src, odd, acc_frac - dp.fmt(src).frac_bits - cf + k))
     return tuple(out)
-
-
-def op_sources(op) -> tuple[str, ...]:
-    """Every node an operation reads."""
-    if isinstance(op, Dot):
-        return tuple(op.srcs) + ((op.base,) if op.base is not None else ())
-    if isinstance(op, Integrate):
-        hold = (op.hold, op.hold_value) if op.hold is not None else ()
-        return (op.state, op.src) + hold
-    if isinstance(op, Gate):
-        return (op.src, op.alt)
-    if isinstance(op, Select):
-        return (op.cond,) + tuple(v for v in (op.a, op.b) if isinstance(v, str))
-    if isinstance(op, Supervise):
-        return op.sources
-    return (op.src,)
-
-
-def op_results(op) -> tuple[str, ...]:
-    """Every node an operation writes."""
-    if isinstance(op, Supervise):
-        return op.results
-    return (op.dst, op.delta) if isinstance(op, Integrate) else (op.dst,)
 
 
 def check_datapath(dp: Datapath) -> None:

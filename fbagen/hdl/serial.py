@@ -29,12 +29,13 @@ from dataclasses import replace
 from amaranth.hdl import Cat, Const, Mux, Signal, Value
 
 from ..fixed import qformat
+from ..fixed.chains import delay_chains
 from ..fixed.cost import PORT_A, free_coef_bits, mul_plan, shift_classes, signed_width
 from ..fixed.datapath import Dot, Select
 from ..fixed.qformat import Overflow, Rounding
 from . import arith, dsp
 from .arith import Bounded
-from .delay_ram import ChainRam, delay_chains
+from .delay_ram import ChainRam
 from .schedule import op_results, op_sources
 
 __all__ = ["build_serial_dots"]
@@ -385,7 +386,7 @@ def build_serial_dots(ctx, lanes: int) -> None:
             lo, hi = lo + t_lo, hi + t_hi
         sums[k] = (lo << offsets.get(k, 0), hi << offsets.get(k, 0))
     commit = ctx.busy & (ctx.t == ctx.sch.commit_cycle)
-    for i, ch in enumerate(delay_chains(dp, ctx.outputs)):
+    for i, ch in enumerate(delay_chains(dp)):
         ram = ChainRam(m, ch, env, commit, f"delay{i}")
         ctx.rams.update({x: (ram, j) for j, x in enumerate(ch.members)})
     lane_terms, pre = _lane_terms(ctx, offsets)
