@@ -323,7 +323,7 @@ def serial_cost(dp: Datapath, lanes: int = 1, naive: bool = False) -> Cost:
         tiles, mlut = plan.tiles, plan.lut
     # A delay chain in distributed RAM (fbagen.fixed.chains) is one operand input;
     # its words are RAM32M (6 bits of 32 rows in 4 LUTs) or RAM64M (3 of 64), per lane.
-    chains = delay_chains(dp)
+    chains = delay_chains(dp, lanes)
     key = {x: c.key for c in chains for x in c.members}
     sources = len({key.get(t[0], t[0]) for t in terms})
     ram_lut = sum(4 * math.ceil(dp.fmt(c.head).width / (6 if c.depth <= 32 else 3))

@@ -386,7 +386,7 @@ def build_serial_dots(ctx, lanes: int) -> None:
             lo, hi = lo + t_lo, hi + t_hi
         sums[k] = (lo << offsets.get(k, 0), hi << offsets.get(k, 0))
     commit = ctx.busy & (ctx.t == ctx.sch.commit_cycle)
-    for i, ch in enumerate(delay_chains(dp)):
+    for i, ch in enumerate(delay_chains(dp, lanes)):
         ram = ChainRam(m, ch, env, commit, f"delay{i}")
         ctx.rams.update({x: (ram, j) for j, x in enumerate(ch.members)})
     lane_terms, pre = _lane_terms(ctx, offsets)

@@ -158,8 +158,8 @@ def test_reset_mid_run_matches_a_bittrue_reset(hardware):
 
 @pytest.mark.parametrize("lanes", [1, 3])
 def test_reset_clears_the_delay_buffer_in_ram(hardware, lanes):
-    """The serial core's delay buffer is a RAM, which ``rst`` cannot clear: after the reset
-    its words read as 0 until written again, as the registers it replaces."""
+    """With one lane the delay buffer is a RAM, which ``rst`` cannot clear: after the reset
+    its words read as 0 until written again, as the registers it replaces (3 lanes: registers)."""
     _, fd = hardware
     core = ControllerCore.from_design(fd, architecture=Architecture.SERIAL, lanes=lanes)
     ram = [x for x in fd.datapath.nodes if x.name.startswith("du_km")]
