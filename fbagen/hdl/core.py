@@ -405,7 +405,12 @@ def _supervise(ctx: _Context, k: int, op: Supervise) -> None:
     adc, dac = env[op.adc].value, env[op.dac_src].value
     state, count = env[op.state].value, env[op.count].value
     losses, uh, u = env[op.losses].value, env[op.u_hold].value, env[op.u].value
-    railed = (adc <= _c(af.min_code + op.margin)) | (adc >= _c(af.max_code - op.margin))
+    # A Gate on the same code with the same margin has registered this very test
+    # (its flag, written as the code is): read it rather than compare again.
+    gate = next((j for j, g in enumerate(dp.ops) if isinstance(g, Gate) and g.src == op.adc
+                 and g.margin == op.margin and ctx.sch.ops[j].ready <= tm.start), None)
+    railed = ctx.hits[gate] if gate is not None else \
+        (adc <= _c(af.min_code + op.margin)) | (adc >= _c(af.max_code - op.margin))
     saturated = (dac <= _c(df.min_code)) | (dac >= _c(df.max_code))
     locked = state == 0
     cnt_l = Mux(saturated, Mux(count >= _c(op.detect), _c(op.detect), count + 1), _c(0))
