@@ -33,7 +33,7 @@ from .realise import Realisation, realise
 
 __all__ = ["FixedSpec", "ProofRow", "FixedDesign", "quantize_design", "noise_ratio_db",
            "band_power_gains", "whole_band_power_gains",
-           "pole_shift"]
+           "pole_shift", "proof_row", "loop_radius"]
 
 #: The A port of a DSP48E1 multiplier (the B port takes the 18-bit coefficient).
 DSP_DATA_BITS = 25
@@ -99,7 +99,8 @@ def _loop(dp, truth, adc_lsb, dac_lsb, quantized=True) -> LinearLoop:
     return LinearLoop(dp, truth, adc_lsb, dac_lsb, quantized)
 
 
-def _radius(loop: LinearLoop) -> float:
+def loop_radius(loop: LinearLoop) -> float:
+    """The spectral radius of a linear loop's state matrix (< 1: stable)."""
     return float(np.max(np.abs(np.linalg.eigvals(loop.matrices[0]))))
 
 
@@ -221,7 +222,7 @@ def quantize_design(design: ControllerDesign, truth: TruthPlant, *, adc_lsb: flo
     adc_var = 1 / 12                 # the ADC quantisation noise alone (codes^2)
     dp0 = build_datapath(real, wl, adc_bits, dac_bits, supervisor=supervisor)
     loop0 = _loop(dp0, truth, adc_lsb, dac_lsb)
-    if not _radius(loop0) < RHO_MAX:
+    if not loop_radius(loop0) < RHO_MAX:
         # fixed.coef_bits is where the widening starts: too few bits to keep the loop
         # stable are widened below; the noise gains come from the unquantised loop.
         loop0 = _loop(dp0, truth, adc_lsb, dac_lsb, quantized=False)
@@ -264,7 +265,7 @@ def quantize_design(design: ControllerDesign, truth: TruthPlant, *, adc_lsb: flo
     loop = _loop(dp, truth, adc_lsb, dac_lsb)
     exact = _loop(dp, truth, adc_lsb, dac_lsb, quantized=False)
     shift, rho_q, rho_f = pole_shift(loop, exact)
-    proof = tuple(_proof_row(dp, name, bounds[name]) for name in bounds)
+    proof = tuple(proof_row(dp, name, bounds[name]) for name in bounds)
     acc = {op.dst: int_bits_for(accumulator_bound(op, dp, bounds) * 1.0, dp.acc_frac(op))
            + dp.acc_frac(op) for op in dp.ops if isinstance(op, Dot)}
     ratio = noise_ratio_db(loop, whole_band_power_gains(loop, gains), wl.frac, adc_var)
@@ -365,7 +366,8 @@ def _choose_coef_bits(real, wl, truth, adc_lsb, dac_lsb, adc_bits, dac_bits, spe
         bits += 1
 
 
-def _proof_row(dp: Datapath, name: str, bound: float) -> ProofRow:
+def proof_row(dp: Datapath, name: str, bound: float) -> ProofRow:
+    """The overflow proof's row of node ``name``: its bound against its format's capacity."""
     fmt = dp.fmt(name)
     node = dp.node(name)
     cap = fmt.max_code * 2.0 ** -fmt.frac_bits

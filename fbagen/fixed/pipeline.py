@@ -19,7 +19,7 @@ from .quantize import group_of
 from .stability import check_stable
 from .wordopt import optimise_terms
 
-__all__ = ["fixed_spec", "fixed_design", "run_fixed_scenario", "budget_scenario"]
+__all__ = ["fixed_spec", "fixed_design", "run_fixed_scenario", "budget_scenario", "check_proof"]
 
 
 def fixed_spec(cfg: DesignConfig) -> FixedSpec:
@@ -70,7 +70,7 @@ def fixed_design(cfg: DesignConfig, design: ControllerDesign) -> tuple[FixedDesi
 
     fd = quantize(spec)
     while True:
-        _check_proof(fd, cfg)
+        check_proof(fd, cfg)
         err = one_step_error(fd, run_fixed_scenario(cfg, fd, budget_scenario(cfg)))
         if err.rms_lsb <= spec.rms_error_budget_lsb:
             return _narrow_terms(cfg, fd, err, truth, quantize)
@@ -115,7 +115,7 @@ def _narrow_terms(cfg: DesignConfig, fd: FixedDesign, err: OneStepError, truth, 
     def evaluate(term_bits: dict):
         try:
             fd2 = quantize(fixed_spec_, term_bits)
-            _check_proof(fd2, cfg)
+            check_proof(fd2, cfg)
         except DesignError:
             return None
         if fd2.word_lengths.frac != wl.frac or fd2.word_lengths.coef_bits != wl.coef_bits:
@@ -131,7 +131,7 @@ def _narrow_terms(cfg: DesignConfig, fd: FixedDesign, err: OneStepError, truth, 
     return (fd2, err2) if narrowed else (fd, err)
 
 
-def _check_proof(fd: FixedDesign, cfg: DesignConfig) -> None:
+def check_proof(fd: FixedDesign, cfg: DesignConfig) -> None:
     """Refuse a design whose ranges do not fit their converters."""
     b, dp = fd.bounds, fd.datapath
     u_bound = b[dp.the(NodeRole.INTEGRATOR)]

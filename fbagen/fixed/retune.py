@@ -40,10 +40,10 @@ from .coefbank import (coefficient_slots, coefficients, set_id, structural_dots,
                        with_coefficients)
 from .compare import one_step_error
 from .datapath import Datapath, Dot, NodeRole
-from .design import (FixedDesign, _proof_row, _radius, band_power_gains, check_gate, noise_ratio_db,
-                     pole_shift, whole_band_power_gains)
+from .design import (FixedDesign, band_power_gains, check_gate, loop_radius, noise_ratio_db,
+                     pole_shift, proof_row, whole_band_power_gains)
 from .linear import LinearLoop
-from .pipeline import _check_proof, budget_scenario, run_fixed_scenario
+from .pipeline import budget_scenario, check_proof, run_fixed_scenario
 from .quantize import build_datapath, quantize_coef_at
 from .quantize import GROUPS, WordLengths
 from .ranges import (RHO_MAX, InputBounds, accumulator_bound, int_bits_for, node_bounds,
@@ -394,7 +394,7 @@ def retune(cfg_new: DesignConfig, fd: FixedDesign | FixedFormats, *,
     inputs = InputBounds(spec.input_full_scale,
                          0.5 + spec.adc_noise_sigmas * cfg_new.adc.noise_rms_lsb)
     bounds = node_bounds(loop, gains, inputs)
-    proof = tuple(_proof_row(dp, name, bounds[name]) for name in bounds)
+    proof = tuple(proof_row(dp, name, bounds[name]) for name in bounds)
     wl = fd.word_lengths
     ratio = noise_ratio_db(loop, whole_band_power_gains(loop, gains), wl.frac, 1 / 12)
     band = cfg_new.analysis.noise_band_hz
@@ -403,10 +403,10 @@ def retune(cfg_new: DesignConfig, fd: FixedDesign | FixedFormats, *,
            + dp.acc_frac(op) for op in dp.ops if isinstance(op, Dot)}
     new_fd = FixedDesign(design, real, dp, wl, spec, fd.adc_lsb, fd.adc_bits, fd.dac_lsb,
                          fd.dac_bits, bounds, proof, acc, ratio, ratio_band, shift,
-                         {"fixed": rho_q, "float": _radius(exact)},
+                         {"fixed": rho_q, "float": loop_radius(exact)},
                          all(r.proved for r in proof), gains)
     try:
-        _check_proof(new_fd, cfg_new)
+        check_proof(new_fd, cfg_new)
         check_gate(dp, bounds, cfg_new.supervisor)
     except DesignError as exc:
         raise DesignError(f"{exc}, in the hardware's formats") from None

@@ -20,6 +20,20 @@ and the base chosen by the cycle) replace one stage per Dot.
 Registers are sized by the exact interval of every partial sum they can hold.
 A runtime coefficient (``ctx.coefs``) is loaded into the coefficient register
 from the coefficient bank's active code, and is never pre-shifted.
+
+Three more savings, each exact:
+
+- Operand inputs are pre-shifted (zeros in at the bottom) into the data bits
+  the multiplier holds for no more tiles, and coefficients into their free
+  bits, so that few shift classes remain (two on the hardware example: a
+  2:1 multiplexer after the multiplier instead of 4:1).
+- With one lane a delay chain (:func:`fbagen.fixed.chains.delay_chains`) is a
+  distributed RAM (:mod:`fbagen.hdl.delay_ram`): one operand input, not one
+  per member.
+- A :class:`~fbagen.fixed.datapath.Select` of two Dots of the shared stage,
+  or of one and 0, is written by the stage itself (:func:`_bus_selects`):
+  its register takes the stage's word in one Dot's cycle or the other's, as
+  the condition says, and needs no multiplexer.
 """
 
 from __future__ import annotations

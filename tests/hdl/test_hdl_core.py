@@ -113,10 +113,14 @@ def test_adc_valid_while_busy_is_ignored(hardware, arch):
     assert got["dac"] == o.dac and got["status"] == o.status.flags | o.status.count << nf
 
 
-def test_reset_mid_run_matches_a_bittrue_reset(hardware):
-    """``rst`` between two samples: states and status to zero, as ``BitTrue.reset()``."""
+@pytest.mark.parametrize("lanes", [1, 2])
+def test_reset_mid_run_matches_a_bittrue_reset(hardware, lanes):
+    """``rst`` between two samples: states and status to zero, as ``BitTrue.reset()``.
+
+    The codes lose lock: the supervisor's Selects (observer re-initialised) are taken.
+    """
     _, fd = hardware
-    core = ControllerCore.from_design(fd, architecture=Architecture.SERIAL, lanes=2)
+    core = ControllerCore.from_design(fd, architecture=Architecture.SERIAL, lanes=lanes)
     rng = np.random.default_rng(5)
     adc = [int(c) for c in rng.integers(-60000, 60000, 30)]
     got = []
@@ -153,6 +157,7 @@ def test_reset_mid_run_matches_a_bittrue_reset(hardware):
         want.append((o.dac, s.flags | s.count << nf | s.lock << (nf + COUNTER_BITS)
                      | s.lock_losses << (nf + COUNTER_BITS + 1)))
     assert want[16][1] != 0 and want[17][1] < want[16][1]      # the reset cleared the status
+    assert any(w[1] >> (nf + COUNTER_BITS) & 1 for w in want)   # ACQUIRE: the Selects' hold
     np.testing.assert_array_equal(got, want)
 
 
