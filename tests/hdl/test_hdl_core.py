@@ -9,7 +9,7 @@ from amaranth.sim import Simulator
 
 from fbagen.cosim.check import Vectors, bittrue_vectors
 from fbagen.cosim.front import replay
-from fbagen.fixed.bittrue import COUNTER_BITS, BitTrue
+from fbagen.fixed.bittrue import COUNTER_BITS, BitTrue, pack_status, status_layout
 from fbagen.hdl.core import ControllerCore
 from fbagen.config import Architecture
 
@@ -113,25 +113,19 @@ def test_adc_valid_while_busy_is_ignored(hardware, arch):
     assert got["dac"] == o.dac and got["status"] == o.status.flags | o.status.count << nf
 
 
-@pytest.mark.parametrize("lanes", [1, 2])
-def test_reset_mid_run_matches_a_bittrue_reset(hardware, lanes):
-    """``rst`` between two samples: states and status to zero, as ``BitTrue.reset()``.
-
-    The codes lose lock: the supervisor's Selects (observer re-initialised) are taken.
-    """
-    _, fd = hardware
+def _run_with_reset(fd, lanes: int, adc: list, at: int) -> tuple[list, list, dict]:
+    """``(core, bit-true, state)``: the serial core's and the bit-true model's ``(dac, status)``
+    per code, both reset before code ``at`` (``rst`` for one cycle, ``BitTrue.reset()``),
+    and the model's state just before the reset."""
     core = ControllerCore.from_design(fd, architecture=Architecture.SERIAL, lanes=lanes)
-    rng = np.random.default_rng(5)
-    adc = [int(c) for c in rng.integers(-60000, 60000, 30)]
-    got = []
-
     top = Module()
     top.domains.sync = cd = ClockDomain("sync")
     top.submodules.core = core
+    got = []
 
     async def tb(ctx):
         for k, code in enumerate(adc):
-            if k == 17:
+            if k == at:
                 ctx.set(cd.rst, 1)
                 await ctx.tick()
                 ctx.set(cd.rst, 0)
@@ -146,18 +140,31 @@ def test_reset_mid_run_matches_a_bittrue_reset(hardware, lanes):
     sim.add_clock(1e-8)
     sim.add_testbench(tb)
     sim.run()
-    bt = BitTrue(fd.datapath)
-    want = []
-    nf = len(core.flag_names)
+    bt, want, layout = BitTrue(fd.datapath), [], status_layout(fd.datapath)
     for k, code in enumerate(adc):
-        if k == 17:
+        if k == at:
+            before = bt.state
             bt.reset()
         o = bt.step(code)
         s = o.status
-        want.append((o.dac, s.flags | s.count << nf | s.lock << (nf + COUNTER_BITS)
-                     | s.lock_losses << (nf + COUNTER_BITS + 1)))
+        want.append((o.dac, pack_status(layout, flags=s.flags, count=s.count, lock=s.lock,
+                                        lock_losses=s.lock_losses)))
+    return got, want, before
+
+
+@pytest.mark.parametrize("lanes", [1, 2])
+def test_reset_mid_run_matches_a_bittrue_reset(hardware, lanes):
+    """``rst`` between two samples: states and status to zero, as ``BitTrue.reset()``.
+
+    The codes lose lock: the supervisor's Selects (observer re-initialised) are taken.
+    """
+    _, fd = hardware
+    rng = np.random.default_rng(5)
+    adc = [int(c) for c in rng.integers(-60000, 60000, 30)]
+    got, want, _ = _run_with_reset(fd, lanes, adc, 17)
+    lock = next(f for f in status_layout(fd.datapath) if f.name == "lock").lo
     assert want[16][1] != 0 and want[17][1] < want[16][1]      # the reset cleared the status
-    assert any(w[1] >> (nf + COUNTER_BITS) & 1 for w in want)   # ACQUIRE: the Selects' hold
+    assert any(w[1] >> lock & 1 for w in want)          # ACQUIRE: the Selects' hold branch
     np.testing.assert_array_equal(got, want)
 
 
@@ -166,39 +173,9 @@ def test_reset_clears_the_delay_buffer_in_ram(hardware, lanes):
     """With one lane the delay buffer is a RAM, which ``rst`` cannot clear: after the reset
     its words read as 0 until written again, as the registers it replaces (3 lanes: registers)."""
     _, fd = hardware
-    core = ControllerCore.from_design(fd, architecture=Architecture.SERIAL, lanes=lanes)
-    ram = [x for x in fd.datapath.nodes if x.name.startswith("du_km")]
     adc = [int(2000 * np.sin(0.3 * k)) for k in range(40)]
-    bt = BitTrue(fd.datapath)
-    want, nf = [], len(core.flag_names)
-    for k, code in enumerate(adc):
-        if k == 25:
-            assert all(bt.state[x.name] != 0 for x in ram)      # a full buffer is forgotten
-            bt.reset()
-        o = bt.step(code)
-        want.append((o.dac, o.status.flags | o.status.count << nf))
-    top = Module()
-    top.domains.sync = cd = ClockDomain("sync")
-    top.submodules.core = core
-    got = []
-
-    async def tb(ctx):
-        for k, code in enumerate(adc):
-            if k == 25:
-                ctx.set(cd.rst, 1)
-                await ctx.tick()
-                ctx.set(cd.rst, 0)
-            ctx.set(core.adc_data, code)
-            ctx.set(core.adc_valid, 1)
-            await ctx.tick()
-            ctx.set(core.adc_valid, 0)
-            await ctx.tick().repeat(core.interval - 1)
-            got.append((ctx.get(core.dac_data), ctx.get(core.status) & ((1 << nf + COUNTER_BITS) - 1)))
-
-    sim = Simulator(top)
-    sim.add_clock(1e-8)
-    sim.add_testbench(tb)
-    sim.run()
+    got, want, before = _run_with_reset(fd, lanes, adc, 25)
+    assert all(v != 0 for x, v in before.items() if x.startswith("du_km"))  # a full buffer
     np.testing.assert_array_equal(got, want)
 
 
