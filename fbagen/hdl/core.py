@@ -431,12 +431,12 @@ def _supervise(ctx: _Context, k: int, op: Supervise) -> None:
     }
     # u_hold' is u_hold unless averaging: the commit's enable, not a multiplexer, when
     # only the state update reads u_hold' (its register holds the average).
-    state = {src: st for st, src in dp.updates}.get(op.u_hold_next)
-    if state is not None and not _read(dp, op.u_hold_next):
+    held = {src: st for st, src in dp.updates}.get(op.u_hold_next)    # the state: u_hold
+    if held is not None and not _read(dp, op.u_hold_next):
         average = Signal(name=f"{op.u_hold_next}_en")
         with ctx.m.If(ctx.at(tm.start)):
             ctx.m.d.sync += average.eq(locked & ~saturated)
-        ctx.commit_enables[state] = average
+        ctx.commit_enables[held] = average
         values[op.u_hold_next] = uh + ((u - uh) >> op.ema_shift)
     for name, v in values.items():
         fmt = dp.fmt(name)
