@@ -3,9 +3,9 @@
 The core is synthesised out of context (``-noiopad``: no I/O buffers, it sits
 inside a larger design) and the 7-series primitives are counted: DSP48E1,
 LUTs (LUT1..LUT6, and the LUTs of distributed RAM), flip-flops
-(FDRE/FDSE/FDCE/FDPE) and CARRY4. Yosys runs in
-a subprocess: the first run on a machine compiles the WebAssembly module
-(about 45 s and 1.6 GB, cached under ``~/.cache``); later runs take seconds.
+(FDRE/FDSE/FDCE/FDPE) and CARRY4. Yosys runs in a subprocess: the first run
+on a machine compiles the WebAssembly module (about 45 s and 1.6 GB, cached
+under ``~/.cache``); later runs take seconds.
 """
 
 from __future__ import annotations

@@ -8,11 +8,10 @@ chain. This module only finds the chains; the cost model
 (:func:`fbagen.fixed.cost.serial_cost`) and the core use the same answer.
 
 A chain qualifies, in a core of at most :data:`MAX_LANES` lanes, when its
-members are read only by Dot terms (not as a
-base, by another operation, an output or the status word), share one format,
-and at least :data:`MIN_READ` of them are read: one read member saves no
-multiplexer input, and the RAM and its fill counter cost LUTs the registers
-do not.
+members are read only by Dot terms (not as a base, by another operation, an
+output or the status word), share one format, and at least :data:`MIN_READ`
+of them are read: one read member saves no multiplexer input, and the RAM
+and its fill counter cost LUTs the registers do not.
 """
 
 from __future__ import annotations

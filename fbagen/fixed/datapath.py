@@ -248,7 +248,6 @@ def op_results(op) -> tuple[str, ...]:
     return (op.dst, op.delta) if isinstance(op, Integrate) else (op.dst,)
 
 
-
 @dataclass(frozen=True)
 class Datapath:
     """Nodes, the operations of one sample, and the state updates.
