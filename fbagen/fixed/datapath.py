@@ -21,7 +21,8 @@ from dataclasses import dataclass, field
 from .qformat import Overflow, QFormat, Rounding
 
 __all__ = ["NodeKind", "NodeRole", "Node", "Dot", "Integrate", "Requant", "Gate", "Select",
-           "Supervise", "LockState", "Op", "Datapath", "op_sources", "op_results"]
+           "Supervise", "LockState", "Op", "Datapath", "op_sources", "op_results",
+           "node_readers"]
 
 
 class NodeKind(enum.Enum):
@@ -239,6 +240,13 @@ def op_sources(op) -> tuple[str, ...]:
     if isinstance(op, Supervise):
         return op.sources
     return (op.src,)
+
+
+def node_readers(dp: "Datapath", node: str, *, updates: bool = True) -> int:
+    """How many things read ``node``: operations, outputs and (``updates``) state updates."""
+    return (sum(node in op_sources(op) for op in dp.ops)
+            + sum(n == node for _, n in dp.outputs)
+            + (sum(src == node for _, src in dp.updates) if updates else 0))
 
 
 def op_results(op) -> tuple[str, ...]:

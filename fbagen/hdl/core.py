@@ -35,15 +35,15 @@ from amaranth.lib.wiring import In, Out
 
 from ..config import Architecture, CoefficientMode
 from ..fixed.bittrue import COUNTER_BITS, lock_nodes, status_layout
-from ..fixed.datapath import Datapath, Dot, Gate, Integrate, Requant, Select, Supervise
+from ..fixed.datapath import (Datapath, Dot, Gate, Integrate, Requant, Select, Supervise,
+                               node_readers)
 from ..fixed.qformat import Overflow
 from . import arith
 from .arith import Bounded
 from .bank import CoefficientBank
 from .parallel import build_parallel_dots
 from .regbus import RegisterSignature
-from .schedule import (Schedule, dot_terms, is_input_gate, node_ranges, op_sources, runtime_slots,
-                       schedule)
+from .schedule import Schedule, dot_terms, is_input_gate, node_ranges, runtime_slots, schedule
 from .serial import build_serial_dots
 
 __all__ = ["ControllerCore"]
@@ -432,7 +432,7 @@ def _supervise(ctx: _Context, k: int, op: Supervise) -> None:
     # u_hold' is u_hold unless averaging: the commit's enable, not a multiplexer, when
     # only the state update reads u_hold' (its register holds the average).
     held = {src: st for st, src in dp.updates}.get(op.u_hold_next)    # the state: u_hold
-    if held is not None and not _read(dp, op.u_hold_next):
+    if held is not None and not node_readers(dp, op.u_hold_next, updates=False):
         average = Signal(name=f"{op.u_hold_next}_en")
         with ctx.m.If(ctx.at(tm.start)):
             ctx.m.d.sync += average.eq(locked & ~saturated)
@@ -442,11 +442,6 @@ def _supervise(ctx: _Context, k: int, op: Supervise) -> None:
         fmt = dp.fmt(name)
         ctx.write(k, name, Bounded(v, fmt.min_code, fmt.max_code),
                   locked & lost if name == op.state_next else None, tm.start)
-
-
-def _read(dp: Datapath, node: str) -> bool:
-    """Whether an operation or an output reads ``node`` (the state updates aside)."""
-    return any(node in op_sources(op) for op in dp.ops) or node in dict(dp.outputs).values()
 
 
 def _requant(ctx: _Context, k: int, op: Requant) -> None:

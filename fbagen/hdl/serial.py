@@ -45,12 +45,12 @@ from amaranth.hdl import Cat, Const, Mux, Signal, Value
 from ..fixed import qformat
 from ..fixed.chains import delay_chains
 from ..fixed.cost import PORT_A, free_coef_bits, mul_plan, shift_classes, signed_width
-from ..fixed.datapath import Dot, Select
+from ..fixed.datapath import Dot, Select, node_readers
 from ..fixed.qformat import Overflow, Rounding
 from . import arith, dsp
 from .arith import Bounded
 from .delay_ram import ChainRam
-from .schedule import op_results, op_sources
+from .schedule import op_results
 
 __all__ = ["build_serial_dots"]
 
@@ -256,13 +256,6 @@ def _case_mux(ctx, name: str, cases: dict, lo: int, hi: int):
     return sig
 
 
-def _readers(dp, node: str) -> int:
-    """How many things read ``node``: operations, state updates and outputs."""
-    return (sum(node in op_sources(op) for op in dp.ops)
-            + sum(src == node for _, src in dp.updates)
-            + sum(n == node for _, n in dp.outputs))
-
-
 def _bus_selects(ctx, dots: list) -> dict:
     """``{Select index: (dst of a or None, dst of b)}``: Selects made of the shared stage's writes.
 
@@ -283,7 +276,7 @@ def _bus_selects(ctx, dots: list) -> dict:
         if (op.a != 0 and pair[0] is None) or op.a == op.b:
             continue
         used = [x for x in pair if x is not None]
-        if all(x in cyc and _readers(dp, x) == 1 and ready.get(op.cond, 1) <= cyc[x]
+        if all(x in cyc and node_readers(dp, x) == 1 and ready.get(op.cond, 1) <= cyc[x]
                and dp.fmt(x) == dp.fmt(op.dst) for x in used):
             out[k] = pair
     return out
