@@ -23,13 +23,15 @@ odd part.
 
 from __future__ import annotations
 
+import enum
 import math
 from dataclasses import dataclass
 
 from .chains import delay_chains
 from .datapath import Datapath, Dot
 
-__all__ = ["PORT_A", "PORT_B", "LUT_CHUNK_BITS", "PART_CAPACITY", "Chunk", "MulPlan",
+__all__ = ["PORT_A", "PORT_B", "LUT_CHUNK_BITS", "MULT18_PORT", "Multiplier", "Leaf", "leaf_plan",
+           "max_leaves", "lane_widths", "PART_CAPACITY", "Chunk", "MulPlan",
            "signed_width", "odd_part", "yosys_tiles", "mul_plan", "free_coef_bits",
            "shift_classes", "Cost", "parallel_cost", "serial_cost",
            "multiply_table"]
@@ -39,6 +41,27 @@ PORT_A = 25
 PORT_B = 18
 #: A top chunk of at most this many bits is multiplied in LUTs (a 4-way constant mux).
 LUT_CHUNK_BITS = 2
+#: The signed width of both ports of the Lattice ECP5 multiplier (MULT18X18D; Lattice
+#: FPGA-TN-02205, "ECP5 and ECP5-5G sysDSP Usage Guide").
+MULT18_PORT = 18
+
+
+class Multiplier(enum.Enum):
+    """The hard multiplier the HDL splits its products for.
+
+    The split never changes a product's value (every split is an exact
+    identity), only which register holds which part of it. The cost model
+    counts DSP48E1 tiles, the Xilinx figure; :func:`leaf_plan` gives the
+    pipeline leaves of either.
+    """
+
+    #: Xilinx 7 series DSP48E1 (25 x 18 signed): the chunks of one product are summed in
+    #: the cascade of post-adders (Yosys ``xilinx_dsp``), one registered leaf per product
+    #: (and one per LUT chunk).
+    DSP48E1 = "DSP48E1"
+    #: Lattice ECP5 MULT18X18D (18 x 18 signed, no cascade adder that Yosys uses): both
+    #: operands are split into 18-bit chunks and every chunk product is a registered leaf.
+    MULT18X18D = "MULT18X18D"
 
 #: Device capacities ``(LUT, FF, DSP48E1)``: Xilinx DS180, "7 Series FPGAs Data Sheet:
 #: Overview", Table 1 (Artix-7); the temperature/voltage grade suffix (``i``, ``l``) does
@@ -157,6 +180,57 @@ def mul_plan(data_bits: int, coef_bits: int) -> MulPlan:
             if key < best[0]:
                 best = (key, MulPlan(data_bits, coef_bits, port, chunks, tiles, lut))
     return best[1]
+
+
+@dataclass(frozen=True)
+class Leaf:
+    """One registered part of a product: ``data chunks x coefficient chunk``.
+
+    ``data``: the data chunks multiplied and summed in one cycle (several only
+    for the DSP48E1 cascade). ``coef``: the coefficient's chunk, or ``None``
+    for the whole coefficient.
+    """
+
+    data: tuple[Chunk, ...]
+    coef: Chunk | None = None
+
+
+def leaf_plan(data_bits: int, coef_bits: int, multiplier: Multiplier) -> tuple[Leaf, ...]:
+    """The registered leaves of a signed ``data_bits x coef_bits`` product.
+
+    A shift (``coef_bits <= 2``) is one leaf; on the DSP48E1 the tile chunks
+    of :func:`mul_plan` are one leaf (their sums are the cascade's) and each
+    LUT chunk another; on the MULT18X18D every pair of 18-bit chunks is a leaf.
+    """
+    plan = mul_plan(data_bits, coef_bits)
+    if plan.port == 0 or multiplier is Multiplier.DSP48E1:
+        tiles = tuple(c for c in plan.chunks if c.dsp)
+        return ((Leaf(tiles),) if tiles else ()) + \
+            tuple(Leaf((c,)) for c in plan.chunks if not c.dsp)
+    return tuple(Leaf((d,), c) for d in _chunks(data_bits, MULT18_PORT, False)
+                 for c in _chunks(coef_bits, MULT18_PORT, False))
+
+
+def max_leaves(data_bits: int, coef_bits: int) -> int:
+    """The most leaves of a product over every :class:`Multiplier` (the schedule's count)."""
+    return max(len(leaf_plan(data_bits, coef_bits, m)) for m in Multiplier)
+
+
+def lane_widths(data_bits: list[int], coef_bits: list[int]) -> tuple[int, int]:
+    """``(data, coefficient)`` widths of a serial lane's multiplier for these terms.
+
+    The coefficient takes every bit the multiplier holds for free
+    (:func:`free_coef_bits`), and the data as many bits as it holds for no more
+    tiles or LUTs: the lane's operands are pre-shifted into them (exact).
+    """
+    wd, wc = max(data_bits), max(max(coef_bits), 3)
+    free = free_coef_bits(wd, wc)
+    base = mul_plan(wd, free)
+    wmax = wd
+    while wmax < 2 * PORT_A and (mul_plan(wmax + 1, free).tiles, mul_plan(wmax + 1, free).lut) \
+            <= (base.tiles, base.lut):
+        wmax += 1
+    return wmax, free
 
 
 def free_coef_bits(data_bits: int, coef_bits: int) -> int:

@@ -35,6 +35,7 @@ from amaranth.lib.wiring import In, Out
 
 from ..config import Architecture, CoefficientMode
 from ..fixed.bittrue import COUNTER_BITS, lock_nodes, status_layout
+from ..fixed.cost import Multiplier
 from ..fixed.datapath import (Datapath, Dot, Gate, Integrate, Requant, Select, Supervise,
                                node_readers)
 from ..fixed.qformat import Overflow
@@ -43,7 +44,8 @@ from .arith import Bounded
 from .bank import CoefficientBank
 from .parallel import build_parallel_dots
 from .regbus import RegisterSignature
-from .schedule import Schedule, dot_terms, is_input_gate, node_ranges, runtime_slots, schedule
+from .schedule import (Schedule, dot_sum_range, dot_terms, is_input_gate, node_ranges,
+                       runtime_slots, schedule)
 from .serial import build_serial_dots
 
 __all__ = ["ControllerCore"]
@@ -63,6 +65,10 @@ class ControllerCore(wiring.Component):
         MAC lanes of the serial architecture (the parallel one ignores it).
     coefficients : CoefficientMode
         Constant coefficients, or runtime ones from a coefficient bank.
+    multiplier : Multiplier
+        The hard multiplier the products are split for (the DSP48E1 of the
+        Xilinx boards, or the ECP5's MULT18X18D). It changes which register
+        holds which part of a product, never a value or the schedule.
 
     Attributes
     ----------
@@ -93,16 +99,17 @@ class ControllerCore(wiring.Component):
     """
 
     def __init__(self, *, datapath: Datapath, architecture: Architecture = Architecture.PARALLEL,
-                 lanes: int = 1, coefficients: CoefficientMode = CoefficientMode.CONSTANT):
+                 lanes: int = 1, coefficients: CoefficientMode = CoefficientMode.CONSTANT,
+                 multiplier: Multiplier = Multiplier.DSP48E1):
         try:
-            self._build(datapath, architecture, lanes, coefficients)
+            self._build(datapath, architecture, lanes, coefficients, multiplier)
         except BaseException:
             # A core that failed its checks never escapes: do not let Amaranth warn,
             # at garbage collection, that it was "created but never used".
             self._MustUse__silence = True
             raise
 
-    def _build(self, datapath, architecture, lanes, coefficients) -> None:
+    def _build(self, datapath, architecture, lanes, coefficients, multiplier) -> None:
         if not isinstance(datapath, Datapath):
             raise TypeError(f"datapath must be a Datapath, not {type(datapath).__name__}")
         concrete = (Architecture.PARALLEL, Architecture.SERIAL)   # "auto" is resolved before
@@ -115,6 +122,10 @@ class ControllerCore(wiring.Component):
         if not isinstance(coefficients, CoefficientMode):
             raise TypeError(f"coefficients must be a CoefficientMode (CoefficientMode.CONSTANT or "
                             f"CoefficientMode.RUNTIME), not {coefficients!r}")
+        if not isinstance(multiplier, Multiplier):
+            raise TypeError(f"multiplier must be a Multiplier (Multiplier.DSP48E1 or "
+                            f"Multiplier.MULT18X18D), not {multiplier!r}")
+        self._multiplier = multiplier
         self._coefficients = coefficients
         runtime = coefficients is CoefficientMode.RUNTIME
         self._dp = datapath
@@ -144,11 +155,11 @@ class ControllerCore(wiring.Component):
 
     @classmethod
     def from_design(cls, fixed_design, *, architecture: Architecture = Architecture.PARALLEL,
-                    lanes: int = 1, coefficients: CoefficientMode = CoefficientMode.CONSTANT
-                    ) -> "ControllerCore":
+                    lanes: int = 1, coefficients: CoefficientMode = CoefficientMode.CONSTANT,
+                    multiplier: Multiplier = Multiplier.DSP48E1) -> "ControllerCore":
         """The core of a :class:`~fbagen.fixed.design.FixedDesign`."""
         return cls(datapath=fixed_design.datapath, architecture=architecture, lanes=lanes,
-                   coefficients=coefficients)
+                   coefficients=coefficients, multiplier=multiplier)
 
     def _port_shape(self, node: str):
         fmt = self._dp.fmt(node)
@@ -175,6 +186,11 @@ class ControllerCore(wiring.Component):
     def coefficients(self) -> CoefficientMode:
         """Constant or runtime coefficients."""
         return self._coefficients
+
+    @property
+    def multiplier(self) -> Multiplier:
+        """The hard multiplier the products are split for."""
+        return self._multiplier
 
     @property
     def bank(self) -> CoefficientBank | None:
@@ -231,6 +247,7 @@ class ControllerCore(wiring.Component):
         hits = [Signal(name=f"hit_{k}") for k in range(len(dp.ops))]
         accept = self.adc_valid & ~busy
         ctx = _Context(m, dp, sch, env, hits, busy, t)
+        ctx.multiplier = self._multiplier
         ctx.accept, ctx.adc_data = accept, self.adc_data
         if self._bank is not None:
             bank = m.submodules.bank = self._bank
@@ -303,6 +320,7 @@ class _Context:
         self.commit_enables = {}    # {state: the signal that lets the commit update it}
         self.built = set()      # indices of the operations the Dot builder realised too
         self.coefs = None       # and the bank's active codes, slot order
+        self.multiplier = Multiplier.DSP48E1    # the products' split
 
     def terms(self, k: int, op: Dot):
         """The products of Dot ``k`` (:func:`~fbagen.hdl.schedule.dot_terms`; runtime: every
@@ -335,11 +353,26 @@ class _Context:
             if hit is not None:
                 self.m.d.sync += self.hits[k].eq(hit)
 
-    def finish_dot(self, k: int, op: Dot, total: Bounded, cycle: int) -> None:
-        """Round the exact sum to the destination, add the base, overflow; write in ``cycle``."""
+    def exact_sum(self, k: int, op: Dot, total: Bounded) -> Bounded:
+        """``total`` (Dot ``k``'s exact sum of products) with the sum's exact interval."""
+        rng = {n: (b.lo, b.hi) for n, b in self.env.items()}
+        lo, hi = dot_sum_range(op, self.dp, rng, self.slots.get(k) if self.slots else None)
+        return Bounded(total.value, max(lo, total.lo), min(hi, total.hi))
+
+    def finish_dot(self, k: int, op: Dot, total: Bounded, cycle: int, *,
+                   staged: bool = True) -> None:
+        """Round the exact sum to the destination, add the base, overflow; write in ``cycle``.
+
+        ``staged`` (a Dot with terms): the sum is rounded into a register in
+        ``cycle - 1`` (it loads every cycle: ``total`` must hold the sum from
+        ``cycle - 1`` on), and the base is added and the word saturated in
+        ``cycle``: one adder per cycle. A Dot without terms is its base, in one cycle.
+        """
         dst = self.dp.fmt(op.dst)
         shift = (self.dp.acc_frac(op) if op.srcs else 0) - dst.frac_bits
         r = arith.shift_round(total, shift, op.rounding)
+        if staged:
+            r = arith.register(self.m, r, f"r_{op.dst}")
         if op.base is not None:
             r = arith.add(r, self.env[op.base])
         res, hit = arith.overflow(r, dst, op.overflow)
@@ -356,7 +389,8 @@ def _integrate(ctx: _Context, k: int, op: Integrate) -> None:
         dst = Bounded(Mux(held, hv.value, dst.value), min(dst.lo, hv.lo), max(dst.hi, hv.hi))
         hit = ~held & hit
     ctx.write(k, op.dst, dst, hit, tm.start)
-    ctx.write(k, op.delta, arith.sub(dst, state), None, tm.start)
+    # The increment from the registered result, a cycle later: one adder per cycle.
+    ctx.write(k, op.delta, arith.sub(ctx.env[op.dst], state), None, tm.start + 1)
 
 
 def _gate(ctx: _Context, k: int, op: Gate) -> None:
@@ -398,7 +432,12 @@ def _c(v: int) -> Const:
 
 
 def _supervise(ctx: _Context, k: int, op: Supervise) -> None:
-    """The lock supervisor's step (:class:`~fbagen.fixed.datapath.Supervise`), one cycle."""
+    """The lock supervisor's step (:class:`~fbagen.fixed.datapath.Supervise`), two cycles.
+
+    The held coil's average step ``(u - u_hold) >> ema_shift`` is registered in
+    the first cycle; the tests, the counters and the average are written in
+    the second: one adder per cycle.
+    """
     tm = ctx.sch.ops[k]
     env, dp = ctx.env, ctx.dp
     af, df = dp.fmt(op.adc), dp.fmt(op.dac_src)
@@ -413,6 +452,10 @@ def _supervise(ctx: _Context, k: int, op: Supervise) -> None:
         (adc <= _c(af.min_code + op.margin)) | (adc >= _c(af.max_code - op.margin))
     saturated = (dac <= _c(df.min_code)) | (dac >= _c(df.max_code))
     locked = state == 0
+    diff = (u - uh) >> op.ema_shift
+    step = Signal(diff.shape(), name=f"{op.u_hold_next}_step")
+    ctx.m.d.sync += step.eq(diff)
+    cycle = tm.start + 1
     cnt_l = Mux(saturated, Mux(count >= _c(op.detect), _c(op.detect), count + 1), _c(0))
     lost = saturated & (cnt_l == _c(op.detect))
     cnt_a = Mux(count >= _c(op.hold_min), _c(op.hold_min), count + 1)
@@ -425,8 +468,7 @@ def _supervise(ctx: _Context, k: int, op: Supervise) -> None:
         op.state_next: nxt_state,
         op.count_next: Mux(locked, Mux(lost, _c(0), cnt_l), Mux(engage, _c(0), cnt_a)),
         op.losses_next: Mux(locked & lost, Mux(losses >= _c(top), _c(top), losses + 1), losses),
-        op.u_hold_next: Mux(locked & ~saturated,
-                            uh + ((u - uh) >> op.ema_shift), uh),
+        op.u_hold_next: Mux(locked & ~saturated, uh + step, uh),
         op.hold: nxt_state,
     }
     # u_hold' is u_hold unless averaging: the commit's enable, not a multiplexer, when
@@ -434,14 +476,14 @@ def _supervise(ctx: _Context, k: int, op: Supervise) -> None:
     held = {src: st for st, src in dp.updates}.get(op.u_hold_next)    # the state: u_hold
     if held is not None and not node_readers(dp, op.u_hold_next, updates=False):
         average = Signal(name=f"{op.u_hold_next}_en")
-        with ctx.m.If(ctx.at(tm.start)):
+        with ctx.m.If(ctx.at(cycle)):
             ctx.m.d.sync += average.eq(locked & ~saturated)
         ctx.commit_enables[held] = average
-        values[op.u_hold_next] = uh + ((u - uh) >> op.ema_shift)
+        values[op.u_hold_next] = uh + step
     for name, v in values.items():
         fmt = dp.fmt(name)
         ctx.write(k, name, Bounded(v, fmt.min_code, fmt.max_code),
-                  locked & lost if name == op.state_next else None, tm.start)
+                  locked & lost if name == op.state_next else None, cycle)
 
 
 def _requant(ctx: _Context, k: int, op: Requant) -> None:

@@ -55,10 +55,19 @@ class ChainRam:
                       name=f"{self._name}_row{lane}")
 
     def reader(self, lane: int, row: Value) -> Bounded:
-        """A read port for ``lane``: member ``row`` (1-based), 0 if not written since ``rst``."""
+        """A read port for ``lane``: member ``row`` (1-based), 0 if not written since ``rst``.
+
+        ``row`` is the member the lane reads in the *next* cycle (its cycle ROM's
+        value a cycle ahead): the address and the fill test are registered, so
+        the read is one LUTRAM access. The write pointer and the fill move only
+        at the commit, after every read of the sample.
+        """
         m = self._m
         r = self.mem.read_port(domain="comb")
-        m.d.comb += r.addr.eq(self.wptr - row)
+        addr = Signal.like(self.wptr, name=f"{self._name}_addr{lane}")
+        valid = Signal(name=f"{self._name}_valid{lane}")
+        m.d.sync += [addr.eq(self.wptr - row), valid.eq(row <= self.fill)]
+        m.d.comb += r.addr.eq(addr)
         out = Signal(self._shape, name=f"{self._name}_rd{lane}")
-        m.d.comb += out.eq(Mux(row <= self.fill, r.data, 0))
+        m.d.comb += out.eq(Mux(valid, r.data, 0))
         return Bounded(out, self.lo, self.hi)

@@ -1,5 +1,9 @@
 """Products split the way :func:`fbagen.fixed.cost.mul_plan` chooses, so Yosys maps each to tiles.
 
+:func:`product_leaves` gives a product as the registered leaves of
+:func:`fbagen.fixed.cost.leaf_plan` (for the pipelined cores): their sum is the
+product, exactly.
+
 ``c * a`` is built as ``sum_j (c * chunk_j) << lo_j``, where ``chunk_j`` are
 bit fields of ``a`` (zero-extended low chunks, a sign-extended top chunk): an
 exact identity, so the product is bit-for-bit the bit-true model's. Each
@@ -13,11 +17,12 @@ from __future__ import annotations
 
 from amaranth.hdl import Cat, Const, Mux, Value, signed, unsigned
 
-from ..fixed.cost import MulPlan, mul_plan, odd_part, signed_width
+from ..fixed.cost import Chunk, Leaf, MulPlan, Multiplier, leaf_plan, mul_plan, odd_part, \
+    signed_width
 from . import arith
 from .arith import Bounded
 
-__all__ = ["as_signed", "chunked_product", "mul_const"]
+__all__ = ["as_signed", "chunked_product", "mul_const", "product_leaves"]
 
 
 def as_signed(a: Bounded) -> tuple[Value, int]:
@@ -28,7 +33,7 @@ def as_signed(a: Bounded) -> tuple[Value, int]:
     return Cat(v, Const(0, 1)).as_signed(), len(v) + 1
 
 
-def chunked_product(v: Value, plan: MulPlan, b: Value | int) -> Value:
+def chunked_product(v: Value, plan: MulPlan | tuple[Chunk, ...], b: Value | int) -> Value:
     """``v * b`` as the sum of ``plan``'s chunk products (``v`` signed, ``plan.data_bits`` wide).
 
     ``b`` is a constant or a signed value (the serial lane's coefficient
@@ -38,7 +43,7 @@ def chunked_product(v: Value, plan: MulPlan, b: Value | int) -> Value:
     full-width constant, which Yosys would split again.
     """
     parts = []
-    for ch in plan.chunks:
+    for ch in (plan.chunks if isinstance(plan, MulPlan) else plan):
         bits = v[ch.lo:ch.lo + ch.width]
         neg = False
         if isinstance(b, int) and not ch.signed:
@@ -73,3 +78,69 @@ def mul_const(a: Bounded, c: int) -> Bounded:
     plan = mul_plan(width, signed_width(odd))
     p = chunked_product(v, plan, odd)
     return Bounded(p << k if k else p, lo, hi)
+
+
+def _chunk_range(lo: int, hi: int, ch: Chunk) -> tuple[int, int]:
+    """The interval of chunk ``ch`` of a value in ``[lo, hi]``."""
+    if ch.signed:
+        return lo >> ch.lo, hi >> ch.lo
+    return 0, (1 << ch.width) - 1
+
+
+def _coef_chunk(b: Value | int, ch: Chunk) -> Value | int:
+    if isinstance(b, int):
+        return b >> ch.lo if ch.signed else (b >> ch.lo) & ((1 << ch.width) - 1)
+    bits = b[ch.lo:ch.lo + ch.width] if not ch.signed else b[ch.lo:]
+    return bits.as_signed() if ch.signed else bits
+
+
+def product_leaves(a: Bounded, b: Bounded, multiplier: Multiplier, *,
+                   register: bool = False) -> list[Bounded]:
+    """``a * b`` as the leaves of :func:`~fbagen.fixed.cost.leaf_plan`, each aligned (exact).
+
+    ``b`` is a constant (``lo == hi``: its odd part is multiplied, its trailing
+    zeros are a shift) or, with ``register``, a register of any code in
+    ``[lo, hi]``. The leaves' sum is exactly ``a * b``; a product of one leaf
+    has the product's exact interval, the others the interval of their chunks.
+    """
+    corners = (a.lo * b.lo, a.lo * b.hi, a.hi * b.lo, a.hi * b.hi)
+    exact = (min(corners), max(corners))
+    if not register and b.lo == b.hi:
+        odd, k = odd_part(b.lo)
+        if abs(odd) <= 1:
+            return [mul_const(a, b.lo)]
+        bv, b_width = odd, signed_width(odd)
+        b_lo = b_hi = odd
+    else:
+        (bv, b_width), k = as_signed(b), 0
+        b_lo, b_hi = b.lo, b.hi
+    v, width = as_signed(a)
+    leaves = leaf_plan(width, max(b_width, 3), multiplier)
+    out = []
+    for leaf in leaves:
+        out.append(_leaf(v, a, leaf, bv, (b_lo, b_hi), k))
+    if len(out) == 1:
+        return [Bounded(out[0].value, *exact)]
+    return out
+
+
+def _leaf(v: Value, a: Bounded, leaf: Leaf, b: Value | int, b_rng: tuple[int, int], k: int
+          ) -> Bounded:
+    """One leaf ``(data chunks x coefficient chunk) << (positions + k)``, with its interval."""
+    if leaf.coef is None:
+        cb, c_rng, c_lo = b, b_rng, 0
+    else:
+        cb, c_lo = _coef_chunk(b, leaf.coef), leaf.coef.lo
+        c_rng = (cb, cb) if isinstance(cb, int) else \
+            ((b_rng[0] >> c_lo, b_rng[1] >> c_lo) if leaf.coef.signed
+             else (0, (1 << leaf.coef.width) - 1))
+    lo = hi = 0
+    for ch in leaf.data:
+        d_lo, d_hi = _chunk_range(a.lo, a.hi, ch)
+        cs = (d_lo * c_rng[0], d_lo * c_rng[1], d_hi * c_rng[0], d_hi * c_rng[1])
+        lo, hi = lo + (min(cs) << ch.lo), hi + (max(cs) << ch.lo)
+    if isinstance(cb, int) and cb == 0:
+        return arith.const(0)
+    p = chunked_product(v, leaf.data, cb)
+    shift = c_lo + k
+    return Bounded(p << shift if shift else p, lo << shift, hi << shift)

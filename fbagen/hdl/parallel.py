@@ -1,26 +1,34 @@
 """Parallel dot products: one multiplier per coefficient, a pipelined adder tree.
 
 Per Dot, in the cycles after its start (see :mod:`fbagen.hdl.schedule`):
-the products ``c_i * src_i`` are registered (a ``+-2**k`` coefficient is a
-shift, no multiplier; a wide product is split into DSP48E1-sized chunks by
-:mod:`fbagen.hdl.dsp`; equal products of two Dots share one multiplier), the
-aligned products are summed pairwise with a register after every tree level,
-and the exact sum is rounded, offset by the base and saturated into the
-destination register. The pipeline registers load every cycle; only the
-destination register is enabled, in its scheduled cycle, which is valid
-because every operand is stable from the Dot's start to the commit.
+
+1. the products ``c_i * src_i`` are registered as the leaves of
+   :func:`fbagen.fixed.cost.leaf_plan` (a ``+-2**k`` coefficient is a shift,
+   no multiplier; on the DSP48E1 a wide product's tile chunks are summed in
+   the cascade and its LUT chunks are leaves of their own; on the ECP5's
+   MULT18X18D every 18 x 18 chunk product is a leaf; equal products of two
+   Dots share their leaves);
+2. the aligned leaves are summed pairwise, a register after every level;
+3. the exact sum is rounded into a register, then offset by the base and
+   saturated into the destination register
+   (:meth:`fbagen.hdl.core._Context.finish_dot`).
+
+So no register-to-register path holds more than one multiply or one adder.
+The pipeline registers load every cycle; only the destination register is
+enabled, in its scheduled cycle, which is valid because every operand is
+stable from the Dot's start to the commit. A tree shallower than the
+schedule's (which counts the leaves of the multiplier with the most) is
+ready early and holds its sum.
 
 A runtime coefficient (``ctx.coefs``, the coefficient bank's active code) is
-a multiplier of the data by the register, split into DSP48E1 tiles as a
-constant of the slot's full width would be; no two Dots share it.
+a multiplier of the data by the register, split as a constant of the slot's
+full width would be; no two Dots share it.
 """
 
 from __future__ import annotations
 
 from ..fixed.datapath import Dot
-from ..fixed.cost import mul_plan
 from . import arith, dsp
-from .arith import Bounded
 
 __all__ = ["build_parallel_dots"]
 
@@ -30,12 +38,14 @@ def build_parallel_dots(ctx) -> None:
     m, dp = ctx.m, ctx.dp
     products: dict = {}
 
-    def product(src: str, coef: int, slot: int | None = None):
+    def product(src: str, coef: int, slot: int | None = None) -> list:
         key = (src, coef) if slot is None else (src, "slot", slot)
         if key not in products:
-            p = dsp.mul_const(ctx.env[src], coef) if slot is None else \
-                _mul_register(ctx.env[src], ctx.coefs[slot])
-            products[key] = arith.register(m, p, f"p_{src}_{len(products)}")
+            b = arith.const(coef) if slot is None else ctx.coefs[slot]
+            leaves = dsp.product_leaves(ctx.env[src], b, ctx.multiplier,
+                                         register=slot is not None)
+            products[key] = [arith.register(m, v, f"p_{src}_{len(products)}_{i}")
+                             for i, v in enumerate(leaves)]
         return products[key]
 
     for k, op in enumerate(dp.ops):
@@ -46,7 +56,8 @@ def build_parallel_dots(ctx) -> None:
         if not terms:
             ctx.finish_dot(k, op, arith.const(0), tm.start)
             continue
-        level = [arith.shl(product(t.src, t.coef, t.slot), t.shift) for t in terms]
+        level = [arith.shl(leaf, t.shift) for t in terms
+                 for leaf in product(t.src, t.coef, t.slot)]
         depth = 0
         while len(level) > 1:
             depth += 1
@@ -54,13 +65,4 @@ def build_parallel_dots(ctx) -> None:
             if len(level) % 2:
                 nxt.append(level[-1])
             level = [arith.register(m, v, f"s_{op.dst}_{depth}_{i}") for i, v in enumerate(nxt)]
-        ctx.finish_dot(k, op, level[0], tm.ready - 1)
-
-
-def _mul_register(a: Bounded, c: Bounded) -> Bounded:
-    """``c * a`` for a coefficient register ``c`` (its interval: every code of its width)."""
-    corners = (a.lo * c.lo, a.lo * c.hi, a.hi * c.lo, a.hi * c.hi)
-    v, width = dsp.as_signed(a)
-    cv, c_width = dsp.as_signed(c)
-    return Bounded(dsp.chunked_product(v, mul_plan(width, max(c_width, 3)), cv),
-                   min(corners), max(corners))
+        ctx.finish_dot(k, op, ctx.exact_sum(k, op, level[0]), tm.ready - 1)

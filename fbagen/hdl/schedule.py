@@ -8,22 +8,35 @@ its result register is visible. In the commit cycle every operation is ready;
 at its end the states take their updates and the status word is updated. The
 core accepts the next sample from the cycle after the commit.
 
-Per-operation latency, in cycles:
+Per-operation latency, in cycles. Every stage holds at most one multiply or
+one adder between registers (the clock's timing closure):
 
 =====================  ===================================  ==============================
 operation              parallel                             serial (``P`` lanes)
 =====================  ===================================  ==============================
-Dot, ``n`` terms       ``1 + ceil(log2 n) + 1``: multiply,  ``ceil(n/P)`` issue cycles (operand
-                       adder-tree levels, round/saturate    and coefficient registered), then
-                                                            1 multiply, 1 accumulate,
-                                                            1 lane reduction (``P > 1`` only),
-                                                            1 round/saturate
+Dot, ``n`` terms       ``1 + ceil(log2 L) + 2``: the        ``ceil(n/P)`` issue cycles (operand
+                       product leaves (``L`` of them over   registered; the cycle's operand
+                       every term: :func:`~fbagen.fixed.    choice and coefficient from a
+                       cost.max_leaves`), adder-tree        registered ROM), then 1 product
+                       levels, round, base and saturate     leaves, :attr:`Schedule.lane_levels`
+                                                            leaf sums, 1 accumulate,
+                                                            ``ceil(log2 P)`` lane sums, 1 round,
+                                                            1 base and saturate
 Dot, no terms          1                                    1
-Integrate, Requant     1                                    1
+Integrate              2: the saturated sum, then the       2
+                       increment
+Requant                1                                    1
+Supervise              2: the average's step, then the      2
+                       step
 Gate on the input      0 (evaluated as the ADC code is      0
 and states             registered: ready in cycle 1)
 Gate, otherwise        1                                    1
 =====================  ===================================  ==============================
+
+The leaves are counted for the multiplier with the most of them
+(:class:`~fbagen.fixed.cost.Multiplier`), so the schedule, the latency and the
+delay budget are the same for every board; a core whose products have fewer
+leaves has its sums early and holds them.
 
 The serial lanes work on one Dot at a time, all lanes in step, in priority
 order: first the operations the DAC code depends on, then the rest in datapath
@@ -40,7 +53,7 @@ from dataclasses import dataclass
 
 from ..config import Architecture
 from ..fixed import coefbank
-from ..fixed.cost import odd_part
+from ..fixed.cost import lane_widths, max_leaves, odd_part, signed_width
 from ..fixed.datapath import (Datapath, Dot, Gate, Integrate, NodeKind, Requant, Select,
                                Supervise, op_results, op_sources)
 from ..fixed.qformat import Overflow, shift_round
@@ -48,10 +61,11 @@ from ..fixed.qformat import Overflow, shift_round
 __all__ = ["Term", "OpTiming", "Slot", "Schedule", "schedule", "dot_terms", "op_sources",
            "is_input_gate",
            "op_results", "node_ranges", "op_ranges", "dot_sum_range", "runtime_slots",
-           "MAC_DEPTH", "check_datapath"]
+           "MAC_DEPTH", "check_datapath", "lane_levels", "dot_leaves"]
 
-#: A term issued on a lane in cycle ``t`` is in the lane's accumulator from cycle ``t + 3``
-#: (operand register, product register, accumulator).
+#: A term issued on a lane in cycle ``t`` is in the lane's accumulator from cycle
+#: ``t + MAC_DEPTH + lane_levels`` (operand register, product leaves, the leaf sums,
+#: accumulator).
 MAC_DEPTH = 3
 
 
@@ -121,6 +135,9 @@ class Schedule:
         Cycles in which ``dac_valid`` and ``accel_valid`` are high.
     commit_cycle : int
         Cycle at whose end the states and the status word are updated.
+    lane_levels : int
+        Serial architecture: registered adder levels that sum a lane product's
+        leaves (:func:`lane_levels`).
     """
 
     architecture: Architecture
@@ -130,6 +147,7 @@ class Schedule:
     dac_cycle: int
     accel_cycle: int
     commit_cycle: int
+    lane_levels: int = 0
 
     @property
     def latency(self) -> int:
@@ -252,6 +270,40 @@ def _tree_levels(n: int) -> int:
     return math.ceil(math.log2(n)) if n > 1 else 0
 
 
+def _data_bits(lo: int, hi: int) -> int:
+    """The signed width of an operand in ``[lo, hi]`` (as :func:`fbagen.hdl.dsp.as_signed`)."""
+    w = max((-lo - 1).bit_length(), hi.bit_length()) + 1 if lo < 0 else \
+        max(hi.bit_length(), 1) + 1
+    return w
+
+
+def _coef_bits(t: Term) -> int:
+    return t.bits if t.slot is not None else signed_width(t.coef)
+
+
+def dot_leaves(terms, rng: dict) -> int:
+    """The product leaves of a parallel Dot's terms, for the multiplier with the most."""
+    return sum(1 if t.slot is None and abs(t.coef) <= 1 else
+               max_leaves(_data_bits(*rng[t.src]), max(_coef_bits(t), 3)) for t in terms)
+
+
+def lane_levels(dp: Datapath, *, runtime: bool = False, rng: dict | None = None) -> int:
+    """Registered levels that sum a serial lane product's leaves (every multiplier's fit).
+
+    The lane multiplier is as wide as :func:`~fbagen.fixed.cost.lane_widths`
+    makes it for every term of the datapath; ``rng`` is :func:`node_ranges`.
+    """
+    rng = node_ranges(dp, runtime=runtime) if rng is None else rng
+    rt = runtime_slots(dp) if runtime else {}
+    terms = [t for k, op in enumerate(dp.ops) if isinstance(op, Dot)
+             for t in dot_terms(op, dp, rt.get(k) if runtime else None)]
+    if not terms:
+        return 0
+    wd, wc = lane_widths([_data_bits(*rng[t.src]) for t in terms],
+                         [_coef_bits(t) for t in terms])
+    return _tree_levels(max_leaves(wd, wc))
+
+
 def schedule(dp: Datapath, architecture: Architecture, lanes: int = 1, *,
              runtime: bool = False) -> Schedule:
     """The cycle schedule of ``dp`` on the given architecture (see the module docstring).
@@ -260,6 +312,10 @@ def schedule(dp: Datapath, architecture: Architecture, lanes: int = 1, *,
     """
     check_datapath(dp)
     rt = runtime_slots(dp) if runtime else {}
+    rng = node_ranges(dp, runtime=runtime)
+    levels = lane_levels(dp, runtime=runtime, rng=rng) \
+        if architecture is Architecture.SERIAL else 0
+    mac = MAC_DEPTH + levels + _tree_levels(lanes) + 2     # ... lane sums, round, finish
     ready = {dp.inputs[0]: 1}
     ready.update({n.name: 1 for n in dp.states()})
     timings: dict[int, OpTiming] = {}
@@ -273,31 +329,36 @@ def schedule(dp: Datapath, architecture: Architecture, lanes: int = 1, *,
         op = dp.ops[k]
         srcs_ready = max((ready[s] for s in op_sources(op)), default=1)
         terms = dot_terms(op, dp, rt.get(k) if runtime else None) if isinstance(op, Dot) else ()
+        results = {d: None for d in op_results(op)}
         if is_input_gate(op, dp):
             lat, start = 1, 0
+        elif isinstance(op, (Integrate, Supervise)):
+            lat, start = 2, srcs_ready
+            if isinstance(op, Integrate):       # the sum a cycle before its increment
+                results[op.dst] = start + 1
         elif architecture is Architecture.PARALLEL or not terms:
-            lat = (2 + _tree_levels(len(terms))) if terms else 1
+            lat = (1 + _tree_levels(dot_leaves(terms, rng)) + 2) if terms else 1
             start = srcs_ready
         else:
             terms = tuple(sorted(terms, key=lambda t: ready[t.src]))
             n_slot = -(-len(terms) // lanes)
             base_ready = ready[op.base] if op.base is not None else 1
             start = max([lane_free] + [ready[t.src] - i // lanes for i, t in enumerate(terms)])
-            lat = n_slot + MAC_DEPTH + (1 if lanes > 1 else 0)
-            # The round stage reads the base in the cycle before ``ready``.
-            start = max(start, base_ready - (lat - 1))
+            lat = n_slot + mac - 1
+            # The round stage reads the base two cycles before ``ready``.
+            start = max(start, base_ready - (lat - 2))
             for i in range(n_slot * lanes):
                 term = terms[i] if i < len(terms) else None
                 slots.append(Slot(start + i // lanes, i % lanes, k, term, i // lanes == 0))
             lane_free = start + n_slot
         timings[k] = OpTiming(k, op.dst, start, start + lat)
-        for d in op_results(op):
-            ready[d] = start + lat
+        for d, r in results.items():
+            ready[d] = start + lat if r is None else r
     commit = max([t.ready for t in timings.values()] + [ready[s] for _, s in dp.updates]
                  + [ready[n] for _, n in dp.outputs])
     return Schedule(architecture, lanes, tuple(timings[k] for k in range(len(dp.ops))),
                     tuple(sorted(slots, key=lambda s: (s.cycle, s.lane))),
-                    ready[dp.output("dac")], ready[dp.output("accel")], commit)
+                    ready[dp.output("dac")], ready[dp.output("accel")], commit, levels)
 
 
 def _clamp(lo: int, hi: int, fmt) -> tuple[int, int]:

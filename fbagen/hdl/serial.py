@@ -1,21 +1,31 @@
 """Serial dot products: ``P`` time-shared multiply-accumulate lanes.
 
-Every lane is the same three-register pipeline:
+Every lane is the same pipeline, at most one multiply or one adder between
+two registers:
 
-1. issue: the operand (a node register, chosen by the cycle counter), the
-   coefficient and the alignment shift of the term scheduled in this cycle;
-2. product: ``operand * coefficient`` (DSP48E1 tiles with their A/B and M registers,
-   the operand split as :func:`fbagen.fixed.cost.mul_plan` chooses);
-3. accumulate: ``acc <= (first ? 0 : acc) + (product << shift)``.
+0. the cycle's ROM, a cycle ahead: the operand input index, the coefficient
+   (a runtime one: the index of its bank register), the shift class and
+   whether the term starts its Dot's sum;
+1. issue: the operand (a node register, through a multiplexer tree on the
+   registered index) and the coefficient of the term scheduled in this cycle;
+2. product: ``operand * coefficient`` as the registered leaves of
+   :func:`fbagen.fixed.cost.leaf_plan` (on the DSP48E1 the tile chunks of
+   :func:`~fbagen.fixed.cost.mul_plan` summed in the cascade; on the ECP5
+   every 18 x 18 chunk product);
+3. the leaves summed in :attr:`~fbagen.hdl.schedule.Schedule.lane_levels`
+   registered levels (the same count for every multiplier: a product with
+   fewer leaves is delayed as much);
+4. accumulate: ``acc <= (first ? 0 : acc) + (product << shift)``.
 
 The lanes work on one Dot at a time (see :mod:`fbagen.hdl.schedule`). When
-its last term is in every accumulator, the lane sums are added (one register,
-``P > 1`` only) and the exact total is rounded, offset by the base and
-saturated into the destination register. One output stage serves every Dot
+its last term is in every accumulator, the lane sums are added (a registered
+tree, ``P > 1`` only), the exact total is rounded into a register, then
+offset by the base and saturated into the destination register. One output
+stage serves every Dot
 (:func:`_shared_finish`): each Dot's terms are shifted left so that its
 rounding point is the same bit of the accumulator for all (exact: rounding
 ``x << d`` by ``s + d`` bits is rounding ``x`` by ``s``), so one rounding
-adder, one base adder and one pair of saturation comparators (the limits
+register, one base adder and one pair of saturation comparators (the limits
 and the base chosen by the cycle) replace one stage per Dot.
 Registers are sized by the exact interval of every partial sum they can hold.
 A runtime coefficient (``ctx.coefs``) is loaded into the coefficient register
@@ -176,57 +186,82 @@ def _lane(ctx, p: int, lane_terms: dict, pre: dict, preload: int = 0):
     b = Signal(arith.shape_for(b_lo, b_hi), name=f"lane{p}_b")
     sh = Signal(range(len(shifts)), name=f"lane{p}_sh")
     first = Signal(name=f"lane{p}_first")
-    # The operand is chosen by an input index (a ROM of the cycle) through a
-    # binary multiplexer tree, not by a case per cycle: one input per source,
-    # or per delay buffer in RAM (the member is then the RAM's read row).
-    # A cycle without a term has the coefficient 0, so its product is 0
-    # whatever the operand.
-    # Inputs of one width side by side: a subtree of narrow words sign-extends once.
+    # The cycle's choices come from a ROM of the cycle, registered a cycle ahead (its
+    # case is the cycle before the slot's): the operand input index (a binary
+    # multiplexer tree, one input per source or per delay buffer in RAM, whose read
+    # row the ROM gives), the coefficient (a runtime one: the index of its bank
+    # register, read in the slot's own cycle), the shift class and the first flag.
+    # A cycle without a term has the coefficient 0, so its product is 0 whatever
+    # the operand. Inputs of one width side by side: a subtree sign-extends once.
     keys = _keys(ctx)
     inputs, rows = _inputs(ctx, p, terms, pre)
     srcs = sorted(inputs, key=lambda x: len(inputs[x].value))
     sel = Signal(range(max(len(srcs), 1)), name=f"lane{p}_src")
+    runtime = ctx.coefs is not None
+    # Runtime: the coefficient multiplexer's inputs, 0 first, then the bank registers
+    # and the structural constants (slot None) of the lane's terms.
+    choices = [("const", 0)] + sorted({("slot", s.term.slot) if s.term.slot is not None
+                                       else ("const", s.term.coef)
+                                       for s in slots if s.term is not None} - {("const", 0)})
+    c_rom = Signal(range(len(choices)), name=f"lane{p}_cidx") if runtime else \
+        Signal.like(b, name=f"lane{p}_c")
+    sh_rom = Signal.like(sh, name=f"lane{p}_sh_rom")
+    first_rom = Signal(name=f"lane{p}_first_rom")
     with m.Switch(ctx.t):
         for s in slots:
-            with m.Case(s.cycle):
+            with m.Case(s.cycle - 1):
                 # Every case assigns every row (a complete case for the lint).
                 m.d.comb += [row.eq(ctx.rams[s.term.src][1] + 1
                                     if s.term is not None and keys[s.term.src] == k else 0)
                              for k, row in rows.items()]
                 if s.term is not None:
-                    m.d.comb += sel.eq(srcs.index(keys[s.term.src]))
-                    coef = s.term.coef if s.term.slot is None else ctx.coefs[s.term.slot].value
-                    m.d.sync += [b.eq(coef), sh.eq(shifts.index(s.term.shift))]
+                    coef = s.term.coef if not runtime else choices.index(
+                        ("const", s.term.coef) if s.term.slot is None else ("slot", s.term.slot))
+                    m.d.sync += [sel.eq(srcs.index(keys[s.term.src])), c_rom.eq(coef),
+                                 sh_rom.eq(shifts.index(s.term.shift))]
                 else:
-                    m.d.comb += sel.eq(0)
-                    m.d.sync += [b.eq(0), sh.eq(0)]
-                m.d.sync += first.eq(s.first)
-        with m.Default():       # every case assigns sel: a complete case for the lint
-            m.d.comb += [sel.eq(0)] + [row.eq(0) for row in rows.values()]
-            m.d.sync += [b.eq(0), sh.eq(0), first.eq(0)]
+                    m.d.sync += [sel.eq(0), c_rom.eq(0), sh_rom.eq(0)]
+                m.d.sync += first_rom.eq(s.first)
+        with m.Default():       # every case assigns every row: a complete case for the lint
+            m.d.comb += [row.eq(0) for row in rows.values()]
+            m.d.sync += [sel.eq(0), c_rom.eq(0), sh_rom.eq(0), first_rom.eq(0)]
     if srcs:
         m.d.sync += a.eq(_mux_tree([inputs[x].value for x in srcs], sel))
+    coef = _mux_tree([ctx.coefs[v].value if kind == "slot" else Const(v, arith.shape_for(v, v))
+                      for kind, v in choices], c_rom) if runtime else c_rom
+    m.d.sync += [b.eq(coef), sh.eq(sh_rom), first.eq(first_rom)]
 
-    prod = Signal(arith.shape_for(p_lo, p_hi), name=f"lane{p}_prod")
-    sh2 = Signal.like(sh, name=f"lane{p}_sh2")
-    first2 = Signal(name=f"lane{p}_first2")
-    # The product split into DSP48E1-sized chunks (fbagen.fixed.cost.mul_plan).
-    a_val, a_width = dsp.as_signed(Bounded(a, a_lo, a_hi))
-    b_val, b_width = dsp.as_signed(Bounded(b, b_lo, b_hi))
-    plan = mul_plan(a_width, max(b_width, 3))
-    m.d.sync += [prod.eq(dsp.chunked_product(a_val, plan, b_val)), sh2.eq(sh),
-                 first2.eq(first)]
+    # The product's leaves (fbagen.fixed.cost.leaf_plan), registered, then summed in
+    # exactly ctx.sch.lane_levels registered levels (a streaming pipeline: a product
+    # with fewer leaves is delayed as much).
+    leaves = [arith.register(m, v, f"lane{p}_leaf{i}") for i, v in
+              enumerate(dsp.product_leaves(Bounded(a, a_lo, a_hi), Bounded(b, b_lo, b_hi),
+                                           ctx.multiplier, register=True))]
+    sh_d, first_d = sh, first
+    for level in range(ctx.sch.lane_levels + 1):
+        sh_d = arith.register(m, Bounded(sh_d, 0, len(shifts) - 1), f"lane{p}_sh{level + 2}").value
+        first_d = arith.register(m, Bounded(first_d, 0, 1), f"lane{p}_first{level + 2}").value
+        if level == ctx.sch.lane_levels:
+            break
+        leaves = [arith.register(m, arith.add(leaves[i], leaves[i + 1]) if i + 1 < len(leaves)
+                                 else leaves[i], f"lane{p}_sum{level + 1}_{i // 2}")
+                  for i in range(0, len(leaves), 2)]
+    if len(leaves) != 1:
+        raise AssertionError(f"internal: lane {p}'s product has more leaves than "
+                             f"{ctx.sch.lane_levels} levels sum")
+    prod = Bounded(leaves[0].value, max(leaves[0].lo, p_lo), min(leaves[0].hi, p_hi))
+    sh2, first2 = sh_d, first_d
 
     s_lo, s_hi = arith.hull(*[(p_lo << k, p_hi << k) for k in shifts])
     shifted = Signal(arith.shape_for(s_lo, s_hi), name=f"lane{p}_shifted")
     with m.Switch(sh2):   # the last shift is the default: every case is covered
         for i, k in enumerate(shifts):
             with (m.Case(i) if i < len(shifts) - 1 else m.Default()):
-                m.d.comb += shifted.eq(prod << k if k else prod)
+                m.d.comb += shifted.eq(prod.value << k if k else prod.value)
     acc = Signal(arith.shape_for(acc_lo, acc_hi), name=f"lane{p}_acc")
     init = Const(preload, arith.shape_for(preload, preload))
     m.d.sync += acc.eq(Mux(first2, init, acc) + shifted)
-    return acc
+    return Bounded(acc, acc_lo, acc_hi)
 
 
 def _drop(dp, op: Dot) -> int:
@@ -302,6 +337,7 @@ def _shared_finish(ctx, dots: list, total: Bounded, sums: dict, shift: int, half
     m, dp, env = ctx.m, ctx.dp, ctx.env
     rounding = dots[0][1].rounding
     cyc = {k: ctx.sch.ops[k].ready - 1 for k, _ in dots}
+    total = Bounded(total.value, total.lo, total.hi)
     t_lo, t_hi = total.lo, total.hi
     if shift > 0:
         v = total.value >> shift
@@ -313,13 +349,15 @@ def _shared_finish(ctx, dots: list, total: Bounded, sums: dict, shift: int, half
                     qformat.shift_round(t_hi - half, shift, rounding))
     else:
         r = arith.shift_round(total, shift, rounding)
+    # Rounded (and the base chosen) in the cycle before each Dot's write: one adder a cycle.
+    r = arith.register(m, r, "serial_round")
     based = [(k, op) for k, op in dots if op.base is not None]
     if based:
         b_lo, b_hi = arith.hull((0, 0), *[env[op.base] for _, op in based])
-        base = Bounded(_case_mux(ctx, "serial_base", {cyc[k]: env[op.base].value
+        base = Bounded(_case_mux(ctx, "serial_base", {cyc[k] - 1: env[op.base].value
                                                       for k, op in based}, b_lo, b_hi),
                        b_lo, b_hi)
-        r = arith.add(r, base)
+        r = arith.add(r, arith.register(m, base, "serial_base_r"))
     v = r.value
     sign = v[-1] if v.shape().signed else Const(0, 1)
     fmts = {k: dp.fmt(op.dst) for k, op in dots}
@@ -402,13 +440,14 @@ def build_serial_dots(ctx, lanes: int) -> None:
     half = 1 << (shift - 1) if shared and shift > 0 and rounding is not Rounding.FLOOR else 0
     accs = [_lane(ctx, p, lane_terms, pre, half if p == 0 else 0)
             for p in range(lanes)] if with_terms else []
-    if lanes > 1 and with_terms:
-        r_lo, r_hi = arith.hull(*[sums[k] for k in with_terms])
-        r_lo, r_hi = r_lo + half, r_hi + half
-        total = Signal(arith.shape_for(r_lo, r_hi), name="lanes_sum")
-        m.d.sync += total.eq(arith.tree_sum(accs))
-    elif with_terms:
-        total = accs[0]
+    if with_terms:      # the lane sums: a registered adder tree
+        level, depth = accs, 0
+        while len(level) > 1:
+            depth += 1
+            level = [arith.register(m, arith.add(level[i], level[i + 1]) if i + 1 < len(level)
+                                    else level[i], f"lanes_sum{depth}_{i // 2}")
+                     for i in range(0, len(level), 2)]
+        total = level[0].value
     if shared:
         r_lo, r_hi = arith.hull(*[sums[k] for k in with_terms])
         _shared_finish(ctx, [(k, op) for k, op in dots if k in with_terms],
