@@ -24,13 +24,19 @@ def _jsonable(v):
     raise TypeError(type(v).__name__)
 
 
+def _delay(b: dict) -> str:
+    """The delay budget's split in words (``DelayBudget.as_dict``)."""
+    how = "derived: plant.delay_s - digital" if b.get("analog_derived") else "hdl.analog_delay_s"
+    return (f"analog {b['analog_delay_s']:.9g} s ({how}) + digital "
+            f"{b['digital_delay_s'] * 1e9:.6g} ns = {b['total_delay_s']:.9g} s")
+
+
 def print_core(d: dict) -> None:
     """The core's description (``<module>.json``) in two lines."""
     arch = d["architecture"] + (f", {d['lanes']} lanes" if d["architecture"] == "serial" else "")
     print(f"module {d['module']} ({arch}): latency {d['latency_cycles']} cycles "
           f"({d['latency_s'] * 1e9:.0f} ns at {d['clock_hz'] / 1e6:g} MHz), one sample per "
-          f"{d['interval_cycles']} cycles at most; analog {d['delay']['analog_delay_s']:g} s + "
-          f"digital = {d['delay']['total_delay_s']:.9g} s")
+          f"{d['interval_cycles']} cycles at most; {_delay(d['delay'])}")
 
 
 def print_top(d: dict) -> None:
@@ -39,8 +45,7 @@ def print_top(d: dict) -> None:
     print(f"module {d['module']} for {d['board']} ({d['part']}): CNV to DAC update "
           f"{lat['cycles']} cycles = {lat['ns']:.0f} ns at {d['clock_hz'] / 1e6:g} MHz "
           f"(ADC {p['adc']['cnv_to_data_cycles']} + core {p['core']['latency_cycles']} + DAC "
-          f"{p['dac']['data_to_ldac_cycles']}); analog {d['delay']['analog_delay_s']:g} s + "
-          f"digital = {d['delay']['total_delay_s']:.9g} s")
+          f"{p['dac']['data_to_ldac_cycles']}); {_delay(d['delay'])}")
     t = d["telemetry"]
     print(f"telemetry: UART {t['baud'] / 1e6:g} Mbaud, {t['frame_bytes']}-byte frame every "
           f"{t['decimation']} samples; AXI4-Stream tdata every sample")

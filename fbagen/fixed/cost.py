@@ -55,9 +55,8 @@ class Multiplier(enum.Enum):
     pipeline leaves of either.
     """
 
-    #: Xilinx 7 series DSP48E1 (25 x 18 signed): the chunks of one product are summed in
-    #: the cascade of post-adders (Yosys ``xilinx_dsp``), one registered leaf per product
-    #: (and one per LUT chunk).
+    #: Xilinx 7 series DSP48E1 (25 x 18 signed): every chunk of :func:`mul_plan` (a
+    #: tile, or a few bits in LUTs) is a registered leaf (the tile's M/P register).
     DSP48E1 = "DSP48E1"
     #: Lattice ECP5 MULT18X18D (18 x 18 signed, no cascade adder that Yosys uses): both
     #: operands are split into 18-bit chunks and every chunk product is a registered leaf.
@@ -184,30 +183,28 @@ def mul_plan(data_bits: int, coef_bits: int) -> MulPlan:
 
 @dataclass(frozen=True)
 class Leaf:
-    """One registered part of a product: ``data chunks x coefficient chunk``.
+    """One registered part of a product: ``data chunk x coefficient chunk``.
 
-    ``data``: the data chunks multiplied and summed in one cycle (several only
-    for the DSP48E1 cascade). ``coef``: the coefficient's chunk, or ``None``
-    for the whole coefficient.
+    ``coef``: the coefficient's chunk, or ``None`` for the whole coefficient.
     """
 
-    data: tuple[Chunk, ...]
+    data: Chunk
     coef: Chunk | None = None
 
 
 def leaf_plan(data_bits: int, coef_bits: int, multiplier: Multiplier) -> tuple[Leaf, ...]:
     """The registered leaves of a signed ``data_bits x coef_bits`` product.
 
-    A shift (``coef_bits <= 2``) is one leaf; on the DSP48E1 the tile chunks
-    of :func:`mul_plan` are one leaf (their sums are the cascade's) and each
-    LUT chunk another; on the MULT18X18D every pair of 18-bit chunks is a leaf.
+    A shift (``coef_bits <= 2``) is one leaf; on the DSP48E1 every chunk of
+    :func:`mul_plan` is a leaf; on the MULT18X18D every pair of 18-bit chunks
+    is a leaf. The chunk sums are then adder-tree levels of their own (Yosys
+    would build them in LUTs after the DSP's output anyway, in the
+    multiply's cycle).
     """
     plan = mul_plan(data_bits, coef_bits)
     if plan.port == 0 or multiplier is Multiplier.DSP48E1:
-        tiles = tuple(c for c in plan.chunks if c.dsp)
-        return ((Leaf(tiles),) if tiles else ()) + \
-            tuple(Leaf((c,)) for c in plan.chunks if not c.dsp)
-    return tuple(Leaf((d,), c) for d in _chunks(data_bits, MULT18_PORT, False)
+        return tuple(Leaf(c) for c in plan.chunks)
+    return tuple(Leaf(d, c) for d in _chunks(data_bits, MULT18_PORT, False)
                  for c in _chunks(coef_bits, MULT18_PORT, False))
 
 

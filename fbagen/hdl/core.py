@@ -364,9 +364,10 @@ class _Context:
         """Round the exact sum to the destination, add the base, overflow; write in ``cycle``.
 
         ``staged`` (a Dot with terms): the sum is rounded into a register in
-        ``cycle - 1`` (it loads every cycle: ``total`` must hold the sum from
-        ``cycle - 1`` on), and the base is added and the word saturated in
-        ``cycle``: one adder per cycle. A Dot without terms is its base, in one cycle.
+        ``cycle - 2``, the base added into another in ``cycle - 1`` (both load
+        every cycle: ``total`` must hold the sum from ``cycle - 2`` on), and the
+        word saturated in ``cycle``: one adder, or one saturation, per cycle. A
+        Dot without terms is its base, in one cycle.
         """
         dst = self.dp.fmt(op.dst)
         shift = (self.dp.acc_frac(op) if op.srcs else 0) - dst.frac_bits
@@ -375,6 +376,8 @@ class _Context:
             r = arith.register(self.m, r, f"r_{op.dst}")
         if op.base is not None:
             r = arith.add(r, self.env[op.base])
+        if staged:
+            r = arith.register(self.m, r, f"b_{op.dst}")
         res, hit = arith.overflow(r, dst, op.overflow)
         self.write(k, op.dst, res, hit, cycle)
 

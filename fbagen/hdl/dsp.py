@@ -40,7 +40,8 @@ def chunked_product(v: Value, plan: MulPlan | tuple[Chunk, ...], b: Value | int)
     register). A zero-extended chunk times a negative constant ``c`` is built
     as ``-(chunk * |c|)``, an unsigned product: Amaranth emits a signed product
     with a zero-extended operand as an unsigned one of the sign-extended,
-    full-width constant, which Yosys would split again.
+    full-width constant, which Yosys would split again (even through a signed
+    signal: its own ``opt`` sees through it).
     """
     parts = []
     for ch in (plan.chunks if isinstance(plan, MulPlan) else plan):
@@ -95,38 +96,43 @@ def _coef_chunk(b: Value | int, ch: Chunk) -> Value | int:
 
 
 def product_leaves(a: Bounded, b: Bounded, multiplier: Multiplier, *,
-                   register: bool = False) -> list[Bounded]:
+                   register: bool = False) -> list[tuple[Bounded, bool]]:
     """``a * b`` as the leaves of :func:`~fbagen.fixed.cost.leaf_plan`, each aligned (exact).
 
     ``b`` is a constant (``lo == hi``: its odd part is multiplied, its trailing
     zeros are a shift) or, with ``register``, a register of any code in
-    ``[lo, hi]``. The leaves' sum is exactly ``a * b``; a product of one leaf
-    has the product's exact interval, the others the interval of their chunks.
+    ``[lo, hi]``. Each leaf is ``(value, negated)``: the product is the sum of
+    the values, each negated where flagged. A zero-extended data chunk times a
+    negative constant chunk is its unsigned magnitude product, negated: the
+    negation is the adder tree's (a subtraction), not an adder after the
+    multiplier, so the multiplier's output register is the tile's. Every product
+    has a leaf that is not negated (its sign-extended top chunk). A product of
+    one leaf has the product's exact interval, the others their chunks'.
     """
     corners = (a.lo * b.lo, a.lo * b.hi, a.hi * b.lo, a.hi * b.hi)
     exact = (min(corners), max(corners))
     if not register and b.lo == b.hi:
         odd, k = odd_part(b.lo)
         if abs(odd) <= 1:
-            return [mul_const(a, b.lo)]
+            return [(mul_const(a, b.lo), False)]
         bv, b_width = odd, signed_width(odd)
         b_lo = b_hi = odd
     else:
         (bv, b_width), k = as_signed(b), 0
         b_lo, b_hi = b.lo, b.hi
     v, width = as_signed(a)
-    leaves = leaf_plan(width, max(b_width, 3), multiplier)
-    out = []
-    for leaf in leaves:
-        out.append(_leaf(v, a, leaf, bv, (b_lo, b_hi), k))
+    out = [_leaf(v, a, leaf, bv, (b_lo, b_hi), k)
+           for leaf in leaf_plan(width, max(b_width, 3), multiplier)]
     if len(out) == 1:
-        return [Bounded(out[0].value, *exact)]
+        (value, neg), = out
+        return [(Bounded(value.value, *exact), False)] if not neg else out
     return out
 
 
 def _leaf(v: Value, a: Bounded, leaf: Leaf, b: Value | int, b_rng: tuple[int, int], k: int
-          ) -> Bounded:
-    """One leaf ``(data chunks x coefficient chunk) << (positions + k)``, with its interval."""
+          ) -> tuple[Bounded, bool]:
+    """One leaf ``(data chunk x coefficient chunk) << (their positions + k)``, and whether
+    it is negated."""
     if leaf.coef is None:
         cb, c_rng, c_lo = b, b_rng, 0
     else:
@@ -134,13 +140,15 @@ def _leaf(v: Value, a: Bounded, leaf: Leaf, b: Value | int, b_rng: tuple[int, in
         c_rng = (cb, cb) if isinstance(cb, int) else \
             ((b_rng[0] >> c_lo, b_rng[1] >> c_lo) if leaf.coef.signed
              else (0, (1 << leaf.coef.width) - 1))
-    lo = hi = 0
-    for ch in leaf.data:
-        d_lo, d_hi = _chunk_range(a.lo, a.hi, ch)
-        cs = (d_lo * c_rng[0], d_lo * c_rng[1], d_hi * c_rng[0], d_hi * c_rng[1])
-        lo, hi = lo + (min(cs) << ch.lo), hi + (max(cs) << ch.lo)
     if isinstance(cb, int) and cb == 0:
-        return arith.const(0)
-    p = chunked_product(v, leaf.data, cb)
+        return arith.const(0), False
+    ch = leaf.data
+    neg = isinstance(cb, int) and cb < 0 and not ch.signed
+    if neg:
+        cb, c_rng = -cb, (-cb, -cb)
+    d_lo, d_hi = _chunk_range(a.lo, a.hi, ch)
+    cs = (d_lo * c_rng[0], d_lo * c_rng[1], d_hi * c_rng[0], d_hi * c_rng[1])
+    p = chunked_product(v, (ch,), cb)          # aligned at the chunk's position
     shift = c_lo + k
-    return Bounded(p << shift if shift else p, lo << shift, hi << shift)
+    return Bounded(p << shift if shift else p, min(cs) << (ch.lo + shift),
+                   max(cs) << (ch.lo + shift)), neg

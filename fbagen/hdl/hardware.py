@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 from ..config import CoefficientMode, DesignConfig
 from ..errors import DesignError
+from ..fixed.cost import Multiplier
 from .choose import resolve_architecture
 from .core import ControllerCore
 from .pipeline import DelayBudget, Interfaces, check_delay, check_widths, interfaces
@@ -54,7 +55,8 @@ class Hardware:
         return self.interfaces.period
 
 
-def build_hardware(cfg: DesignConfig, fixed_design, *, top: bool = True) -> Hardware:
+def build_hardware(cfg: DesignConfig, fixed_design, *, top: bool = True,
+                   multiplier: Multiplier = Multiplier.DSP48E1) -> Hardware:
     """The hardware of ``cfg.hdl`` for ``fixed_design``, with its delay budget checked first.
 
     Parameters
@@ -62,6 +64,10 @@ def build_hardware(cfg: DesignConfig, fixed_design, *, top: bool = True) -> Hard
     top : bool
         Also build the whole pipeline (:class:`~fbagen.hdl.top.Top`); ``False``
         for the core alone (``fbagen generate --core-only``).
+    multiplier : Multiplier
+        The hard multiplier of the board's FPGA (the DSP48E1 of the Xilinx
+        boards, the MULT18X18D of the ECP5): how the products are split into
+        registers, never their values or the latency.
 
     Raises
     ------
@@ -77,7 +83,7 @@ def build_hardware(cfg: DesignConfig, fixed_design, *, top: bool = True) -> Hard
     runtime = cfg.hdl.coefficients is CoefficientMode.RUNTIME
     budget = check_delay(cfg, schedule(fixed_design.datapath, arch, lanes, runtime=runtime), io)
     core = ControllerCore.from_design(fixed_design, architecture=arch, lanes=lanes,
-                                      coefficients=cfg.hdl.coefficients)
+                                      coefficients=cfg.hdl.coefficients, multiplier=multiplier)
     if not top:
         return Hardware(io, core, budget)
     pipeline = Top(core=core, period=io.period, adc_timing=io.adc, dac_timing=io.dac,

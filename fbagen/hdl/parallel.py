@@ -8,7 +8,8 @@ Per Dot, in the cycles after its start (see :mod:`fbagen.hdl.schedule`):
    the cascade and its LUT chunks are leaves of their own; on the ECP5's
    MULT18X18D every 18 x 18 chunk product is a leaf; equal products of two
    Dots share their leaves);
-2. the aligned leaves are summed pairwise, a register after every level;
+2. the aligned leaves are summed pairwise, a register after every level (a
+   leaf that :func:`fbagen.hdl.dsp.product_leaves` negates is subtracted);
 3. the exact sum is rounded into a register, then offset by the base and
    saturated into the destination register
    (:meth:`fbagen.hdl.core._Context.finish_dot`).
@@ -44,8 +45,8 @@ def build_parallel_dots(ctx) -> None:
             b = arith.const(coef) if slot is None else ctx.coefs[slot]
             leaves = dsp.product_leaves(ctx.env[src], b, ctx.multiplier,
                                          register=slot is not None)
-            products[key] = [arith.register(m, v, f"p_{src}_{len(products)}_{i}")
-                             for i, v in enumerate(leaves)]
+            products[key] = [(arith.register(m, v, f"p_{src}_{len(products)}_{i}"), neg)
+                             for i, (v, neg) in enumerate(leaves)]
         return products[key]
 
     for k, op in enumerate(dp.ops):
@@ -56,13 +57,25 @@ def build_parallel_dots(ctx) -> None:
         if not terms:
             ctx.finish_dot(k, op, arith.const(0), tm.start)
             continue
-        level = [arith.shl(leaf, t.shift) for t in terms
-                 for leaf in product(t.src, t.coef, t.slot)]
+        level = [(arith.shl(leaf, t.shift), neg) for t in terms
+                 for leaf, neg in product(t.src, t.coef, t.slot)]
         depth = 0
         while len(level) > 1:
             depth += 1
-            nxt = [arith.add(level[i], level[i + 1]) for i in range(0, len(level) - 1, 2)]
+            nxt = [_combine(level[i], level[i + 1]) for i in range(0, len(level) - 1, 2)]
             if len(level) % 2:
                 nxt.append(level[-1])
-            level = [arith.register(m, v, f"s_{op.dst}_{depth}_{i}") for i, v in enumerate(nxt)]
-        ctx.finish_dot(k, op, ctx.exact_sum(k, op, level[0]), tm.ready - 1)
+            level = [(arith.register(m, v, f"s_{op.dst}_{depth}_{i}"), neg)
+                     for i, (v, neg) in enumerate(nxt)]
+        total, neg = level[0]
+        if neg:
+            raise AssertionError(f"internal: every leaf of {op.dst} is negated")
+        ctx.finish_dot(k, op, ctx.exact_sum(k, op, total), tm.ready - 1)
+
+
+def _combine(x: tuple, y: tuple) -> tuple:
+    """Two signed leaves ``(value, negated)`` as one: a sum, or a difference."""
+    (a, na), (b, nb) = x, y
+    if na == nb:
+        return arith.add(a, b), na
+    return (arith.sub(b, a), False) if na else (arith.sub(a, b), False)

@@ -6,9 +6,14 @@ front end, DAC settling, coil driver) plus the pipeline's latency from the
 ADC's CNV rising edge (the sampling instant) to the DAC's LDAC falling edge
 (the output update): the AD4003 conversion and SPI read, the core, and the
 AD5791 frame (:attr:`fbagen.hdl.top.Top.latency`). Every part of that is an
-exact number of clock cycles, so a design whose numbers do not add up (within
-one clock cycle) is refused with the value to set. The core-only output uses
-the same budget: the core is the middle of that pipeline.
+exact number of clock cycles. The design file states the physical quantity,
+the identified total ``plant.delay_s``; without ``hdl.analog_delay_s`` the
+analog part is derived from the exact latency of the architecture built
+(``DelayBudget.derived``), so a longer pipeline (more registers for the
+clock) or another architecture never sends the user back to the file. Given
+both, they must add up within one clock cycle, or the design is refused with
+the value to set. The core-only output uses the same budget: the core is the
+middle of that pipeline.
 """
 
 from __future__ import annotations
@@ -120,6 +125,10 @@ class DelayBudget:
     core_cycles: int = 0
     adc_cycles: int = 0
     dac_cycles: int = 0
+    #: ``hdl.analog_delay_s`` was not given: the analog delay is ``plant.delay_s``
+    #: minus the digital latency.
+    derived: bool = False
+
     @property
     def digital_delay_s(self) -> float:
         """The core's latency in seconds."""
@@ -135,6 +144,12 @@ class DelayBudget:
         """``(total - plant.delay_s) * clock_hz``."""
         return (self.total_delay_s - self.plant_delay_s) * self.clock_hz
 
+    def as_dict(self) -> dict:
+        """The JSON form (the ``delay`` entry of the core's and the top's descriptions)."""
+        return {"plant_delay_s": self.plant_delay_s, "analog_delay_s": self.analog_delay_s,
+                "analog_derived": self.derived, "digital_delay_s": self.digital_delay_s,
+                "total_delay_s": self.total_delay_s, "mismatch_cycles": self.mismatch_cycles}
+
 
 def _ns(s: float) -> str:
     return f"{s * 1e9:.6g} ns"
@@ -149,26 +164,30 @@ def delay_budget(cfg: DesignConfig, core_cycles: int,
                  io: Interfaces | None = None) -> DelayBudget:
     """The budget of ``cfg`` for a core of the given latency (not checked).
 
-    ``io`` is ``interfaces(cfg)``, computed when not given.
+    ``io`` is ``interfaces(cfg)``, computed when not given. Without
+    ``hdl.analog_delay_s`` the analog delay is derived: ``plant.delay_s``
+    minus the pipeline's latency.
 
     Raises
     ------
     DesignError
-        If ``hdl.analog_delay_s`` is not given (the message says what to set),
-        or an SPI clock is too fast for its part.
+        If the pipeline's latency alone exceeds ``plant.delay_s`` (nothing is
+        left for the analog delay), or an SPI clock is too fast for its part.
     """
     hdl: HdlConfig = cfg.hdl
     io = interfaces(cfg) if io is None else io
     total = io.adc_cycles + core_cycles + io.dac_cycles
     digital = total / hdl.clock_hz
-    if hdl.analog_delay_s is None:
-        raise DesignError(
-            f"hdl.analog_delay_s is missing: the pipeline's latency (CNV to LDAC) is {total} "
-            f"cycles ({_ns(digital)} at hdl.clock_hz = {hdl.clock_hz:g}), so for "
-            f"plant.delay_s = {cfg.delay_s:g} s set hdl.analog_delay_s = "
-            f"{cfg.delay_s - digital:.12g}")
-    return DelayBudget(cfg.delay_s, hdl.analog_delay_s, total, hdl.clock_hz, io.period,
-                       core_cycles, io.adc_cycles, io.dac_cycles)
+    analog = hdl.analog_delay_s
+    if analog is None:
+        analog = cfg.delay_s - digital
+        if analog < 0:
+            raise DesignError(
+                f"plant.delay_s = {cfg.delay_s:g} s must be at least the pipeline's latency "
+                f"(CNV to LDAC: {total} cycles, {_ns(digital)} at hdl.clock_hz = "
+                f"{hdl.clock_hz:g}), not less: raise plant.delay_s or hdl.clock_hz")
+    return DelayBudget(cfg.delay_s, analog, total, hdl.clock_hz, io.period,
+                       core_cycles, io.adc_cycles, io.dac_cycles, hdl.analog_delay_s is None)
 
 
 def check_delay(cfg: DesignConfig, sch: Schedule, io: Interfaces | None = None) -> DelayBudget:

@@ -14,14 +14,14 @@ one adder between registers (the clock's timing closure):
 =====================  ===================================  ==============================
 operation              parallel                             serial (``P`` lanes)
 =====================  ===================================  ==============================
-Dot, ``n`` terms       ``1 + ceil(log2 L) + 2``: the        ``ceil(n/P)`` issue cycles (operand
+Dot, ``n`` terms       ``1 + ceil(log2 L) + 3``: the        ``ceil(n/P)`` issue cycles (operand
                        product leaves (``L`` of them over   registered; the cycle's operand
                        every term: :func:`~fbagen.fixed.    choice and coefficient from a
                        cost.max_leaves`), adder-tree        registered ROM), then 1 product
-                       levels, round, base and saturate     leaves, :attr:`Schedule.lane_levels`
+                       levels, round, base, saturate        leaves, :attr:`Schedule.lane_levels`
                                                             leaf sums, 1 accumulate,
                                                             ``ceil(log2 P)`` lane sums, 1 round,
-                                                            1 base and saturate
+                                                            1 base, 1 saturate
 Dot, no terms          1                                    1
 Integrate              2: the saturated sum, then the       2
                        increment
@@ -101,12 +101,21 @@ class Term:
 
 @dataclass(frozen=True)
 class OpTiming:
-    """When one operation reads its operands (``start``) and its result is visible (``ready``)."""
+    """When one operation reads its operands (``start``) and its results are visible (``ready``).
+
+    ``early``: results visible before ``ready``, ``(node, cycle)`` (an
+    Integrate's saturated sum, a cycle before its increment).
+    """
 
     index: int
     dst: str
     start: int
     ready: int
+    early: tuple[tuple[str, int], ...] = ()
+
+    def ready_of(self, node: str) -> int:
+        """The cycle from which the result ``node`` is visible."""
+        return dict(self.early).get(node, self.ready)
 
 
 @dataclass(frozen=True)
@@ -315,7 +324,7 @@ def schedule(dp: Datapath, architecture: Architecture, lanes: int = 1, *,
     rng = node_ranges(dp, runtime=runtime)
     levels = lane_levels(dp, runtime=runtime, rng=rng) \
         if architecture is Architecture.SERIAL else 0
-    mac = MAC_DEPTH + levels + _tree_levels(lanes) + 2     # ... lane sums, round, finish
+    mac = MAC_DEPTH + levels + _tree_levels(lanes) + 3     # ... lane sums, round, base, sat
     ready = {dp.inputs[0]: 1}
     ready.update({n.name: 1 for n in dp.states()})
     timings: dict[int, OpTiming] = {}
@@ -337,7 +346,7 @@ def schedule(dp: Datapath, architecture: Architecture, lanes: int = 1, *,
             if isinstance(op, Integrate):       # the sum a cycle before its increment
                 results[op.dst] = start + 1
         elif architecture is Architecture.PARALLEL or not terms:
-            lat = (1 + _tree_levels(dot_leaves(terms, rng)) + 2) if terms else 1
+            lat = (1 + _tree_levels(dot_leaves(terms, rng)) + 3) if terms else 1
             start = srcs_ready
         else:
             terms = tuple(sorted(terms, key=lambda t: ready[t.src]))
@@ -345,15 +354,16 @@ def schedule(dp: Datapath, architecture: Architecture, lanes: int = 1, *,
             base_ready = ready[op.base] if op.base is not None else 1
             start = max([lane_free] + [ready[t.src] - i // lanes for i, t in enumerate(terms)])
             lat = n_slot + mac - 1
-            # The round stage reads the base two cycles before ``ready``.
-            start = max(start, base_ready - (lat - 2))
+            # The round stage chooses the base three cycles before ``ready``.
+            start = max(start, base_ready - (lat - 3))
             for i in range(n_slot * lanes):
                 term = terms[i] if i < len(terms) else None
                 slots.append(Slot(start + i // lanes, i % lanes, k, term, i // lanes == 0))
             lane_free = start + n_slot
-        timings[k] = OpTiming(k, op.dst, start, start + lat)
-        for d, r in results.items():
-            ready[d] = start + lat if r is None else r
+        timings[k] = OpTiming(k, op.dst, start, start + lat,
+                              tuple((d, r) for d, r in results.items() if r is not None))
+        for d in results:
+            ready[d] = timings[k].ready_of(d)
     commit = max([t.ready for t in timings.values()] + [ready[s] for _, s in dp.updates]
                  + [ready[n] for _, n in dp.outputs])
     return Schedule(architecture, lanes, tuple(timings[k] for k in range(len(dp.ops))),

@@ -19,8 +19,8 @@ two registers:
 
 The lanes work on one Dot at a time (see :mod:`fbagen.hdl.schedule`). When
 its last term is in every accumulator, the lane sums are added (a registered
-tree, ``P > 1`` only), the exact total is rounded into a register, then
-offset by the base and saturated into the destination register. One output
+tree, ``P > 1`` only), the exact total is rounded into a register, offset
+by the base into another, and saturated into the destination register. One output
 stage serves every Dot
 (:func:`_shared_finish`): each Dot's terms are shifted left so that its
 rounding point is the same bit of the accumulator for all (exact: rounding
@@ -234,7 +234,8 @@ def _lane(ctx, p: int, lane_terms: dict, pre: dict, preload: int = 0):
     # The product's leaves (fbagen.fixed.cost.leaf_plan), registered, then summed in
     # exactly ctx.sch.lane_levels registered levels (a streaming pipeline: a product
     # with fewer leaves is delayed as much).
-    leaves = [arith.register(m, v, f"lane{p}_leaf{i}") for i, v in
+    # (A register coefficient's leaves are never negated.)
+    leaves = [arith.register(m, v, f"lane{p}_leaf{i}") for i, (v, _) in
               enumerate(dsp.product_leaves(Bounded(a, a_lo, a_hi), Bounded(b, b_lo, b_hi),
                                            ctx.multiplier, register=True))]
     sh_d, first_d = sh, first
@@ -302,7 +303,7 @@ def _bus_selects(ctx, dots: list) -> dict:
     """
     dp, sch = ctx.dp, ctx.sch
     cyc = {op.dst: sch.ops[k].ready - 1 for k, op in dots}
-    ready = {d: t.ready for t in sch.ops for d in op_results(dp.ops[t.index])}
+    ready = {d: t.ready_of(d) for t in sch.ops for d in op_results(dp.ops[t.index])}
     out = {}
     for k, op in enumerate(dp.ops):
         if not isinstance(op, Select) or not isinstance(op.b, str):
@@ -349,15 +350,17 @@ def _shared_finish(ctx, dots: list, total: Bounded, sums: dict, shift: int, half
                     qformat.shift_round(t_hi - half, shift, rounding))
     else:
         r = arith.shift_round(total, shift, rounding)
-    # Rounded (and the base chosen) in the cycle before each Dot's write: one adder a cycle.
+    # Rounded (and the base chosen) two cycles before each Dot's write, the base added
+    # in the cycle before it, saturated in it: one adder, or one saturation, a cycle.
     r = arith.register(m, r, "serial_round")
     based = [(k, op) for k, op in dots if op.base is not None]
     if based:
         b_lo, b_hi = arith.hull((0, 0), *[env[op.base] for _, op in based])
-        base = Bounded(_case_mux(ctx, "serial_base", {cyc[k] - 1: env[op.base].value
+        base = Bounded(_case_mux(ctx, "serial_base", {cyc[k] - 2: env[op.base].value
                                                       for k, op in based}, b_lo, b_hi),
                        b_lo, b_hi)
         r = arith.add(r, arith.register(m, base, "serial_base_r"))
+    r = arith.register(m, r, "serial_sum")
     v = r.value
     sign = v[-1] if v.shape().signed else Const(0, 1)
     fmts = {k: dp.fmt(op.dst) for k, op in dots}

@@ -1,4 +1,5 @@
-"""ControllerCore: constructor checks, ports, exact latency, busy, reset, idle cycles."""
+"""ControllerCore: constructor checks, ports, exact latency, busy, reset, idle cycles, and
+the multiplier splits."""
 
 import inspect
 
@@ -10,8 +11,9 @@ from amaranth.sim import Simulator
 from fbagen.cosim.check import Vectors, bittrue_vectors
 from fbagen.cosim.front import replay
 from fbagen.fixed.bittrue import COUNTER_BITS, BitTrue, pack_status, status_layout
+from fbagen.fixed.cost import Multiplier
 from fbagen.hdl.core import ControllerCore
-from fbagen.config import Architecture
+from fbagen.config import Architecture, CoefficientMode
 
 
 @pytest.mark.parametrize("kwargs,exc,message", [
@@ -23,6 +25,8 @@ from fbagen.config import Architecture
      "lanes must be a positive integer, not 0"),
     (dict(lanes=True), ValueError, "lanes must be a positive integer, not True"),
     (dict(lanes=2.0), ValueError, "lanes must be a positive integer, not 2.0"),
+    (dict(multiplier="ecp5"), TypeError, "multiplier must be a Multiplier (Multiplier.DSP48E1 "
+     "or Multiplier.MULT18X18D), not 'ecp5'"),
 ])
 def test_constructor_messages(hardware, kwargs, exc, message):
     _, fd = hardware
@@ -33,7 +37,8 @@ def test_constructor_messages(hardware, kwargs, exc, message):
 
 def test_constructor_is_keyword_only():
     params = list(inspect.signature(ControllerCore.__init__).parameters.values())[1:]
-    assert [p.name for p in params] == ["datapath", "architecture", "lanes", "coefficients"]
+    assert [p.name for p in params] == ["datapath", "architecture", "lanes", "coefficients",
+                                       "multiplier"]
     assert all(p.kind is inspect.Parameter.KEYWORD_ONLY for p in params)
 
 
@@ -190,3 +195,29 @@ def test_idle_cycles_change_nothing(hardware):
     res = replay(core, want, period_cycles=period)
     assert res.bit_exact, res.comparison.first
     assert isinstance(res.expected, Vectors)
+
+
+@pytest.mark.parametrize("multiplier", list(Multiplier), ids=lambda m: m.value)
+@pytest.mark.parametrize("arch, lanes, coefficients", [
+    (Architecture.PARALLEL, 1, CoefficientMode.CONSTANT),
+    (Architecture.SERIAL, 1, CoefficientMode.CONSTANT),
+    (Architecture.SERIAL, 2, CoefficientMode.CONSTANT),
+    (Architecture.PARALLEL, 1, CoefficientMode.RUNTIME),
+    (Architecture.SERIAL, 1, CoefficientMode.RUNTIME),
+], ids=["parallel", "serial1", "serial2", "parallel-runtime", "serial1-runtime"])
+def test_every_multiplier_split_is_bit_exact(hardware, multiplier, arch, lanes, coefficients):
+    """The ECP5's 18 x 18 split and the DSP48E1's: other registers, the same words and cycles."""
+    _, fd = hardware
+    core = ControllerCore.from_design(fd, architecture=arch, lanes=lanes,
+                                      coefficients=coefficients, multiplier=multiplier)
+    base = ControllerCore.from_design(fd, architecture=arch, lanes=lanes,
+                                      coefficients=coefficients)
+    assert (core.latency, core.interval) == (base.latency, base.interval)
+    base._MustUse__silence = True
+    rng = np.random.default_rng(7)
+    y = fd.datapath.fmt(fd.datapath.inputs[0])
+    expected = bittrue_vectors(fd.datapath, rng.integers(y.min_code // 8, y.max_code // 8, 60))
+    res = replay(core, expected)
+    assert res.comparison.first is None, str(res.comparison.first)
+    np.testing.assert_array_equal(res.trace.vectors.dac, expected.dac)
+    np.testing.assert_array_equal(res.trace.vectors.accel, expected.accel)

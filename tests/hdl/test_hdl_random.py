@@ -19,6 +19,7 @@ from hypothesis import strategies as st
 from fbagen.cosim.check import bittrue_vectors
 from fbagen.cosim.front import cosimulate, replay
 from fbagen.errors import DesignError
+from fbagen.fixed.cost import Multiplier
 from fbagen.fixed.datapath import Datapath, Dot, Integrate, NodeKind, Requant
 from fbagen.fixed.loop import run_fixed_loop
 from fbagen.fixed.qformat import Overflow, Rounding
@@ -63,9 +64,11 @@ def _bittrue_loop(cfg, dp, sc):
 def test_random_designs_open_loop(support, data):
     cfg, dp = _design(data, support)
     arch, lanes = data.draw(archs)
+    multiplier = data.draw(st.sampled_from(list(Multiplier)))
     expected = _bittrue_loop(cfg, dp, support.random_stimulus(data, st, cfg, 200))
-    core = ControllerCore(datapath=dp, architecture=arch, lanes=lanes)
+    core = ControllerCore(datapath=dp, architecture=arch, lanes=lanes, multiplier=multiplier)
     res = replay(core, expected)
+    event(f"{multiplier.value}")
     event(f"{arch.value}, {'fractional' if cfg.delay_s * cfg.rate_hz % 1 else 'whole'} delay, "
           f"{'saturating' if expected.count[-1] else 'in range'}")
     if any("du_eff" in getattr(op, "srcs", ()) for op in dp.ops):
@@ -142,9 +145,10 @@ def test_synthetic_datapaths(data):
     """The generator is generic over any datapath, not only the controller's shape."""
     dp = _synthetic(data)
     arch, lanes = data.draw(archs)[0], data.draw(st.integers(1, 4))
+    multiplier = data.draw(st.sampled_from(list(Multiplier)))
     rng = np.random.default_rng(data.draw(st.integers(0, 2 ** 32)))   # every draw first
     try:
-        core = ControllerCore(datapath=dp, architecture=arch, lanes=lanes)
+        core = ControllerCore(datapath=dp, architecture=arch, lanes=lanes, multiplier=multiplier)
     except ValueError as exc:   # an update chain with no saturation: unbounded ranges
         assert "grows without bound" in str(exc)
         return

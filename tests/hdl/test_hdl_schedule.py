@@ -7,8 +7,8 @@ import pytest
 
 from fbagen.fixed.datapath import Datapath, Dot, NodeKind, NodeRole, Requant
 from fbagen.fixed.qformat import Overflow, Rounding
-from fbagen.hdl.schedule import (MAC_DEPTH, check_datapath, dot_terms, is_input_gate, node_ranges,
-                                 op_results, op_sources, schedule)
+from fbagen.hdl.schedule import (MAC_DEPTH, check_datapath, dot_leaves, dot_terms, is_input_gate,
+                                 node_ranges, op_results, op_sources, schedule)
 from fbagen.config import Architecture
 
 PAR, SER = Architecture.PARALLEL, Architecture.SERIAL
@@ -22,10 +22,13 @@ def test_parallel_latency_formula(hardware):
     _, fd = hardware
     dp = fd.datapath
     sch = schedule(dp, PAR)
-    n = _du_terms(dp)
-    # y registered (1) + multiply (1) + ceil(log2 n) tree levels + round (1), then the
-    # integrator (1) and the DAC requantisation (1).
-    assert sch.latency == 1 + 1 + math.ceil(math.log2(n)) + 1 + 1 + 1 == 9
+    du = next(op for op in dp.ops if op.dst == "du")
+    leaves = dot_leaves(dot_terms(du, dp), node_ranges(dp))
+    # The ECP5's count (2 x 2 18-bit chunks for a wide term), the most of the multipliers.
+    assert leaves == 43
+    # y registered (1) + product leaves (1) + ceil(log2 leaves) tree levels + round (1) +
+    # base (1) + saturation (1), then the integrator's sum (1) and the DAC requantisation (1).
+    assert sch.latency == 1 + 1 + math.ceil(math.log2(leaves)) + 1 + 1 + 1 + 1 + 1 == 13
     assert sch.interval == sch.commit_cycle + 1
 
 
@@ -35,9 +38,12 @@ def test_serial_latency_formula(hardware, lanes):
     dp = fd.datapath
     sch = schedule(dp, SER, lanes)
     n = _du_terms(dp)
-    # The DAC path goes first on the lanes: ceil(n/P) issue cycles, multiply and
-    # accumulate, the lane reduction when P > 1, rounding; then integrator and DAC.
-    want = 1 + math.ceil(n / lanes) + (MAC_DEPTH - 1) + (lanes > 1) + 1 + 1 + 1
+    # The DAC path goes first on the lanes: ceil(n/P) issue cycles, product leaves, their
+    # sums, accumulate, the lane reduction tree when P > 1, rounding, base,
+    # saturation; then the integrator's sum and the DAC.
+    assert sch.lane_levels == 2         # 35-bit operand x 25-bit coefficient: 2 x 2 leaves
+    want = 1 + math.ceil(n / lanes) + (MAC_DEPTH - 1) + sch.lane_levels + \
+        math.ceil(math.log2(lanes)) + 3 + 1 + 1
     assert sch.latency == want
     assert sch.timing("du").start == 1
 
@@ -51,14 +57,14 @@ def test_every_operand_is_ready_before_it_is_read(hardware, arch, lanes):
     for t in sorted(sch.ops, key=lambda t: t.start):
         op = dp.ops[t.index]
         lane_op = arch is SER and isinstance(op, Dot) and dot_terms(op, dp)
-        if lane_op:     # the terms are checked per slot below; the base is read last
-            assert op.base is None or ready[op.base] <= t.ready - 1
+        if lane_op:     # the terms are checked per slot below; the base with the rounding
+            assert op.base is None or ready[op.base] <= t.ready - 3
         elif is_input_gate(op, dp):          # reads the adc_data port and a settled state
             assert t.start == 0 and t.ready == 1
         else:
             assert all(ready[s] <= t.start for s in op_sources(op))
         for d in op_results(op):
-            ready[d] = t.ready
+            ready[d] = t.ready_of(d)
     for s in sch.slots:                      # serial: each term after its source is ready
         if s.term is not None:
             assert ready[s.term.src] <= s.cycle
