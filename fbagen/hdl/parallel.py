@@ -2,16 +2,18 @@
 
 Per Dot, in the cycles after its start (see :mod:`fbagen.hdl.schedule`):
 
-1. the products ``c_i * src_i`` are registered as the leaves of
+1. each multiplier registers its own copy of its operand (and of a runtime
+   coefficient), the tile's input register;
+2. the products ``c_i * src_i`` are registered as the leaves of
    :func:`fbagen.fixed.cost.leaf_plan` (a ``+-2**k`` coefficient is a shift,
    no multiplier; on the DSP48E1 a wide product's tile chunks are summed in
    the cascade and its LUT chunks are leaves of their own; on the ECP5's
    MULT18X18D every 18 x 18 chunk product is a leaf; equal products of two
    Dots share their leaves);
-2. the aligned leaves are summed pairwise, a register after every level (a
+3. the aligned leaves are summed pairwise, a register after every level (a
    leaf that :func:`fbagen.hdl.dsp.product_leaves` negates is subtracted);
-3. the exact sum is rounded into a register, then offset by the base and
-   saturated into the destination register
+4. the exact sum is rounded into a register, offset by the base into
+   another, and saturated into the destination register
    (:meth:`fbagen.hdl.core._Context.finish_dot`).
 
 So no register-to-register path holds more than one multiply or one adder.
@@ -42,10 +44,14 @@ def build_parallel_dots(ctx) -> None:
     def product(src: str, coef: int, slot: int | None = None) -> list:
         key = (src, coef) if slot is None else (src, "slot", slot)
         if key not in products:
-            b = arith.const(coef) if slot is None else ctx.coefs[slot]
-            leaves = dsp.product_leaves(ctx.env[src], b, ctx.multiplier,
-                                         register=slot is not None)
-            products[key] = [(arith.register(m, v, f"p_{src}_{len(products)}_{i}"), neg)
+            n = len(products)
+            # The multiplier's own copy of its operands (the tile's input register): the
+            # node's fan-out is routed to registers, not into the multipliers.
+            a = arith.register(m, ctx.env[src], f"x_{src}_{n}")
+            b = arith.const(coef) if slot is None else \
+                arith.register(m, ctx.coefs[slot], f"c_{slot}_{n}")
+            leaves = dsp.product_leaves(a, b, ctx.multiplier, register=slot is not None)
+            products[key] = [(arith.register(m, v, f"p_{src}_{n}_{i}"), neg)
                              for i, (v, neg) in enumerate(leaves)]
         return products[key]
 

@@ -14,11 +14,12 @@ one adder between registers (the clock's timing closure):
 =====================  ===================================  ==============================
 operation              parallel                             serial (``P`` lanes)
 =====================  ===================================  ==============================
-Dot, ``n`` terms       ``1 + ceil(log2 L) + 3``: the        ``ceil(n/P)`` issue cycles (operand
-                       product leaves (``L`` of them over   registered; the cycle's operand
-                       every term: :func:`~fbagen.fixed.    choice and coefficient from a
-                       cost.max_leaves`), adder-tree        registered ROM), then 1 product
-                       levels, round, base, saturate        leaves, :attr:`Schedule.lane_levels`
+Dot, ``n`` terms       ``2 + ceil(log2 L) + 3``: the        ``ceil(n/P)`` issue cycles (operand
+                       operand copies, the product leaves   registered; the cycle's operand
+                       (``L`` of them over every term:      choice and coefficient from a
+                       :func:`~fbagen.fixed.cost.           registered ROM), then 1 product
+                       max_leaves`), adder-tree levels,     leaves, :attr:`Schedule.lane_levels`
+                       round, base, saturate
                                                             leaf sums, 1 accumulate,
                                                             ``ceil(log2 P)`` lane sums, 1 round,
                                                             1 base, 1 saturate
@@ -346,7 +347,7 @@ def schedule(dp: Datapath, architecture: Architecture, lanes: int = 1, *,
             if isinstance(op, Integrate):       # the sum a cycle before its increment
                 results[op.dst] = start + 1
         elif architecture is Architecture.PARALLEL or not terms:
-            lat = (1 + _tree_levels(dot_leaves(terms, rng)) + 3) if terms else 1
+            lat = (2 + _tree_levels(dot_leaves(terms, rng)) + 3) if terms else 1
             start = srcs_ready
         else:
             terms = tuple(sorted(terms, key=lambda t: ready[t.src]))

@@ -26,9 +26,10 @@ def test_parallel_latency_formula(hardware):
     leaves = dot_leaves(dot_terms(du, dp), node_ranges(dp))
     # The ECP5's count (2 x 2 18-bit chunks for a wide term), the most of the multipliers.
     assert leaves == 43
-    # y registered (1) + product leaves (1) + ceil(log2 leaves) tree levels + round (1) +
-    # base (1) + saturation (1), then the integrator's sum (1) and the DAC requantisation (1).
-    assert sch.latency == 1 + 1 + math.ceil(math.log2(leaves)) + 1 + 1 + 1 + 1 + 1 == 13
+    # y registered (1) + operand copies (1) + product leaves (1) + ceil(log2 leaves) tree
+    # levels + round (1) + base (1) + saturation (1), then the integrator's sum (1) and the
+    # DAC requantisation (1).
+    assert sch.latency == 1 + 1 + 1 + math.ceil(math.log2(leaves)) + 1 + 1 + 1 + 1 + 1 == 14
     assert sch.interval == sch.commit_cycle + 1
 
 

@@ -34,9 +34,9 @@ def test_latency_is_the_sum_of_the_parts_and_the_budget(hardware):
     io = interfaces(cfg)
     assert io.adc == AdcTiming.for_clock(AD4003(), 100e6, 25e6)
     assert io.dac == DacTiming.for_clock(AD5791(), 100e6, 25e6)
-    assert (io.adc_cycles, top.core.latency, io.dac_cycles) == (103, 13, 99)
-    assert top.latency == budget.latency_cycles == 215
-    assert budget.derived and budget.analog_delay_s == pytest.approx(cfg.delay_s - 215e-8)
+    assert (io.adc_cycles, top.core.latency, io.dac_cycles) == (103, 14, 99)
+    assert top.latency == budget.latency_cycles == 216
+    assert budget.derived and budget.analog_delay_s == pytest.approx(cfg.delay_s - 216e-8)
     assert budget.total_delay_s == pytest.approx(cfg.delay_s, abs=1e-12)
     assert top.period == 1000 and top.telemetry.decimation == 3
     Fragment.get(top, None)          # elaborates: the whole hierarchy builds
@@ -87,7 +87,7 @@ def test_a_broken_dac_sclk_is_caught_by_the_model(hardware):
 @pytest.mark.parametrize("over,error,message", [
     (dict(period=0), ValueError, "period must be a positive integer, not 0"),
     (dict(period=100), ValueError,
-     "period must be at least the 124 cycles the ADC read, the core and the DAC frame take, "
+     "period must be at least the 126 cycles the ADC read, the core and the DAC frame take, "
      "not 100"),
     (dict(adc_timing="fast"), TypeError, "adc_timing must be an AdcTiming, not str"),
     (dict(core=None), TypeError, "core must be a ControllerCore, not NoneType"),
@@ -105,7 +105,7 @@ def test_a_dac_frame_longer_than_the_first_sample_is_refused(hardware):
     cfg, fd = hardware
     slow = dataclasses.replace(cfg, hdl=dataclasses.replace(cfg.hdl, dac_sclk_hz=12.5e6))
     slow = dataclasses.replace(slow, hdl=dataclasses.replace(
-        slow.hdl, analog_delay_s=cfg.delay_s - (103 + 13 + 195) / 1e8))
+        slow.hdl, analog_delay_s=cfg.delay_s - (103 + 14 + 195) / 1e8))
     with pytest.raises(DesignError) as exc:
         build_top(slow, fd)
     assert str(exc.value).startswith("the first DAC code (cycle 113 after reset) comes before "
