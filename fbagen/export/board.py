@@ -112,7 +112,8 @@ class PinRow:
 # -- the platform ---------------------------------------------------------------------------
 
 def timing_gate_tcl(name: str = DESIGN_NAME) -> str:
-    """TCL run before ``write_bitstream``: a post-route utilisation report, then stop on
+    """TCL run before ``write_bitstream``: a post-route utilisation report, one line
+    ``fbagen timing: WNS … ns, TNS … ns, WHS … ns (met)`` in the log, then stop on
     negative worst setup or hold slack (no bitstream of a design that misses timing)."""
     return "\n".join([
         "# fbagen: post-route utilisation, and no bitstream unless timing is met",
@@ -124,6 +125,14 @@ def timing_gate_tcl(name: str = DESIGN_NAME) -> str:
         '    error "fbagen: no constrained timing path (WNS = \'$fbagen_wns\', WHS = '
         '\'$fbagen_whs\'): is the clock constrained?"',
         "}",
+        "set fbagen_tns 0.0",
+        "foreach fbagen_p [get_timing_paths -delay_type max -max_paths 100000 -nworst 1"
+        " -slack_lesser_than 0] {",
+        "    set fbagen_s [get_property SLACK $fbagen_p]",
+        "    if {$fbagen_s < 0} { set fbagen_tns [expr {$fbagen_tns + $fbagen_s}] }",
+        "}",
+        'puts [format "fbagen timing: WNS %.3f ns, TNS %.3f ns, WHS %.3f ns (%s)" $fbagen_wns'
+        ' $fbagen_tns $fbagen_whs [expr {$fbagen_wns < 0 || $fbagen_whs < 0 ? "not met" : "met"}]]',
         "if {$fbagen_wns < 0 || $fbagen_whs < 0} {",
         f'    error "fbagen: timing not met (WNS $fbagen_wns ns, WHS $fbagen_whs ns); see '
         f'{name}_timing.rpt"',

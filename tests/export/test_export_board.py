@@ -212,7 +212,8 @@ def test_the_build_tcl_runs_the_whole_flow(generated):
         assert any(i > run.index(stage) for i in util), f"no utilisation report after {stage}"
     assert any(run.index("route_design") < i < run.index("write_bitstream") for i in timing)
     gate = run.called("get_timing_paths")
-    assert len(gate) == 2 and run.calls.index(gate[-1]) < run.index("write_bitstream")
+    assert len(gate) == 3 and run.calls.index(gate[-1]) < run.index("write_bitstream")
+    assert "fbagen timing: WNS 0.500 ns, TNS 0.000 ns, WHS 0.500 ns (met)" in run.stdout
 
 
 @needs_tclsh
@@ -229,6 +230,9 @@ def test_no_bitstream_unless_timing_is_met(generated, slack, message):
                   returns=vivado_returns(board.part.name, slack=slack))
     assert not run.finished and run.error == message
     assert "write_bitstream" not in run.names and "route_design" in run.names
+    if slack == "-0.125":
+        assert ("fbagen timing: WNS -0.125 ns, TNS -0.125 ns, WHS -0.125 ns (not met)"
+                in run.stdout)
 
 
 @needs_tclsh
