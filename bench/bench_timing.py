@@ -1,0 +1,167 @@
+"""Benchmark: latency, xc7 resources and timing of the hardware example's cores, before and after.
+
+Both sides run in this one invocation: "before" is the fbagen package of a
+git revision (default ``main``), extracted with ``git archive`` into a scratch
+directory; "after" is this working tree. Each side only quantises the design
+and emits each core's Verilog and latency (in a subprocess, ``PYTHONPATH`` =
+that side's package), so a revision without :mod:`fbagen.export.timing` can
+be measured: the Verilog of both sides is then timed by this tree's
+:mod:`fbagen.export.timing` and counted by its :mod:`fbagen.export.synth`.
+
+The cores: ``parallel``, ``serial1``/``serial2``/``serial4`` (MAC lanes) of
+``--config`` (``examples/hardware.toml``), and ``runtime``: the core of
+``--runtime-config`` (``examples/runtime.toml``, runtime coefficients). Per
+core: latency (cycles), Yosys ``synth_xilinx -family xc7`` counts, the
+``sta`` logic-only arrival (an estimate without routing), and with ``--ecp5``
+the ECP5 Fmax after nextpnr place and route out of context (slow: about
+2 min for a serial core, 11 min for the parallel one on 2 shared cores).
+Results are cached by fbagen (``--no-cache``: run the tools again).
+
+    python bench/bench_timing.py [--before main] [--cores serial1,parallel] [--ecp5]
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import json
+import os
+import subprocess
+import sys
+import tarfile
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))        # "after" is this tree's fbagen
+
+from fbagen.export.synth import synth_estimate  # noqa: E402
+from fbagen.export.timing import XC7_ESTIMATE_NOTE, ecp5_timing, xc7_estimate  # noqa: E402
+
+#: Core name -> (config: "hardware" or "runtime", architecture, lanes).
+CORES: dict[str, tuple[str, str, int]] = {
+    "parallel": ("hardware", "parallel", 1), "serial1": ("hardware", "serial", 1),
+    "serial2": ("hardware", "serial", 2), "serial4": ("hardware", "serial", 4),
+    "runtime": ("runtime", "", 1),
+}
+MODULE = "fbagen_core"
+
+#: Runs inside each side's interpreter: argv = out dir, then ``name=config:arch:lanes:toml``.
+PROBE = r"""
+import json, sys
+from pathlib import Path
+from fbagen.config import Architecture, load_config
+from fbagen.design.synthesis import design_controller
+from fbagen.export.verilog import core_verilog
+from fbagen.fixed.pipeline import fixed_design
+from fbagen.hdl.core import ControllerCore
+out, designs, rows = Path(sys.argv[1]), {}, {}
+for spec in sys.argv[2:]:
+    name, rest = spec.split("=", 1)
+    which, arch, lanes, toml = rest.split(":", 3)
+    if toml not in designs:
+        cfg = load_config(toml)
+        designs[toml] = (cfg, fixed_design(cfg, design_controller(cfg))[0])
+    cfg, fd = designs[toml]
+    kw = {}
+    if which == "runtime":
+        if not hasattr(cfg.hdl, "coefficients"):
+            rows[name] = {"error": "no runtime coefficients at this revision"}
+            continue
+        arch, lanes, kw = cfg.hdl.architecture.value, cfg.hdl.lanes, \
+            {"coefficients": cfg.hdl.coefficients}
+    core = ControllerCore(datapath=fd.datapath, architecture=Architecture(arch),
+                          lanes=int(lanes), **kw)
+    (out / f"{name}.v").write_text(core_verilog(core, "fbagen_core"))
+    rows[name] = {"latency": core.latency, "clock_hz": cfg.hdl.clock_hz,
+                  "verilog": str(out / f"{name}.v")}
+print("JSON" + json.dumps(rows))
+"""
+
+
+def run_side(pythonpath: Path, specs: list[str], out: Path) -> dict:
+    """Emit the cores of ``specs`` with the fbagen under ``pythonpath``; their rows."""
+    out.mkdir(parents=True, exist_ok=True)
+    env = dict(os.environ, PYTHONPATH=str(pythonpath))
+    # cwd is the side's tree too: ``python -c`` puts the working directory first on sys.path
+    p = subprocess.run([sys.executable, "-c", PROBE, str(out), *specs], cwd=pythonpath,
+                       env=env, capture_output=True, text=True)
+    if p.returncode != 0:
+        raise SystemExit(f"probe failed under {pythonpath}: {p.stderr[-3000:]}")
+    line = next(ln for ln in p.stdout.splitlines() if ln.startswith("JSON"))
+    return json.loads(line[4:])
+
+
+def extract(rev: str, dest: Path) -> None:
+    """The tree of ``rev`` (the package and what it reads) under ``dest``."""
+    data = subprocess.run(["git", "archive", rev, "fbagen", "pyproject.toml", "hdl_templates",
+                           "boards", "sim", "examples"], cwd=ROOT, capture_output=True,
+                          check=True).stdout
+    with tarfile.open(fileobj=io.BytesIO(data)) as tf:
+        tf.extractall(dest, filter="data")
+
+
+def measure(row: dict, ecp5: bool, seed: int) -> dict:
+    """Resources, the xc7 estimate and (``ecp5``) the ECP5 Fmax of one emitted core."""
+    if "error" in row:
+        return row
+    text = Path(row["verilog"]).read_text()
+    res = synth_estimate(text, MODULE)
+    est = xc7_estimate(text, MODULE, clock_hz=row["clock_hz"])
+    out = {**row, "DSP48E1": res.dsp48e1, "LUT": res.lut, "FF": res.ff, "CARRY4": res.carry4,
+           "xc7": est.as_dict()}
+    if ecp5:
+        out["ecp5"] = ecp5_timing(text, MODULE, clock_hz=row["clock_hz"], seed=seed).as_dict()
+    return out
+
+
+def table_row(name: str, side: str, r: dict) -> str:
+    """One Markdown row."""
+    if "error" in r:
+        return f"| {name} | {side} | {r['error']} | | | | | |"
+    x = r["xc7"]
+    e = r.get("ecp5")
+    ecp5 = (f"{e['fmax_hz'] / 1e6:.1f} MHz ({e['logic_ns']:.2f} + {e['routing_ns']:.2f} ns; "
+            f"{e['start']} -> {e['end']})" if e else "-")
+    return (f"| {name} | {side} | {r['latency']} | {r['DSP48E1']} / {r['LUT']} / {r['FF']} / "
+            f"{r['CARRY4']} | {x['logic_ns']:.3f} ns ({x['logic_levels']} levels) | {ecp5} |")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--before", default="main", help="git revision of the 'before' side")
+    ap.add_argument("--config", default=str(ROOT / "examples" / "hardware.toml"))
+    ap.add_argument("--runtime-config", default=str(ROOT / "examples" / "runtime.toml"))
+    ap.add_argument("--cores", default=",".join(CORES),
+                    help=f"comma-separated, of {', '.join(CORES)} (default: all)")
+    ap.add_argument("--ecp5", action="store_true", help="ECP5 place and route too (slow)")
+    ap.add_argument("--seed", type=int, default=1, help="nextpnr's placer seed")
+    ap.add_argument("--no-cache", action="store_true", help="run every tool again")
+    args = ap.parse_args()
+    names = [c for c in args.cores.split(",") if c]
+    if bad := [c for c in names if c not in CORES]:
+        ap.error(f"--cores: unknown core {bad[0]!r}; choose from {', '.join(CORES)}")
+    if args.no_cache:
+        os.environ["FBAGEN_CACHE"] = "off"
+    tomls = {"hardware": Path(args.config).resolve(), "runtime": Path(args.runtime_config).resolve()}
+    specs = [f"{n}={CORES[n][0]}:{CORES[n][1]}:{CORES[n][2]}:{tomls[CORES[n][0]]}" for n in names]
+    with tempfile.TemporaryDirectory(prefix="fbagen-bench-timing-") as d:
+        extract(args.before, Path(d, "tree"))
+        sides = {f"before ({args.before})": run_side(Path(d, "tree"), specs, Path(d, "before")),
+                 "after": run_side(ROOT, specs, Path(d, "after"))}
+        results = {side: {n: measure(rows[n], args.ecp5, args.seed) for n in names}
+                   for side, rows in sides.items()}
+    print(f"{Path(args.config).name} / {Path(args.runtime_config).name}: latency (cycles), "
+          "synth_xilinx -family xc7 counts, Yosys sta arrival, ECP5 85k-6 nextpnr "
+          f"out-of-context Fmax (seed {args.seed})")
+    print("| core | side | latency | DSP48E1 / LUT / FF / CARRY4 | xc7 arrival (estimate) | "
+          "ECP5 Fmax (logic + routing; path) |")
+    print("|---|---|---|---|---|---|")
+    for n in names:
+        for side, res in results.items():
+            print(table_row(n, side, res[n]))
+    print(f"\n{XC7_ESTIMATE_NOTE}.")
+
+
+if __name__ == "__main__":
+    main()
