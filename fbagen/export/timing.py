@@ -322,6 +322,19 @@ def ecp5_timing(verilog: str, top: str, *, clock_hz: float, seed: int = 1, devic
     at ``--freq`` = ``clock_hz`` with placer seed ``seed``; the result is read
     from nextpnr's ``--report`` (:func:`read_nextpnr_report`) and cached.
 
+    Parameters
+    ----------
+    verilog, top : str
+        The design and its top module (its clock port is ``clk`` in Amaranth's Verilog).
+    clock_hz : float
+        The target (nextpnr ``--freq``).
+    seed : int
+        The placer's seed: Fmax varies by a few per cent from seed to seed.
+    device, package, speed : str, str, int
+        The part (``--85k --package CABGA381 --speed 6``: the ULX3S's).
+    timeout_s : float
+        Per tool run.
+
     Returns
     -------
     ClockTiming
@@ -369,6 +382,17 @@ def xc7_estimate(verilog: str, top: str, *, clock_hz: float, clock: str = "clk",
     routing is counted: see :data:`XC7_ESTIMATE_NOTE`. A Vivado-flavoured
     netlist (the board's wrapper) goes through :func:`~fbagen.export.synth.for_yosys`
     first; a core's Verilog needs nothing.
+
+    Parameters
+    ----------
+    verilog, top : str
+        The design and its top module.
+    clock_hz : float
+        The target the slack is measured against.
+    clock : str
+        The clock's name in the result (``sta`` knows no clocks).
+    timeout_s : float
+        For the Yosys run.
 
     Raises
     ------
