@@ -11,10 +11,11 @@ import numpy as np
 from .. import __version__
 from ..boards import load_board
 from ..config import DesignConfig, ObserverMode
+from ..fixed.cost import XC7_LOGIC_SHARE
 from .options import BuildOptions
 from .stages import PAPER_CLAIMS, FloatStage, GenerateStage, PaperRun
 
-__all__ = ["paper_table", "summary_of", "to_json"]
+__all__ = ["paper_table", "summary_of", "timing_section", "to_json"]
 
 
 def _agrees(ours: float | None, paper: float, tol: float) -> bool | None:
@@ -81,10 +82,48 @@ def _fits(gen: GenerateStage | None) -> bool | None:
     return None if not fit else bool(fit["fits"])
 
 
+def timing_section(cfg: DesignConfig, gen: GenerateStage | None, archs: dict | None) -> dict:
+    """``summary.json["timing"]``: the board's place and route, and each core's xc7 estimate.
+
+    ``met`` is the verdict: nextpnr's post-route slack where fbagen ran the
+    board's flow (ECP5), else the configured core's xc7 logic-only arrival
+    against :data:`XC7_LOGIC_SHARE` of the period (an estimate, said so);
+    ``None`` when neither was measured.
+    """
+    period_ns = 1e9 / cfg.hdl.clock_hz
+    board = None if gen is None else gen.description.get("timing")
+    rows = []
+    for r in (archs or {}).get("rows", ()):
+        t = r.get("timing")
+        if t is not None:
+            arrival = 1e9 / t["fmax_hz"]
+            rows.append({"label": r["label"], "configured": r["configured"],
+                         "latency_cycles": r["latency_cycles"], "arrival_ns": arrival,
+                         "logic_levels": t["logic_levels"], "start": t["start"], "end": t["end"],
+                         "tool": t["tool"],
+                         "within_budget": arrival <= XC7_LOGIC_SHARE * period_ns})
+    if board:
+        met, basis = all(c["met"] for c in board), "nextpnr-ecp5 post-route (board at its pins)"
+    elif any(r["configured"] for r in rows):
+        met = next(r["within_budget"] for r in rows if r["configured"])
+        basis = (f"xc7 estimate of the configured core: logic only, no routing, within "
+                 f"{XC7_LOGIC_SHARE:.0%} of the {period_ns:g} ns period")
+    else:
+        met, basis = None, "not measured (no synthesis)"
+    return {"target_hz": cfg.hdl.clock_hz, "period_ns": period_ns, "met": met, "basis": basis,
+            "board": board, "cores_xc7_estimate": rows,
+            "note": None if archs is None else archs.get("timing_note")}
+
+
 def summary_of(cfg: DesignConfig, opts: BuildOptions, fs: FloatStage, runs, fixed, compare,
                gen, archs, cosim, refused: list[dict], spec=None) -> dict:
-    """``summary.json``: every figure of the build, JSON-able, no wall times or paths."""
+    """``summary.json``: every figure of the build, JSON-able, no wall times or paths.
+
+    ``verdict["complete"]`` needs every stage done and the timing not failed
+    (:func:`timing_section`).
+    """
     board = load_board(opts.board)
+    timing = timing_section(cfg, gen, archs)
     cos_runs = None if cosim is None else cosim["runs"]
     bit_exact = None if not cos_runs else all(r["passed"] for r in cos_runs)
     delay = None if gen is None else gen.description["delay"]
@@ -94,7 +133,8 @@ def summary_of(cfg: DesignConfig, opts: BuildOptions, fs: FloatStage, runs, fixe
         "bit_exact": bit_exact,
         "fits_board": _fits(gen),
         "delay_budget_cycles_off": None if delay is None else delay["mismatch_cycles"],
-        "complete": not refused,
+        "timing_met": timing["met"],
+        "complete": not refused and timing["met"] is not False,
         # The paper's idealisation (every state measured) has no hardware by intent: its
         # refused hardware stages are expected, not a failure of the build.
         "float_only": cfg.observer.mode is ObserverMode.FULL_STATE,
@@ -116,6 +156,7 @@ def summary_of(cfg: DesignConfig, opts: BuildOptions, fs: FloatStage, runs, fixe
         "generate": None if gen is None else {"files": sorted(gen.files),
                                               "top": gen.description},
         "architectures": archs,
+        "timing": timing,
         "cosim": cosim,
         "spec_sheet": None if spec is None else spec.summary(),
     }

@@ -31,7 +31,8 @@ from .chains import delay_chains
 from .datapath import Datapath, Dot
 
 __all__ = ["PORT_A", "PORT_B", "LUT_CHUNK_BITS", "MULT18_PORT", "Multiplier", "Leaf", "leaf_plan",
-           "max_leaves", "lane_widths", "PART_CAPACITY", "Chunk", "MulPlan",
+           "max_leaves", "lane_widths", "XC7_PRODUCT_NS", "XC7_LOGIC_SHARE", "xc7_adder_ns",
+           "stage_ns", "PART_CAPACITY", "Chunk", "MulPlan",
            "signed_width", "odd_part", "yosys_tiles", "mul_plan", "free_coef_bits",
            "shift_classes", "Cost", "parallel_cost", "serial_cost",
            "multiply_table"]
@@ -419,3 +420,34 @@ def serial_cost(dp: Datapath, lanes: int = 1, naive: bool = False) -> Cost:
                    + (prod + 20) * math.ceil(shifts / 4) + acc) + finish + _other_luts(dp)
     ff = lanes * (2 * wd + 2 * wc + prod + acc) + sum(n.fmt.width for n in dp.nodes) - ram_ff
     return Cost(lanes * tiles, lut, ff, lanes)
+
+
+#: The slowest multiply stage of the pipelined cores in Yosys's xc7 timing arcs
+#: (``cells_sim.v``, logic only): a product on two cascaded DSP48E1 tiles with their input
+#: registers, CLK->PCOUT 3.194 ns + PCIN->P 1.025 ns (measured on the hardware example).
+XC7_PRODUCT_NS = 4.219
+#: The share of the clock period a core's xc7 logic-only path may take: the rest is left for
+#: the routing the estimate does not count (about as much again on a 7-series part).
+XC7_LOGIC_SHARE = 0.5
+
+
+def xc7_adder_ns(bits: int) -> float:
+    """A ``bits``-wide CARRY4 adder between registers in Yosys's xc7 arcs: a LUT and the first
+    carry (0.53 ns), 0.114 ns per further 4 bits, the last sum (0.334 ns)."""
+    return 0.53 + 0.114 * max(math.ceil(bits / 4) - 1, 0) + 0.334
+
+
+def stage_ns(dp: Datapath, serial: bool, lanes: int = 1) -> float:
+    """The model's longest register-to-register path of a pipelined core (xc7, logic only).
+
+    Every stage holds one multiply or one adder (:mod:`fbagen.hdl.schedule`), so
+    the path is the slower of a product (:data:`XC7_PRODUCT_NS`) and the widest
+    adder: a Dot's aligned sum (its accumulator, on a serial lane).
+    """
+    dots = [op for op in dp.ops if isinstance(op, Dot) and _spans(op, dp)]
+    if not dots:
+        return 0.0
+    bits = max(hi - lo + 1 for op in dots for lo, hi in [_tree_luts(_spans(op, dp))[1]])
+    if serial and lanes > 1:
+        bits += math.ceil(math.log2(lanes))
+    return max(XC7_PRODUCT_NS, xc7_adder_ns(bits))

@@ -1,12 +1,14 @@
-"""``hdl.architecture = "auto"``: the lowest-latency core that fits the part with a margin.
+"""``hdl.architecture = "auto"``: the lowest-latency core that fits the part and meets the clock.
 
 Every architecture and lane count (parallel; serial with 1, 2, 4, ... lanes) is
 scheduled (its latency is exact) and costed with :mod:`fbagen.fixed.cost`
 (its DSP48E1 count is the one Yosys reports; LUT and FF are the model's). A
 candidate fits when it needs at most ``margin`` (default half) of the part's
-DSP48E1 and LUT; the fitting one with the lowest latency wins, ties to fewer
-DSP48E1, then LUT. The choice is made once, where the
-:class:`~fbagen.hdl.hardware.Hardware` is built.
+DSP48E1 and LUT, and its modelled longest register-to-register path
+(:func:`~fbagen.fixed.cost.stage_ns`, xc7 logic only) is within
+:data:`~fbagen.fixed.cost.XC7_LOGIC_SHARE` of the clock period; the fitting
+one with the lowest latency wins, ties to fewer DSP48E1, then LUT. The
+choice is made once, where the :class:`~fbagen.hdl.hardware.Hardware` is built.
 """
 
 from __future__ import annotations
@@ -15,7 +17,8 @@ from dataclasses import dataclass
 
 from ..config import Architecture, HdlConfig
 from ..errors import DesignError
-from ..fixed.cost import PART_CAPACITY, Cost, parallel_cost, serial_cost
+from ..fixed.cost import (PART_CAPACITY, XC7_LOGIC_SHARE, Cost, parallel_cost, serial_cost,
+                          stage_ns)
 from ..fixed.datapath import Datapath
 from .schedule import schedule
 
@@ -28,11 +31,17 @@ AUTO_PART = "xc7a35t"
 AUTO_MARGIN = 0.5
 #: Serial lane counts tried.
 SERIAL_LANES = (1, 2, 4, 8)
+#: The clock ``"auto"`` checks timing at when none is given (the shipped boards').
+AUTO_CLOCK_HZ = 100e6
 
 
 @dataclass(frozen=True)
 class ArchitectureRow:
-    """One candidate core: its latency, modelled cost, and whether it fits."""
+    """One candidate core: its latency, modelled cost and path, and whether it fits.
+
+    ``fits``: within the part's margin and the clock's logic share
+    (``meets_timing``: :attr:`stage_ns` at most :data:`XC7_LOGIC_SHARE` of the period).
+    """
 
     architecture: Architecture
     lanes: int
@@ -40,33 +49,48 @@ class ArchitectureRow:
     interval: int
     cost: Cost
     fits: bool
+    stage_ns: float = 0.0
+    meets_timing: bool = True
 
 
-def architecture_table(dp: Datapath, part: str = AUTO_PART, margin: float = AUTO_MARGIN
-                       ) -> list[ArchitectureRow]:
-    """Every candidate of ``dp`` with latency, cost and fit (``part``, ``margin``)."""
+def architecture_table(dp: Datapath, part: str = AUTO_PART, margin: float = AUTO_MARGIN,
+                       clock_hz: float = AUTO_CLOCK_HZ) -> list[ArchitectureRow]:
+    """Every candidate of ``dp`` with latency, cost, path and fit (``part``, ``margin``,
+    ``clock_hz``)."""
     lut_cap, _, dsp_cap = PART_CAPACITY[part]
     rows = []
     for arch, lanes in [(Architecture.PARALLEL, 1)] + [(Architecture.SERIAL, n)
                                                        for n in SERIAL_LANES]:
         sch = schedule(dp, arch, lanes)
-        c = parallel_cost(dp) if arch is Architecture.PARALLEL else serial_cost(dp, lanes)
-        fits = c.tiles <= margin * dsp_cap and c.lut <= margin * lut_cap
-        rows.append(ArchitectureRow(arch, lanes, sch.latency, sch.interval, c, fits))
+        serial = arch is Architecture.SERIAL
+        c = serial_cost(dp, lanes) if serial else parallel_cost(dp)
+        path = stage_ns(dp, serial, lanes)
+        timed = path <= XC7_LOGIC_SHARE * 1e9 / clock_hz
+        fits = c.tiles <= margin * dsp_cap and c.lut <= margin * lut_cap and timed
+        rows.append(ArchitectureRow(arch, lanes, sch.latency, sch.interval, c, fits, path,
+                                    timed))
     return rows
 
 
-def choose_architecture(dp: Datapath, part: str = AUTO_PART, margin: float = AUTO_MARGIN
-                        ) -> ArchitectureRow:
+def choose_architecture(dp: Datapath, part: str = AUTO_PART, margin: float = AUTO_MARGIN,
+                        clock_hz: float = AUTO_CLOCK_HZ) -> ArchitectureRow:
     """The fitting candidate with the lowest latency (ties: fewer DSP48E1, then LUT).
 
     Raises
     ------
     DesignError
-        If no candidate fits.
+        If no candidate fits the part, or none meets the clock.
     """
-    rows = architecture_table(dp, part, margin)
+    rows = architecture_table(dp, part, margin, clock_hz)
     fit = [r for r in rows if r.fits]
+    if not fit and not any(r.meets_timing for r in rows):
+        best = min(rows, key=lambda r: r.stage_ns)
+        raise DesignError(
+            f'hdl.architecture = "auto": no core meets hdl.clock_hz = {clock_hz:g}: the '
+            f"fastest, {best.architecture.value} with {best.lanes} lane(s), has a "
+            f"{best.stage_ns:.2f} ns logic path (xc7 model), more than "
+            f"{XC7_LOGIC_SHARE:.0%} of the {1e9 / clock_hz:.3g} ns period; lower "
+            f"hdl.clock_hz to at most {XC7_LOGIC_SHARE * 1e3 / best.stage_ns:.0f} MHz")
     if not fit:
         small = min(rows, key=lambda r: (r.cost.tiles, r.cost.lut))
         raise DesignError(
@@ -80,7 +104,7 @@ def choose_architecture(dp: Datapath, part: str = AUTO_PART, margin: float = AUT
 def resolve_architecture(hdl: HdlConfig, dp: Datapath) -> tuple[Architecture, int]:
     """``(architecture, lanes)`` of ``hdl``, with ``"auto"`` chosen for ``dp``."""
     if hdl.architecture is Architecture.AUTO:
-        row = choose_architecture(dp)
+        row = choose_architecture(dp, clock_hz=hdl.clock_hz)
         return row.architecture, row.lanes
     return hdl.architecture, (hdl.lanes if hdl.architecture is Architecture.SERIAL else 1)
 

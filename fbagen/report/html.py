@@ -86,8 +86,27 @@ def _badges(s: dict) -> list[dict]:
          "value": _yn(v["fits_board"]) if v["fits_board"] is not None
          else (na("generate") if s["generate"] is None else "not estimated"),
          "detail": _fit_detail(s)},
+        _timing_badge(s),
     ]
     return out
+
+
+def _timing_badge(s: dict) -> dict:
+    """Timing at the clock: nextpnr's post-route figure, or the xc7 estimate (labelled)."""
+    t = s.get("timing") or {}
+    mhz = t.get("target_hz", 0) / 1e6
+    detail = t.get("basis", "")
+    if t.get("board"):
+        detail += "; " + ", ".join(f"{c['clock']} {c['fmax_hz'] / 1e6:.1f} MHz, slack "
+                                   f"{c['slack_ns']:+.2f} ns ({c['tool']}, seed {c['seed']})"
+                                   for c in t["board"])
+    else:
+        mine = [r for r in t.get("cores_xc7_estimate", ()) if r["configured"]]
+        if mine:
+            detail += f"; arrival {mine[0]['arrival_ns']:.2f} ns ({mine[0]['logic_levels']} levels)"
+    return {"label": f"Timing at {mhz:g} MHz", "state": _state(t.get("met")),
+            "value": _yn(t.get("met")) if t.get("met") is not None else "not measured",
+            "detail": detail}
 
 
 def _reading_badge(s: dict) -> dict:
@@ -212,9 +231,16 @@ def _arch_rows(s: dict) -> list[dict]:
                               f"{r['pipeline_latency_cycles']} ({r['pipeline_latency_ns']:.0f} ns)",
                               f"{r['analog_delay_s']:.6g}", str(r["multipliers"]),
                               _f(r["DSP48E1"], "d"), _f(r["LUT"], "d"), _f(r["FF"], "d"),
-                              _yn(r["fits_device"])],
+                              _arrival(r.get("timing")), _yn(r["fits_device"])],
                     "state": _state(r["fits_device"]), "configured": r["configured"]})
     return out
+
+
+def _arrival(t: dict | None) -> str:
+    """A core's xc7 logic-only arrival (an estimate), or a dash."""
+    if not t:
+        return "-"
+    return f"{1e9 / t['fmax_hz']:.2f} ns ({t['logic_levels']} levels)"
 
 
 def _supervisor_rows(s: dict) -> list[list[str]]:
