@@ -2,10 +2,13 @@
 
 A board file (``boards/<name>.toml``; the format is in ``boards/README.md``)
 names an amaranth-boards platform class, the part it expects, the clock and
-reset resources, the pins of the AD4003 ADC and the AD5791 DAC on Pmod
-connectors (connector pin numbers, resolved to FPGA pins by amaranth-boards),
-the UART TX and the two LEDs, and the I/O standard. Pin names of the FPGA
-live only in amaranth-boards; the board file holds connector pin numbers.
+reset resources, the pins of the AD4003 ADC and the AD5791 DAC on connectors
+(Pmod pin numbers, or header pin names such as the ULX3S's ``"0+"``, resolved
+to FPGA pins by amaranth-boards), the UART TX and the two LEDs, and the I/O
+standard. Pin names of the FPGA live only in amaranth-boards; the board file
+holds connector pins. The platform's :class:`Family` decides what applies: a
+Xilinx 7-series board gets an MMCME2 and Vivado's IOSTANDARD/DRIVE/SLEW, an
+ECP5 board the EHXPLLL and the Lattice platform's IO_TYPE/DRIVE/SLEWRATE.
 
 :func:`load_board` validates everything it can before any HDL is built; every
 error names the file and the key: ``arty_a7_35.toml: adc.cnv must be ...,
@@ -23,16 +26,17 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from amaranth.build import Pins
-from amaranth.vendor import XilinxPlatform
+from amaranth.vendor import LatticePlatform, XilinxPlatform
 
-from .board_clock import MMCM_LIMITS, MmcmParams, mmcm_for, nearest_clocks
+from .board_clock import (MMCM_LIMITS, PLL_LIMITS, MmcmParams, PllParams, mmcm_for,
+                          nearest_clocks, nearest_pll_clocks, pll_for)
 from .config.table import Table, printable, read_toml, show
 from .errors import ConfigError, DesignError
 from .resources import data_dir
 
-__all__ = ["IoStandard", "Slew", "Part", "PlatformPin", "ConnectorWiring", "IoStyle", "Analog",
+__all__ = ["Family", "IoStandard", "Slew", "Part", "PlatformPin", "ConnectorWiring", "IoStyle", "Analog",
            "Board", "ADC_SIGNALS", "DAC_SIGNALS", "boards_dir", "available_boards",
-           "load_board", "check_clock", "board_mmcm"]
+           "load_board", "check_clock", "board_mmcm", "board_pll"]
 
 #: AD4003 pins the FPGA drives or reads (3-wire CS mode: SDI is tied high on the
 #: converter board, so it is not wired to the FPGA). AD4003 data sheet Rev. B, Fig. 2.
@@ -44,8 +48,35 @@ DAC_SIGNALS: tuple[str, ...] = ("sync_n", "sclk", "sdin", "ldac_n", "clr_n", "re
 INPUT_SIGNALS = frozenset({"sdo"})
 
 
+class Family(enum.Enum):
+    """The FPGA family of a board's platform: what makes its clock and how its pins are set."""
+
+    XILINX_7 = "xilinx_7"          #: Artix-7 etc.: MMCME2, XDC, Vivado TCL
+    LATTICE_ECP5 = "lattice_ecp5"  #: ECP5: EHXPLLL, LPF, Yosys + nextpnr-ecp5 + ecppack
+
+    @property
+    def toolchain(self) -> str:
+        """The Amaranth toolchain name of the family's platform."""
+        return "Vivado" if self is Family.XILINX_7 else "Trellis"
+
+    @property
+    def io_type_key(self) -> str:
+        """The platform's attribute for the I/O standard."""
+        return "IOSTANDARD" if self is Family.XILINX_7 else "IO_TYPE"
+
+    @property
+    def slew_key(self) -> str:
+        """The platform's attribute for the output slew rate."""
+        return "SLEW" if self is Family.XILINX_7 else "SLEWRATE"
+
+    @property
+    def clock_maker(self) -> str:
+        """What makes a clock other than the oscillator."""
+        return "an MMCME2" if self is Family.XILINX_7 else "the ECP5 PLL (EHXPLLL)"
+
+
 class IoStandard(enum.Enum):
-    """The single-ended I/O standards of 7-series HR banks that boards here use."""
+    """The single-ended LVCMOS I/O standards that boards here use."""
 
     LVCMOS33 = "LVCMOS33"
     LVCMOS25 = "LVCMOS25"
@@ -53,7 +84,15 @@ class IoStandard(enum.Enum):
 
     @property
     def drives_ma(self) -> tuple[int, ...]:
-        """The allowed ``DRIVE`` values in mA (UG471 v1.10, 7 Series SelectIO, LVCMOS DRIVE)."""
+        """The allowed 7-series ``DRIVE`` values in mA (UG471 v1.10, SelectIO, LVCMOS DRIVE)."""
+        return self.drives_for(Family.XILINX_7)
+
+    def drives_for(self, family: Family) -> tuple[int, ...]:
+        """The allowed ``DRIVE`` values in mA of ``family``: 7-series as :attr:`drives_ma`;
+        ECP5 4, 8, 12, 16 for LVCMOS33/25/18 (FPGA-TN-02032, ECP5 sysI/O usage guide,
+        "Programmable drive")."""
+        if family is Family.LATTICE_ECP5:
+            return (4, 8, 12, 16)
         return (2, 4, 6, 8, 12, 16) if self is IoStandard.LVCMOS18 else (4, 8, 12, 16)
 
 
@@ -66,15 +105,19 @@ class Slew(enum.Enum):
 
 @dataclass(frozen=True)
 class Part:
-    """A 7-series part as Amaranth's Xilinx platform spells it."""
+    """A part as Amaranth's platform spells it (``device``, ``package``, ``speed``)."""
 
     device: str
     package: str
     speed: str
+    family: Family = Family.XILINX_7
 
     @property
     def name(self) -> str:
-        """The Vivado part name, e.g. ``xc7a35ticsg324-1L``."""
+        """The vendor's part name: Vivado's ``xc7a35ticsg324-1L``, Lattice's
+        ``LFE5U-85F-6BG381`` (without the temperature grade)."""
+        if self.family is Family.LATTICE_ECP5:
+            return f"{self.device}-{self.speed}{self.package}"
         return f"{self.device}{self.package}-{self.speed}"
 
 
@@ -93,13 +136,14 @@ class PlatformPin:
 
 @dataclass(frozen=True)
 class ConnectorWiring:
-    """Signals on the pins of one connector: ``pins`` is ``((signal, pin number), ...)``."""
+    """Signals on the pins of one connector: ``pins`` is ``((signal, pin), ...)``, a pin a
+    number (a Pmod's 1-4, 7-10) or the platform's name (the ULX3S header's ``"0+"``)."""
 
     connector: tuple[str, int]
-    pins: tuple[tuple[str, int], ...]
+    pins: tuple[tuple[str, int | str], ...]
 
-    def pin(self, signal: str) -> int:
-        """The connector pin number of ``signal``."""
+    def pin(self, signal: str) -> int | str:
+        """The connector pin of ``signal``."""
         return dict(self.pins)[signal]
 
 
@@ -135,6 +179,8 @@ class Board:
         ``"module:Class"`` of the amaranth-boards platform.
     part : Part
         The part; equal to the platform's.
+    family : Family
+        The platform's FPGA family (``part.family``).
     clock : PlatformPin
     clock_hz : float
         The board oscillator; equal to the platform resource's clock constraint.
@@ -175,13 +221,17 @@ class Board:
         module, _, cls = self.platform.partition(":")
         return getattr(importlib.import_module(module), cls)
 
+    @property
+    def family(self) -> Family:
+        return self.part.family
+
     def check_clock(self, clock_hz: float) -> None:
         """:func:`check_clock` of this board."""
         check_clock(self, clock_hz)
 
     def make_platform(self):
-        """A fresh instance of the platform (Vivado toolchain)."""
-        return self.platform_class()(toolchain="Vivado")
+        """A fresh instance of the platform (Vivado or Trellis toolchain)."""
+        return self.platform_class()(toolchain=self.family.toolchain)
 
 
 # -- finding board files --------------------------------------------------------------------
@@ -263,15 +313,26 @@ def _platform(r: _Reader) -> tuple[str, type]:
     except (ImportError, AttributeError) as exc:
         raise r.fail("platform", f'= {show(spec)} cannot be imported: '
                                  f'{printable(str(exc))}') from None
-    if not (isinstance(platform_cls, type) and issubclass(platform_cls, XilinxPlatform)):
-        raise r.error("platform", "a Xilinx platform class (amaranth.vendor.XilinxPlatform)",
-                      spec)
+    if not (isinstance(platform_cls, type) and issubclass(platform_cls, XilinxPlatform)) \
+            and family_of(platform_cls) is None:
+        raise r.error("platform", "a Xilinx 7-series or Lattice ECP5 platform class "
+                                  "(amaranth.vendor.XilinxPlatform, LatticePlatform)", spec)
     return spec, platform_cls
+
+
+def family_of(platform_cls: type) -> Family | None:
+    """The :class:`Family` of an amaranth-boards platform class, None if fbagen has none."""
+    if issubclass(platform_cls, XilinxPlatform):
+        return Family.XILINX_7
+    if issubclass(platform_cls, LatticePlatform) \
+            and str(getattr(platform_cls, "device", "")).startswith(("LFE5U", "LFE5UM")):
+        return Family.LATTICE_ECP5
+    return None
 
 
 def _part(r: _Reader, platform_cls: type) -> Part:
     t = r.sub("part", ("device", "package", "speed"))
-    part = Part(t.text("device"), t.text("package"), t.text("speed"))
+    part = Part(t.text("device"), t.text("package"), t.text("speed"), family_of(platform_cls))
     for key in ("device", "package", "speed"):
         have = getattr(platform_cls, key)
         if getattr(part, key) != have:
@@ -282,8 +343,9 @@ def _part(r: _Reader, platform_cls: type) -> Part:
 
 
 def have_part(platform_cls: type) -> str:
-    """The part name of a 7-series platform class."""
-    return f"{platform_cls.device}{platform_cls.package}-{platform_cls.speed}"
+    """The part name of a platform class (:attr:`Part.name`)."""
+    return Part(platform_cls.device, platform_cls.package, platform_cls.speed,
+                family_of(platform_cls)).name
 
 
 def _default_pin(t: _Reader, platform_cls: type) -> PlatformPin:
@@ -309,13 +371,15 @@ def _clock(r: _Reader, platform_cls: type) -> tuple[PlatformPin, float]:
     return pin, hz
 
 
-def _io(r: _Reader) -> IoStyle:
+def _io(r: _Reader, family: Family) -> IoStyle:
     t = r.sub("io", ("standard", "drive_ma", "slew"))
     std = t.enum("standard", IoStandard)
     drive = t.integer("drive_ma")
-    if drive not in std.drives_ma:
-        raise t.error("drive_ma", f"one of {', '.join(map(str, std.drives_ma))} "
-                                  f"(the {std.value} DRIVE values)", drive)
+    drives = std.drives_for(family)
+    if drive not in drives:
+        which = "ECP5 " if family is Family.LATTICE_ECP5 else ""
+        raise t.error("drive_ma", f"one of {', '.join(map(str, drives))} "
+                                  f"(the {which}{std.value} DRIVE values)", drive)
     return IoStyle(std, drive, t.enum("slew", Slew))
 
 
@@ -333,12 +397,19 @@ def _wiring(r: _Reader, key: str, signals: tuple[str, ...], platform_cls: type,
         names = ", ".join(f"{n}#{k}" for n, k in conns)
         raise t.fail("connector", f"= {show(conn)} is not a connector of "
                                   f"{platform_cls.__name__} (it has: {names})")
-    signal_pins = sorted(int(p) for p in connector.mapping if p.isdigit())
-    what = f"a signal pin number of {conn[0]}#{conn[1]} ({_ranges(signal_pins)})"
+    numbered = all(p.isdigit() for p in connector.mapping)
+    if numbered:
+        signal_pins = sorted(int(p) for p in connector.mapping)
+        what = f"a signal pin number of {conn[0]}#{conn[1]} ({_ranges(signal_pins)})"
+    else:
+        signal_pins = list(connector.mapping)
+        what = (f'a pin of {conn[0]}#{conn[1]} as the platform names it ("'
+                f'{signal_pins[0]}", "{signal_pins[1]}", ... "{signal_pins[-1]}")')
     pins = []
     for sig in signals:
         n = t.get(sig)
-        if isinstance(n, bool) or not isinstance(n, int) or n not in signal_pins:
+        kind = int if numbered else str
+        if isinstance(n, bool) or not isinstance(n, kind) or n not in signal_pins:
             raise t.error(sig, what, n)
         where = (conn[0], conn[1], n)
         if where in used:
@@ -372,31 +443,33 @@ def _single_pin(r: _Reader, key: str, platform_cls: type, dirs: tuple[str, ...],
 
 def _output_pin(r: _Reader, key: str, platform_cls: type, io: IoStyle) -> PlatformPin:
     """A one-pin platform output (UART TX, an LED) in the board's I/O standard."""
-    pin = _single_pin(r, key, platform_cls, ("o", "io"), "output")
-    std = platform_iostandard(platform_cls, pin)
-    if std is not None and std != io.standard.value:
-        raise r.fail(key, f'= {pin} is IOSTANDARD "{std}" in {platform_cls.__name__}, not '
-                          f'io.standard "{io.standard.value}"')
-    return pin
+    return _styled_pin(r, key, platform_cls, io, ("o", "io"), "output")
 
 
 def _input_pin(r: _Reader, key: str, platform_cls: type, io: IoStyle) -> PlatformPin:
     """A one-pin platform input (UART RX) in the board's I/O standard."""
-    pin = _single_pin(r, key, platform_cls, ("i", "io"), "input")
+    return _styled_pin(r, key, platform_cls, io, ("i", "io"), "input")
+
+
+def _styled_pin(r: _Reader, key: str, platform_cls: type, io: IoStyle, dirs: tuple[str, ...],
+                what: str) -> PlatformPin:
+    pin = _single_pin(r, key, platform_cls, dirs, what)
     std = platform_iostandard(platform_cls, pin)
     if std is not None and std != io.standard.value:
-        raise r.fail(key, f'= {pin} is IOSTANDARD "{std}" in {platform_cls.__name__}, not '
+        attr = family_of(platform_cls).io_type_key
+        raise r.fail(key, f'= {pin} is {attr} "{std}" in {platform_cls.__name__}, not '
                           f'io.standard "{io.standard.value}"')
     return pin
 
 
 def platform_iostandard(platform_cls: type, pin: PlatformPin) -> str | None:
-    """The ``IOSTANDARD`` the platform gives a resource (or subsignal), if any."""
+    """The I/O standard the platform gives a resource (or subsignal), if any: its
+    ``IOSTANDARD`` (Xilinx) or ``IO_TYPE`` (Lattice)."""
     res = {(x.name, x.number): x for x in platform_cls.resources}[pin.resource, pin.number]
     attrs = dict(res.attrs)
     if pin.subsignal is not None:
         attrs.update(next(s for s in res.ios if getattr(s, "name", None) == pin.subsignal).attrs)
-    return attrs.get("IOSTANDARD")
+    return attrs.get(family_of(platform_cls).io_type_key)
 
 
 def _pins_of(platform_cls: type, pin: PlatformPin):
@@ -426,7 +499,7 @@ def _parse(path: Path) -> Board:
     rt = r.sub("reset", ("resource",))
     _default_pin(rt, platform_cls)
     reset = _single_pin(rt, "resource", platform_cls, ("i",), "input")
-    io = _io(r)
+    io = _io(r, part.family)
     used: dict = {}
     adc = _wiring(r, "adc", ADC_SIGNALS, platform_cls, used)
     dac = _wiring(r, "dac", DAC_SIGNALS, platform_cls, used)
@@ -476,29 +549,53 @@ def load_board(name_or_path: str | Path) -> Board:
 
 def board_mmcm(board: Board, clock_hz: float) -> MmcmParams | None:
     """The MMCME2 that makes ``clock_hz`` from the board oscillator; None if ``clock_hz`` is
-    the oscillator itself (no MMCM) or if no MMCME2 setting makes it."""
-    if clock_hz == board.clock_hz:
+    the oscillator itself (no MMCM), if no MMCME2 setting makes it, or on an ECP5 board."""
+    if clock_hz == board.clock_hz or board.family is not Family.XILINX_7:
         return None
     return mmcm_for(board.clock_hz, clock_hz)
 
 
+def board_pll(board: Board, clock_hz: float) -> PllParams | None:
+    """The EHXPLLL that makes ``clock_hz`` from the oscillator of an ECP5 board; None if
+    ``clock_hz`` is the oscillator itself, if no setting makes it, or on a Xilinx board."""
+    if clock_hz == board.clock_hz or board.family is not Family.LATTICE_ECP5:
+        return None
+    return pll_for(board.clock_hz, clock_hz)
+
+
 def check_clock(board: Board, clock_hz: float) -> None:
-    """``hdl.clock_hz`` must be the board oscillator or a frequency an MMCME2 makes from it.
+    """``hdl.clock_hz`` must be the board oscillator or a frequency the family's clock
+    synthesiser (MMCME2, EHXPLLL) makes from it.
 
     Cheap (no HDL): call it as soon as the board and the design file are loaded.
 
     Raises
     ------
     DesignError
-        One line naming the nearest whole-MHz frequencies the MMCME2 can make.
+        One line naming the nearest whole-MHz frequencies the MMCME2 or PLL can make.
     """
-    if clock_hz == board.clock_hz or board_mmcm(board, clock_hz) is not None:
+    if clock_hz == board.clock_hz or board_mmcm(board, clock_hz) is not None \
+            or board_pll(board, clock_hz) is not None:
         return
+    if board.family is Family.LATTICE_ECP5:
+        _refuse_pll(board, clock_hz)
     lim = MMCM_LIMITS
     below, above = nearest_clocks(board.clock_hz, clock_hz)
     near = " or ".join(f"{f / 1e6:g} MHz" for f in (below, above) if f is not None)
     raise DesignError(f"hdl.clock_hz = {clock_hz:g} cannot be made from the "
                       f"{board.clock_hz / 1e6:g} MHz oscillator of board {board.name} by an "
                       f"MMCME2 (f x M / (D x O), integers, VCO {lim.vco_min_hz / 1e6:g}-"
+                      f"{lim.vco_max_hz / 1e6:g} MHz, output up to {lim.out_max_hz / 1e6:g} "
+                      f"MHz); the nearest it makes: {near}")
+
+
+def _refuse_pll(board: Board, clock_hz: float) -> None:
+    lim = PLL_LIMITS
+    below, above = nearest_pll_clocks(board.clock_hz, clock_hz)
+    near = " or ".join(f"{f / 1e6:g} MHz" for f in (below, above) if f is not None)
+    raise DesignError(f"hdl.clock_hz = {clock_hz:g} cannot be made from the "
+                      f"{board.clock_hz / 1e6:g} MHz oscillator of board {board.name} by the "
+                      f"ECP5 PLL (f / CLKI_DIV x CLKFB_DIV, integers, PFD at least "
+                      f"{lim.pfd_min_hz / 1e6:g} MHz, VCO {lim.vco_min_hz / 1e6:g}-"
                       f"{lim.vco_max_hz / 1e6:g} MHz, output up to {lim.out_max_hz / 1e6:g} "
                       f"MHz); the nearest it makes: {near}")

@@ -1,4 +1,4 @@
-"""The board's system clock: the oscillator itself, or an MMCME2 that makes ``hdl.clock_hz``.
+"""The board's system clock: the oscillator itself, or an MMCME2 / EHXPLLL that makes it.
 
 The verified top runs at ``hdl.clock_hz``. When that is the board oscillator,
 the board wrapper uses Amaranth's own clock domain (IBUF, a BUFGCTRL gated by
@@ -9,6 +9,12 @@ Characteristics"), and :class:`MmcmClockDomain` builds the ``sync`` domain
 from it: IBUF, MMCME2_BASE with its feedback through a BUFG (the insertion
 delay compensated), the output through a BUFGCTRL gated by EOS, and the reset
 held until the MMCM locks.
+
+On an ECP5 board :func:`~fbagen.board_clock.pll_for` finds the EHXPLLL
+dividers and :class:`Ecp5PllClockDomain` builds the domain: the oscillator
+straight into CLKI (Amaranth's input buffer), CLKOP fed back to CLKFB (the
+output's phase is the input's), CLKOP on the global clock network (nextpnr
+promotes it), and the reset held until LOCK.
 """
 
 from __future__ import annotations
@@ -17,13 +23,15 @@ from amaranth.hdl import C, ClockDomain, ClockSignal, Elaboratable, Instance, Mo
 from amaranth.lib import io
 from amaranth.lib.cdc import ResetSynchronizer
 
-from ..board_clock import MmcmParams
+from ..board_clock import MmcmParams, PllParams
 
-__all__ = ["MmcmClockDomain", "MMCM_CELL"]
+__all__ = ["MmcmClockDomain", "MMCM_CELL", "Ecp5PllClockDomain", "PLL_CELL"]
 
 #: Hierarchical name of the MMCM in the board wrapper (Amaranth names the domain's
 #: module ``cd_sync``); the XDC names its output clock through it.
 MMCM_CELL = "cd_sync/mmcm"
+#: Hierarchical name of the EHXPLLL in the board wrapper.
+PLL_CELL = "cd_sync/pll"
 
 
 class MmcmClockDomain(Elaboratable):
@@ -69,4 +77,58 @@ class MmcmClockDomain(Elaboratable):
             m.submodules.rst_buf = rst_buf = io.Buffer("i", rst_io)
             rst = rst | rst_buf.i
         m.submodules.reset_sync = ResetSynchronizer(rst, domain="sync")
+        return m
+
+
+def _reset(m: Module, platform, locked) -> None:
+    """``rst`` of ``sync``: the reset button or a not-locked PLL, through a synchroniser."""
+    rst = ~locked
+    if platform.default_rst is not None:
+        rst_io = platform.request(platform.default_rst, dir="-")
+        m.submodules.rst_buf = rst_buf = io.Buffer("i", rst_io)
+        rst = rst | rst_buf.i
+    m.submodules.reset_sync = ResetSynchronizer(rst, domain="sync")
+
+
+class Ecp5PllClockDomain(Elaboratable):
+    """The ``sync`` domain at ``params.f_out_hz`` from an ECP5 board's default clock.
+
+    An EHXPLLL with its feedback from CLKOP (``FEEDBK_PATH = "CLKOP"``), the
+    settings and loop-filter attributes Project Trellis's ``ecppll`` writes
+    (CLKOP_CPHASE is Lattice's zero-phase value, ``CLKOP_DIV - 1``: with CLKOP as
+    the feedback the loop cancels it either way). ``rst`` of the domain is the
+    platform's reset button or a not-locked PLL, through a reset synchroniser
+    (asynchronous assertion, synchronous release).
+    """
+
+    def __init__(self, *, params: PllParams):
+        if not isinstance(params, PllParams):
+            raise TypeError(f"params must be a PllParams, not {params!r}")
+        params.check()
+        self.params = params
+
+    def elaborate(self, platform) -> Module:
+        m = Module()
+        p = self.params
+        clk_io = platform.request(platform.default_clk, dir="-")
+        m.submodules.clk_buf = clk_buf = io.Buffer("i", clk_io)
+        clk_out, locked = Signal(name="pll_clkop"), Signal(name="pll_lock")
+        m.submodules.pll = Instance(
+            "EHXPLLL",
+            a_FREQUENCY_PIN_CLKI=f"{p.f_in_hz / 1e6:g}",
+            a_FREQUENCY_PIN_CLKOP=f"{p.f_out_hz / 1e6:g}",
+            a_ICP_CURRENT="12", a_LPF_RESISTOR="8", a_MFG_ENABLE_FILTEROPAMP="1",
+            a_MFG_GMCREF_SEL="2",
+            p_PLLRST_ENA="DISABLED", p_INTFB_WAKE="DISABLED", p_STDBY_ENABLE="DISABLED",
+            p_DPHASE_SOURCE="DISABLED", p_OUTDIVIDER_MUXA="DIVA",
+            p_CLKI_DIV=p.clki_div, p_CLKFB_DIV=p.clkfb_div, p_CLKOP_DIV=p.clkop_div,
+            p_CLKOP_ENABLE="ENABLED", p_CLKOP_CPHASE=p.clkop_div - 1, p_CLKOP_FPHASE=0,
+            p_FEEDBK_PATH="CLKOP",
+            i_RST=C(0, 1), i_STDBY=C(0, 1), i_CLKI=clk_buf.i, i_CLKFB=clk_out,
+            i_PHASESEL0=C(0, 1), i_PHASESEL1=C(0, 1), i_PHASEDIR=C(1, 1),
+            i_PHASESTEP=C(1, 1), i_PHASELOADREG=C(1, 1), i_PLLWAKESYNC=C(0, 1),
+            i_ENCLKOP=C(0, 1), o_CLKOP=clk_out, o_LOCK=locked)
+        m.domains.sync = ClockDomain("sync")
+        m.d.comb += ClockSignal("sync").eq(clk_out)
+        _reset(m, platform, locked)
         return m
