@@ -40,14 +40,15 @@ from amaranth.vendor import XilinxPlatform
 
 from .. import __version__
 from ..board_clock import MmcmParams
-from ..boards import (ADC_SIGNALS, DAC_SIGNALS, INPUT_SIGNALS, Board, PlatformPin, board_mmcm,
-                      check_clock)
+from ..boards import (ADC_SIGNALS, DAC_SIGNALS, INPUT_SIGNALS, Board, Family, PlatformPin,
+                      board_mmcm, board_pll, check_clock)
 from ..config import HdlConfig
 from ..errors import FbagenError
 from ..hdl.parts import AD4003, AdcTiming
 from ..resources import render
 from .atomic import MANIFEST
 from .clocking import MMCM_CELL, MmcmClockDomain
+from .ecp5_build import FbagenLatticeChecks, report_name
 from .io_timing import SpiIoTiming, io_constraints, spi_io_timing
 
 __all__ = ["DESIGN_NAME", "TOP_PORTS", "PinRow", "BoardWrapper", "board_platform",
@@ -171,6 +172,11 @@ class _FbagenChecks(XilinxPlatform):
         return super().create_missing_domain(name)
 
 
+def _io_type(board: Board, attrs: dict) -> str:
+    """The I/O standard in a platform resource's attributes, else the board's."""
+    return attrs.get(board.family.io_type_key, board.io.standard.value)
+
+
 def _fpga_pin(platform, pin: PlatformPin) -> tuple[Pins, dict]:
     """The Pins and merged Attrs of a one-pin platform resource (or subsignal)."""
     res = platform.lookup(pin.resource, pin.number)
@@ -185,8 +191,8 @@ def _fpga_pin(platform, pin: PlatformPin) -> tuple[Pins, dict]:
 
 def _resources(board: Board, platform) -> list[Resource]:
     """The converter, UART and LED resources fbagen adds to the platform."""
-    io = board.io
-    out_attrs = Attrs(DRIVE=str(io.drive_ma), SLEW=io.slew.value)
+    io, fam = board.io, board.family
+    out_attrs = Attrs(DRIVE=str(io.drive_ma), **{fam.slew_key: io.slew.value})
 
     def converter(name: str, wiring, signals) -> Resource:
         subs = []
@@ -195,7 +201,7 @@ def _resources(board: Board, platform) -> list[Resource]:
             extra = [] if d == "i" else [out_attrs]
             subs.append(Subsignal(sig, Pins(str(wiring.pin(sig)), dir=d,
                                             conn=wiring.connector), *extra))
-        return Resource(name, 0, *subs, Attrs(IOSTANDARD=io.standard.value))
+        return Resource(name, 0, *subs, Attrs(**{fam.io_type_key: io.standard.value}))
 
     res = [converter("fbagen_adc", board.adc, ADC_SIGNALS),
            converter("fbagen_dac", board.dac, DAC_SIGNALS)]
@@ -203,8 +209,7 @@ def _resources(board: Board, platform) -> list[Resource]:
         pins, attrs = _fpga_pin(platform, getattr(board, attr))
         ball = pins.map_names(platform._conn_pins, name)[0]
         res.append(Resource(name, 0, Pins(ball, dir="o", invert=pins.invert),
-                            Attrs(IOSTANDARD=attrs.get("IOSTANDARD", io.standard.value)),
-                            out_attrs))
+                            Attrs(**{fam.io_type_key: _io_type(board, attrs)}), out_attrs))
     return res
 
 
@@ -239,29 +244,36 @@ def board_platform(board: Board, clock_hz: float | None = None, *,
     :mod:`fbagen.export.io_timing` for ``adc_timing``, by default that of
     :class:`HdlConfig`'s SCK).
 
+    An ECP5 board gets :class:`~fbagen.export.ecp5_build.FbagenLatticeChecks` instead
+    (the EHXPLLL, nextpnr's report and seed; no pin timing: nextpnr checks none).
+
     Raises
     ------
     DesignError
-        If no MMCME2 makes ``clock_hz``, or the SDO read cannot fit.
+        If no MMCME2 (EHXPLLL) makes ``clock_hz``, or the SDO read cannot fit.
     """
     clock_hz = board.clock_hz if clock_hz is None else clock_hz
     check_clock(board, clock_hz)
-    mmcm = board_mmcm(board, clock_hz)
     adc = _adc_timing(clock_hz, adc_timing)
     timing = spi_io_timing(board, clock_hz, adc)
-    head, clock, note = sys_clock(board, mmcm)
     base = board.platform_class()
-    cls = type(f"Fbagen{base.__name__}", (base, _FbagenChecks), {})
-    platform = cls(toolchain="Vivado")
-    platform.fbagen_mmcm = mmcm
+    ecp5 = board.family is Family.LATTICE_ECP5
+    mixin = FbagenLatticeChecks if ecp5 else _FbagenChecks
+    cls = type(f"Fbagen{base.__name__}", (base, mixin), {})
+    platform = cls(toolchain=board.family.toolchain)
+    platform.fbagen_mmcm = board_mmcm(board, clock_hz)
+    platform.fbagen_pll = board_pll(board, clock_hz)
     platform.fbagen_timing = timing
-    platform.fbagen_xdc = "\n".join(x for x in (head, io_constraints(board, timing, clock, adc,
-                                                                     note)) if x)
+    if not ecp5:
+        head, clock, note = sys_clock(board, platform.fbagen_mmcm)
+        platform.fbagen_xdc = "\n".join(x for x in (head, io_constraints(board, timing, clock,
+                                                                         adc, note)) if x)
     platform.default_clk = board.clock.resource
     platform.default_rst = board.reset.resource
     platform.add_resources(_resources(board, platform))
     if runtime:
         platform.add_resources([_uart_rx(board, platform)])
+    if runtime and not ecp5:
         # The command line is asynchronous: uart_rx goes through a two-flop synchroniser.
         platform.fbagen_xdc += (f"\n# fbagen: {UART_RX} is asynchronous (a two-flop "
                                 f"synchroniser in the command channel)\n"
@@ -274,7 +286,7 @@ def _uart_rx(board: Board, platform) -> Resource:
     pins, attrs = _fpga_pin(platform, board.uart_rx)
     ball = pins.map_names(platform._conn_pins, UART_RX)[0]
     return Resource(UART_RX, 0, Pins(ball, dir="i", invert=pins.invert),
-                    Attrs(IOSTANDARD=attrs.get("IOSTANDARD", board.io.standard.value)))
+                    Attrs(**{board.family.io_type_key: _io_type(board, attrs)}))
 
 
 def pin_table(board: Board, platform=None, runtime: bool = False) -> tuple[PinRow, ...]:
@@ -295,17 +307,17 @@ def pin_table(board: Board, platform=None, runtime: bool = False) -> tuple[PinRo
         pins, attrs = _fpga_pin(platform, getattr(board, attr))
         ball = pins.map_names(platform._conn_pins, res)[0]
         rows.append(PinRow(port, "out", str(getattr(board, attr)), ball, f"{res}_0__io",
-                           attrs.get("IOSTANDARD", std)))
+                           _io_type(board, attrs)))
     for port, pin in (("clk", board.clock), ("rst", board.reset)):
         pins, attrs = _fpga_pin(platform, pin)
         ball = pins.map_names(platform._conn_pins, pin.resource)[0]
         rows.append(PinRow(port, "in", str(pin), ball, f"{pin.resource}_0__io",
-                           attrs.get("IOSTANDARD", std)))
+                           _io_type(board, attrs)))
     if runtime:
         pins, attrs = _fpga_pin(platform, board.uart_rx)
         ball = pins.map_names(platform._conn_pins, UART_RX)[0]
         rows.append(PinRow("uart_rx", "in", str(board.uart_rx), ball, f"{UART_RX}_0__io",
-                           attrs.get("IOSTANDARD", std)))
+                           _io_type(board, attrs)))
     order = [*TOP_PORTS, *RUNTIME_PORTS]
     return tuple(sorted(rows, key=lambda r: order.index(r.port)))
 
@@ -437,12 +449,15 @@ def _wiring(board: Board, rows: tuple[PinRow, ...]) -> list[dict]:
 
 def _readme(board: Board, rows: tuple[PinRow, ...], files: list[str], top_module: str,
             core_module: str | None, description: dict | None, testbenches: bool,
-            platform=None, runtime: bool = False) -> str:
+            platform=None, runtime: bool = False, built: bool = False) -> str:
     d = description or {}
     latency = d.get("latency") or {}
-    mmcm, timing = platform.fbagen_mmcm, platform.fbagen_timing
-    f_sys = board.clock_hz if mmcm is None else mmcm.f_out_hz
+    mmcm, pll, timing = platform.fbagen_mmcm, platform.fbagen_pll, platform.fbagen_timing
+    f_sys = (mmcm or pll).f_out_hz if (mmcm or pll) else board.clock_hz
+    ecp5 = board.family is Family.LATTICE_ECP5
     return render("board_readme.md.j2",
+        ecp5=ecp5, pll=pll, built=built, bitstream_note=d.get("resources_note") if ecp5 else None,
+        pnr_timing=d.get("timing"), report=report_name(DESIGN_NAME),
         generator=_generator(), board=board, part=board.part.name, rows=rows,
         files=sorted(files), top_module=top_module, core_module=core_module,
         design=DESIGN_NAME, clock_mhz=f"{board.clock_hz / 1e6:g}", unconnected=UNCONNECTED,
@@ -457,7 +472,8 @@ def _readme(board: Board, rows: tuple[PinRow, ...], files: list[str], top_module
 def board_files(board: Board, top_verilog: str, top_module: str = "fbagen_top", *,
                 core_module: str | None = None, description: dict | None = None,
                 also: tuple[str, ...] = (), clock_hz: float | None = None,
-                adc_timing: AdcTiming | None = None) -> dict[str, str | bytes]:
+                adc_timing: AdcTiming | None = None,
+                built: tuple[str, ...] = ()) -> dict[str, str | bytes]:
     """Every board file of the output directory (without the manifest).
 
     Parameters
@@ -480,6 +496,13 @@ def board_files(board: Board, top_verilog: str, top_module: str = "fbagen_top", 
     adc_timing : AdcTiming, optional
         The top's ADC cycle timing (``Top.adc.timing``), for the XDC's I/O
         constraints; by default that of :class:`HdlConfig`'s SCK.
+    built : tuple of str
+        An ECP5 board: the bitstream build's files the caller adds
+        (:func:`fbagen.export.ecp5_build.products`; empty: not built). The README
+        says which.
+
+    An ECP5 board's files are Amaranth's Trellis plan (``fbagen_board.{il,ys,lpf}``,
+    ``build_fbagen_board.{sh,bat,json}``) and the README: no Vivado TCL.
 
     Raises
     ------
@@ -494,13 +517,14 @@ def board_files(board: Board, top_verilog: str, top_module: str = "fbagen_top", 
     files: dict[str, str | bytes] = {k: v for k, v in plan.files.items() if k not in DROPPED}
     assert files[f"{top_module}.v"] == top_verilog
     runtime = _check_ports(top_verilog, top_module)
-    # A runtime design's buses are the top's: vivado_core.tcl adds the top, not the bare core.
-    module = top_module if runtime else (core_module or top_module)
-    f_sys = board.clock_hz if clock_hz is None else clock_hz
-    files["vivado_core.tcl"] = core_tcl(files=(f"{module}.v",), top_module=module,
-                                        part=board.part.name, clock_hz=f_sys, axi=runtime)
-    files[PROGRAM_SCRIPT] = program_tcl(board)
-    names = [*files, "README.md", MANIFEST]
+    if board.family is Family.XILINX_7:
+        # A runtime design's buses are the top's: vivado_core.tcl adds the top, not the core.
+        module = top_module if runtime else (core_module or top_module)
+        f_sys = board.clock_hz if clock_hz is None else clock_hz
+        files["vivado_core.tcl"] = core_tcl(files=(f"{module}.v",), top_module=module,
+                                            part=board.part.name, clock_hz=f_sys, axi=runtime)
+        files[PROGRAM_SCRIPT] = program_tcl(board)
+    names = [*files, *built, "README.md", MANIFEST]
     if core_module is not None:
         names.append(f"{core_module}.v")
     if description is not None:
@@ -508,5 +532,6 @@ def board_files(board: Board, top_verilog: str, top_module: str = "fbagen_top", 
     names.extend(also)
     files["README.md"] = _readme(board, pin_table(board, platform, runtime), sorted(set(names)),
                                  top_module, core_module, description,
-                                 any(n.startswith("sim/") for n in also), platform, runtime)
+                                 any(n.startswith("sim/") for n in also), platform, runtime,
+                                 bool(built))
     return files
