@@ -25,7 +25,8 @@ from amaranth.lib.cdc import ResetSynchronizer
 
 from ..board_clock import MmcmParams, PllParams
 
-__all__ = ["MmcmClockDomain", "MMCM_CELL", "Ecp5PllClockDomain", "PLL_CELL"]
+__all__ = ["MmcmClockDomain", "MMCM_CELL", "Ecp5PllClockDomain", "Ecp5ClockDomain",
+           "PLL_CELL"]
 
 #: Hierarchical name of the MMCM in the board wrapper (Amaranth names the domain's
 #: module ``cd_sync``); the XDC names its output clock through it.
@@ -71,12 +72,7 @@ class MmcmClockDomain(Elaboratable):
             i_I0=clk_out, i_S0=C(1, 1), i_CE0=ready, i_IGNORE0=C(0, 1),
             i_I1=C(1, 1), i_S1=C(0, 1), i_CE1=C(0, 1), i_IGNORE1=C(1, 1),
             o_O=ClockSignal("sync"))
-        rst = ~locked
-        if platform.default_rst is not None:
-            rst_io = platform.request(platform.default_rst, dir="-")
-            m.submodules.rst_buf = rst_buf = io.Buffer("i", rst_io)
-            rst = rst | rst_buf.i
-        m.submodules.reset_sync = ResetSynchronizer(rst, domain="sync")
+        _reset(m, platform, locked)
         return m
 
 
@@ -131,4 +127,23 @@ class Ecp5PllClockDomain(Elaboratable):
         m.domains.sync = ClockDomain("sync")
         m.d.comb += ClockSignal("sync").eq(clk_out)
         _reset(m, platform, locked)
+        return m
+
+
+class Ecp5ClockDomain(Elaboratable):
+    """The ``sync`` domain at the oscillator of an ECP5 board (no PLL), with a reset.
+
+    Amaranth's own Lattice domain is reset-less (its reset is the GSR net), but
+    ``fbagen_top`` takes ``rst`` as a port: here it is the reset button through a
+    reset synchroniser, whose flip-flops power up asserted (PUR), so the design
+    starts in reset and leaves it on a clock edge.
+    """
+
+    def elaborate(self, platform) -> Module:
+        m = Module()
+        clk_io = platform.request(platform.default_clk, dir="-")
+        m.submodules.clk_buf = clk_buf = io.Buffer("i", clk_io)
+        m.domains.sync = ClockDomain("sync")
+        m.d.comb += ClockSignal("sync").eq(clk_buf.i)
+        _reset(m, platform, C(1, 1))
         return m

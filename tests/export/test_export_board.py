@@ -2,9 +2,11 @@
 
 Every board file in ``boards/`` is discovered, so a new board is tested
 without touching this file: it loads, its platform renders (``do_build=False``),
-its XDC places every wired signal on the FPGA pin amaranth-boards gives its
+its output is deterministic and its README has the wiring table. A Xilinx
+board's XDC places every wired signal on the FPGA pin amaranth-boards gives its
 connector pin, and its TCL runs to the end in tclsh against recording fakes of
-the Vivado commands (tcl_support.py).
+the Vivado commands (tcl_support.py); the ECP5 boards' own checks are in
+test_export_ecp5.py.
 """
 
 import os
@@ -20,9 +22,11 @@ from fbagen.board_clock import MMCM_LIMITS, MmcmParams, mmcm_for
 from fbagen.boards import (
     ADC_SIGNALS,
     DAC_SIGNALS,
+    Family,
     available_boards,
     boards_dir,
     check_clock,
+    have_part,
     load_board,
 )
 from fbagen.errors import ConfigError, DesignError, FbagenError
@@ -50,6 +54,8 @@ def write_board_files(board, top_verilog, out_dir, *, clock_hz, top_module="fbag
 
 ROOT = Path(__file__).resolve().parents[2]
 BOARDS = sorted(p.stem for p in (ROOT / "boards").glob("*.toml"))
+#: The Xilinx 7-series boards (XDC, Vivado TCL, MMCM): the checks of those files.
+XILINX = [b for b in BOARDS if load_board(b).family is Family.XILINX_7]
 
 #: A stand-in for the lead's fbagen_top (same ports; the real one comes from fbagen.hdl.top).
 STUB_TOP = """\
@@ -82,6 +88,15 @@ class Written:
 
 
 @pytest.fixture(scope="module", params=BOARDS)
+def any_generated(request, tmp_path_factory):
+    """Every board's files for the stub top at its oscillator (no bitstream is built)."""
+    board = load_board(request.param)
+    out = tmp_path_factory.mktemp(request.param) / "board"
+    files = write_board_files(board, STUB_TOP, out, clock_hz=board.clock_hz)
+    return board, Written(out, files, pin_table(board))
+
+
+@pytest.fixture(scope="module", params=XILINX)
 def generated(request, tmp_path_factory):
     board = load_board(request.param)
     out = tmp_path_factory.mktemp(request.param) / "board"
@@ -90,8 +105,9 @@ def generated(request, tmp_path_factory):
 
 
 def test_every_board_file_is_shipped_and_listed():
-    assert BOARDS == list(available_boards()) and len(BOARDS) >= 2
+    assert BOARDS == list(available_boards()) and len(BOARDS) >= 3
     assert boards_dir() == ROOT / "boards"
+    assert {load_board(b).family for b in BOARDS} == set(Family)
 
 
 @pytest.mark.parametrize("name", BOARDS)
@@ -99,8 +115,9 @@ def test_board_loads_and_matches_its_platform(name):
     board = load_board(name)
     cls = board.platform_class()
     assert board.name == name and board.description
-    assert board.part.name == f"{cls.device}{cls.package}-{cls.speed}"
-    assert board.clock_hz == 100e6 and board.io.standard.value == "LVCMOS33"
+    assert board.part.name == have_part(cls)
+    res = {(r.name, r.number): r for r in cls.resources}[board.clock.resource, 0]
+    assert board.clock_hz == res.clock.frequency and board.io.standard.value == "LVCMOS33"
     assert set(dict(board.adc.pins)) == set(ADC_SIGNALS)
     assert set(dict(board.dac.pins)) == set(DAC_SIGNALS)
     assert load_board(board.path) == board                     # by path as well as by name
@@ -109,6 +126,7 @@ def test_board_loads_and_matches_its_platform(name):
 def test_the_parts():
     assert load_board("arty_a7_35").part.name == "xc7a35ticsg324-1L"
     assert load_board("nexys_a7_100t").part.name == "xc7a100tcsg324-1"
+    assert load_board("ulx3s_85f").part.name == "LFE5U-85F-6BG381"
 
 
 def test_the_output_directory(generated):
@@ -130,8 +148,8 @@ def test_the_output_directory(generated):
         assert f"| `{row.port}` | {row.direction} | {row.location} | {row.fpga_pin} |" in readme
 
 
-def test_the_output_is_deterministic(generated, tmp_path):
-    board, g = generated
+def test_the_output_is_deterministic(any_generated, tmp_path):
+    board, g = any_generated
     again = tmp_path / "again"
     assert write_board_files(board, STUB_TOP, again, clock_hz=board.clock_hz) == g.files
     for name in g.files:
@@ -306,14 +324,14 @@ def test_the_gate_is_in_every_plan():
 def test_unknown_board_lists_the_available_ones():
     with pytest.raises(ConfigError) as exc:
         load_board("zedboard")
-    assert str(exc.value) == ("unknown board 'zedboard' (available: arty_a7_35, nexys_a7_100t; "
-                              "or give a path to a .toml board file)")
+    assert str(exc.value) == ("unknown board 'zedboard' (available: arty_a7_35, nexys_a7_100t, "
+                              "ulx3s_85f; or give a path to a .toml board file)")
     with pytest.raises(ConfigError) as exc:
         load_board("missing.toml")
     assert str(exc.value) == "board file 'missing.toml' does not exist"
 
 
-@pytest.mark.parametrize("name", BOARDS)
+@pytest.mark.parametrize("name", XILINX)
 def test_the_clock_must_be_one_an_mmcm_makes(name):
     board = load_board(name)
     for hz in (100e6, 50e6, 125e6, 122e6, 200e6):
@@ -414,7 +432,8 @@ ARTY = ROOT / "boards" / "arty_a7_35.toml"
      '"ArtyA7_35Platform"'),
     ('platform = "amaranth_boards.arty_a7:ArtyA7_35Platform"',
      'platform = "amaranth_boards.icebreaker:ICEBreakerPlatform"',
-     'platform must be a Xilinx platform class (amaranth.vendor.XilinxPlatform), not '
+     'platform must be a Xilinx 7-series or Lattice ECP5 platform class '
+     '(amaranth.vendor.XilinxPlatform, LatticePlatform), not '
      '"amaranth_boards.icebreaker:ICEBreakerPlatform"'),
     ("[leds]", "colour = 1\n[leds]", "uart.colour is not a known key (allowed here: rx, tx)"),
     ("\n[uart]\n", "\n[serial]\n", "serial is not a known key (allowed here: adc, analog, "
@@ -575,7 +594,7 @@ def test_mmcm_settings_are_exact_and_within_the_limits(f_out, mult, divclk, outd
     assert mmcm_for(100e6, 123e6) is None and mmcm_for(100e6, 500e6) is None
 
 
-@pytest.mark.parametrize("name", BOARDS)
+@pytest.mark.parametrize("name", XILINX)
 def test_another_clock_gets_an_mmcm(name, tmp_path):
     board = load_board(name)
     files = write_board_files(board, STUB_TOP, tmp_path / "out", clock_hz=125e6)
@@ -647,8 +666,8 @@ def test_the_programming_script(generated):
     assert f"    vivado -mode batch -source {PROGRAM_SCRIPT}" in readme
 
 
-def test_the_readme_wiring_table(generated):
-    board, g = generated
+def test_the_readme_wiring_table(any_generated):
+    board, g = any_generated
     readme = (g.out_dir / "README.md").read_text()
     pins = {r.port: r.fpga_pin for r in g.pins}
     conn = f"{board.adc.connector[0]}#{board.adc.connector[1]}"
