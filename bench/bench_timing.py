@@ -17,7 +17,11 @@ the ECP5 Fmax after nextpnr place and route out of context (slow: about
 2 min for a serial core, 11 min for the parallel one on 2 shared cores).
 Results are cached by fbagen (``--no-cache``: run the tools again).
 
-    python bench/bench_timing.py [--before main] [--cores serial1,parallel] [--ecp5]
+    python bench/bench_timing.py [--before main] [--cores serial1,parallel] [--ecp5] [--top]
+
+The after side's ECP5 figure is of its ECP5 split (``Multiplier.MULT18X18D``);
+``--top`` adds the whole pipeline at its pins on the ULX3S-85F (this tree's
+``fbagen generate --board ulx3s_85f``: the bitstream build, nextpnr's report).
 """
 
 from __future__ import annotations
@@ -75,6 +79,14 @@ for spec in sys.argv[2:]:
     (out / f"{name}.v").write_text(core_verilog(core, "fbagen_core"))
     rows[name] = {"latency": core.latency, "clock_hz": cfg.hdl.clock_hz,
                   "verilog": str(out / f"{name}.v")}
+    try:                    # the ECP5's own product split, where the revision has one
+        from fbagen.fixed.cost import Multiplier
+    except ImportError:
+        continue
+    ecp5 = ControllerCore(datapath=fd.datapath, architecture=Architecture(arch),
+                          lanes=int(lanes), multiplier=Multiplier.MULT18X18D, **kw)
+    (out / f"{name}_ecp5.v").write_text(core_verilog(ecp5, "fbagen_core"))
+    rows[name]["verilog_ecp5"] = str(out / f"{name}_ecp5.v")
 print("JSON" + json.dumps(rows))
 """
 
@@ -111,8 +123,37 @@ def measure(row: dict, ecp5: bool, seed: int) -> dict:
     out = {**row, "DSP48E1": res.dsp48e1, "LUT": res.lut, "FF": res.ff, "CARRY4": res.carry4,
            "xc7": est.as_dict()}
     if ecp5:
-        out["ecp5"] = ecp5_timing(text, MODULE, clock_hz=row["clock_hz"], seed=seed).as_dict()
+        ecp5_text = Path(row.get("verilog_ecp5", row["verilog"])).read_text()
+        out["ecp5"] = ecp5_timing(ecp5_text, MODULE, clock_hz=row["clock_hz"],
+                                  seed=seed).as_dict()
     return out
+
+
+def measure_top(config: Path, seed: int) -> dict:
+    """The whole pipeline at its pins on the ULX3S-85F: ``fbagen generate --board`` (its
+    nextpnr report, seed 1) and the core's latency, from this tree."""
+    with tempfile.TemporaryDirectory(prefix="fbagen-bench-top-") as d:
+        p = subprocess.run([sys.executable, "-m", "fbagen.cli", "generate", str(config),
+                            "--board", "ulx3s_85f", "-o", str(Path(d, "out"))], cwd=ROOT,
+                           capture_output=True, text=True)
+        if p.returncode != 0:
+            return {"error": p.stderr.strip().splitlines()[-1]}
+        top = json.loads(Path(d, "out", "fbagen_top.json").read_text())
+    clock = min(top["timing"], key=lambda c: c["fmax_hz"])
+    return {"latency": top["latency"]["parts"]["core"]["latency_cycles"],
+            "pins_latency": top["latency"]["cycles"], "ecp5": clock,
+            "resources": top["resources"]}
+
+
+def top_row(side: str, r: dict) -> str:
+    """The top-level row (ECP5 at its pins; no xc7 figures)."""
+    if "error" in r:
+        return f"| top at the pins (ULX3S) | {side} | {r['error']} | | | |"
+    e = r["ecp5"]
+    return (f"| top at the pins (ULX3S) | {side} | {r['latency']} (CNV to LDAC "
+            f"{r['pins_latency']}) | ECP5: {r['resources'].get('MULT18X18D', '?')} MULT18X18D, "
+            f"{r['resources'].get('LUT4', '?')} LUT4 | - | {e['fmax_hz'] / 1e6:.1f} MHz "
+            f"({e['logic_ns']:.2f} + {e['routing_ns']:.2f} ns; {e['start']} -> {e['end']}) |")
 
 
 def table_row(name: str, side: str, r: dict) -> str:
@@ -135,6 +176,8 @@ def main() -> None:
     ap.add_argument("--cores", default=",".join(CORES),
                     help=f"comma-separated, of {', '.join(CORES)} (default: all)")
     ap.add_argument("--ecp5", action="store_true", help="ECP5 place and route too (slow)")
+    ap.add_argument("--top", action="store_true",
+                    help="the whole pipeline at its pins on the ULX3S-85F too (slow)")
     ap.add_argument("--seed", type=int, default=1, help="nextpnr's placer seed")
     ap.add_argument("--no-cache", action="store_true", help="run every tool again")
     args = ap.parse_args()
@@ -149,8 +192,17 @@ def main() -> None:
         extract(args.before, Path(d, "tree"))
         sides = {f"before ({args.before})": run_side(Path(d, "tree"), specs, Path(d, "before")),
                  "after": run_side(ROOT, specs, Path(d, "after"))}
-        results = {side: {n: measure(rows[n], args.ecp5, args.seed) for n in names}
-                   for side, rows in sides.items()}
+        results = {}
+        for side, rows in sides.items():
+            results[side] = {}
+            for n in names:
+                print(f"bench_timing: {side}, {n} ...", file=sys.stderr, flush=True)
+                results[side][n] = measure(rows[n], args.ecp5, args.seed)
+    top = None
+    if args.top:
+        print("bench_timing: after, the top at the pins (fbagen generate --board ulx3s_85f) ...",
+              file=sys.stderr, flush=True)
+        top = measure_top(Path(args.config).resolve(), args.seed)
     print(f"{Path(args.config).name} / {Path(args.runtime_config).name}: latency (cycles), "
           "synth_xilinx -family xc7 counts, Yosys sta arrival, ECP5 85k-6 nextpnr "
           f"out-of-context Fmax (seed {args.seed})")
@@ -160,6 +212,8 @@ def main() -> None:
     for n in names:
         for side, res in results.items():
             print(table_row(n, side, res[n]))
+    if top is not None:         # the board is new: there is no "before" to build
+        print(top_row("after", top))
     print(f"\n{XC7_ESTIMATE_NOTE}.")
 
 

@@ -32,6 +32,7 @@ from .board_clock import (MMCM_LIMITS, PLL_LIMITS, MmcmParams, PllParams, mmcm_f
                           nearest_clocks, nearest_pll_clocks, pll_for)
 from .config.table import Table, printable, read_toml, show
 from .errors import ConfigError, DesignError
+from .fixed.cost import Multiplier
 from .resources import data_dir
 
 __all__ = ["Family", "IoStandard", "Slew", "Part", "PlatformPin", "ConnectorWiring", "IoStyle", "Analog",
@@ -53,6 +54,11 @@ class Family(enum.Enum):
 
     XILINX_7 = "xilinx_7"          #: Artix-7 etc.: MMCME2, XDC, Vivado TCL
     LATTICE_ECP5 = "lattice_ecp5"  #: ECP5: EHXPLLL, LPF, Yosys + nextpnr-ecp5 + ecppack
+
+    @property
+    def multiplier(self) -> Multiplier:
+        """The family's hard multiplier, which the core splits its products for."""
+        return Multiplier.DSP48E1 if self is Family.XILINX_7 else Multiplier.MULT18X18D
 
     @property
     def toolchain(self) -> str:

@@ -73,7 +73,8 @@ def build_files(cfg: DesignConfig, opts: BuildOptions, log: Log | None = None,
     try:
         if fixed is not None:
             try:
-                hw = _timed("hardware", lambda: hardware_stage(cfg, fixed.fd), log, times)
+                hw = _timed("hardware", lambda: hardware_stage(cfg, fixed.fd, board), log,
+                            times)
                 jobs = _timed("architectures (emit)", lambda: architecture_stage(
                     cfg, fixed.fd, hw.interfaces, board.part.device, synth, executor),
                     log, times)

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..boards import Board
 from ..config import Architecture, CoefficientMode, DesignConfig, Scenario
 from ..cosim.bundle import bundle_for
 from ..cosim.front import cosimulate, cosimulate_top
@@ -164,10 +165,10 @@ def compare_stage(cfg: DesignConfig, fd: FixedDesign) -> CompareStage:
     return CompareStage(s, data)
 
 
-def hardware_stage(cfg: DesignConfig, fd: FixedDesign) -> Hardware:
-    """The core, the pipeline and the delay budget, built once for every later stage;
-    raises :class:`DesignError`."""
-    return build_hardware(cfg, fd)
+def hardware_stage(cfg: DesignConfig, fd: FixedDesign, board: Board) -> Hardware:
+    """The core, the pipeline and the delay budget, built once for every later stage, with
+    the products split for the board's multiplier; raises :class:`DesignError`."""
+    return build_hardware(cfg, fd, multiplier=board.family.multiplier)
 
 
 @dataclass(frozen=True, eq=False)

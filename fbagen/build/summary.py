@@ -103,7 +103,7 @@ def timing_section(cfg: DesignConfig, gen: GenerateStage | None, archs: dict | N
                          "tool": t["tool"],
                          "within_budget": arrival <= XC7_LOGIC_SHARE * period_ns})
     if board:
-        met, basis = all(c["met"] for c in board), "nextpnr-ecp5 post-route (board at its pins)"
+        met, basis = bool(board["met"]), "nextpnr-ecp5 post-route (board at its pins)"
     elif any(r["configured"] for r in rows):
         met = next(r["within_budget"] for r in rows if r["configured"])
         basis = (f"xc7 estimate of the configured core: logic only, no routing, within "

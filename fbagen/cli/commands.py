@@ -33,6 +33,7 @@ from ..export.atomic import MANIFEST, check_output_dir, write_tree
 from ..export.synth import skipped_estimate
 from ..export.top import generate_board
 from ..export.verilog import generate_core
+from ..fixed.cost import Multiplier
 from ..fixed.pipeline import budget_scenario, fixed_design
 from ..fixed.summary import compare_summary, quantize_summary
 from ..hdl.choose import (AUTO_MARGIN, AUTO_PART, architecture_table, choose_architecture,
@@ -69,6 +70,16 @@ def _load(path: str):
     return cfg, design_controller(cfg)
 
 
+def _delay_source(cfg) -> str:
+    """Where the loop delay's analog and digital parts come from (one line)."""
+    total = f"loop delay: plant.delay_s = {cfg.delay_s * 1e6:.6g} us, the identified total"
+    if cfg.hdl.analog_delay_s is None:
+        return (f"{total}; hdl.analog_delay_s is derived from it less the exact latency of the "
+                f"core that generate and build make (their output shows the split)")
+    return (f"{total}; hdl.analog_delay_s = {cfg.hdl.analog_delay_s * 1e6:.6g} us is given: "
+            f"generate and build check that it and the latency add up within a clock cycle")
+
+
 def cmd_design(args) -> int:
     cfg, design = _load(args.config)
     s = design_summary(cfg, design)
@@ -81,6 +92,7 @@ def cmd_design(args) -> int:
     fmt = lambda v: "unstable" if v is None else f"{v:.1f} Hz"  # noqa: E731
     print(f"design {s['name']}: hold={s['hold']}, observer={s['observer_mode']}, "
           f"delay l={s['delay']['samples_l']} (case {s['delay']['case']})")
+    print(_delay_source(cfg))
     print("gain over Z:")
     for lab, g in zip(s["state_labels"], s["gain"][0]):
         print(f"  {lab:>14s}  {g: .6e}")
@@ -302,7 +314,8 @@ def cmd_generate(args) -> int:
         board.check_clock(cfg.hdl.clock_hz)
     check_widths(cfg, top=not args.core_only)   # converter widths the parts cannot carry
     fd = _fixed(cfg)
-    hw = build_hardware(cfg, fd, top=not args.core_only)
+    hw = build_hardware(cfg, fd, top=not args.core_only,
+                        multiplier=board.family.multiplier if board else Multiplier.DSP48E1)
     if board is not None and board.family is Family.LATTICE_ECP5:
         if not args.no_synth:
             print(f"fbagen: {ECP5_BUILDING}", file=sys.stderr, flush=True)

@@ -99,7 +99,7 @@ def _timing_badge(s: dict) -> dict:
     if t.get("board"):
         detail += "; " + ", ".join(f"{c['clock']} {c['fmax_hz'] / 1e6:.1f} MHz, slack "
                                    f"{c['slack_ns']:+.2f} ns ({c['tool']}, seed {c['seed']})"
-                                   for c in t["board"])
+                                   for c in t["board"]["clocks"])
     else:
         mine = [r for r in t.get("cores_xc7_estimate", ()) if r["configured"]]
         if mine:
@@ -144,6 +144,21 @@ def _fit_detail(s: dict) -> str:
     return text
 
 
+def _delay_split(s: dict) -> list[tuple[str, str]]:
+    """The loop delay split into analog and digital (the generated pipeline's), if built."""
+    top = (s.get("generate") or {}).get("top") or {}
+    b, lat = top.get("delay"), top.get("latency")
+    if not b or not lat:
+        return []
+    p = lat["parts"]
+    how = ("derived: plant.delay_s less the pipeline" if b.get("analog_derived")
+           else "hdl.analog_delay_s, checked")
+    return [("loop delay, split", f"analog {b['analog_delay_s'] * 1e6:.6g} us ({how}) + "
+             f"digital {lat['cycles']} cycles = {b['digital_delay_s'] * 1e9:.0f} ns (ADC "
+             f"{p['adc']['cnv_to_data_cycles']} + core {p['core']['latency_cycles']} + DAC "
+             f"{p['dac']['data_to_ldac_cycles']})")]
+
+
 def _design_rows(s: dict) -> list[tuple[str, str]]:
     d = s["design"]
     iu, du = d["units"]["input"], d["units"]["displacement"]
@@ -152,6 +167,7 @@ def _design_rows(s: dict) -> list[tuple[str, str]]:
             ("model hold / observer", f"{d['hold']} / {d['observer_mode']}"),
             ("loop delay", f"{d['delay']['seconds'] * 1e6:.4g} us = {d['delay']['samples_l']} "
                            f"samples (case {d['delay']['case']})"),
+            *_delay_split(s),
             ("closed-loop spectral radius", _f(d["spectral_radius"], ".6f")),
             (f"{bandwidth_name(d['bandwidth_level_db'])}, full state",
              _f(bw["full_state"], ".1f", "Hz")),

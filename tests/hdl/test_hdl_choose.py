@@ -6,7 +6,7 @@ import pytest
 
 from fbagen.config import Architecture
 from fbagen.errors import DesignError
-from fbagen.fixed.cost import PART_CAPACITY
+from fbagen.fixed.cost import PART_CAPACITY, XC7_PRODUCT_NS
 from fbagen.hdl.choose import architecture_table, choose_architecture, resolve_architecture
 from fbagen.hdl.hardware import build_hardware
 
@@ -45,3 +45,18 @@ def test_auto_is_resolved_where_the_hardware_is_built(hardware):
     hw = build_hardware(auto, fd, top=False)
     assert hw.core.architecture is best.architecture and hw.core.lanes == best.lanes
     assert hw.core.latency == best.latency
+
+
+def test_auto_counts_timing(hardware):
+    """Every core holds a product per stage: the model's path is the DSP48E1 cascade's."""
+    _, fd = hardware
+    rows = architecture_table(fd.datapath)
+    assert all(r.stage_ns == pytest.approx(XC7_PRODUCT_NS) and r.meets_timing for r in rows)
+    fast = architecture_table(fd.datapath, clock_hz=150e6)   # 3.33 ns < 4.22 ns: none
+    assert not any(r.meets_timing or r.fits for r in fast)
+    with pytest.raises(DesignError) as e:
+        choose_architecture(fd.datapath, clock_hz=150e6)
+    assert str(e.value) == (
+        'hdl.architecture = "auto": no core meets hdl.clock_hz = 1.5e+08: the fastest, '
+        "parallel with 1 lane(s), has a 4.22 ns logic path (xc7 model), more than 50% of "
+        "the 6.67 ns period; lower hdl.clock_hz to at most 119 MHz")
