@@ -56,8 +56,9 @@ class BuildResult:
 
     @property
     def verified(self) -> bool:
-        """False when a co-simulation run was not bit-exact."""
-        return self.summary["verdict"]["bit_exact"] is not False
+        """False when a co-simulation run was not bit-exact, or the timing was not met."""
+        v = self.summary["verdict"]
+        return v["bit_exact"] is not False and v.get("timing_met") is not False
 
     @property
     def refused(self) -> bool:
@@ -68,6 +69,7 @@ class BuildResult:
 
     @property
     def exit_code(self) -> int:
-        """``fbagen build``'s exit code: 0 built and verified, 1 a co-simulation mismatch,
-        3 a stage the design asked for was refused (the directory is written either way)."""
+        """``fbagen build``'s exit code: 0 built and verified, 1 a co-simulation mismatch or
+        the timing not met, 3 a stage the design asked for was refused (the directory is
+        written either way)."""
         return 1 if not self.verified else 3 if self.refused else 0

@@ -345,11 +345,14 @@ def cmd_generate(args) -> int:
                 "hdl.architecture = \"serial\"" if dsp_only else "it does not fit the part")
         print(f"fbagen: warning: the Yosys estimate needs {', '.join(fit['over'])}: {hint}",
               file=sys.stderr)
+    # A board whose place and route misses the clock: the files are written (the report
+    # says why), but the command fails, as Vivado's timing gate does.
+    code = 1 if d.get("timing") and not d["timing"]["met"] else 0
     if args.json:
         emit({"output": str(out), "files": names, "emit_s": g.emit_s,
                "synth_s": g.synth_s, "lint_s": g.lint_s,
                ("core" if args.core_only else "top"): d})
-        return 0
+        return code
     for f in names:
         print(out / f)
     if args.core_only:
@@ -367,7 +370,10 @@ def cmd_generate(args) -> int:
                                          f"{m['LUT']} LUT, {m['FF']} FF)" if m else ""))
     if d["lint"]:
         print(f"verilator lint: clean ({len(d['lint']['waivers'])} waivers, listed in the JSON)")
-    return 0
+    if code:
+        print("fbagen: error: the board's place and route misses hdl.clock_hz (above); the "
+              "bitstream is not safe to load", file=sys.stderr)
+    return code
 
 
 #: ``fbagen cosim``'s default length, in samples, when the scenario is longer.

@@ -190,10 +190,10 @@ def test_the_tools_are_found_without_the_user(monkeypatch):
 
 @needs_yowasp
 def test_one_real_bitstream_of_the_serial_core(tmp_path):
-    """``fbagen generate --board ulx3s_85f`` of the 1-lane serial core: a real .bit, and the
-    timing read from nextpnr's report into fbagen_top.json and the stderr verdict."""
+    """``fbagen generate --board ulx3s_85f`` of the shipped example's 1-lane serial core: a
+    real .bit, the timing read from nextpnr's report into fbagen_top.json and the stderr
+    verdict, and the clock met with 10 % margin."""
     text = HARDWARE.read_text().replace('architecture = "parallel"', 'architecture = "serial"')
-    text = text.replace("analog_delay_s = 9.789e-05", "analog_delay_s = 9.779e-05")
     cfg = tmp_path / "serial.toml"
     cfg.write_text(text)
     out = tmp_path / "out"
@@ -213,8 +213,9 @@ def test_one_real_bitstream_of_the_serial_core(tmp_path):
     assert tm["seed"] == SEED and tm["tool"].startswith("nextpnr-ecp5 0.11")
     assert tm["report"] == report_name(DESIGN_NAME) and (out / tm["report"]).is_file()
     (clock,) = tm["clocks"]
-    assert clock["target_hz"] == 100e6 and 20e6 < clock["fmax_hz"] < 500e6
-    assert clock["met"] == (clock["slack_ns"] >= 0)
+    # The timing closure's goal: 10 % margin at 100 MHz, at the pins, after routing.
+    assert clock["target_hz"] == 100e6 and clock["fmax_hz"] >= 110e6, clock
+    assert clock["met"] and clock["slack_ns"] >= 0.9 and tm["met"]
     assert d["resources"]["LUT4"] > 100 and d["resources"]["cells"]["EHXPLLL"] == 1
     assert d["fit"]["fits"]
     assert re.search(r"^fbagen: timing: \S+ \d+\.\d MHz at 100 MHz target, slack [+-]\d+\.\d\d "
