@@ -136,10 +136,11 @@ def measure_top(config: Path, seed: int) -> dict:
         p = subprocess.run([sys.executable, "-m", "fbagen.cli", "generate", str(config),
                             "--board", "ulx3s_85f", "-o", str(Path(d, "out"))], cwd=ROOT,
                            capture_output=True, text=True)
-        if p.returncode != 0:
+        js = Path(d, "out", "fbagen_top.json")
+        if not js.is_file():        # exit 1 (timing not met) still writes the directory
             return {"error": p.stderr.strip().splitlines()[-1]}
-        top = json.loads(Path(d, "out", "fbagen_top.json").read_text())
-    clock = min(top["timing"], key=lambda c: c["fmax_hz"])
+        top = json.loads(js.read_text())
+    clock = min(top["timing"]["clocks"], key=lambda c: c["fmax_hz"])
     return {"latency": top["latency"]["parts"]["core"]["latency_cycles"],
             "pins_latency": top["latency"]["cycles"], "ecp5": clock,
             "resources": top["resources"]}
@@ -148,24 +149,36 @@ def measure_top(config: Path, seed: int) -> dict:
 def top_row(side: str, r: dict) -> str:
     """The top-level row (ECP5 at its pins; no xc7 figures)."""
     if "error" in r:
-        return f"| top at the pins (ULX3S) | {side} | {r['error']} | | | |"
+        return f"| top at the pins (ULX3S) | {side} | {r['error']} | | | | |"
     e = r["ecp5"]
     return (f"| top at the pins (ULX3S) | {side} | {r['latency']} (CNV to LDAC "
             f"{r['pins_latency']}) | ECP5: {r['resources'].get('MULT18X18D', '?')} MULT18X18D, "
             f"{r['resources'].get('LUT4', '?')} LUT4 | - | {e['fmax_hz'] / 1e6:.1f} MHz "
-            f"({e['logic_ns']:.2f} + {e['routing_ns']:.2f} ns; {e['start']} -> {e['end']}) |")
+            f"({e['logic_ns']:.2f} + {e['routing_ns']:.2f} ns; {e['start']} -> {e['end']}) | "
+            "no before (the board is new) |")
 
 
-def table_row(name: str, side: str, r: dict) -> str:
-    """One Markdown row."""
+def ratio(r: dict, base: dict | None) -> str:
+    """After against before, in this run: the ECP5 Fmax ratio and the xc7 arrival ratio."""
+    if base is None or r is base or "error" in r or "error" in base:
+        return "1 (baseline)" if r is base and "error" not in r else "-"
+    parts = [f"arrival x{r['xc7']['logic_ns'] / base['xc7']['logic_ns']:.2f}"]
+    if r.get("ecp5") and base.get("ecp5"):
+        parts.insert(0, f"Fmax x{r['ecp5']['fmax_hz'] / base['ecp5']['fmax_hz']:.2f}")
+    return ", ".join(parts)
+
+
+def table_row(name: str, side: str, r: dict, base: dict | None = None) -> str:
+    """One Markdown row; ``base`` is the same core's before-side row."""
     if "error" in r:
-        return f"| {name} | {side} | {r['error']} | | | | | |"
+        return f"| {name} | {side} | {r['error']} | | | | |"
     x = r["xc7"]
     e = r.get("ecp5")
     ecp5 = (f"{e['fmax_hz'] / 1e6:.1f} MHz ({e['logic_ns']:.2f} + {e['routing_ns']:.2f} ns; "
             f"{e['start']} -> {e['end']})" if e else "-")
     return (f"| {name} | {side} | {r['latency']} | {r['DSP48E1']} / {r['LUT']} / {r['FF']} / "
-            f"{r['CARRY4']} | {x['logic_ns']:.3f} ns ({x['logic_levels']} levels) | {ecp5} |")
+            f"{r['CARRY4']} | {x['logic_ns']:.3f} ns ({x['logic_levels']} levels) | {ecp5} | "
+            f"{ratio(r, base)} |")
 
 
 def main() -> None:
@@ -207,11 +220,12 @@ def main() -> None:
           "synth_xilinx -family xc7 counts, Yosys sta arrival, ECP5 85k-6 nextpnr "
           f"out-of-context Fmax (seed {args.seed})")
     print("| core | side | latency | DSP48E1 / LUT / FF / CARRY4 | xc7 arrival (estimate) | "
-          "ECP5 Fmax (logic + routing; path) |")
-    print("|---|---|---|---|---|---|")
+          "ECP5 Fmax (logic + routing; path) | after / before |")
+    print("|---|---|---|---|---|---|---|")
+    before = next(iter(results.values()))
     for n in names:
         for side, res in results.items():
-            print(table_row(n, side, res[n]))
+            print(table_row(n, side, res[n], before[n]))
     if top is not None:         # the board is new: there is no "before" to build
         print(top_row("after", top))
     print(f"\n{XC7_ESTIMATE_NOTE}.")

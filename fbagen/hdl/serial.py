@@ -54,7 +54,7 @@ from amaranth.hdl import Cat, Const, Mux, Signal, Value
 
 from ..fixed import qformat
 from ..fixed.chains import delay_chains
-from ..fixed.cost import PORT_A, free_coef_bits, mul_plan, shift_classes, signed_width
+from ..fixed.cost import lane_widths, shift_classes, signed_width
 from ..fixed.datapath import Dot, Select, node_readers
 from ..fixed.qformat import Overflow, Rounding
 from . import arith, dsp
@@ -107,14 +107,7 @@ def _lane_terms(ctx, offsets: dict) -> tuple[dict, dict]:
 
     keys = _keys(ctx)
     data = {t.src: dsp.as_signed(ctx.env[t.src])[1] for _, t in terms}
-    wd = max(data.values())
-    wc = max(max(width(t) for _, t in terms), 3)
-    free = free_coef_bits(wd, wc)
-    base = mul_plan(wd, free)
-    wmax = wd
-    while wmax < 2 * PORT_A and (mul_plan(wmax + 1, free).tiles, mul_plan(wmax + 1, free).lut) \
-            <= (base.tiles, base.lut):
-        wmax += 1
+    wmax, free = lane_widths(list(data.values()), [width(t) for _, t in terms])
     pre = {}
     for _, t in terms:
         k = keys[t.src]

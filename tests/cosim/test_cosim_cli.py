@@ -29,7 +29,7 @@ def test_cosim_json():
             "samples_per_s", "first_mismatch", "scenario"} <= set(s)
     assert (s["backend"], s["samples"], s["mismatches"], s["bit_exact"]) == \
         ("amaranth", 300, 0, True)
-    assert s["latency_cycles"] == 9 and s["first_mismatch"] is None and s["samples_per_s"] > 0
+    assert s["latency_cycles"] == 14 and s["first_mismatch"] is None and s["samples_per_s"] > 0
     assert s["scenario"] == "sine_500hz"
 
 
@@ -110,7 +110,7 @@ def test_cosim_top_reports_the_cnv_to_dac_latency(tmp_path):
     cap = tmp_path / "uart.bin"
     s = _cosim_json("--top", "--samples", "4", "--uart-capture", cap)
     assert (s["level"], s["backend"], s["mismatches"]) == ("top", "amaranth", 0)
-    assert (s["latency_cycles"], s["latency_ns"], s["period_cycles"]) == (211, 2110.0, 1000)
+    assert (s["latency_cycles"], s["latency_ns"], s["period_cycles"]) == (216, 2160.0, 1000)
     assert s["uart_frames"] == 2 and s["uart_mismatches"] == 0
     # --uart-capture: the UART's bytes, and their format beside them for `fbagen monitor`.
     assert s["uart_capture"] == str(cap)

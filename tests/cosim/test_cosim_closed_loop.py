@@ -45,18 +45,22 @@ def test_hardware_design_is_bit_exact_in_closed_loop(hardware, support, arch, sc
 
 
 def test_hardware_toml_budget_adds_up(hardware):
-    """As written, examples/hardware.toml's [hdl] table passes the delay check."""
+    """As written (no hdl.analog_delay_s), examples/hardware.toml's budget is derived: the
+    analog part is plant.delay_s minus CNV-to-LDAC, 103 + 14 + 99 cycles."""
     cfg, fd = hardware
     sch = schedule(fd.datapath, cfg.hdl.architecture)
     budget = check_delay(cfg, sch)
-    assert cfg.hdl.architecture is Architecture.PARALLEL and sch.latency == 9
-    assert (budget.adc_cycles, budget.core_cycles, budget.dac_cycles) == (103, 9, 99)
-    assert budget.latency_cycles == 211
-    assert abs(budget.mismatch_cycles) < 1e-3
+    assert cfg.hdl.analog_delay_s is None and budget.derived
+    assert cfg.hdl.architecture is Architecture.PARALLEL and sch.latency == 14
+    assert (budget.adc_cycles, budget.core_cycles, budget.dac_cycles) == (103, 14, 99)
+    assert budget.latency_cycles == 216
+    assert budget.analog_delay_s == pytest.approx(1e-4 - 216e-8, rel=1e-12)
+    assert budget.mismatch_cycles == pytest.approx(0, abs=1e-6)
     assert budget.cycles_per_sample == 1000 >= sch.interval
 
 
 def test_a_delay_that_does_not_add_up_is_refused(hardware, support):
+    """A set hdl.analog_delay_s that fits the parallel core does not fit the serial one."""
     cfg, fd = hardware
     bad = dataclasses.replace(cfg, hdl=dataclasses.replace(
         support.with_arch(cfg, fd, Architecture.PARALLEL).hdl,
@@ -65,9 +69,9 @@ def test_a_delay_that_does_not_add_up_is_refused(hardware, support):
         build_core(bad, fd)
     assert str(exc.value) == (
         "plant.delay_s = 0.0001 s must equal hdl.analog_delay_s + the pipeline's latency within "
-        "one clock cycle (10 ns at hdl.clock_hz = 1e+08), not 9.789e-05 s + ADC 103 + core 19 "
-        "(serial, 1 lane) + DAC 99 cycles = 221 cycles, 2210 ns = 0.0001001 s, +10 cycles off; "
-        "set hdl.analog_delay_s = 9.779e-05")
+        "one clock cycle (10 ns at hdl.clock_hz = 1e+08), not 9.784e-05 s + ADC 103 + core 23 "
+        "(serial, 1 lane) + DAC 99 cycles = 225 cycles, 2250 ns = 0.00010009 s, +9 cycles off; "
+        "set hdl.analog_delay_s = 9.775e-05")
 
 
 def test_within_one_cycle_is_accepted_and_the_plant_gets_the_real_delay(hardware, support):
@@ -82,22 +86,23 @@ def test_within_one_cycle_is_accepted_and_the_plant_gets_the_real_delay(hardware
     assert res.bit_exact, str(res.comparison.first)
 
 
-def test_missing_analog_delay_says_what_to_set(hardware):
+def test_a_latency_longer_than_the_loop_delay_is_refused(hardware):
+    """With the analog part derived, the digital pipeline alone must fit in plant.delay_s."""
     cfg, fd = hardware
-    cfg = dataclasses.replace(cfg, hdl=dataclasses.replace(cfg.hdl, analog_delay_s=None))
+    short = dataclasses.replace(cfg, delay_s=2e-6)
     with pytest.raises(DesignError) as exc:
-        build_core(cfg, fd)
+        check_delay(short, schedule(fd.datapath, Architecture.PARALLEL))
     assert str(exc.value) == (
-        "hdl.analog_delay_s is missing: the pipeline's latency (CNV to LDAC) is 211 cycles "
-        "(2110 ns at hdl.clock_hz = 1e+08), so for plant.delay_s = 0.0001 s set "
-        "hdl.analog_delay_s = 9.789e-05")
+        "plant.delay_s = 2e-06 s must be at least the pipeline's latency (CNV to LDAC: 216 "
+        "cycles, 2160 ns at hdl.clock_hz = 1e+08), not less: raise plant.delay_s or "
+        "hdl.clock_hz")
 
 
 def test_a_slow_clock_is_refused(hardware, support):
     cfg, fd = hardware
     cfg = support.with_arch(cfg, fd, Architecture.SERIAL, 1)
     slow = dataclasses.replace(cfg, hdl=dataclasses.replace(
-        cfg.hdl, clock_hz=4e6, analog_delay_s=cfg.delay_s - (38 + 20 + 50) / 4e6))
+        cfg.hdl, clock_hz=4e6, analog_delay_s=None))
     sch = schedule(fd.datapath, Architecture.SERIAL, 1)
     with pytest.raises(DesignError) as exc:
         check_delay(slow, sch)

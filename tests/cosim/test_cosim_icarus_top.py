@@ -81,7 +81,7 @@ def test_closed_loop_square_at_the_pins_is_bit_exact_in_icarus(hardware, support
     np.testing.assert_array_equal(got.count, want.count)
     # Every LDAC falling edge exactly `latency` cycles after its CNV rising edge.
     np.testing.assert_array_equal(res.trace.dac_cycle, np.full(n, res.latency_cycles))
-    assert res.latency_cycles == 211
+    assert res.latency_cycles == 216
     assert np.ptp(got.dac) > 1000                  # the loop really works
     # The replayed codes are the bit-true model's own closed loop.
     run = support.hardware_run("square_2g5", n)

@@ -68,12 +68,12 @@ def test_generate_board_writes_the_verified_verilog_and_the_vivado_files(tmp_pat
     assert d == s["top"] and d["board"] == board
     assert d["part"] == load_board(board).part.name
     lat = d["latency"]
-    assert (lat["cycles"], lat["ns"]) == (211, 2110.0)
+    assert (lat["cycles"], lat["ns"]) == (216, 2160.0)
     assert (lat["parts"]["adc"]["cnv_to_data_cycles"], lat["parts"]["core"]["latency_cycles"],
-            lat["parts"]["dac"]["data_to_ldac_cycles"]) == (103, 9, 99)
+            lat["parts"]["dac"]["data_to_ldac_cycles"]) == (103, 14, 99)
     assert d["delay"]["total_delay_s"] == pytest.approx(1e-4, abs=1e-12)
     assert d["lint"]["clean"]
-    assert "2110 ns" in (out / "README.md").read_text()
+    assert "2160 ns" in (out / "README.md").read_text()
 
 
 def test_unknown_board_is_one_line_and_writes_nothing(tmp_path):

@@ -50,7 +50,7 @@ def test_generate_writes_the_module_the_json_and_a_manifest(generated, hardware)
 def test_the_json_gives_ports_scaling_and_latency(generated, hardware):
     cfg, fd = hardware
     d = json.loads((generated[0] / "fbagen_core.json").read_text())
-    assert d["latency_cycles"] == 9 and d["latency_s"] == pytest.approx(90e-9)
+    assert d["latency_cycles"] == 14 and d["latency_s"] == pytest.approx(140e-9)
     assert d["delay"]["total_delay_s"] == pytest.approx(cfg.delay_s, abs=1e-15)
     sc = d["scaling"]
     assert sc["adc_lsb"] == pytest.approx(cfg.adc.lsb) and sc["adc_unit"] == "um"
