@@ -23,7 +23,7 @@ PAPER = ROOT / "examples" / "paper.toml"
 
 SUMMARY_KEYS = {"fbagen", "config", "board", "settings", "verdict", "refused", "design",
                 "paper_scenarios", "paper_vs_fbagen", "quantize", "compare", "generate",
-                "architectures", "cosim", "spec_sheet"}
+                "architectures", "cosim", "spec_sheet", "timing"}
 
 
 def _env() -> dict:
@@ -120,10 +120,20 @@ def test_hardware_build_files_and_summary(hw_builds):
     for r in rows:
         assert r["pipeline_latency_cycles"] > r["latency_cycles"] > 0
     assert rows[1]["latency_cycles"] > rows[3]["latency_cycles"] > rows[0]["latency_cycles"]
+    assert (rows[0]["latency_cycles"], rows[1]["latency_cycles"]) == (14, 23)     # README
     from fbagen.export.synth import yosys_available
     if yosys_available():
         assert s["settings"]["synth"] and all(isinstance(r["DSP48E1"], int) for r in rows)
         assert rows[1]["DSP48E1"] < rows[0]["DSP48E1"]
+        # issue 23: every core's xc7 logic-only arrival within half the 10 ns period, and
+        # the verdict says it is an estimate (no open place and route for the Arty's part)
+        t = s["timing"]
+        assert (t["target_hz"], t["period_ns"], t["met"], t["board"]) == (100e6, 10.0, True, None)
+        assert t["basis"].startswith("xc7 estimate of the configured core: logic only")
+        assert [c["label"] for c in t["cores_xc7_estimate"]] == [r["label"] for r in rows]
+        assert all(c["within_budget"] and 0 < c["arrival_ns"] <= 5.0
+                   for c in t["cores_xc7_estimate"]), t["cores_xc7_estimate"]
+        assert "no routing" in t["note"]
     else:
         assert all(r["DSP48E1"] is None for r in rows) and "not installed" in \
             s["architectures"]["note"]

@@ -293,6 +293,28 @@ def test_quantize_text_shows_widths_tiles_and_cost():
     assert len(rows) == 5 and [r[0] for r in rows].count("*") == 1
 
 
+def test_the_quantize_architecture_table_checks_the_designs_own_clock(tmp_path):
+    """The table judges timing at hdl.clock_hz, as "auto" does where the hardware is built:
+    at 200 MHz no core's modelled 4.22 ns logic path is within half the 5 ns period."""
+    text = HARDWARE.read_text()
+    assert "clock_hz = 100.0e6 " in text
+    fast = tmp_path / "fast.toml"
+    fast.write_text(text.replace("clock_hz = 100.0e6 ", "clock_hz = 200.0e6 "))
+    out = {}
+    for name, path in (("100", HARDWARE), ("200", fast)):
+        proc = fbagen("quantize", str(path), "--json")
+        assert proc.returncode == 0, proc.stderr
+        out[name] = json.loads(proc.stdout)["architectures"]
+    assert all(r["meets_timing"] and r["fits"] for r in out["100"])
+    assert [r["chosen"] for r in out["100"]].count(True) == 1
+    assert all(round(r["stage_ns"], 2) == 4.22 and not r["meets_timing"] and not r["fits"]
+               and not r["chosen"] for r in out["200"])
+    proc = fbagen("quantize", str(fast))
+    assert "a modelled xc7 logic path within 2.5 ns, 50% of the 5 ns period" in proc.stdout
+    assert re.search(r"^ p parallel +14 +23 +43 +\d+ +\d+ +4\.22  no \(timing\)$", proc.stdout,
+                     re.M)
+
+
 def test_compare_json_and_plot(tmp_path):
     png = tmp_path / "cmp.png"
     proc = fbagen("compare", str(HARDWARE), "--scenario", "square_2g5", "--json",

@@ -188,7 +188,7 @@ def _label(arch: str, lanes: int) -> str:
     return "parallel" if arch == "parallel" else f"serial, {lanes} lane{'s' if lanes > 1 else ''}"
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, kw_only=True)
 class ArchitectureJobs:
     """The table's rows without resources, and the pending synthesis of each core."""
 
@@ -252,8 +252,10 @@ def architecture_stage(cfg: DesignConfig, fd: FixedDesign, io: Interfaces, devic
     sup, sup_futs = supervisor_jobs(cfg, fd, synth, executor)
     table = {(r["architecture"], r["lanes"]): f for r, f in zip(rows, futs)}
     coef, coef_futs = coefficient_jobs(cfg, fd, synth, executor, table)
-    return ArchitectureJobs(tuple(rows), tuple(futs), device, note, sup, sup_futs, coef,
-                            coef_futs, tuple(tfuts))
+    return ArchitectureJobs(rows=tuple(rows), futures=tuple(futs), device=device, note=note,
+                            timing_futures=tuple(tfuts), supervisor=sup,
+                            supervisor_futures=sup_futs, coefficients=coef,
+                            coefficient_futures=coef_futs)
 
 
 def architecture_table(jobs: ArchitectureJobs) -> dict:

@@ -225,7 +225,7 @@ def cmd_quantize(args) -> int:
     fd, err = fixed_design(cfg, design)
     q = quantize_summary(cfg, fd, err)
     synth = _core_synth(cfg, fd) if getattr(args, "synth", False) else None
-    q["architectures"] = _architectures(fd)
+    q["architectures"] = _architectures(fd, cfg.hdl.clock_hz)
     for core, res in (synth or {}).items():
         q["resource_model"][core]["yosys"] = {k: v for k, v in res.as_dict().items()
                                               if k != "cells"}
@@ -241,7 +241,7 @@ def cmd_quantize(args) -> int:
     for r in q["proof"]:
         print(f"{r['node']:12s} {r['bound']:14.2f} {r['fmt']:>10s} {r['margin']:7.3f}  {r['unit']}")
     print_resources(q, synth)
-    print_architectures(q["architectures"], AUTO_PART, AUTO_MARGIN)
+    print_architectures(q["architectures"], AUTO_PART, AUTO_MARGIN, cfg.hdl.clock_hz)
     print(f"rounding noise vs ADC quantisation noise at U: {q['noise_ratio_db']:.1f} dB; "
           f"dominant pole shift {q['pole_shift'] * 100:.3f}%; one-step error "
           f"{err.rms_lsb:.3f} DAC LSB RMS, {err.max_lsb:.3f} max")
@@ -258,12 +258,15 @@ def cmd_quantize(args) -> int:
     return 0
 
 
-def _architectures(fd) -> list[dict]:
-    """Every architecture and lane count with latency, modelled cost, fit and the auto choice."""
-    rows = architecture_table(fd.datapath)
-    best = choose_architecture(fd.datapath) if any(r.fits for r in rows) else None
+def _architectures(fd, clock_hz: float) -> list[dict]:
+    """Every architecture and lane count with latency, modelled cost, path, fit and the auto
+    choice at ``clock_hz`` (the design's ``hdl.clock_hz``, as ``"auto"`` resolves it)."""
+    rows = architecture_table(fd.datapath, clock_hz=clock_hz)
+    best = choose_architecture(fd.datapath, clock_hz=clock_hz) if any(r.fits for r in rows) \
+        else None
     return [{"architecture": r.architecture.value, "lanes": r.lanes, "latency": r.latency,
-             "interval": r.interval, **r.cost.as_dict(), "fits": r.fits, "pareto": p,
+             "interval": r.interval, **r.cost.as_dict(), "stage_ns": round(r.stage_ns, 3),
+             "meets_timing": r.meets_timing, "fits": r.fits, "pareto": p,
              "chosen": best is not None and (r.architecture, r.lanes) == (best.architecture,
                                                                           best.lanes)}
             for r, p in zip(rows, pareto(rows))]

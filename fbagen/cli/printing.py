@@ -6,6 +6,8 @@ import json
 
 import numpy as np
 
+from ..fixed.cost import XC7_LOGIC_SHARE
+
 __all__ = ["emit", "print_core", "print_top", "print_resources", "print_architectures"]
 
 
@@ -76,15 +78,19 @@ def print_resources(q: dict, synth: dict | None = None) -> None:
         print(line)
 
 
-def print_architectures(rows: list[dict], part: str, margin: float) -> None:
+def print_architectures(rows: list[dict], part: str, margin: float, clock_hz: float) -> None:
     """The architecture table of :func:`fbagen.hdl.choose.architecture_table` (as dicts)."""
+    share = XC7_LOGIC_SHARE * 1e9 / clock_hz
     print(f"architectures (cost model; fits: at most {margin:.0%} of the {part}'s DSP48E1 and "
-          f"LUT; * the \"auto\" choice, p Pareto-optimal in latency/DSP/LUT/FF):")
+          f"LUT, and a modelled xc7 logic path within {share:.3g} ns, {XC7_LOGIC_SHARE:.0%} of "
+          f"the {1e9 / clock_hz:.3g} ns period of hdl.clock_hz; * the \"auto\" choice, "
+          f"p Pareto-optimal in latency/DSP/LUT/FF):")
     print(f"   {'core':16s} {'latency':>7s} {'interval':>8s} {'DSP48E1':>7s} {'LUT':>6s} "
-          f"{'FF':>6s}  fits")
+          f"{'FF':>6s} {'path ns':>7s}  fits")
     for r in rows:
         lanes = f", {r['lanes']} lane{'s' if r['lanes'] > 1 else ''}"
         name = r["architecture"] + (lanes if r["architecture"] == "serial" else "")
         mark = ("*" if r["chosen"] else " ") + ("p" if r["pareto"] else " ")
         print(f"{mark} {name:16s} {r['latency']:7d} {r['interval']:8d} {r['DSP48E1']:7d} "
-              f"{r['LUT']:6d} {r['FF']:6d}  {'yes' if r['fits'] else 'no'}")
+              f"{r['LUT']:6d} {r['FF']:6d} {r['stage_ns']:7.2f}  "
+              f"{'yes' if r['fits'] else 'no (timing)' if not r['meets_timing'] else 'no'}")

@@ -129,6 +129,8 @@ class Table:
                                    f"{', '.join(sorted(allowed))})")
 
     def has(self, k: str) -> bool:
+        """Whether ``k`` is given; a key asked about is a known key (:meth:`finish` lists it)."""
+        self.used.add(k)
         return k in self.data
 
     def get(self, k: str, default: Any = ..., what: str | None = None) -> Any:

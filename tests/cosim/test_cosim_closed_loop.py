@@ -14,7 +14,8 @@ import pytest
 from fbagen.cosim.front import Backend, cosimulate
 from fbagen.errors import DesignError
 from fbagen.hdl.pipeline import check_delay
-from fbagen.hdl.hardware import build_core
+from fbagen.fixed.cost import Multiplier
+from fbagen.hdl.hardware import build_core, build_hardware
 from fbagen.hdl.schedule import schedule
 from fbagen.config import Architecture
 
@@ -42,6 +43,22 @@ def test_hardware_design_is_bit_exact_in_closed_loop(hardware, support, arch, sc
     run = support.hardware_run(scenario, 2000)
     np.testing.assert_array_equal(got.adc, run.adc)
     np.testing.assert_array_equal(got.dac, run.dac)
+
+
+@pytest.mark.parametrize("arch", [(Architecture.PARALLEL, 1), (Architecture.SERIAL, 1)],
+                         ids=["parallel", "serial1"])
+def test_the_ecp5_split_is_bit_exact_in_closed_loop(hardware, support, arch):
+    """The hardware `--board ulx3s_85f` builds (MULT18X18D split) in the same closed loop."""
+    cfg, fd = hardware
+    cfg = support.with_arch(cfg, fd, *arch)
+    hw = build_hardware(cfg, fd, top=False, multiplier=Multiplier.MULT18X18D)
+    res = cosimulate(cfg, fd, cfg.scenario("square_2g5"), samples=600, hardware=hw)
+    got, want = res.trace.vectors, res.expected
+    assert res.comparison.mismatches == 0, str(res.comparison.first)
+    np.testing.assert_array_equal(got.dac, want.dac)
+    np.testing.assert_array_equal(got.accel, want.accel)
+    np.testing.assert_array_equal(got.flags, want.flags)
+    assert np.ptp(got.dac) > 1000
 
 
 def test_hardware_toml_budget_adds_up(hardware):

@@ -19,9 +19,11 @@ from fbagen.cosim.front import Backend, cosimulate, replay, scenario_inputs
 from fbagen.cosim.backends.verilator_harness import (build_harness, cache_dir, read_trace, 
                                   run_harness)
 from fbagen.errors import DesignError
+from fbagen.fixed.cost import Multiplier
 from fbagen.export.lint import verilator_command
 from fbagen.hdl.core import ControllerCore
 from fbagen.hdl.hardware import build_core
+from fbagen.hdl.schedule import schedule
 from fbagen.resources import render
 from fbagen.config import Architecture
 
@@ -122,6 +124,22 @@ def test_replay_is_exact_on_every_architecture(hardware, support, arch):
     np.testing.assert_array_equal(res.trace.vectors.dac, run.dac)
     np.testing.assert_array_equal(res.trace.vectors.accel, run.accel)
     np.testing.assert_array_equal(res.trace.accel_cycle, core.accel_latency)
+
+
+def test_the_ecp5_split_replays_exactly(hardware, support, arch):
+    """The core an ECP5 board builds (products split for the MULT18X18D's 18x18, not the
+    DSP48E1's 25x18) gives the same words: only the registers of the products differ."""
+    _, fd = hardware
+    run = support.hardware_run("square_2g5", 2000)
+    want = bittrue_vectors(fd.datapath, run.adc)
+    core = ControllerCore.from_design(fd, architecture=arch[0], lanes=arch[1],
+                                      multiplier=Multiplier.MULT18X18D)
+    sch = schedule(fd.datapath, arch[0], arch[1])          # the DSP48E1 split's, too
+    assert (core.latency, core.interval) == (sch.latency, sch.interval)
+    res = replay(core, want, backend=VLT)
+    assert res.bit_exact, str(res.comparison.first)
+    np.testing.assert_array_equal(res.trace.vectors.dac, run.dac)
+    np.testing.assert_array_equal(res.trace.vectors.accel, run.accel)
 
 
 def test_a_period_longer_than_the_interval(hardware, support):

@@ -57,7 +57,7 @@ def test_one_second_of_the_square_wave_is_bit_exact(hardware, support):
     s = res.summary()
     assert s["uart_mismatches"] == 0 and s["uart_first_mismatch"] is None
     assert s["uart_frames"] == -(-100_000 // s["uart_decimation"])
-    assert s["analog_delay_cycles"] == 9789 and abs(s["analog_delay_rounding_ns"]) < 1e-6
+    assert s["analog_delay_cycles"] == 9784 and abs(s["analog_delay_rounding_ns"]) < 1e-6
     assert np.ptp(got.dac) > 1000                    # the loop is really working
     # The per-cycle plant is the per-sample plant: the bit-true model's own closed loop.
     n = 5000

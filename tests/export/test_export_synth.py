@@ -57,16 +57,19 @@ def test_dsp_count_per_architecture(architecture, dsp):
 
 
 @needs_yosys
-@pytest.mark.parametrize("lanes,dsp,lut", [(1, 2, 900)], ids=["serial1"])
-def test_the_hardware_serial_core_fits_its_budget(hardware, lanes, dsp, lut):
-    """Issue 13's goal for the serial core: at most 2 DSP48E1 and 900 LUT (LUTRAM included).
+@pytest.mark.parametrize("arch,lanes,dsp,lut", [(Architecture.PARALLEL, 1, 43, 2441),
+                                                 (Architecture.SERIAL, 1, 2, 967)],
+                         ids=["parallel", "serial1"])
+def test_the_hardware_cores_fit_their_budget(hardware, arch, lanes, dsp, lut):
+    """Issue 23's budget: the timing-driven cores at most 10 % above issue 13's LUT
+    (2219 parallel, 879 serial, LUTRAM included) with its DSP48E1 (43, 2), FFs aside.
 
-    The delay buffer is distributed RAM (its words are not flip-flops), the operand
-    inputs are pre-shifted into two shift classes, and the supervisor's Selects are
-    written by the shared output stage: 1061 LUT before these, with 1370 FF.
+    The pipeline registers cost the serial core 42 LUT (921 measured with Yosys 0.71:
+    issue 13's 900 is no longer met) and 199 FF. Its delay buffer stays distributed RAM.
     """
     _, fd = hardware
-    core = ControllerCore.from_design(fd, architecture=Architecture.SERIAL, lanes=lanes)
+    core = ControllerCore.from_design(fd, architecture=arch, lanes=lanes)
     res = synth_estimate(core_verilog(core, "fbagen_core"), "fbagen_core")
     assert res.dsp48e1 <= dsp and res.lut <= lut, res
-    assert res.lutram > 0 and res.ff < 1100, res
+    if arch is Architecture.SERIAL:
+        assert res.lutram > 0, res

@@ -157,6 +157,15 @@ def test_ecp5_place_and_route_of_the_multiplier(mul18, monkeypatch, tmp_path):
     assert ecp5_timing(mul18, "mul18", clock_hz=100e6, seed=1) == t     # from the cache
 
 
+@needs_nextpnr
+def test_a_missed_ecp5_target_is_a_result_not_an_error(mul18, monkeypatch):
+    """The "before" cores of bench_timing fail 100 MHz: nextpnr must still report them."""
+    monkeypatch.setenv("FBAGEN_CACHE", "off")
+    t = ecp5_timing(mul18, "mul18", clock_hz=1e9, seed=1)
+    assert t.target_hz == 1e9 and 100e6 < t.fmax_hz < 1e9
+    assert not t.met and t.slack_ns < 0
+
+
 @needs_yosys
 def test_the_xc7_estimate_of_the_multiplier(mul18, monkeypatch):
     monkeypatch.setenv("FBAGEN_CACHE", "off")

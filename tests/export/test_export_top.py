@@ -17,7 +17,7 @@ from fbagen.export.board import DESIGN_NAME, board_files
 from fbagen.export.lint import lint_verilog, line_waivers, verilator_command
 from fbagen.export.synth import capacity, for_yosys, overflows, synth_estimate, yosys_available
 from fbagen.export.top import top_verilog
-from fbagen.hdl.hardware import build_top
+from fbagen.hdl.hardware import build_hardware
 
 from test_export_cli import HARDWARE, _one_error, fbagen
 
@@ -37,10 +37,17 @@ needs_yosys = pytest.mark.skipif(not CI and not yosys_available(),
 
 
 @pytest.fixture(scope="module")
-def top_text(hardware):
+def top_texts(hardware):
+    """The top's Verilog per family: its products split for the family's multiplier."""
     cfg, fd = hardware
-    top, _ = build_top(cfg, fd)
-    return top_verilog(top)
+    return {f: top_verilog(build_hardware(cfg, fd, multiplier=f.multiplier).top)
+            for f in Family}
+
+
+@pytest.fixture(scope="module")
+def top_text(top_texts):
+    """The Xilinx boards' top (the DSP48E1 split), which the co-simulations compile."""
+    return top_texts[Family.XILINX_7]
 
 
 def test_at_least_two_boards_ship():
@@ -50,7 +57,7 @@ def test_at_least_two_boards_ship():
 @needs_verilator
 @pytest.mark.parametrize("board", BOARDS)
 def test_generate_board_writes_the_verified_verilog_and_the_vivado_files(tmp_path, board,
-                                                                         top_text):
+                                                                         top_texts):
     out = tmp_path / "out"
     proc = fbagen("generate", HARDWARE, "--board", board, "-o", out, "--no-synth", "--lint",
                   "--json")
@@ -62,8 +69,9 @@ def test_generate_board_writes_the_verified_verilog_and_the_vivado_files(tmp_pat
               *FAMILY_FILES[load_board(board).family], "README.md", "manifest.json"):
         assert f in names
     assert f"{DESIGN_NAME}.bit" not in names                 # --no-synth: no bitstream
-    # Byte for byte the Verilog that the co-simulations compile.
-    assert (out / "fbagen_top.v").read_text() == top_text
+    # Byte for byte the Verilog that the co-simulations compile (an ECP5 board's is the
+    # MULT18X18D split, which tests/cosim replays bit-exactly too).
+    assert (out / "fbagen_top.v").read_text() == top_texts[load_board(board).family]
     d = json.loads((out / "fbagen_top.json").read_text())
     assert d == s["top"] and d["board"] == board
     assert d["part"] == load_board(board).part.name

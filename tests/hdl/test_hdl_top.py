@@ -87,7 +87,7 @@ def test_a_broken_dac_sclk_is_caught_by_the_model(hardware):
 @pytest.mark.parametrize("over,error,message", [
     (dict(period=0), ValueError, "period must be a positive integer, not 0"),
     (dict(period=100), ValueError,
-     "period must be at least the 126 cycles the ADC read, the core and the DAC frame take, "
+     "period must be at least the 127 cycles the ADC read, the core and the DAC frame take, "
      "not 100"),
     (dict(adc_timing="fast"), TypeError, "adc_timing must be an AdcTiming, not str"),
     (dict(core=None), TypeError, "core must be a ControllerCore, not NoneType"),
@@ -108,7 +108,7 @@ def test_a_dac_frame_longer_than_the_first_sample_is_refused(hardware):
         slow.hdl, analog_delay_s=cfg.delay_s - (103 + 14 + 195) / 1e8))
     with pytest.raises(DesignError) as exc:
         build_top(slow, fd)
-    assert str(exc.value).startswith("the first DAC code (cycle 113 after reset) comes before "
+    assert str(exc.value).startswith("the first DAC code (cycle 118 after reset) comes before "
                                      "the AD5791's control frame is written")
 
 

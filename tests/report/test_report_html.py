@@ -153,7 +153,7 @@ def test_the_supervisor_cost_table(paper_page):
             "interval_cycles": 13, "DSP48E1": 93 - (not on), "LUT": 3333 if on else 3082,
             "FF": 4687 if on else 4461} for on in (True, False)]
     plots = {"bode": b"\x89PNG1", "squares": b"\x89PNG2", "sines": b"\x89PNG3"}
-    arch = {"rows": [row], "device": "xc7a35t", "note": ""}
+    arch = {"rows": [row], "device": "xc7a35t", "note": "", "timing_note": ""}
     summary = dict(summary, generate={"top": {"clock_hz": 100e6}, "files": []})
     page = render_report(dict(summary, architectures=dict(arch, supervisor=sup)), plots)
     assert ('<td class="">parallel, supervisor off</td><td class="num">9</td>'
