@@ -287,8 +287,8 @@ def test_a_refused_hardware_stage_fails_the_build(monkeypatch, cached_stages, tm
     from fbagen.errors import DesignError
     _reuse(monkeypatch, cached_stages, tmp_path)
 
-    def refuse(cfg, fd):
-        raise DesignError("hdl.analog_delay_s is missing: injected")
+    def refuse(cfg, fd, board):
+        raise DesignError("the digital latency is longer than plant.delay_s: injected")
     monkeypatch.setattr(B, "hardware_stage", refuse)
     out = tmp_path / "out"
     assert main(["build", str(HARDWARE), "-o", str(out), "--no-synth"]) == 3
@@ -296,8 +296,8 @@ def test_a_refused_hardware_stage_fails_the_build(monkeypatch, cached_stages, tm
     assert s["verdict"]["complete"] is False and s["verdict"]["float_only"] is False
     assert [r["stage"] for r in s["refused"]] == ["generate"]
     err = capsys.readouterr().err
-    assert "fbagen: warning: generate refused (architectures, cosim not built): hdl.analog" \
-        "_delay_s is missing: injected" in err
+    assert "fbagen: warning: generate refused (architectures, cosim not built): the digital " \
+        "latency is longer than plant.delay_s: injected" in err
     assert err.rstrip().endswith("fbagen: error: the build is incomplete: a stage the design "
                                  "asked for was refused (see above and "
                                  "summary.json[\"refused\"])")
