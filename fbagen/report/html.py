@@ -135,7 +135,11 @@ def _fit_detail(s: dict) -> str:
     if not fit:   # the one line of fbagen.export.synth: why, and how to get the estimate
         return g["top"].get("resources_note") or "resources not estimated"
     r = g["top"]["resources"]
-    text = f"{r['DSP48E1']} DSP48E1, {r['LUT']} LUT, {r['FF']} FF on the {fit['device']}"
+    if "MULT18X18D" in r:           # an ECP5 board: nextpnr's post-route utilisation
+        text = (f"{r['MULT18X18D']} MULT18X18D, {r['LUT4']} LUT4, {r['FF']} FF on the "
+                f"{fit['device']} (post-route)")
+    else:
+        text = f"{r['DSP48E1']} DSP48E1, {r['LUT']} LUT, {r['FF']} FF on the {fit['device']}"
     if fit["over"]:
         text += "; over: " + "; ".join(fit["over"])
         if all("DSP48E1" in o for o in fit["over"]):

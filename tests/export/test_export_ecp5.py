@@ -190,9 +190,9 @@ def test_the_tools_are_found_without_the_user(monkeypatch):
 
 @needs_yowasp
 def test_one_real_bitstream_of_the_serial_core(tmp_path):
-    """``fbagen generate --board ulx3s_85f`` of the shipped example's 1-lane serial core: a
-    real .bit, the timing read from nextpnr's report into fbagen_top.json and the stderr
-    verdict, and the clock met with 10 % margin."""
+    """``fbagen build --board ulx3s_85f`` of the shipped example's 1-lane serial core: a
+    real .bit, the timing read from nextpnr's report into fbagen_top.json, summary.json, the
+    report and the stderr verdict, and the clock met with 10 % margin."""
     text = HARDWARE.read_text().replace('architecture = "parallel"', 'architecture = "serial"')
     cfg = tmp_path / "serial.toml"
     cfg.write_text(text)
@@ -200,9 +200,10 @@ def test_one_real_bitstream_of_the_serial_core(tmp_path):
     env = {k: v for k, v in os.environ.items()
            if k not in ("YOSYS", "NEXTPNR_ECP5", "ECPPACK", "FBAGEN_TRACEBACK")}
     t = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-m", "fbagen.cli", "generate", str(cfg), "--board",
-                           "ulx3s_85f", "-o", str(out), "--json"], cwd=ROOT, env=env,
-                          capture_output=True, text=True, timeout=1200)
+    proc = subprocess.run([sys.executable, "-m", "fbagen.cli", "build", str(cfg), "--board",
+                           "ulx3s_85f", "-o", str(out), "--samples", "300", "--top-samples",
+                           "3"], cwd=ROOT, env=env, capture_output=True, text=True,
+                          timeout=1800)
     wall = time.perf_counter() - t
     assert proc.returncode == 0, proc.stderr[-2000:]
     bit = out / f"{DESIGN_NAME}.bit"
@@ -218,8 +219,19 @@ def test_one_real_bitstream_of_the_serial_core(tmp_path):
     assert clock["met"] and clock["slack_ns"] >= 0.9 and tm["met"]
     assert d["resources"]["LUT4"] > 100 and d["resources"]["cells"]["EHXPLLL"] == 1
     assert d["fit"]["fits"]
-    assert re.search(r"^fbagen: timing: \S+ \d+\.\d MHz at 100 MHz target, slack [+-]\d+\.\d\d "
-                     r"ns.*\(nextpnr-ecp5 0\.11\.\d+, seed 1\)$", proc.stderr, re.M), proc.stderr
+    assert re.search(r"^fbagen: build: generate: timing: \S+ \d+\.\d MHz at 100 MHz target, "
+                     r"slack [+-]\d+\.\d\d ns.*\(nextpnr-ecp5 0\.11\.\d+, seed 1\)$",
+                     proc.stderr, re.M), proc.stderr
+    # the verdict: bit-exact, timing met by the board's own place and route, complete
+    s = json.loads((out / "summary.json").read_text())
+    v = s["verdict"]
+    assert v["bit_exact"] and v["timing_met"] and v["complete"] and v["fits_board"], v
+    assert s["timing"]["basis"] == "nextpnr-ecp5 post-route (board at its pins)"
+    assert s["timing"]["board"] == tm
+    html = (out / "report.html").read_text()
+    r = d["resources"]
+    assert (f"{r['MULT18X18D']} MULT18X18D, {r['LUT4']} LUT4, {r['FF']} FF on the LFE5U-85F "
+            "(post-route)") in html
     readme = (out / "README.md").read_text()
     assert "fbagen built it" in readme and "Vivado" not in readme
     print(f"ulx3s serial-1 bitstream: {wall:.0f} s wall, {timing_line(tm)}")
