@@ -20,10 +20,10 @@ import json
 import os
 import subprocess
 import sys
-import tarfile
 import tempfile
-import io
 from pathlib import Path
+
+from revision import extract
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -83,14 +83,6 @@ def run_side(pythonpath: Path, config: Path) -> dict:
         raise SystemExit(f"probe failed under {pythonpath}: {p.stderr[-3000:]}")
     line = next(ln for ln in p.stdout.splitlines() if ln.startswith("JSON"))
     return json.loads(line[4:])
-
-
-def extract(rev: str, dest: Path) -> None:
-    data = subprocess.run(["git", "archive", rev, "fbagen", "pyproject.toml", "hdl_templates",
-                           "boards", "sim", "examples"], cwd=ROOT, capture_output=True,
-                          check=True).stdout
-    with tarfile.open(fileobj=io.BytesIO(data)) as tf:
-        tf.extractall(dest, filter="data")
 
 
 def main() -> None:

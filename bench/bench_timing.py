@@ -27,12 +27,10 @@ The after side's ECP5 figure is of its ECP5 split (``Multiplier.MULT18X18D``);
 from __future__ import annotations
 
 import argparse
-import io
 import json
 import os
 import subprocess
 import sys
-import tarfile
 import tempfile
 from pathlib import Path
 
@@ -40,6 +38,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))        # "after" is this tree's fbagen
 
 from fbagen.export.synth import synth_estimate  # noqa: E402
+from revision import extract  # noqa: E402  (bench/, the script's own directory)
 from fbagen.export.timing import XC7_ESTIMATE_NOTE, ecp5_timing, xc7_estimate  # noqa: E402
 
 #: Core name -> (config: "hardware" or "runtime", architecture, lanes).
@@ -102,15 +101,6 @@ def run_side(pythonpath: Path, specs: list[str], out: Path) -> dict:
         raise SystemExit(f"probe failed under {pythonpath}: {p.stderr[-3000:]}")
     line = next(ln for ln in p.stdout.splitlines() if ln.startswith("JSON"))
     return json.loads(line[4:])
-
-
-def extract(rev: str, dest: Path) -> None:
-    """The tree of ``rev`` (the package and what it reads) under ``dest``."""
-    data = subprocess.run(["git", "archive", rev, "fbagen", "pyproject.toml", "hdl_templates",
-                           "boards", "sim", "examples"], cwd=ROOT, capture_output=True,
-                          check=True).stdout
-    with tarfile.open(fileobj=io.BytesIO(data)) as tf:
-        tf.extractall(dest, filter="data")
 
 
 def measure(row: dict, ecp5: bool, seed: int) -> dict:
