@@ -115,8 +115,8 @@ def test_hardware_build_files_and_summary(hw_builds):
     assert not any(k.endswith("_s") or k == "samples_per_s" for r in runs.values() for k in r)
     rows = s["architectures"]["rows"]
     assert [(r["architecture"], r["lanes"]) for r in rows] == \
-        [("parallel", 1), ("serial", 1), ("serial", 2), ("serial", 4)]
-    assert [r["configured"] for r in rows] == [True, False, False, False]
+        [("parallel", 1), ("serial", 1), ("serial", 2), ("serial", 4), ("serial", 8)]
+    assert [r["configured"] for r in rows] == [True, False, False, False, False]
     for r in rows:
         assert r["pipeline_latency_cycles"] > r["latency_cycles"] > 0
     assert rows[1]["latency_cycles"] > rows[3]["latency_cycles"] > rows[0]["latency_cycles"]

@@ -35,6 +35,7 @@ from ..fixed.design import FixedDesign
 from ..fixed.pipeline import budget_scenario, fixed_design
 from ..fixed.compare import OneStepError
 from ..fixed.summary import CompareData, compare_summary, quantize_summary
+from ..hdl.choose import CANDIDATES, resolve_architecture
 from ..hdl.core import ControllerCore
 from ..hdl.hardware import Hardware, build_hardware
 from ..hdl.pipeline import Interfaces, matched_hdl
@@ -50,9 +51,9 @@ __all__ = ["ARCHITECTURES", "PAPER_CLAIMS", "PAPER_SQUARES", "PAPER_SINES", "Flo
            "generate_stage", "ArchitectureJobs", "architecture_stage", "architecture_table",
            "cosim_stage"]
 
-#: The architectures of the resource and latency table.
-ARCHITECTURES: tuple[tuple[str, int], ...] = (("parallel", 1), ("serial", 1), ("serial", 2),
-                                               ("serial", 4))
+#: The architectures of the resource and latency table: every core ``"auto"`` chooses from
+#: (:data:`fbagen.hdl.choose.CANDIDATES`), so the build shows whichever it picks.
+ARCHITECTURES: tuple[tuple[str, int], ...] = tuple((a.value, n) for a, n in CANDIDATES)
 
 #: The paper's claimed figures (Liu et al., Sensors 2023, 23, 8640, Sec. 4, Figs. 3-6 and 11).
 PAPER_CLAIMS = {
@@ -208,7 +209,7 @@ class ArchitectureJobs:
 
 def architecture_stage(cfg: DesignConfig, fd: FixedDesign, io: Interfaces, device: str,
                        synth: bool, executor: ThreadPoolExecutor | None) -> ArchitectureJobs:
-    """Latency of every architecture (parallel, serial 1/2/4 lanes); synthesis submitted.
+    """Latency of every architecture (:data:`ARCHITECTURES`); synthesis submitted.
 
     ``io`` is the design's converter timing (:attr:`Hardware.interfaces`), the
     same for every architecture.
@@ -218,13 +219,13 @@ def architecture_stage(cfg: DesignConfig, fd: FixedDesign, io: Interfaces, devic
     """
     rows, futs, tfuts = [], [], []
     rt = cfg.hdl.coefficients is CoefficientMode.RUNTIME      # the cores as configured
+    mine = resolve_architecture(cfg.hdl, fd.datapath)         # "auto": the core it chooses
     for arch, lanes in ARCHITECTURES:
         a = Architecture(arch)
         hdl = matched_hdl(cfg, fd.datapath, architecture=a, lanes=lanes, io=io)
         sch = schedule(fd.datapath, a, lanes, runtime=rt)
         pipeline = io.adc_cycles + sch.latency + io.dac_cycles
-        configured = (a is cfg.hdl.architecture
-                      and (a is Architecture.PARALLEL or lanes == cfg.hdl.lanes))
+        configured = (a, lanes) == mine
         rows.append({"architecture": arch, "lanes": lanes, "label": _label(arch, lanes),
                      "configured": configured,
                      "latency_cycles": sch.latency,

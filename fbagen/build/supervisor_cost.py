@@ -17,6 +17,7 @@ from ..export.verilog import core_verilog
 from ..fixed.datapath import Datapath, Supervise
 from ..fixed.design import FixedDesign
 from ..fixed.quantize import build_datapath
+from ..hdl.choose import resolve_architecture
 from ..hdl.core import ControllerCore
 from ..hdl.schedule import schedule
 
@@ -43,7 +44,7 @@ def supervisor_jobs(cfg: DesignConfig, fd: FixedDesign, synth: bool,
     off = unsupervised_datapath(fd)
     if off is None:
         return (), ()
-    a, lanes = cfg.hdl.architecture, cfg.hdl.lanes
+    a, lanes = resolve_architecture(cfg.hdl, fd.datapath)     # "auto": the core it chooses
     lanes = 1 if a is Architecture.PARALLEL else lanes
     rows, futs = [], []
     for on, dp in ((True, fd.datapath), (False, off)):

@@ -22,7 +22,8 @@ from ..fixed.cost import (PART_CAPACITY, XC7_LOGIC_SHARE, Cost, parallel_cost, s
 from ..fixed.datapath import Datapath
 from .schedule import schedule
 
-__all__ = ["AUTO_PART", "AUTO_MARGIN", "ArchitectureRow", "architecture_table",
+__all__ = ["AUTO_PART", "AUTO_MARGIN", "SERIAL_LANES", "CANDIDATES", "ArchitectureRow",
+           "architecture_table",
            "choose_architecture", "resolve_architecture", "pareto"]
 
 #: The part ``"auto"`` sizes for (the Arty A7-35T's, fbagen's default board).
@@ -31,6 +32,10 @@ AUTO_PART = "xc7a35t"
 AUTO_MARGIN = 0.5
 #: Serial lane counts tried.
 SERIAL_LANES = (1, 2, 4, 8)
+#: Every core ``"auto"`` chooses from, in table order: the one list of architectures
+#: (``fbagen quantize``'s table and ``fbagen build``'s resource table both list these).
+CANDIDATES: tuple[tuple[Architecture, int], ...] = (
+    ((Architecture.PARALLEL, 1),) + tuple((Architecture.SERIAL, n) for n in SERIAL_LANES))
 #: The clock ``"auto"`` checks timing at when none is given (the shipped boards').
 AUTO_CLOCK_HZ = 100e6
 
@@ -59,8 +64,7 @@ def architecture_table(dp: Datapath, part: str = AUTO_PART, margin: float = AUTO
     ``clock_hz``)."""
     lut_cap, _, dsp_cap = PART_CAPACITY[part]
     rows = []
-    for arch, lanes in [(Architecture.PARALLEL, 1)] + [(Architecture.SERIAL, n)
-                                                       for n in SERIAL_LANES]:
+    for arch, lanes in CANDIDATES:
         sch = schedule(dp, arch, lanes)
         serial = arch is Architecture.SERIAL
         c = serial_cost(dp, lanes) if serial else parallel_cost(dp)

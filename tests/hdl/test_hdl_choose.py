@@ -4,11 +4,14 @@ import dataclasses
 
 import pytest
 
+from fbagen.build.stages import ARCHITECTURES, architecture_stage
 from fbagen.config import Architecture
 from fbagen.errors import DesignError
 from fbagen.fixed.cost import PART_CAPACITY, XC7_PRODUCT_NS
-from fbagen.hdl.choose import architecture_table, choose_architecture, resolve_architecture
+from fbagen.hdl.choose import (CANDIDATES, architecture_table, choose_architecture,
+                               resolve_architecture)
 from fbagen.hdl.hardware import build_hardware
+from fbagen.hdl.pipeline import interfaces
 
 
 def test_table_covers_every_core_and_the_choice_is_the_fastest_that_fits(hardware):
@@ -60,3 +63,21 @@ def test_auto_counts_timing(hardware):
         'hdl.architecture = "auto": no core meets hdl.clock_hz = 1.5e+08: the fastest, '
         "parallel with 1 lane(s), has a 4.22 ns logic path (xc7 model), more than 50% of "
         "the 6.67 ns period; lower hdl.clock_hz to at most 119 MHz")
+
+
+@pytest.mark.parametrize("arch, lanes", [(Architecture.AUTO, 1), (Architecture.SERIAL, 8)])
+def test_the_build_lists_every_core_auto_chooses_from(hardware, arch, lanes):
+    """Issue 28: ``fbagen quantize``'s table and the build's resource table list the same
+    cores (one list, :data:`CANDIDATES`), and the build marks the one the design builds
+    (``"auto"``'s choice, or an 8-lane serial core) as configured."""
+    cfg, fd = hardware
+    cfg = dataclasses.replace(cfg, hdl=dataclasses.replace(cfg.hdl, architecture=arch,
+                                                           lanes=lanes))
+    quantize = [(r.architecture.value, r.lanes) for r in architecture_table(fd.datapath)]
+    jobs = architecture_stage(cfg, fd, interfaces(cfg), "xc7a35t", False, None)
+    build = [(r["architecture"], r["lanes"]) for r in jobs.rows]
+    assert build == quantize == list(ARCHITECTURES) == [(a.value, n) for a, n in CANDIDATES]
+    assert ("serial", 8) in build
+    want = resolve_architecture(cfg.hdl, fd.datapath)
+    assert [(r["architecture"], r["lanes"]) for r in jobs.rows if r["configured"]] == \
+        [(want[0].value, want[1])]
