@@ -359,3 +359,22 @@ def test_hardware_report_renders_in_chromium(hw_builds, tmp_path):
                 "paper", "spec", "files"):
         assert f'<section id="{sid}">' in html
     check_in_chromium(a / "report.html", tmp_path, 5)   # + the spec sheet
+
+
+def test_without_synthesis_the_fit_is_the_cost_models_and_says_so(cached_stages):
+    """Issue 28: with no Yosys count, the verdict is the cost model's estimate of the
+    configured core (the ``fbagen quantize`` table's numbers), labelled; on a board the
+    model does not price (ECP5) it stays unknown."""
+    from fbagen import build as B
+    from fbagen.boards import load_board
+    from fbagen.build.summary import board_fit
+    from fbagen.config import load_config
+    cfg = load_config(HARDWARE)
+    _, _, fixed = cached_stages
+    hw = B.hardware_stage(cfg, fixed.fd, load_board("arty_a7_35"))
+    gen = B.generate_stage(cfg, hw, "arty_a7_35", synth=False)
+    assert "fit" not in gen.description
+    assert board_fit(cfg, fixed, gen, "xc7a35ti") == (
+        True, "cost model: 43 DSP48E1, 2406 LUT, 3818 FF, core alone; not synthesised")
+    assert board_fit(cfg, fixed, gen, "LFE5U-85F") == (None, None)
+    assert board_fit(cfg, fixed, None, "xc7a35ti") == (None, None)

@@ -10,12 +10,14 @@ import numpy as np
 
 from .. import __version__
 from ..boards import load_board
-from ..config import DesignConfig, ObserverMode
-from ..fixed.cost import XC7_LOGIC_SHARE
+from ..config import Architecture, CoefficientMode, DesignConfig, ObserverMode
+from ..export.synth import Resources, capacity, overflows
+from ..fixed.cost import XC7_LOGIC_SHARE, parallel_cost, serial_cost
+from ..hdl.choose import resolve_architecture
 from .options import BuildOptions
 from .stages import PAPER_CLAIMS, FloatStage, GenerateStage, PaperRun
 
-__all__ = ["paper_table", "summary_of", "timing_section", "to_json"]
+__all__ = ["board_fit", "paper_table", "summary_of", "timing_section", "to_json"]
 
 
 def _agrees(ours: float | None, paper: float, tol: float) -> bool | None:
@@ -75,11 +77,31 @@ def paper_table(cfg: DesignConfig, fs: FloatStage, runs: tuple[PaperRun, ...]) -
     ]
 
 
-def _fits(gen: GenerateStage | None) -> bool | None:
+def board_fit(cfg: DesignConfig, fixed, gen: GenerateStage | None,
+              device: str) -> tuple[bool | None, str | None]:
+    """``(fits, note)``: whether the design fits the board's ``device``, and how that is known.
+
+    Synthesised (the board design's Yosys or nextpnr counts): ``note`` is ``None``.
+    Not synthesised, on a 7-series board: the cost model's count of the configured core
+    (:mod:`fbagen.fixed.cost`, the ``fbagen quantize`` table's), labelled in ``note`` as
+    a model's. Runtime coefficients (the model prices constant ones), an unknown device,
+    or no generated design: ``(None, None)``.
+    """
     if gen is None:
-        return None
+        return None, None
     fit = gen.description.get("fit")
-    return None if not fit else bool(fit["fits"])
+    if fit:
+        return bool(fit["fits"]), None
+    if fixed is None or capacity(device) is None or \
+            cfg.hdl.coefficients is CoefficientMode.RUNTIME:
+        return None, None
+    dp = fixed.fd.datapath
+    arch, lanes = resolve_architecture(cfg.hdl, dp)
+    c = serial_cost(dp, lanes) if arch is Architecture.SERIAL else parallel_cost(dp)
+    over = overflows(Resources(c.tiles, c.lut, c.ff, 0), device)
+    note = (f"cost model: {c.tiles} DSP48E1, {c.lut} LUT, {c.ff} FF, core alone"
+            + (f"; over: {'; '.join(over)}" if over else "") + "; not synthesised")
+    return not over, note
 
 
 def timing_section(cfg: DesignConfig, gen: GenerateStage | None, archs: dict | None) -> dict:
@@ -127,11 +149,14 @@ def summary_of(cfg: DesignConfig, opts: BuildOptions, fs: FloatStage, runs, fixe
     cos_runs = None if cosim is None else cosim["runs"]
     bit_exact = None if not cos_runs else all(r["passed"] for r in cos_runs)
     delay = None if gen is None else gen.description["delay"]
+    fits, fit_note = board_fit(cfg, fixed, gen, board.part.device)
     verdict = {
         "float_stable": bool(fs.summary["stable"]),
         "overflow_proved": None if fixed is None else bool(fixed.fd.overflow_proved),
         "bit_exact": bit_exact,
-        "fits_board": _fits(gen),
+        "fits_board": fits,
+        # None: synthesised (or not known); else the cost model's estimate, said so
+        "fits_board_note": fit_note,
         "delay_budget_cycles_off": None if delay is None else delay["mismatch_cycles"],
         "timing_met": timing["met"],
         "complete": not refused and timing["met"] is not False,

@@ -492,7 +492,9 @@ def cmd_build(args) -> int:
         print(f"{r.out_dir}/report.html")
         print(f"float loop stable: {yn(v['float_stable'])}; overflow proved: "
               f"{yn(v['overflow_proved'])}; bit-exact: {yn(v['bit_exact'])}; fits "
-              f"{r.summary['board']['name']}: {yn(v['fits_board'])}; timing met: "
+              f"{r.summary['board']['name']}: {yn(v['fits_board'])}"
+              + (f" ({v['fits_board_note']})" if v.get("fits_board_note") else "")
+              + f"; timing met: "
               f"{yn(v['timing_met'])}; complete: {yn(v['complete'])}")
         print(f"timing: {r.summary['timing']['basis']}")
         print(f"{len(r.files)} files in {r.out_dir} (manifest.json lists them)")

@@ -83,9 +83,10 @@ def _badges(s: dict) -> list[dict]:
          "detail": "" if not n_runs else
          f"{sum(r['passed'] for r in cos['runs'])} of {n_runs} co-simulation runs"},
         {"label": f"Fits the {board['name']}", "state": _state(v["fits_board"]),
-         "value": _yn(v["fits_board"]) if v["fits_board"] is not None
+         "value": (_yn(v["fits_board"]) + (" (cost model)" if v.get("fits_board_note") else ""))
+         if v["fits_board"] is not None
          else (na("generate") if s["generate"] is None else "not estimated"),
-         "detail": _fit_detail(s)},
+         "detail": v.get("fits_board_note") or _fit_detail(s)},
         _timing_badge(s),
     ]
     return out

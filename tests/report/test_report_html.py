@@ -160,3 +160,15 @@ def test_the_supervisor_cost_table(paper_page):
             '<td class="num">13</td><td class="num">92</td><td class="num">3082</td>'
             '<td class="num">4461</td>') in page
     assert "supervisor off" not in render_report(dict(summary, architectures=arch), plots)
+
+
+def test_an_unsynthesised_fit_is_the_cost_models_labelled(paper_page):
+    """Issue 28: no Yosys count, so the verdict shows the cost model's estimate, said so."""
+    from fbagen.report.html import render_report
+    _, summary = paper_page
+    note = "cost model: 43 DSP48E1, 2406 LUT, 3818 FF, core alone; not synthesised"
+    plots = {"bode": b"\x89PNG1", "squares": b"\x89PNG2", "sines": b"\x89PNG3"}
+    page = render_report(dict(summary, verdict=dict(summary["verdict"], fits_board=True,
+                                                    fits_board_note=note)), plots)
+    assert ('<div class="value">yes (cost model)</div>\n      <div class="detail">'
+            f"{note}</div>") in page
