@@ -17,7 +17,7 @@ PKG = Path(__file__).resolve().parents[1] / "fbagen"
 
 #: The pipeline's stages, earliest first: (name, module prefixes). README "Layout".
 STAGES: tuple[tuple[str, tuple[str, ...]], ...] = (
-    ("ground", ("fbagen", "fbagen.errors", "fbagen.resources")),
+    ("ground", ("fbagen", "fbagen.errors", "fbagen.resources", "fbagen.progress")),
     ("plant model", ("fbagen.model",)),
     ("config", ("fbagen.config",)),
     ("design", ("fbagen.design",)),
