@@ -106,13 +106,23 @@ def test_hardware_build_files_and_summary(hw_builds):
     assert v["complete"] and s["refused"] == [] and v["float_only"] is False
     assert v["float_stable"] and v["overflow_proved"] and v["bit_exact"] is True
     assert isinstance(v["fits_board"], bool)
+    # Issue 28: no --backend, and Verilator installed: the pins run 0.2 s in it too.
+    from fbagen.build.options import VERILATOR_PINS_SAMPLES
+    from fbagen.export.lint import verilator_command
+    pins = VERILATOR_PINS_SAMPLES if verilator_command() else 0
     assert s["settings"] == {"backend": "amaranth", "core_samples": 2000, "top_samples": 20,
-                             "synth": s["settings"]["synth"]}
-    runs = {r["level"]: r for r in s["cosim"]["runs"]}
-    assert runs["core"]["samples"] == 2000 and runs["top"]["samples"] == 20
-    assert all(r["bit_exact"] and r["passed"] and r["backend"] == "amaranth"
-               for r in runs.values())
-    assert not any(k.endswith("_s") or k == "samples_per_s" for r in runs.values() for k in r)
+                             "verilator_pins": pins, "synth": s["settings"]["synth"]}
+    runs = s["cosim"]["runs"]
+    assert [(r["level"], r["backend"], r["samples"]) for r in runs] == \
+        [("core", "amaranth", 2000), ("top", "amaranth", 20)] + \
+        ([("top", "verilator", pins)] if pins else [])
+    assert all(r["bit_exact"] and r["passed"] for r in runs)
+    assert not any(k.endswith("_s") or k == "samples_per_s" for r in runs for k in r)
+    # ...and the verdict says what "bit-exact" rests on (the line on stdout too)
+    basis = "core 2000 samples, pins 20 samples = 0.2 ms" + \
+        (", pins in verilator 20000 samples = 200 ms" if pins else "")
+    assert v["bit_exact_basis"] == basis
+    assert f"bit-exact: yes ({basis}); fits " in proc.stdout
     rows = s["architectures"]["rows"]
     assert [(r["architecture"], r["lanes"]) for r in rows] == \
         [("parallel", 1), ("serial", 1), ("serial", 2), ("serial", 4), ("serial", 8)]
@@ -378,3 +388,52 @@ def test_without_synthesis_the_fit_is_the_cost_models_and_says_so(cached_stages)
         True, "cost model: 43 DSP48E1, 2406 LUT, 3818 FF, core alone; not synthesised")
     assert board_fit(cfg, fixed, gen, "LFE5U-85F") == (None, None)
     assert board_fit(cfg, fixed, None, "xc7a35ti") == (None, None)
+
+
+def test_the_phase_at_383_hz_is_the_bode_plots(cached_stages, monkeypatch):
+    """Issue 28: one phase convention (``phase_deg``: unwrapped from 1 Hz) in the figures,
+    the report and the JSON; the hardware example's e/F reads +189 deg at 383.1 Hz on the
+    plot, so the paper table says +189 too (it said -171, the wrapped angle)."""
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from fbagen.build.stages import PAPER_CLAIMS
+    from fbagen.design.analysis import phase_deg
+    from fbagen.report import build_plots, plots
+    fs, _, _ = cached_stages
+    f0 = PAPER_CLAIMS["phase_flat_to_hz"]
+    h = fs.bode["float, full state"]
+    curve = np.interp(f0, fs.bode_freq_hz, phase_deg(h))
+    assert fs.phase_at_claim_deg == pytest.approx(curve, abs=0.5)
+    assert fs.phase_at_claim_deg == pytest.approx(189.5, abs=0.5)
+    figs = []
+    monkeypatch.setattr(build_plots, "png_bytes", lambda fig: figs.append(fig) or b"")
+    monkeypatch.setattr(plots, "_save", lambda fig, path: figs.append(fig))
+    build_plots.bode_png({"e/F": (fs.bode_freq_hz, h)})
+    plots.bode_plot(fs.bode_freq_hz, {"e/F": h}, Path("unused.png"))
+    for fig in figs:                 # the report's figure and fig3_bode.png draw that curve
+        np.testing.assert_array_equal(fig.axes[1].lines[0].get_ydata(), phase_deg(h))
+        plt.close(fig)
+
+
+def test_the_bode_plot_shows_the_headline_readings_error(cached_stages, monkeypatch):
+    """Issue 28: the headline reads F_hat (about 5.9 kHz): the report's Bode plot draws its
+    error (F - F_hat)/F beside U's e/F, and that curve crosses -10 dB at the headline."""
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from fbagen.build.stages import F_HAT_CURVE
+    from fbagen.report import build_plots
+    fs, _, _ = cached_stages
+    assert list(fs.bode) == ["float, full state", "float, observer", F_HAT_CURVE]
+    db = 20 * np.log10(np.abs(fs.bode[F_HAT_CURVE]))
+    cross = fs.bode_freq_hz[np.argmax(db >= fs.summary["bandwidth_level_db"])]
+    assert cross == pytest.approx(fs.summary["bandwidth_f_hat_hz"], rel=0.02)
+    assert 5000 < cross < 7000
+    figs = []
+    monkeypatch.setattr(build_plots, "png_bytes", lambda fig: figs.append(fig) or b"")
+    build_plots.bode_png({k: (fs.bode_freq_hz, v) for k, v in fs.bode.items()})
+    ax = figs[0].axes[0]
+    assert [ln.get_label() for ln in ax.lines][:3] == list(fs.bode)
+    assert "F̂" in ax.get_title() and "|(F − F̂)/F|" in ax.get_ylabel()
+    plt.close(figs[0])

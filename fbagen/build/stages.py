@@ -18,10 +18,10 @@ import numpy as np
 from ..boards import Board
 from ..config import Architecture, CoefficientMode, DesignConfig, Scenario
 from ..cosim.bundle import bundle_for
-from ..cosim.front import cosimulate, cosimulate_top
+from ..cosim.front import cosimulate, cosimulate_top, will_build
 from ..cosim.registry import Backend, registered_backends
 from ..cosim.wave import WaveRequest
-from ..design.analysis import frequency_response
+from ..design.analysis import bode_grid, frequency_response, phase_at_deg
 from ..design.controller import ControllerDesign
 from ..design.run import run_scenario
 from ..design.stimuli import lengthen
@@ -40,6 +40,7 @@ from ..hdl.core import ControllerCore
 from ..hdl.hardware import Hardware, build_hardware
 from ..hdl.pipeline import Interfaces, matched_hdl
 from ..hdl.schedule import schedule
+from ..report.names import F_HAT_RATIO
 from .options import DEFAULT_SAMPLES, Log
 from .coefficient_cost import coefficient_jobs
 from .rows import filled_rows
@@ -63,6 +64,9 @@ PAPER_CLAIMS = {
     "displacement_200hz_um": 5.0,      # Fig. 6d / 11d: ~5 um at 200 Hz, 2.5 g (experiment)
 }
 
+#: The Bode curve of the observer's reading F_hat: its relative error, named F_HAT_RATIO.
+F_HAT_CURVE = f"float, observer: the reading F̂, {F_HAT_RATIO}"
+
 #: The paper's scenarios (Figs. 4-6): squares in input units, sines in Hz at 1 unit.
 PAPER_SQUARES = (0.5, 2.5)
 PAPER_SINES = (25.0, 200.0, 500.0)
@@ -73,7 +77,9 @@ class FloatStage:
     design: ControllerDesign
     summary: dict
     bode_freq_hz: np.ndarray
-    bode: dict                        # label -> complex response e/F (full state / observer)
+    #: label -> complex relative error: e/F (full state, observer), and (F_HAT_CURVE) the
+    #: error of the reading F_hat the headline names (designs with an observer)
+    bode: dict
     phase_at_claim_deg: float | None
 
 
@@ -81,7 +87,7 @@ def float_stage(cfg: DesignConfig) -> FloatStage:
     """The float design, ``fbagen design``'s summary and the measurement-error Bode curves."""
     design = design_controller(cfg)
     summary = design_summary(cfg, design)
-    freq = np.geomspace(1.0, 0.45 * cfg.rate_hz, 500)
+    freq = bode_grid(cfg.rate_hz, 500)
     curves, phase = {}, None
     for label, d in (("full state", full_state_variant(design)),
                      ("observer", observer_variant(cfg, design))):
@@ -89,10 +95,12 @@ def float_stage(cfg: DesignConfig) -> FloatStage:
                                               else "observer"] >= 1:
             continue
         loop = make_loop(cfg, d, quantized=False)
-        curves[f"float, {label}"] = frequency_response(loop, freq).response["mu1"][:, 0]
-        if label == "full state":
-            h = frequency_response(loop, np.array([PAPER_CLAIMS["phase_flat_to_hz"]]))
-            phase = float(np.degrees(np.angle(h.response["mu1"][0, 0])))
+        fr = frequency_response(loop, freq).response
+        curves[f"float, {label}"] = fr["mu1"][:, 0]
+        if label == "observer" and summary["observer_mode"] != "full_state":
+            curves[F_HAT_CURVE] = 1 - fr["F_hat"][:, 0]      # the headline's reading
+        if label == "full state":         # as the Bode plot's phase curve reads it
+            phase = phase_at_deg(loop, PAPER_CLAIMS["phase_flat_to_hz"])
     return FloatStage(design, summary, freq, curves, phase)
 
 
@@ -290,26 +298,35 @@ def _verdict_of(summary: dict) -> dict:
 
 
 def cosim_stage(cfg: DesignConfig, fd: FixedDesign, hw: Hardware, backend: Backend,
-                core_samples: int, top_samples: int, log: Log | None = None) -> dict:
+                core_samples: int, top_samples: int, log: Log | None = None, *,
+                verilator_pins: int = 0) -> dict:
     """The core and the whole pipeline in closed loop, word for word against the bit-true model.
 
     A backend that runs the core only (no ``run_top``) leaves the top level to
-    the Amaranth simulator, said in ``note``. A level that fails is run once more
+    the Amaranth simulator, said in ``note``. ``verilator_pins`` samples (0: none)
+    run the whole pipeline once more, in Verilator (a run of its own, ``backend``
+    ``"verilator"``; the first build of its model takes about a minute, said in
+    the log). A level that fails is run once more
     with its waveform (:mod:`fbagen.cosim.wave`, the window around the first
     mismatch): ``wave_files`` maps its file name (``cosim_<level>.vcd``, the run's
     ``wave``) to its bytes, for the output directory.
     """
     log = log or (lambda m: None)
     runs, note, waves = [], None, {}
-    sc = lengthen(budget_scenario(cfg), max(core_samples, top_samples), cfg.t0)
-    for level in ("core", "top"):
-        n = core_samples if level == "core" else top_samples
-        be = backend
-        if level == "top" and backend not in registered_backends(method="run_top"):
-            be = Backend.AMARANTH
-            n = min(n, DEFAULT_SAMPLES[Backend.AMARANTH][1])
-            note = (f"the {backend.value} backend runs the core only; the top level ran in "
-                    f"the Amaranth simulator")
+    sc = lengthen(budget_scenario(cfg), max(core_samples, top_samples, verilator_pins), cfg.t0)
+    top_be, top_n = backend, top_samples
+    if backend not in registered_backends(method="run_top"):
+        top_be, top_n = Backend.AMARANTH, min(top_samples, DEFAULT_SAMPLES[Backend.AMARANTH][1])
+        note = (f"the {backend.value} backend runs the core only; the top level ran in "
+                f"the Amaranth simulator")
+    plan = [("core", backend, core_samples, "cosim_core.vcd"),
+            ("top", top_be, top_n, "cosim_top.vcd")]
+    if verilator_pins and top_be is not Backend.VERILATOR:
+        plan.append(("top", Backend.VERILATOR, verilator_pins, "cosim_top_verilator.vcd"))
+    for level, be, n, name in plan:
+        if be is Backend.VERILATOR and will_build(be, hw, cfg.hdl.clock_hz, top=level == "top"):
+            log(f"co-simulation, {level} level: first the Verilator build of its model (about "
+                f"a minute; later builds find it in the build cache)")
         log(f"co-simulation, {level} level, {be.value}, {n} samples")
         t = time.perf_counter()
         run = cosimulate if level == "core" else cosimulate_top
@@ -321,7 +338,6 @@ def cosim_stage(cfg: DesignConfig, fd: FixedDesign, hw: Hardware, backend: Backe
                   "architecture": cfg.hdl.architecture.value, "lanes": cfg.hdl.lanes,
                   "passed": bool(res.bit_exact and not s.get("uart_mismatches"))})
         if not s["passed"]:
-            name = f"cosim_{level}.vcd"
             log(f"co-simulation, {level} level: writing the waveform of the mismatch ({name})")
             with tempfile.TemporaryDirectory(prefix="fbagen-build-wave-") as d:
                 again = run(cfg, fd, sc, samples=n, backend=be, hardware=hw,

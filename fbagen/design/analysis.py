@@ -20,7 +20,11 @@ from .controller import controller_step, initial_controller_state
 
 __all__ = ["closed_loop_poles", "spectral_radius", "frequency_response", "controller_poles",
            "StepMetrics", "step_metrics", "delay_robustness",
-           "noise_response", "bandwidth_hz", "FrequencyResponse"]
+           "noise_response", "bandwidth_hz", "FrequencyResponse", "BODE_FROM_HZ", "bode_grid",
+           "phase_deg", "phase_at_deg"]
+
+#: The lowest frequency of every Bode plot and phase figure; the phase is continued from here.
+BODE_FROM_HZ = 1.0
 
 
 def closed_loop_poles(loop: Loop) -> np.ndarray:
@@ -76,6 +80,29 @@ def frequency_response(loop: Loop, freq_hz: np.ndarray, axis: int = 0,
         return np.concatenate([f, wx, np.zeros(n)])
 
     return _solve(loop, freq_hz, vec, matrices)
+
+
+def bode_grid(rate_hz: float, points: int) -> np.ndarray:
+    """The frequencies of a Bode plot: ``points`` log-spaced from :data:`BODE_FROM_HZ` to
+    0.45 of the sample rate ``rate_hz``."""
+    return np.geomspace(BODE_FROM_HZ, 0.45 * rate_hz, points)
+
+
+def phase_deg(h: np.ndarray) -> np.ndarray:
+    """The phase of a response sampled on increasing frequencies, in degrees: continuous
+    along them (unwrapped), its lowest-frequency point in (-180, 180].
+
+    The one phase convention of fbagen's figures, report and JSON; a grid starting at
+    :data:`BODE_FROM_HZ` (:func:`bode_grid`) gives every one the same branch.
+    """
+    return np.degrees(np.unwrap(np.angle(h)))
+
+
+def phase_at_deg(loop: Loop, f_hz: float, output: str = "mu1", points: int = 400) -> float:
+    """:func:`phase_deg` of ``loop``'s ``output`` at ``f_hz``: the value a Bode plot's phase
+    curve reads there (continued from :data:`BODE_FROM_HZ` over ``points`` frequencies)."""
+    grid = np.geomspace(BODE_FROM_HZ, f_hz, points)
+    return float(phase_deg(frequency_response(loop, grid).response[output][:, 0])[-1])
 
 
 def noise_response(loop: Loop, freq_hz: np.ndarray, axis: int = 0) -> FrequencyResponse:

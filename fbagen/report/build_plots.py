@@ -15,7 +15,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .names import ERROR_DEF, RATIO  # noqa: E402
+from ..design.analysis import phase_deg  # noqa: E402
+from .names import ERROR_DEF, F_HAT_RATIO, RATIO  # noqa: E402
 from .panels import one_step_asd_axes, one_step_time_axes, reading_axes, spectra_axes  # noqa: E402
 
 __all__ = ["png_bytes", "bode_png", "scenarios_figure", "scenarios_png", "error_figure",
@@ -43,19 +44,23 @@ def _db(h: np.ndarray) -> np.ndarray:
 
 
 def bode_png(curves: dict[str, tuple[np.ndarray, np.ndarray]], level_db: float = -10.0) -> bytes:
-    """Magnitude and phase of the measurement error ``e/F``, one line per curve."""
+    """Magnitude and phase of the measurement error ``e/F``, one line per curve; a curve
+    whose label names :data:`~fbagen.report.names.F_HAT_RATIO` is the error of the
+    observer's reading F̂, and the title and axis name it too."""
     with plt.rc_context(_STYLE):
         fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 6.2), sharex=True)
         styles = ["-", "-", "--", ":"]
         for k, (label, (f, h)) in enumerate(curves.items()):
             ls = styles[k % len(styles)]
             a1.semilogx(f, _db(h), ls, label=label, lw=1.4)
-            a2.semilogx(f, np.degrees(np.unwrap(np.angle(h))), ls, label=label, lw=1.4)
+            a2.semilogx(f, phase_deg(h), ls, label=label, lw=1.4)
         a1.axhline(level_db, color="k", ls=":", lw=1, label=f"{level_db:g} dB")
-        a1.set_ylabel(f"{RATIO} (dB)")
-        a1.set_title(f"Measurement error e/F, {ERROR_DEF}")
+        f_hat = any(F_HAT_RATIO in label for label in curves)
+        a1.set_ylabel(f"{RATIO}{', ' + F_HAT_RATIO if f_hat else ''} (dB)")
+        a1.set_title(f"Measurement error e/F, {ERROR_DEF}"
+                     + ("; of the reading F̂: (F − F̂)/F" if f_hat else ""))
         a1.legend(loc="lower right")
-        a2.set_ylabel("phase of e/F (deg)")
+        a2.set_ylabel("phase (deg)" if f_hat else "phase of e/F (deg)")
         a2.set_xlabel("frequency (Hz)")
         return png_bytes(fig)
 

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from ..config import DesignConfig, Scenario
-from ..design.analysis import frequency_response
+from ..design.analysis import bode_grid, frequency_response
 from ..design.controller import ControllerDesign
 from ..design.summary import full_state_variant, observer_variant
 from ..design.synthesis import make_loop
@@ -29,7 +29,7 @@ def paper_figures(cfg: DesignConfig, design: ControllerDesign, out: Path) -> lis
     """Write ``fig3_bode.png`` .. ``fig6_sines.png`` into ``out``; return the paths."""
     out.mkdir(parents=True, exist_ok=True)
     ell, unit, xunit = design.delay_samples, cfg.plant.input_unit, cfg.plant.displacement_unit
-    freq = np.geomspace(1.0, 0.45 * cfg.rate_hz, 600)
+    freq = bode_grid(cfg.rate_hz, 600)
     curves = {}
     for label, d in (("full state", full_state_variant(design)),
                      ("observer", observer_variant(cfg, design))):

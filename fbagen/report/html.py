@@ -12,7 +12,7 @@ from __future__ import annotations
 import base64
 
 from ..resources import render
-from .names import ERROR, ERROR_DEF, RATIO, bandwidth_name, f_hat_bandwidth_name
+from .names import ERROR, ERROR_DEF, F_HAT_RATIO, RATIO, bandwidth_name, f_hat_bandwidth_name
 from .spec import spec_rows
 from .text import design_margin_text
 
@@ -81,7 +81,8 @@ def _badges(s: dict) -> list[dict]:
         {"label": "Bit-exact", "state": _state(v["bit_exact"]),
          "value": _yn(v["bit_exact"]) if v["bit_exact"] is not None else na("cosim"),
          "detail": "" if not n_runs else
-         f"{sum(r['passed'] for r in cos['runs'])} of {n_runs} co-simulation runs"},
+         f"{sum(r['passed'] for r in cos['runs'])} of {n_runs} co-simulation runs"
+         + (f": {v['bit_exact_basis']}" if v.get("bit_exact_basis") else "")},
         {"label": f"Fits the {board['name']}", "state": _state(v["fits_board"]),
          "value": (_yn(v["fits_board"]) + (" (cost model)" if v.get("fits_board_note") else ""))
          if v["fits_board"] is not None
@@ -357,7 +358,8 @@ def render_report(summary: dict, plots: dict[str, bytes]) -> str:
         paper_rows=_paper_rows(s),
         scenario_rows=_scenario_rows(s),
         images=images,
-        names={"error": ERROR, "error_def": ERROR_DEF, "ratio": RATIO},
+        names={"error": ERROR, "error_def": ERROR_DEF, "ratio": RATIO,
+               "f_hat_ratio": F_HAT_RATIO},
         files=[] if s["generate"] is None else s["generate"]["files"],
         top=None if s["generate"] is None else s["generate"]["top"],
     )

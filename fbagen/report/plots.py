@@ -14,6 +14,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from ..design.analysis import phase_deg  # noqa: E402
 from .names import ERROR_DEF  # noqa: E402
 from .panels import reading_axes  # noqa: E402
 
@@ -33,7 +34,7 @@ def bode_plot(freq_hz: np.ndarray, curves: dict[str, np.ndarray], path: Path,
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
     for label, h in curves.items():
         ax1.semilogx(freq_hz, 20 * np.log10(np.abs(h)), label=label)
-        ax2.semilogx(freq_hz, np.degrees(np.unwrap(np.angle(h))), label=label)
+        ax2.semilogx(freq_hz, phase_deg(h), label=label)
     ax1.axhline(level_db, color="k", ls=":", lw=1, label=f"{level_db:g} dB")
     ax1.set_ylabel("magnitude (dB)")
     ax1.set_title(title)
