@@ -143,14 +143,26 @@ class PlatformPin:
 @dataclass(frozen=True)
 class ConnectorWiring:
     """Signals on the pins of one connector: ``pins`` is ``((signal, pin), ...)``, a pin a
-    number (a Pmod's 1-4, 7-10) or the platform's name (the ULX3S header's ``"0+"``)."""
+    number (a Pmod's 1-4, 7-10) or the platform's name (the ULX3S header's ``"0+"``).
+
+    ``label`` is the board's own name of the connector (its silkscreen: the Arty's
+    ``"JB"``), ``None`` when the board file gives none.
+    """
 
     connector: tuple[str, int]
     pins: tuple[tuple[str, int | str], ...]
+    label: str | None = None
 
     def pin(self, signal: str) -> int | str:
         """The connector pin of ``signal``."""
         return dict(self.pins)[signal]
+
+    @property
+    def name(self) -> str:
+        """The connector as every generated file names it: the board's name with
+        amaranth-boards' in parentheses (``"JB (pmod#1)"``), or amaranth-boards' alone."""
+        platform = f"{self.connector[0]}#{self.connector[1]}"
+        return f"{self.label} ({platform})" if self.label else platform
 
 
 @dataclass(frozen=True)
@@ -391,7 +403,8 @@ def _io(r: _Reader, family: Family) -> IoStyle:
 
 def _wiring(r: _Reader, key: str, signals: tuple[str, ...], platform_cls: type,
             used: dict) -> ConnectorWiring:
-    t = r.sub(key, ("connector", *signals))
+    t = r.sub(key, ("connector", "label", *signals))
+    label = t.text("label") if t.has("label") else None
     conn = t.get("connector")
     if not (isinstance(conn, list) and len(conn) == 2 and isinstance(conn[0], str)
             and isinstance(conn[1], int) and not isinstance(conn[1], bool)):
@@ -422,7 +435,7 @@ def _wiring(r: _Reader, key: str, signals: tuple[str, ...], platform_cls: type,
             raise t.fail(sig, f"= {n}: {conn[0]}#{conn[1]} pin {n} is already {used[where]}")
         used[where] = f"{key}.{sig}"
         pins.append((sig, n))
-    return ConnectorWiring((conn[0], conn[1]), tuple(pins))
+    return ConnectorWiring((conn[0], conn[1]), tuple(pins), label)
 
 
 def _ranges(numbers: list[int]) -> str:

@@ -662,7 +662,7 @@ def test_a_decimal_integer_past_the_digit_limit(tmp_path):
      "invalid start byte)"),
     ("[part]", '"x\\ny" = 1\n[part]', f'"x\\ny" is not a known key (allowed here: {BOARD_KEYS})'),
     ("sck = 4", 'sck = 4\n":" = 1', 'adc.":" is not a known key (allowed here: cnv, connector, '
-     "sck, sdo)"),
+     "label, sck, sdo)"),
     ('slew = "SLOW"', 'slew = "SL\\nOW"', 'io.slew must be "SLOW" or "FAST", not "SL\\nOW"'),
     ('"amaranth_boards.arty_a7:', '".arty_a7:',
      'platform must be an amaranth-boards platform class "module:Class", not '

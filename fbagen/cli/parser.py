@@ -69,8 +69,9 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Quantise the design and write, atomically: with --board, "
                        "DIR/fbagen_top.v (the verified pipeline), its JSON (latency CNV to DAC "
                        "update, telemetry, delay budget, lint, xc7 resources), the core alone, "
-                       "the board's XDC and Vivado TCL (non-project flow through the bitstream "
-                       "and reports), a core-integration TCL and a README; with --core-only, "
+                       "the board's XDC and Vivado TCL (create_project, then synthesis "
+                       "through the bitstream and reports with the batch commands), a "
+                       "core-integration TCL and a README; with --core-only, "
                        "DIR/<hdl.module>.v and .json. Both with DIR/manifest.json.")
     g.add_argument("config", help="design file (TOML)")
     g.add_argument("--board", metavar="NAME",

@@ -12,7 +12,8 @@ assertion, synchronous release) into ``rst``. ``tlm_tdata``/``tlm_tvalid``
 stay unconnected on a board (Vivado trims the logic behind them): they are for
 integrating the core into a larger design (``vivado_core.tcl``).
 
-Amaranth renders the Vivado non-project flow (TCL: synth, opt, place, route,
+Amaranth renders the Vivado batch flow (TCL: ``create_project``, then in that
+project synth, opt, place, route with the batch commands, no ``launch_runs``;
 the utilisation and timing reports, bitstream), the XDC and the build
 scripts. fbagen adds, before ``write_bitstream``, a post-route utilisation
 report and a timing gate: the build stops with an error (and writes no
@@ -104,7 +105,7 @@ class PinRow:
 
     port: str              # fbagen_top port
     direction: str         # "in" / "out"
-    location: str          # "pmod#1 pin 4", "uart#0.tx", ...
+    location: str          # "JB (pmod#1) pin 4", "uart#0.tx", ...
     fpga_pin: str          # the package ball, from amaranth-boards
     xdc_port: str          # top-level port name in fbagen_board.xdc
     iostandard: str
@@ -301,7 +302,7 @@ def pin_table(board: Board, platform=None, runtime: bool = False) -> tuple[PinRo
         for sig in signals:
             ball = platform._conn_pins[f"{name}_{num}:{wiring.pin(sig)}"]
             rows.append(PinRow(f"{prefix}_{sig}", "in" if sig in INPUT_SIGNALS else "out",
-                               f"{name}#{num} pin {wiring.pin(sig)}", ball,
+                               f"{wiring.name} pin {wiring.pin(sig)}", ball,
                                f"fbagen_{prefix}_0__{sig}__io", std))
     for port, (attr, res) in _PLATFORM_OUTPUTS.items():
         pins, attrs = _fpga_pin(platform, getattr(board, attr))
@@ -430,17 +431,17 @@ def program_tcl(board: Board) -> str:
 
 
 def _wiring(board: Board, rows: tuple[PinRow, ...]) -> list[dict]:
-    """The README's wiring table: converter pin, Pmod pin, FPGA ball, direction, level."""
+    """The README's wiring table: converter pin, connector
+    (:attr:`~fbagen.boards.ConnectorWiring.name`) and its pin, FPGA ball, direction, level."""
     names = {"cnv": "CNV", "sck": "SCK", "sdo": "SDO", "sync_n": "SYNC (active low)",
              "sclk": "SCLK", "sdin": "SDIN", "ldac_n": "LDAC (active low)",
              "clr_n": "CLR (active low)", "reset_n": "RESET (active low)"}
     by_port = {r.port: r for r in rows}
     out = []
     for prefix, part, wiring in (("adc", "AD4003", board.adc), ("dac", "AD5791", board.dac)):
-        name, num = wiring.connector
         for sig, pin in wiring.pins:
             r = by_port[f"{prefix}_{sig}"]
-            out.append({"part": part, "pin": names[sig], "connector": f"{name}#{num}",
+            out.append({"part": part, "pin": names[sig], "connector": wiring.name,
                         "conn_pin": pin, "fpga_pin": r.fpga_pin,
                         "direction": "to FPGA" if r.direction == "in" else "from FPGA",
                         "level": r.iostandard})

@@ -9,6 +9,7 @@ the Vivado commands (tcl_support.py); the ECP5 boards' own checks are in
 test_export_ecp5.py.
 """
 
+import dataclasses
 import os
 import re
 import shutil
@@ -382,7 +383,8 @@ ARTY = ROOT / "boards" / "arty_a7_35.toml"
      'dac.connector must be [name, number] of a platform connector, e.g. ["pmod", 0], '
      'not "JC"'),
     ("sck = 4", "sck = 4\nbusy = 7", "adc.busy is not a known key (allowed here: cnv, "
-     "connector, sck, sdo)"),
+     "connector, label, sck, sdo)"),
+    ('label = "JB"', 'label = ""', 'adc.label must be a non-empty string, not ""'),
     ("sck = 4", "", "adc.sck is missing"),
     ('device = "xc7a35ti"', 'device = "xc7a35t"',
      'part.device = "xc7a35t" does not match the platform\'s "xc7a35ti" (ArtyA7_35Platform, '
@@ -670,12 +672,45 @@ def test_the_readme_wiring_table(any_generated):
     board, g = any_generated
     readme = (g.out_dir / "README.md").read_text()
     pins = {r.port: r.fpga_pin for r in g.pins}
-    conn = f"{board.adc.connector[0]}#{board.adc.connector[1]}"
+    conn = f"{board.adc.label} ({board.adc.connector[0]}#{board.adc.connector[1]})"
     assert (f"| AD4003 | SDO | {conn} | {board.adc.pin('sdo')} | {pins['adc_sdo']} | to FPGA "
             f"| LVCMOS33 |") in readme
-    conn = f"{board.dac.connector[0]}#{board.dac.connector[1]}"
+    conn = f"{board.dac.label} ({board.dac.connector[0]}#{board.dac.connector[1]})"
     assert (f"| AD5791 | LDAC (active low) | {conn} | {board.dac.pin('ldac_n')} | "
             f"{pins['dac_ldac_n']} | from FPGA | LVCMOS33 |") in readme
     assert readme.count("| AD4003 |") == 3 and readme.count("| AD5791 |") == 6
     assert f"- Coil driver: {board.analog.coil_driver}." in readme
     assert "(3.3 V), so the converters' interface supplies" in readme
+
+
+def test_the_readme_names_each_connector_as_the_board_does(any_generated):
+    """Issue 28: the title's connectors (the board's description: "ADC on Pmod JB") are the
+    wiring and pin tables' ("JB (pmod#1)"), never amaranth-boards' name alone."""
+    board, g = any_generated
+    readme = (g.out_dir / "README.md").read_text()
+    for wiring in (board.adc, board.dac):
+        platform = f"{wiring.connector[0]}#{wiring.connector[1]}"
+        assert wiring.label and wiring.label in board.description
+        assert wiring.name == f"{wiring.label} ({platform})"
+        assert f"| {platform} |" not in readme and f"| {platform} pin" not in readme
+        assert readme.count(f"| {wiring.name} |") == len(wiring.pins) or \
+            board.adc.connector == board.dac.connector
+        assert f"| {wiring.name} pin {wiring.pins[0][1]} |" in readme
+    label_less = dataclasses.replace(board.adc, label=None)
+    assert label_less.name == f"{board.adc.connector[0]}#{board.adc.connector[1]}"
+
+
+def test_the_readme_says_what_the_tcl_does(generated):
+    """Issue 28: the README (and ``generate --help``) describe the flow the TCL runs: it
+    creates a project, then runs the batch commands in it (it said "non-project")."""
+    from fbagen.cli.parser import build_parser
+    _, g = generated
+    tcl = (g.out_dir / f"{DESIGN_NAME}.tcl").read_text()
+    readme = (g.out_dir / "README.md").read_text()
+    assert "create_project -force" in tcl and "launch_runs" not in tcl
+    assert "non-project" not in readme.lower()
+    assert f"`{DESIGN_NAME}.tcl` creates a Vivado project (`create_project -force`)" in readme
+    for cmd in ("synth_design", "opt_design", "place_design", "route_design"):
+        assert cmd in tcl and f"`{cmd}`" in readme
+    sub = build_parser()._subparsers._group_actions[0].choices["generate"]
+    assert "non-project" not in sub.description and "create_project" in sub.description

@@ -96,13 +96,14 @@ def test_a_clock_the_pll_cannot_make_is_refused():
 def test_the_ulx3s_pins():
     from fbagen.export.board import pin_table
     pins = {r.port: (r.location, r.fpga_pin) for r in pin_table(load_board("ulx3s_85f"))}
+    j1 = "J1 (gpio#0) pin"
     assert pins == {
         "clk": ("clk25#0", "G2"), "rst": ("button_pwr#0", "D6"),
-        "adc_cnv": ("gpio#0 pin 0+", "B11"), "adc_sck": ("gpio#0 pin 0-", "C11"),
-        "adc_sdo": ("gpio#0 pin 1+", "A10"), "dac_sync_n": ("gpio#0 pin 2+", "A9"),
-        "dac_sdin": ("gpio#0 pin 2-", "B10"), "dac_sclk": ("gpio#0 pin 3+", "B9"),
-        "dac_ldac_n": ("gpio#0 pin 3-", "C10"), "dac_reset_n": ("gpio#0 pin 4+", "A7"),
-        "dac_clr_n": ("gpio#0 pin 4-", "A8"), "uart_tx": ("uart#0.tx", "L4"),
+        "adc_cnv": (f"{j1} 0+", "B11"), "adc_sck": (f"{j1} 0-", "C11"),
+        "adc_sdo": (f"{j1} 1+", "A10"), "dac_sync_n": (f"{j1} 2+", "A9"),
+        "dac_sdin": (f"{j1} 2-", "B10"), "dac_sclk": (f"{j1} 3+", "B9"),
+        "dac_ldac_n": (f"{j1} 3-", "C10"), "dac_reset_n": (f"{j1} 4+", "A7"),
+        "dac_clr_n": (f"{j1} 4-", "A8"), "uart_tx": ("uart#0.tx", "L4"),
         "led_sat": ("led#0", "B2"), "led_run": ("led#1", "C2")}
 
 
