@@ -6,6 +6,14 @@ Only this package and :mod:`fbagen.config` know about argv and TOML. Every
 user error ends in one line on stderr and exit code 2, never a traceback.
 """
 
-from .app import main
+import os
+
+# One BLAS thread unless the caller says otherwise, set before NumPy loads: OpenBLAS's
+# threaded kernels sum in another order, so the output bytes would depend on the
+# machine's core count, and fbagen's matrices are small enough that its threads only
+# slow them down (tests/conftest.py does the same, with the figures).
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+from .app import main  # noqa: E402
 
 __all__ = ["main"]

@@ -44,6 +44,13 @@ class ControllerDesign:
     mode: ObserverMode
     u_limit: float = np.inf
 
+    def __post_init__(self):
+        # C order: a pickled copy (the stage cache, a build's worker process) computes bit
+        # for bit as this one does; BLAS takes another path for a strided view.
+        object.__setattr__(self, "gain", np.ascontiguousarray(self.gain))
+        if self.observer_gain is not None:
+            object.__setattr__(self, "observer_gain", np.ascontiguousarray(self.observer_gain))
+
     @property
     def t0(self) -> float:
         """Sample period in seconds."""

@@ -98,6 +98,12 @@ class DelayModel:
     delay: DelaySplit
     hold: Hold
 
+    def __post_init__(self):
+        # C order: a pickled copy (the stage cache, a build's worker process) computes bit
+        # for bit as this one does; BLAS takes another path for a strided view.
+        for name in ("a_hat", "taps"):
+            object.__setattr__(self, name, np.ascontiguousarray(getattr(self, name)))
+
     @property
     def n_axes(self) -> int:
         """Number of axes."""
@@ -133,6 +139,10 @@ class AugmentedModel:
     e: np.ndarray
     g: np.ndarray
     model: DelayModel
+
+    def __post_init__(self):
+        for name in ("e", "g"):                        # C order, as DelayModel's
+            object.__setattr__(self, name, np.ascontiguousarray(getattr(self, name)))
 
     @property
     def n_axes(self) -> int:

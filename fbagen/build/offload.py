@@ -1,0 +1,139 @@
+"""A build's numeric stages in a second process, beside its HDL stages, through the stage cache.
+
+The float and bit-true analyses (the paper's scenarios, fixed against float,
+the spec sheet) need only the design; the HDL stages (emit, generate,
+co-simulate) need only the design too. On a machine with two cores or more
+:class:`Offload` runs the former in one worker process while the build's own
+process runs the latter. The products are the same objects either way (the
+same code on the same inputs, in the same order of float operations), so the
+output bytes do not depend on it; ``workers=0`` runs everything in line.
+
+:meth:`Offload.stage` looks the product up in the :class:`~.cache.StageCache`
+first and stores it when it arrives.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import pickle
+import time
+from collections.abc import Callable
+from concurrent.futures import Future, ProcessPoolExecutor
+from dataclasses import dataclass
+from typing import Any, Generic, TypeVar
+
+from . import spec, stages  # noqa: F401 -- imported by the worker with this module (_warm)
+from .cache import StageCache
+from .options import Log
+
+__all__ = ["Offload", "Pending", "default_workers"]
+
+T = TypeVar("T")
+
+
+def default_workers() -> int:
+    """One worker process on a machine with two cores or more, else none (in line)."""
+    return 1 if (os.cpu_count() or 1) >= 2 else 0
+
+
+def _timed_call(fn: Callable[..., T], *args: Any) -> tuple[T, float]:
+    t = time.perf_counter()
+    value = fn(*args)
+    return value, time.perf_counter() - t
+
+
+def _warm() -> None:
+    """Nothing: the worker's first task, so that it imports this module (and with it the
+    stages) while the build designs."""
+
+
+def _picklable(fn: Callable, args: tuple) -> bool:
+    """Whether the worker can be sent ``fn(*args)`` (a lambda, say a test's stand-in, cannot:
+    it runs in line)."""
+    try:
+        pickle.dumps((fn, args), protocol=pickle.HIGHEST_PROTOCOL)
+    except (pickle.PicklingError, AttributeError, TypeError):
+        return False
+    return True
+
+
+@dataclass
+class Pending(Generic[T]):
+    """A stage's product: stored (a hit), or arriving from the worker or computed in line."""
+
+    name: str
+    future: Future
+    cache: StageCache
+    key: str
+    hit: bool
+    log: Log
+    times: dict
+
+    def result(self) -> T:
+        """The product; logs ``<name>: done (N s)`` and stores it once it arrives."""
+        value, seconds = self.future.result()
+        if not self.hit:
+            self.cache.put(self.name, self.key, value)
+            self.hit = True                    # stored: a second result() does not store again
+            self.times[self.name] = seconds
+            self.log(f"{self.name}: done ({seconds:.1f} s)")
+        return value
+
+
+class Offload:
+    """The worker process of a build (or none), used as a context manager.
+
+    Parameters
+    ----------
+    cache : StageCache
+        Where products are looked up and stored.
+    log : callable
+        The build's progress lines.
+    times : dict
+        The build's wall times per stage, filled in as products arrive.
+    workers : int
+        0 (in line) or 1.
+    """
+
+    def __init__(self, cache: StageCache, log: Log, times: dict, workers: int = 1):
+        if workers not in (0, 1):
+            raise ValueError(f"workers must be 0 or 1, not {workers!r}")
+        self.cache, self.log, self.times = cache, log, times
+        self._pool = None
+        if workers:
+            ctx = multiprocessing.get_context("forkserver")
+            # The server imports this module (not the caller's __main__); workers fork from it.
+            ctx.set_forkserver_preload([__name__])
+            self._pool = ProcessPoolExecutor(max_workers=1, mp_context=ctx)
+            self._pool.submit(_warm)
+
+    def __enter__(self) -> Offload:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=exc[0] is None, cancel_futures=True)
+
+    def stage(self, name: str, fn: Callable[..., T], *args: Any,
+              key: tuple | None = None) -> Pending[T]:
+        """``fn(*args)`` as the stage ``name``: from the cache, the worker or in line."""
+        k = self.cache.key(name, *(args if key is None else key))
+        hit, value = self.cache.get(name, k)
+        fut: Future = Future()
+        if hit:
+            fut.set_result((value, 0.0))
+            self.times[name] = 0.0
+            self.log(f"{name}: from the cache")
+        elif self._pool is not None and _picklable(fn, args):
+            self.log(f"{name} ... (in a second process)")
+            fut = self._pool.submit(_timed_call, fn, *args)
+        else:
+            self.log(f"{name} ...")
+            try:
+                fut.set_result(_timed_call(fn, *args))
+            except BaseException as exc:  # noqa: BLE001 -- raised again by result()
+                if not isinstance(exc, Exception):
+                    raise
+                fut.set_exception(exc)
+        return Pending(name, fut, self.cache, k, hit, self.log, self.times)
