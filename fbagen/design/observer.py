@@ -12,6 +12,8 @@ prediction before the control of sample ``k`` is computed,
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import scipy.linalg
 import scipy.signal
@@ -23,9 +25,13 @@ __all__ = ["ObserverMode", "measurement_matrix", "kalman_gain", "pole_placement_
            "check_observable"]
 
 
+@functools.lru_cache(maxsize=8)
 def measurement_matrix(n: int) -> np.ndarray:
-    """``C_m`` with ``y = C_m alpha2 = X``."""
-    return np.hstack([np.eye(n), np.zeros((n, 2 * n))])
+    """``C_m`` with ``y = C_m alpha2 = X`` (one read-only array per ``n``: the float loop
+    asks for it every sample)."""
+    c = np.hstack([np.eye(n), np.zeros((n, 2 * n))])
+    c.flags.writeable = False
+    return c
 
 
 def check_observable(a_hat: np.ndarray, c: np.ndarray) -> None:

@@ -55,6 +55,11 @@ class QFormat:
                 raise TypeError(f"{name} must be an integer, not {v!r}")
         if self.width < 1:
             raise ValueError(f"width (int_bits + frac_bits) must be at least 1, not {self.width}")
+        # The code range, read by every overflow() of the bit-true interpreter (millions of
+        # times a build): computed once, not per call.
+        w = self.width
+        lo, hi = (-(1 << (w - 1)), (1 << (w - 1)) - 1) if self.signed else (0, (1 << w) - 1)
+        object.__setattr__(self, "_range", (lo, hi))
 
     @property
     def width(self) -> int:
@@ -64,12 +69,12 @@ class QFormat:
     @property
     def min_code(self) -> int:
         """Most negative code."""
-        return -(1 << (self.width - 1)) if self.signed else 0
+        return self._range[0]
 
     @property
     def max_code(self) -> int:
         """Most positive code."""
-        return (1 << (self.width - 1)) - 1 if self.signed else (1 << self.width) - 1
+        return self._range[1]
 
     @property
     def lsb(self) -> Fraction:
@@ -121,7 +126,7 @@ def overflow(code, fmt: QFormat, mode: Overflow):
     code, hit
         The in-range code, and whether it was out of range (elementwise).
     """
-    lo, hi = fmt.min_code, fmt.max_code
+    lo, hi = fmt._range
     if mode is Overflow.SATURATE and not isinstance(code, (int, np.integer)):
         clamped = np.minimum(np.maximum(code, lo), hi)   # (np.clip is slower on small arrays)
         return clamped, clamped != code
