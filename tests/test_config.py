@@ -231,8 +231,18 @@ CASES = [
     ("plant.transfer_function.denominator", [-1.0, 1700.0, 2.495e6],
      "plant.transfer_function.denominator[0] must be positive, not -1.0"),
     # --- non-finite and extreme numbers (TOML has inf and nan; integers are unbounded)
-    ("sampling.rate_hz", float("inf"), "sampling.rate_hz must be a positive number, not inf"),
-    ("sampling.rate_hz", float("nan"), "sampling.rate_hz must be a positive number, not nan"),
+    # (issue 28: a non-finite number is refused as such, not as if for its sign)
+    ("sampling.rate_hz", float("inf"),
+     "sampling.rate_hz must be a finite positive number, not inf"),
+    ("sampling.rate_hz", float("nan"),
+     "sampling.rate_hz must be a finite positive number, not nan"),
+    ("scenario", [{"name": "s", "kind": "sine", "amplitude": 1.0, "duration_s": 0.1,
+                   "frequency_hz": float("inf")}],
+     "scenario.s.frequency_hz must be a finite positive number, not inf"),
+    ("scenario", [{"name": "s", "kind": "step", "amplitude": float("nan"), "duration_s": 0.1}],
+     "scenario.s.amplitude must be a finite number, not nan"),
+    ("adc.noise_rms_lsb", float("inf"),
+     "adc.noise_rms_lsb must be a finite non-negative number, not inf"),
     ("sampling.rate_hz", 10 ** 400,
      "sampling.rate_hz must be a positive number, not 100000000000...(401 digits)"),
     ("sampling.rate_hz", 1e308, "plant.delay_s must be a positive delay of at most 1000 samples "
@@ -242,12 +252,14 @@ CASES = [
     ("plant.delay_s", 1e308, "plant.delay_s must be a positive delay of at most 1000 samples "
                              "(0.01 s at sampling.rate_hz = 100000), not 1e+308"),
     ("mpc.q_state", [2.0e9, float("nan"), 5.0e7],
-     "mpc.q_state must be a list of 3 non-negative numbers, not [2000000000.0, nan, 50000000.0]"),
+     "mpc.q_state must be a list of 3 finite non-negative numbers, not [2000000000.0, nan, "
+     "50000000.0]"),
     ("mpc.q_buffer", 10 ** 400,
      "mpc.q_buffer must be a non-negative number, not 100000000000...(401 digits)"),
-    ("mpc.r", float("-inf"), "mpc.r must be a positive number or a 1x1 matrix, not -inf"),
-    ("mpc.r", [[float("inf")]], "mpc.r must be a 1x1 symmetric positive definite matrix, "
-                                "not [[inf]]"),
+    ("mpc.r", float("-inf"), "mpc.r must be a finite positive number or a 1x1 matrix, "
+                             "not -inf"),
+    ("mpc.r", [[float("inf")]], "mpc.r must be a 1x1 symmetric positive definite matrix of "
+                                "finite numbers, not [[inf]]"),
     ("mpc.horizon", 2 ** 63 - 1, 'mpc.horizon must be at most 100000 (or "infinite"), '
                                  "not 9223372036854775807"),
     ("plant.transfer_function.numerator", 1e-308,

@@ -23,8 +23,8 @@ except ImportError:  # Python 3.10
 
 from ..errors import ConfigError
 
-__all__ = ["Table", "printable", "quote", "key_name", "show", "is_finite", "count_phrase",
-           "read_toml"]
+__all__ = ["Table", "printable", "quote", "key_name", "show", "is_finite", "finite",
+           "count_phrase", "read_toml"]
 
 
 def printable(s: str) -> str:
@@ -80,6 +80,19 @@ def is_finite(x: Any) -> bool:
         return math.isfinite(float(x))
     except OverflowError:  # an integer beyond the float range
         return False
+
+
+def finite(what: str, value: Any) -> str:
+    """``what`` ("a positive number") said as finite when ``value`` is an infinity or a NaN
+    ("a finite positive number"): "positive" alone reads as if inf were refused for its
+    sign."""
+    if not isinstance(value, float) or math.isfinite(value) \
+            or re.search(r"\bfinite\b", what):
+        return what
+    said = re.sub(r"\b(non-negative |positive )?numbers?\b", r"finite \g<0>", what, count=1)
+    if said == what:
+        said = re.sub(r"\bmatrix\b", "matrix of finite numbers", what, count=1)
+    return said if said != what else f"{what} (finite)"
 
 
 def count_phrase(n: tuple[int, ...], what: str) -> str:
@@ -163,7 +176,7 @@ class Table:
                 else "a finite number")
         v = self.get(k, default, what)
         if not is_finite(v) or (positive and not v > 0) or (nonneg and v < 0):
-            raise self.error_text(f"{self.key(k)} must be {what}, not {show(v)}")
+            raise self.error_text(f"{self.key(k)} must be {finite(what, v)}, not {show(v)}")
         return float(v)
 
     def integer(self, k, default=..., *, lo=None, hi=None) -> int:
@@ -199,7 +212,8 @@ class Table:
             v = [v]
         if not isinstance(v, list) or not v or not all(is_finite(x) for x in v) \
                 or (n is not None and len(v) not in n):
-            raise self.error_text(f"{self.key(k)} must be {what}, not {show(raw)}")
+            bad = next((x for x in v if not is_finite(x)), None) if isinstance(v, list) else v
+            raise self.error_text(f"{self.key(k)} must be {finite(what, bad)}, not {show(raw)}")
         if nonneg:
             for i, x in enumerate(v):
                 if x < 0:
@@ -215,7 +229,9 @@ class Table:
               and len({len(r) for r in v}) == 1 and len(v) == len(v[0])
               and all(is_finite(x) for r in v for x in r))
         if not ok or (n is not None and len(v) != n):
-            raise self.error_text(f"{self.key(k)} must be {what}, not {show(v)}")
+            bad = next((x for r in v if isinstance(r, list) for x in r if not is_finite(x)),
+                       None) if isinstance(v, list) else v
+            raise self.error_text(f"{self.key(k)} must be {finite(what, bad)}, not {show(v)}")
         return np.array(v, dtype=float)
 
 
