@@ -9,8 +9,9 @@ import sys
 import tempfile
 from pathlib import Path
 
+from ..config.table import finite
 from ..errors import FbagenError
-from ..export.atomic import check_output_dir, write_tree
+from ..export.atomic import check_output_dir, check_output_file, write_tree
 from ..monitor import (RunningStats, analyse, capture_format_path, decode_frames,
                        hardware_format, load_format)
 from ..monitor.plots import monitor_pngs
@@ -30,10 +31,7 @@ def check_uart_capture(args) -> None:
     if not args.top:
         raise FbagenError("cosim: --uart-capture needs --top (the telemetry UART is the top "
                           "level's)")
-    parent = Path(args.uart_capture).absolute().parent
-    if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
-        raise FbagenError(f"cosim: --uart-capture {args.uart_capture!r}: {str(parent)!r} is not "
-                          f"a directory fbagen can write in")
+    check_output_file(args.uart_capture, "cosim: --uart-capture")
 
 
 def _write_atomic(path: Path, data: bytes) -> None:
@@ -85,7 +83,8 @@ def _check_args(args) -> None:
     if args.baud is not None and args.baud < 1:
         raise FbagenError(f"monitor: --baud must be a positive integer, not {args.baud}")
     if args.seconds is not None and not (math.isfinite(args.seconds) and args.seconds > 0):
-        raise FbagenError(f"monitor: --seconds must be a positive number, not {args.seconds:g}")
+        raise FbagenError(f"monitor: --seconds must be "
+                          f"{finite('a positive number', args.seconds)}, not {args.seconds:g}")
 
 
 def _read(args, capture: Path | None, fmt) -> bytes:
@@ -164,7 +163,10 @@ def cmd_monitor(args) -> int:
         pngs = monitor_pngs(an)
         out = write_tree(Path(args.plot_dir), pngs)
         plots = [str(out / n) for n in pngs]
-    s = {"source": what, **an.summary(), "plots": plots}
+    warnings = [w for w in (fmt.aliasing_warning(),) if w]
+    for w in warnings:
+        print(f"fbagen: warning: {w}", file=sys.stderr)
+    s = {"source": what, **an.summary(), "plots": plots, "warnings": warnings}
     if args.json:
         emit(s)
     else:

@@ -18,7 +18,7 @@ from pathlib import Path
 from .. import __version__
 from ..errors import FbagenError
 
-__all__ = ["MANIFEST", "check_output_dir", "write_tree", "manifest_of"]
+__all__ = ["MANIFEST", "check_output_dir", "check_output_file", "write_tree", "manifest_of"]
 
 #: Name of the manifest file in every directory fbagen writes.
 MANIFEST = "manifest.json"
@@ -36,8 +36,12 @@ def _replaceable(path: Path) -> bool:
     return path.is_dir() and (not any(path.iterdir()) or (path / MANIFEST).is_file())
 
 
-def check_output_dir(out_dir: Path) -> None:
+def check_output_dir(out_dir: Path, *, replaced: bool = True) -> None:
     """Refuse, before any work, an output directory :func:`write_tree` could not write.
+
+    ``replaced=False`` is for a directory fbagen writes files into without replacing
+    it (``figures -o``, ``sweep -o`` with its resumable cache): any existing
+    directory will do.
 
     Raises
     ------
@@ -49,9 +53,14 @@ def check_output_dir(out_dir: Path) -> None:
     if out_dir.exists() and not out_dir.is_dir():
         raise FbagenError(f"output directory {str(out_dir)!r} is a file; remove it or choose "
                           f"another")
-    if out_dir.exists() and not _replaceable(out_dir):
+    if replaced and out_dir.exists() and not _replaceable(out_dir):
         raise FbagenError(f"output directory {str(out_dir)!r} exists and was not written by "
                           f"fbagen (no {MANIFEST}); remove it or choose another")
+    if not replaced and out_dir.is_dir():
+        if not os.access(out_dir, os.W_OK | os.X_OK):
+            raise FbagenError(f"output directory {str(out_dir)!r}: no permission to write in "
+                              f"it")
+        return
     parent = out_dir.absolute().parent
     while not parent.exists():
         parent = parent.parent
@@ -61,6 +70,27 @@ def check_output_dir(out_dir: Path) -> None:
     if not os.access(parent, os.W_OK | os.X_OK):
         raise FbagenError(f"output directory {str(out_dir)!r} cannot be made: no permission to "
                           f"write in {str(parent)!r}")
+
+
+def check_output_file(path: str | Path, flag: str) -> None:
+    """Refuse, before any work, an output file (``--plot``, ``--wave``, ...) that cannot be
+    written: fbagen makes no directory for a file, so its parent must be an existing
+    directory fbagen may write in, and the path must not be a directory.
+
+    ``flag`` starts the message (``"--wave"``, ``"cosim: --uart-capture"``).
+
+    Raises
+    ------
+    FbagenError
+        One line naming the flag, the path and the directory.
+    """
+    p = Path(path)
+    if p.is_dir():
+        raise FbagenError(f"{flag} {str(path)!r} is a directory; pass a file path")
+    parent = p.absolute().parent
+    if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
+        raise FbagenError(f"{flag} {str(path)!r}: {str(parent)!r} is not a directory fbagen "
+                          f"can write in")
 
 
 def write_tree(out_dir: Path, files: dict[str, bytes | str]) -> Path:

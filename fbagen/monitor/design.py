@@ -51,7 +51,8 @@ def format_from_descriptions(top: dict, core: dict) -> FrameFormat:
     rate = float(top["clock_hz"]) / int(top["cycles_per_sample"]) / int(tlm["decimation"])
     return FrameFormat.from_layout(tlm["layout"], status_fields=_status_fields(top, core),
                                    accel_lsb=scale["lsb"], accel_unit=scale["unit"],
-                                   frame_rate_hz=rate, baud=tlm["baud"])
+                                   frame_rate_hz=rate, baud=tlm["baud"],
+                                   decimation=int(tlm["decimation"]))
 
 
 def hardware_format(cfg: DesignConfig, hardware: Hardware) -> FrameFormat:

@@ -73,7 +73,10 @@ class FrameFormat:
     hardware's :class:`~fbagen.hdl.telemetry.FrameLayout`; ``status_fields`` the
     core's status word; ``accel_lsb`` and ``accel_unit`` its acceleration
     word's scale (value = code * lsb); ``frame_rate_hz`` the frames per second
-    (the sample rate over the telemetry decimation); ``baud`` the line rate.
+    (the sample rate over the telemetry decimation); ``baud`` the line rate;
+    ``decimation`` the samples per frame (None when the description does not say:
+    a capture's ``.json`` of an older fbagen). A frame carries one sample, with no
+    anti-alias filter before the decimation (:meth:`aliasing_warning`).
     """
 
     sync: int
@@ -90,6 +93,7 @@ class FrameFormat:
     accel_unit: str
     frame_rate_hz: float
     baud: float
+    decimation: int | None = None
 
     def __post_init__(self):
         if not 0 <= self.sync <= 255:
@@ -105,6 +109,26 @@ class FrameFormat:
         if not self.frame_rate_hz > 0:
             raise ValueError(f"frame_rate_hz must be positive, not {self.frame_rate_hz!r}")
 
+    def aliasing_warning(self) -> str | None:
+        """What a decimated stream does to the spectrum (None for a frame every sample).
+
+        The telemetry sends every ``decimation``-th sample as it is: with no
+        anti-alias filter (no decimation chain in the hardware yet), the
+        acceleration above the frames' Nyquist frequency folds into their PSD
+        and Allan deviation.
+        """
+        if self.decimation == 1:
+            return None
+        if self.decimation is None:
+            which = (f"{self.frame_rate_hz:.6g} frames/s of single samples (this description "
+                     f"does not give the decimation)")
+        else:
+            which = (f"one sample in {self.decimation} ({self.frame_rate_hz * self.decimation:.6g}"
+                     f" Hz / {self.decimation} = {self.frame_rate_hz:.6g} frames/s)")
+        return (f"the telemetry is {which}, with no anti-alias filter: the acceleration above "
+                f"{self.frame_rate_hz / 2:.6g} Hz folds into the PSD and the Allan deviation "
+                f"(the hardware has no decimation filter yet)")
+
     def field(self, name: str) -> StatusField | None:
         """The status field ``name``, or None."""
         return next((f for f in self.status_fields if f.name == name), None)
@@ -119,12 +143,13 @@ class FrameFormat:
                 "status_fields": [{"name": f.name, "bits": [f.lo, f.lo + f.width - 1],
                                    "meaning": f.meaning} for f in self.status_fields],
                 "accel_lsb": self.accel_lsb, "accel_unit": self.accel_unit,
-                "frame_rate_hz": self.frame_rate_hz, "baud": self.baud}
+                "frame_rate_hz": self.frame_rate_hz, "baud": self.baud,
+                "decimation": self.decimation}
 
     @classmethod
     def from_layout(cls, layout: dict, *, status_fields: tuple[StatusField, ...],
                     accel_lsb: float, accel_unit: str, frame_rate_hz: float,
-                    baud: float) -> "FrameFormat":
+                    baud: float, decimation: int | None = None) -> "FrameFormat":
         """The format of a :meth:`FrameLayout.as_dict <fbagen.hdl.telemetry.FrameLayout.as_dict>`
         (``fbagen_top.json["telemetry"]["layout"]``) and the design's scale and rates.
 
@@ -138,14 +163,15 @@ class FrameFormat:
                                             "status_offset", "frame_bytes")}
         return cls(**ints, status_fields=tuple(status_fields), accel_lsb=float(accel_lsb),
                    accel_unit=str(accel_unit), frame_rate_hz=float(frame_rate_hz),
-                   baud=float(baud))
+                   baud=float(baud), decimation=None if decimation is None else int(decimation))
 
     @classmethod
     def from_dict(cls, d: dict) -> "FrameFormat":
         """The inverse of :meth:`as_dict` (KeyError, TypeError or ValueError if malformed)."""
         return cls.from_layout(d, status_fields=status_fields_of(d["status_fields"]),
                                accel_lsb=d["accel_lsb"], accel_unit=d["accel_unit"],
-                               frame_rate_hz=d["frame_rate_hz"], baud=d["baud"])
+                               frame_rate_hz=d["frame_rate_hz"], baud=d["baud"],
+                               decimation=d.get("decimation"))
 
 
 @dataclass(frozen=True, eq=False)

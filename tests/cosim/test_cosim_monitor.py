@@ -180,6 +180,11 @@ def test_monitor_port_reads_a_serial_line(capture, capsys):
     s = json.loads(out)
     assert (s["frames"], s["bad_frames"], s["gaps"]) == (100, 0, 0)
     assert s["source"].startswith("port /dev/")
-    progress = err.splitlines()            # about once a second, the running statistics
+    lines = err.splitlines()
+    # Issue 28: the stream is decimated without an anti-alias filter, said once.
+    warn = [ln for ln in lines if ln.startswith("fbagen: warning: ")]
+    assert len(warn) == 1 and "no anti-alias filter" in warn[0]
+    assert s["warnings"] == [warn[0].removeprefix("fbagen: warning: ")]
+    progress = [ln for ln in lines if ln not in warn]   # about once a second, the statistics
     assert progress and all(ln.startswith("fbagen: monitor: ") for ln in progress)
     assert f", {len(data)} bytes, 100 frames, mean " in progress[-1]
