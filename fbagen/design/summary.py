@@ -31,6 +31,26 @@ def observer_variant(cfg: DesignConfig, design: ControllerDesign) -> ControllerD
     return design_controller(kcfg)
 
 
+def _plant_warnings(cfg: DesignConfig) -> list[str]:
+    """What the design assumes of an open-loop unstable plant (a pole in the right half plane,
+    e.g. a negative stiffness): said, since it builds like any other."""
+    a1, _ = cfg.plant.first_order()
+    poles = np.linalg.eigvals(a1)
+    right = sorted({float(round(p.real, 6)) for p in poles if p.real > 0}, reverse=True)
+    if not right:
+        return []
+    tf = cfg.plant.n_axes == 1
+    if np.min(np.linalg.eigvals(np.linalg.solve(cfg.plant.mass, cfg.plant.stiffness)).real) < 0:
+        why = ("a negative stiffness: plant.transfer_function.denominator[2] < 0" if tf
+               else "a negative stiffness: plant.stiffness is not positive semidefinite")
+    else:
+        why = ("a negative damping: plant.transfer_function.denominator[1] < 0" if tf
+               else "a negative damping in plant.damping")
+    return [f"the plant is open-loop UNSTABLE, a pole at s = +{right[0]:.4g} 1/s ({why}): "
+            f"only the closed loop holds the proof mass; while the DAC saturates or the "
+            f"controller is in reset it runs away"]
+
+
 def design_summary(cfg: DesignConfig, design: ControllerDesign) -> dict:
     """Everything ``fbagen design --json`` reports.
 
@@ -45,7 +65,7 @@ def design_summary(cfg: DesignConfig, design: ControllerDesign) -> dict:
     bw = {k: (bandwidth_hz(v, level_db=lvl) if rho[k] < 1 else None) for k, v in loops.items()}
     bw_fhat = bandwidth_hz(loops["observer"], "F_hat", lvl) if rho["observer"] < 1 else None
     own = "observer" if design.mode is not ObserverMode.FULL_STATE else "full_state"
-    warnings = []
+    warnings = _plant_warnings(cfg)
     for k, r in rho.items():
         if r >= 1:
             warnings.append(f"the {k} loop is UNSTABLE against the ZOH truth plant "
@@ -86,6 +106,7 @@ def design_summary(cfg: DesignConfig, design: ControllerDesign) -> dict:
         "state_labels": labels,
         "gain": design.gain.tolist(),
         "observer_gain": None if design.observer_gain is None else design.observer_gain.tolist(),
+        "observer_state_labels": labels[:obs.observer_gain.shape[0]],
         "observer_gain_used_for_observer_figures": obs.observer_gain.tolist(),
         "spectral_radius": rho[own],
         "spectral_radius_by_mode": rho,
