@@ -38,7 +38,7 @@ from .trace import CoreTrace
 from .wave import CORE_MARKER, TOP_MARKER, WaveFormat, WaveRequest, finish_wave
 
 __all__ = ["Backend", "CoreTrace", "CosimResult", "get_backend", "run_core", "check_trace",
-           "cosimulate", "replay"]
+           "cosimulate", "replay", "check_wave", "will_build"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -322,6 +322,22 @@ def _check_pin_resets(top, faults, controls) -> None:
             raise DesignError(f"fault {f}: at the pins the reset would cut the UART frame of "
                               f"sample {last} (a real receiver sees a framing error); put it "
                               f"before sample {ok} or later")
+
+
+def will_build(backend: Backend, hardware: Hardware, clock_hz: float, *, top: bool,
+               period_cycles: int | None = None, wave: WaveRequest | None = None) -> bool:
+    """Whether the run must first build its simulator model (a Verilator harness not in the
+    build cache); False for a backend that keeps no build (a runner without ``built``)."""
+    runner = get_backend(backend)
+    if not hasattr(runner, "built"):
+        return False
+    return not runner.built(hardware, top=top, period_cycles=period_cycles, clock_hz=clock_hz,
+                            wave_format=None if wave is None else wave.format)
+
+
+def check_wave(backend: Backend, wave: WaveRequest | None) -> None:
+    """Refuse, before any work, a waveform format the backend cannot write (one line)."""
+    _check_wave(backend, wave)
 
 
 def _check_wave(backend: Backend, wave: WaveRequest | None) -> None:

@@ -145,7 +145,8 @@ def build_harness(verilog: str, top: str, main_cpp: str, *,
                   timeout: float = 900.0,
                   headers: tuple[str, ...] = SIM_HEADERS,
                   waivers: str | None = None,
-                  generated: dict[str, str] | None = None) -> HarnessBuild:
+                  generated: dict[str, str] | None = None,
+                  lookup: bool = False) -> HarnessBuild | None:
     """Build (or find in the cache) the harness ``main_cpp`` around Verilog module ``top``.
 
     The key is the SHA-256 of the Verilog text, the C++ main, the ``sim/``
@@ -155,7 +156,8 @@ def build_harness(verilog: str, top: str, main_cpp: str, *,
     default :data:`SIM_HEADERS`). ``waivers`` is the Verilator control file
     (default :func:`~fbagen.export.lint.waiver_config`, the global waivers).
     ``generated`` adds rendered headers (name -> text), copied in and keyed
-    on their content like the ``sim/`` ones.
+    on their content like the ``sim/`` ones. With ``lookup``, nothing is built:
+    the cached entry, or None when the cache has none (a build would happen).
 
     Raises
     ------
@@ -182,6 +184,8 @@ def build_harness(verilog: str, top: str, main_cpp: str, *,
     exe = final / "obj" / "Vharness"
     if exe.is_file():
         return HarnessBuild(exe, key, True, time.perf_counter() - t, _first_build_s(final))
+    if lookup:
+        return None
     if final.exists():                       # an entry without its executable: rebuild it
         shutil.rmtree(final, ignore_errors=True)
     root.mkdir(parents=True, exist_ok=True)
