@@ -18,7 +18,7 @@ import numpy as np
 from ..boards import Board
 from ..config import Architecture, CoefficientMode, DesignConfig, Scenario
 from ..cosim.bundle import bundle_for
-from ..cosim.front import cosimulate, cosimulate_top
+from ..cosim.front import cosimulate, cosimulate_top, will_build
 from ..cosim.registry import Backend, registered_backends
 from ..cosim.wave import WaveRequest
 from ..design.analysis import bode_grid, frequency_response, phase_at_deg
@@ -298,26 +298,35 @@ def _verdict_of(summary: dict) -> dict:
 
 
 def cosim_stage(cfg: DesignConfig, fd: FixedDesign, hw: Hardware, backend: Backend,
-                core_samples: int, top_samples: int, log: Log | None = None) -> dict:
+                core_samples: int, top_samples: int, log: Log | None = None, *,
+                verilator_pins: int = 0) -> dict:
     """The core and the whole pipeline in closed loop, word for word against the bit-true model.
 
     A backend that runs the core only (no ``run_top``) leaves the top level to
-    the Amaranth simulator, said in ``note``. A level that fails is run once more
+    the Amaranth simulator, said in ``note``. ``verilator_pins`` samples (0: none)
+    run the whole pipeline once more, in Verilator (a run of its own, ``backend``
+    ``"verilator"``; the first build of its model takes about a minute, said in
+    the log). A level that fails is run once more
     with its waveform (:mod:`fbagen.cosim.wave`, the window around the first
     mismatch): ``wave_files`` maps its file name (``cosim_<level>.vcd``, the run's
     ``wave``) to its bytes, for the output directory.
     """
     log = log or (lambda m: None)
     runs, note, waves = [], None, {}
-    sc = lengthen(budget_scenario(cfg), max(core_samples, top_samples), cfg.t0)
-    for level in ("core", "top"):
-        n = core_samples if level == "core" else top_samples
-        be = backend
-        if level == "top" and backend not in registered_backends(method="run_top"):
-            be = Backend.AMARANTH
-            n = min(n, DEFAULT_SAMPLES[Backend.AMARANTH][1])
-            note = (f"the {backend.value} backend runs the core only; the top level ran in "
-                    f"the Amaranth simulator")
+    sc = lengthen(budget_scenario(cfg), max(core_samples, top_samples, verilator_pins), cfg.t0)
+    top_be, top_n = backend, top_samples
+    if backend not in registered_backends(method="run_top"):
+        top_be, top_n = Backend.AMARANTH, min(top_samples, DEFAULT_SAMPLES[Backend.AMARANTH][1])
+        note = (f"the {backend.value} backend runs the core only; the top level ran in "
+                f"the Amaranth simulator")
+    plan = [("core", backend, core_samples, "cosim_core.vcd"),
+            ("top", top_be, top_n, "cosim_top.vcd")]
+    if verilator_pins and top_be is not Backend.VERILATOR:
+        plan.append(("top", Backend.VERILATOR, verilator_pins, "cosim_top_verilator.vcd"))
+    for level, be, n, name in plan:
+        if be is Backend.VERILATOR and will_build(be, hw, cfg.hdl.clock_hz, top=level == "top"):
+            log(f"co-simulation, {level} level: first the Verilator build of its model (about "
+                f"a minute; later builds find it in the build cache)")
         log(f"co-simulation, {level} level, {be.value}, {n} samples")
         t = time.perf_counter()
         run = cosimulate if level == "core" else cosimulate_top
@@ -329,7 +338,6 @@ def cosim_stage(cfg: DesignConfig, fd: FixedDesign, hw: Hardware, backend: Backe
                   "architecture": cfg.hdl.architecture.value, "lanes": cfg.hdl.lanes,
                   "passed": bool(res.bit_exact and not s.get("uart_mismatches"))})
         if not s["passed"]:
-            name = f"cosim_{level}.vcd"
             log(f"co-simulation, {level} level: writing the waveform of the mismatch ({name})")
             with tempfile.TemporaryDirectory(prefix="fbagen-build-wave-") as d:
                 again = run(cfg, fd, sc, samples=n, backend=be, hardware=hw,
