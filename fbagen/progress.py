@@ -19,6 +19,7 @@ prints its stages through the same printer (:meth:`ProgressPrinter.log`).
 
 from __future__ import annotations
 
+import re
 import sys
 import time
 from collections.abc import Callable, Iterable, Iterator, Sized
@@ -26,7 +27,7 @@ from contextlib import contextmanager
 from typing import TextIO, TypeVar
 
 __all__ = ["Progress", "ProgressPrinter", "stage", "steps", "start_line", "done_line",
-           "INTERVAL_S"]
+           "is_progress_line", "INTERVAL_S"]
 
 #: ``progress(what, done, total)``: ``done`` of ``total`` units of the work ``what``
 #: are finished (``done = 0``: it starts; ``done = total``: it is done).
@@ -48,6 +49,19 @@ def start_line(what: str) -> str:
 def done_line(what: str, seconds: float) -> str:
     """The line a stage ends with: its wall time, to a tenth of a second."""
     return f"{what}: done ({seconds:.1f} s)"
+
+
+#: A start, count or done line of :class:`ProgressPrinter` (not a warning or an error).
+_LINE = re.compile(r"fbagen: (?!error:|warning:|internal error:)[a-z]+: .+"
+                   r"( \.\.\.|\] \d+/\d+(, .+)?, \d+\.\d s|: done \(\d+\.\d s\)(, .+)?)")
+
+
+def is_progress_line(line: str) -> bool:
+    """Whether ``line`` (of stderr, without its newline) is a start, count or done line.
+
+    A refusal after some work is its one ``fbagen: error:`` line after these.
+    """
+    return _LINE.fullmatch(line) is not None
 
 
 @contextmanager

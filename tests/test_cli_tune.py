@@ -31,13 +31,21 @@ def test_tune_writes_the_image_header_and_frames(tuned_out, runtime_retune, runt
     assert f"    {r.values[0]},  /* SHADOW[0] @ 0x400: du <- xhat */" in h
 
 
+def _after_stages(err: str) -> str:
+    """``err`` from its first line that is not a stage line of ``fbagen tune`` (issue 28)."""
+    lines = err.splitlines(keepends=True)
+    while lines and lines[0].startswith("fbagen: tune: "):
+        lines.pop(0)
+    return "".join(lines)
+
+
 def test_a_set_that_does_not_fit_is_refused_in_one_line(tmp_path, runtime_build, capsys,
                                                         make_runtime_variant):
     gentle = make_runtime_variant(tmp_path, "gentle", "q_state = [8.0e6, 0.0, 2.0e5]",
                                   "q_state = [2.0e6, 0.0, 5.0e4]")
     out = tmp_path / "out"
     assert main(["tune", str(gentle), "--against", str(runtime_build), "-o", str(out)]) == 2
-    err = capsys.readouterr().err
+    err = _after_stages(capsys.readouterr().err)
     assert err == ("fbagen: error: fixed.input_full_scale: overflow not provable: the "
                    "displacement can reach 84.5 um, beyond the ADC full scale 75 (lower "
                    "fixed.input_full_scale or raise adc.full_scale), in the hardware's "
@@ -50,7 +58,7 @@ def test_tune_refuses_a_hardware_key_and_its_own_build_dir(tmp_path, runtime_bui
     clock = make_runtime_variant(tmp_path, "clock", "clock_hz = 100.0e6 ", "clock_hz = 200.0e6 ")
     assert main(["tune", str(clock), "--against", str(runtime_build), "-o",
                  str(tmp_path / "o")]) == 2
-    assert capsys.readouterr().err == (
+    assert _after_stages(capsys.readouterr().err) == (
         "fbagen: error: hdl.clock_hz must be 100000000.0 as in the hardware (only coefficients "
         "change at runtime), not 200000000.0\n")
     assert main(["tune", str(clock), "--against", str(runtime_build), "-o",

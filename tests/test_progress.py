@@ -1,12 +1,22 @@
-"""fbagen/progress.py: stage lines, the done line's seconds, the count's throttling off a tty."""
+"""fbagen/progress.py: stage lines, the done line's seconds, the count's throttling off a
+tty; and the stages that take its callback (the commands' lines: test_cli_progress.py)."""
 
 from __future__ import annotations
 
 import io
+from pathlib import Path
 
 import pytest
 
-from fbagen.progress import ProgressPrinter, done_line, stage, start_line, steps
+from fbagen.config import load_config
+from fbagen.design.synthesis import design_controller
+from fbagen.fixed.pipeline import fixed_design
+from fbagen.fixed.summary import coefficient_sensitivity, noise_floor_check
+from fbagen.model.truth import truth_plant
+from fbagen.progress import (ProgressPrinter, done_line, is_progress_line, stage, start_line,
+                             steps)
+
+HARDWARE = Path(__file__).resolve().parents[1] / "examples" / "hardware.toml"
 
 
 class Clock:
@@ -114,3 +124,61 @@ def test_no_callback_is_silent():
 def test_bad_arguments_are_refused(kw, message):
     with pytest.raises(ValueError, match=message):
         ProgressPrinter(**{"command": "x", **kw})
+
+
+@pytest.mark.parametrize("line, progress", [
+    ("fbagen: compare: design ...", True),
+    ("fbagen: compare: design: done (6.1 s)", True),
+    ("fbagen: sweep: cases: done (12.0 s), 1 failed, 0 refused", True),
+    ("fbagen: compare: runs [###.......] 3/10, 6.0 s", True),
+    ("fbagen: sweep: cases [##..] 2/4, 1 failed, 0 refused, 1.0 s", True),
+    ("fbagen: build: design ...", True),
+    ("fbagen: error: observer.mode must be ...", False),
+    ("fbagen: warning: the loop is UNSTABLE if ...", False),
+    ("fbagen: compare: a note", False),
+    ("fbagen: co-simulation of the core ...", False),
+])
+def test_progress_lines_are_told_from_the_rest(line, progress):
+    assert is_progress_line(line) is progress
+
+
+def test_every_line_the_printer_prints_is_a_progress_line():
+    p, clock = printer(interval_s=0.0)
+    for _ in steps(p, "runs", range(3)):
+        clock.t += 1.0
+    with stage(p, "design"):
+        pass
+    assert all(is_progress_line(ln) for ln in p.stream.getvalue().splitlines())
+
+
+# ----------------------------------------------------------------- the stages' callbacks
+
+def recorder():
+    calls = []
+    return calls, lambda what, done, total: calls.append((what, done, total))
+
+
+@pytest.fixture(scope="module")
+def hardware():
+    """examples/hardware.toml designed and quantised once: ``(cfg, design, fd, err)``."""
+    cfg = load_config(HARDWARE)
+    design = design_controller(cfg)
+    return (cfg, design, *fixed_design(cfg, design))
+
+
+@pytest.mark.filterwarnings("ignore:nperseg")      # a short record: one Welch segment
+def test_the_noise_floor_runs_are_counted(hardware):
+    cfg, _, fd, _ = hardware
+    calls, progress = recorder()
+    noise_floor_check(cfg, fd, samples=4096, progress=progress)
+    what = "noise-floor runs (4096 samples at zero input)"
+    assert calls == [(what, 0, 3), (what, 1, 3), (what, 2, 3), (what, 3, 3)]
+
+
+def test_the_coefficient_widths_are_counted(hardware):
+    cfg, _, fd, _ = hardware
+    calls, progress = recorder()
+    coefficient_sensitivity(fd, truth_plant(cfg.plant, cfg.delay_s, cfg.t0), widths=(12, 16),
+                            progress=progress)
+    what = "coefficient sensitivity (widths)"
+    assert calls == [(what, 0, 2), (what, 1, 2), (what, 2, 2)]

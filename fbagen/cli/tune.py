@@ -15,6 +15,7 @@ from ..monitor.design import load_format
 from ..monitor.frames import FrameFormat
 from ..monitor.port import open_link
 from ..monitor.send import send_image
+from ..progress import ProgressPrinter, stage
 from .printing import emit
 
 __all__ = ["cmd_tune", "cmd_send", "DEFAULT_TUNE_DIR", "DEFAULT_TIMEOUT_S"]
@@ -42,7 +43,9 @@ def cmd_tune(args) -> int:
     check_output_dir(out)
     formats, rmap = recover(build)
     telemetry = _telemetry(build)
-    r = retune(cfg, formats)
+    with stage(ProgressPrinter("tune"), "the new set: design, proof and checks in the "
+                                        "hardware's formats"):
+        r = retune(cfg, formats)
     files = tune_files(r, rmap, telemetry)
     written = write_tree(out, files)
     names = sorted([*files, MANIFEST])

@@ -13,6 +13,7 @@ from ..design.synthesis import make_loop
 from ..design.closed_loop import simulate
 from ..design.run import run_scenario
 from ..model.truth import truth_plant
+from ..progress import Progress, stage, steps
 from .analysis import bandwidth_of, reading_error
 from .compare import OneStepError, limit_cycle_amplitude, one_step_error, shock_recovery
 from . import cost
@@ -73,11 +74,14 @@ def resource_model(fd: FixedDesign) -> dict:
                                for (d, s), b in sorted(fd.word_lengths.term_coef_bits.items())]}
 
 
-def coefficient_sensitivity(fd: FixedDesign, truth, widths=(10, 12, 14, 16, 18, 20, 22)
-                            ) -> list[dict]:
-    """Dominant-pole move and bandwidth change against coefficient width, delta vs direct form."""
+def coefficient_sensitivity(fd: FixedDesign, truth, widths=(10, 12, 14, 16, 18, 20, 22),
+                            progress: Progress | None = None) -> list[dict]:
+    """Dominant-pole move and bandwidth change against coefficient width, delta vs direct form.
+
+    ``progress`` (:mod:`fbagen.progress`) counts the widths done.
+    """
     rows = []
-    for bits in widths:
+    for bits in steps(progress, "coefficient sensitivity (widths)", widths):
         for delta in (True, False):
             wl = dataclasses.replace(fd.word_lengths, coef_bits=bits, delta_form=delta)
             dp = build_datapath(fd.realisation, wl, fd.adc_bits, fd.dac_bits)
@@ -91,8 +95,9 @@ def coefficient_sensitivity(fd: FixedDesign, truth, widths=(10, 12, 14, 16, 18, 
     return rows
 
 
-def quantize_summary(cfg: DesignConfig, fd: FixedDesign, err: OneStepError) -> dict:
-    """Everything ``fbagen quantize --json`` reports."""
+def quantize_summary(cfg: DesignConfig, fd: FixedDesign, err: OneStepError,
+                     progress: Progress | None = None) -> dict:
+    """Everything ``fbagen quantize --json`` reports (``progress``: its long loop)."""
     dp = fd.datapath
     fit = dsp_fit(fd)
     acc = fd.accumulator_bits
@@ -120,7 +125,7 @@ def quantize_summary(cfg: DesignConfig, fd: FixedDesign, err: OneStepError) -> d
         "spectral_radius": fd.spectral_radius,
         "one_step_error_budget_run": {"rms_dac_lsb": err.rms_lsb, "max_dac_lsb": err.max_lsb},
         "coefficient_sensitivity": coefficient_sensitivity(
-            fd, truth_plant(cfg.plant, cfg.delay_s, cfg.t0)),
+            fd, truth_plant(cfg.plant, cfg.delay_s, cfg.t0), progress=progress),
     }
 
 
@@ -199,7 +204,8 @@ def accel_values(fd: FixedDesign, words: np.ndarray) -> np.ndarray:
     return np.asarray(words, dtype=float) * 2.0 ** -frac * fd.dac_lsb
 
 
-def noise_floor_check(cfg: DesignConfig, fd: FixedDesign, samples: int = 65536) -> dict:
+def noise_floor_check(cfg: DesignConfig, fd: FixedDesign, samples: int = 65536,
+                      progress: Progress | None = None) -> dict:
     """The in-band noise floor of U at zero input: measured against the analytic model.
 
     Three closed-loop runs share one ADC noise sequence: the float controller
@@ -208,7 +214,7 @@ def noise_floor_check(cfg: DesignConfig, fd: FixedDesign, samples: int = 65536) 
     (quantisation plus noise) alone and with the datapath's rounding added;
     the bit-true run verifies the latter. ``measured_f_hat`` is the floor of the
     bit-true run's ``accel`` words (F_hat), the reading the instrument gives.
-    Values in ug/sqrt(Hz).
+    Values in ug/sqrt(Hz). ``progress`` (:mod:`fbagen.progress`) counts the runs.
     """
     truth = truth_plant(cfg.plant, cfg.delay_s, cfg.t0)
     to_ug = ug_per_unit(cfg.plant.input_unit)
@@ -216,10 +222,19 @@ def noise_floor_check(cfg: DesignConfig, fd: FixedDesign, samples: int = 65536) 
     z = np.zeros((samples, 1))
     rng = np.random.default_rng(2024)
     v = rng.normal(0.0, cfg.adc.noise_rms_lsb * cfg.adc.lsb, z.shape)
+    what = f"noise-floor runs ({samples} samples at zero input)"
+    if progress is not None:
+        progress(what, 0, 3)
     run = run_fixed_loop(fd.datapath, truth, fd.adc_lsb, fd.adc_bits, fd.dac_lsb, z, z, v,
                          record_states=False)
+    if progress is not None:
+        progress(what, 1, 3)
     ideal = simulate(make_loop(cfg, fd.design, quantized=False), z, z, v)
+    if progress is not None:
+        progress(what, 2, 3)
     quant = simulate(make_loop(cfg, fd.design, quantized=True), z, z, v)
+    if progress is not None:
+        progress(what, 3, 3)
     meas = {}
     nper = 16384
     # The lowest Welch bins leak the loop's large broadband (kHz) power: start at 3 bins.
@@ -241,34 +256,42 @@ def noise_floor_check(cfg: DesignConfig, fd: FixedDesign, samples: int = 65536) 
             "analytic_rounding": float(np.sqrt(np.mean(rnd ** 2)))}
 
 
-def compare_summary(cfg: DesignConfig, fd: FixedDesign, sc: Scenario) -> tuple[dict, CompareData]:
-    """Fixed against float on one scenario, and the statistics the report needs."""
+def compare_summary(cfg: DesignConfig, fd: FixedDesign, sc: Scenario,
+                    progress: Progress | None = None) -> tuple[dict, CompareData]:
+    """Fixed against float on one scenario, and the statistics the report needs.
+
+    ``progress`` (:mod:`fbagen.progress`) hears of each run and analysis.
+    """
     truth = truth_plant(cfg.plant, cfg.delay_s, cfg.t0)
     to_ug = ug_per_unit(cfg.plant.input_unit)
-    run = run_fixed_scenario(cfg, fd, sc)
+    with stage(progress, f"bit-true run of {sc.name!r}"):
+        run = run_fixed_scenario(cfg, fd, sc)
     err = one_step_error(fd, run)
-    lq = LinearLoop(fd.datapath, truth, fd.adc_lsb, fd.dac_lsb, quantized=True)
-    lf = LinearLoop(fd.datapath, truth, fd.adc_lsb, fd.dac_lsb, quantized=False)
-    bw_q, bw_f = bandwidth_of(lq), bandwidth_of(lf)
-    freq = np.geomspace(1.0, 0.45 * cfg.rate_hz, 400)
-    fs = cfg.rate_hz
-    pf, easd = _asd(err.errors * cfg.dac.lsb, fs, 1.0 * to_ug)
-    _, closed = _asd(one_step_through_loop(lq, err.errors) * cfg.dac.lsb, fs, to_ug)
-    floor = _adc_floor(lq, pf, cfg) * to_ug
-    rounding = _rounding_asd(lq, pf, cfg) * to_ug
+    with stage(progress, "linear loop: bandwidths and noise spectra"):
+        lq = LinearLoop(fd.datapath, truth, fd.adc_lsb, fd.dac_lsb, quantized=True)
+        lf = LinearLoop(fd.datapath, truth, fd.adc_lsb, fd.dac_lsb, quantized=False)
+        bw_q, bw_f = bandwidth_of(lq), bandwidth_of(lf)
+        freq = np.geomspace(1.0, 0.45 * cfg.rate_hz, 400)
+        fs = cfg.rate_hz
+        pf, easd = _asd(err.errors * cfg.dac.lsb, fs, 1.0 * to_ug)
+        _, closed = _asd(one_step_through_loop(lq, err.errors) * cfg.dac.lsb, fs, to_ug)
+        floor = _adc_floor(lq, pf, cfg) * to_ug
+        rounding = _rounding_asd(lq, pf, cfg) * to_ug
     ell = fd.design.delay_samples
     spectra = {}
-    float_ideal = run_scenario(cfg, fd.design, sc, quantized=False)
-    float_quant = run_scenario(cfg, fd.design, sc, quantized=True)
+    float_ideal, float_quant = [run_scenario(cfg, fd.design, sc, quantized=q) for q in steps(
+        progress, f"float runs of {sc.name!r} (ideal, quantised ADC)", (False, True))]
     for label, u in (("float, ideal ADC", float_ideal.result.u[:, 0]),
                      ("float, quantised ADC", float_quant.result.u[:, 0]),
                      ("fixed", run.dac * cfg.dac.lsb)):
         e = float_ideal.result.f[ell:, 0] - u[:-ell]
         fe, ae = welch_asd(e, fs, to_ug)        # its own frequency axis (segment length)
         spectra[label] = {"rms": float(np.sqrt(np.mean(e ** 2))), "f": fe, "asd": ae}
-    floor_check = noise_floor_check(cfg, fd)
-    lc = limit_cycle_amplitude(fd, truth)
-    shock = shock_recovery(fd, truth, 10 * fd.spec.input_full_scale)
+    floor_check = noise_floor_check(cfg, fd, progress=progress)
+    with stage(progress, "limit cycle at zero input"):
+        lc = limit_cycle_amplitude(fd, truth)
+    with stage(progress, "shock recovery"):
+        shock = shock_recovery(fd, truth, 10 * fd.spec.input_full_scale)
     summary = {
         "scenario": sc.name,
         "samples": int(run.dac.size),

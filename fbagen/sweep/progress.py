@@ -1,41 +1,35 @@
-"""A text progress bar for a sweep, on a stream (stderr): one line, redrawn in place on a tty."""
+"""A sweep's progress on a stream (stderr): its stages, and the cases as a bar with the failed
+and refused ones so far (:mod:`fbagen.progress`)."""
 
 from __future__ import annotations
 
-import time
 from typing import TextIO
 
+from ..progress import ProgressPrinter
 from .evaluate import CaseResult
 
-__all__ = ["ProgressBar"]
+__all__ = ["ProgressBar", "CASES"]
+
+#: The name of the cases' work on the printer (:func:`~fbagen.sweep.run.run_sweep`'s
+#: ``stages`` starts it when the cluster gets them, the bar counts them).
+CASES = "cases"
 
 
 class ProgressBar:
     """``progress(done, total, result)`` for :func:`~fbagen.sweep.run.run_sweep`.
 
-    On a terminal the bar is redrawn in place; elsewhere (a log, a pipe) it
-    prints a line at every tenth of the sweep and at the end.
+    Each case goes to :attr:`printer` (``fbagen sweep``'s, on ``stream``) as
+    ``printer("cases", done, total, note)``, the note counting the failed and
+    refused cases: a bar redrawn in place on a terminal, elsewhere a line every
+    few seconds, and the done line at the end. Pass :attr:`printer` as
+    ``run_sweep``'s ``stages`` too, so the work before the first case is told.
     """
 
-    def __init__(self, stream: TextIO, *, width: int = 30):
-        if not isinstance(width, int) or width < 1:
-            raise ValueError(f"width must be a positive integer, not {width!r}")
-        self.stream, self.width = stream, width
-        self.tty = bool(getattr(stream, "isatty", lambda: False)())
-        self.start = time.perf_counter()
+    def __init__(self, stream: TextIO | None = None, *, width: int = 20):
+        self.printer = ProgressPrinter("sweep", stream, width=width)
         self.refused = self.failed = 0
-        self._last_decile = -1
 
     def __call__(self, done: int, total: int, result: CaseResult) -> None:
         self.refused += result.reason is not None
         self.failed += result.reason is None and not result.passed
-        decile = 10 * done // max(total, 1)
-        if not self.tty and decile == self._last_decile and done < total:
-            return
-        self._last_decile = decile
-        fill = self.width * done // max(total, 1)
-        bar = "#" * fill + "." * (self.width - fill)
-        line = (f"fbagen: sweep [{bar}] {done}/{total} cases, {self.failed} failed, "
-                f"{self.refused} refused, {time.perf_counter() - self.start:.1f} s")
-        end = "\r" if self.tty and done < total else "\n"
-        print(line, file=self.stream, end=end, flush=True)
+        self.printer(CASES, done, total, f"{self.failed} failed, {self.refused} refused")

@@ -25,8 +25,10 @@ from pathlib import Path
 
 from ..config.sweep import SweepSpec
 from ..errors import ConfigError
+from ..progress import Progress
 from .cases import Case, case_key, design_key, expand
 from .evaluate import CaseResult, build_design, evaluate_cases
+from .progress import CASES
 
 __all__ = ["SweepRun", "run_sweep", "CACHE_DIR", "WORKER_ENV", "CASES_PER_TASK"]
 
@@ -109,7 +111,8 @@ def _workers_ignore_sigint():
 
 def run_sweep(spec: SweepSpec, out_dir: Path, *, scheduler: str | None = None,
               workers: int = 2,
-              progress: Callable[[int, int, CaseResult], None] | None = None) -> SweepRun:
+              progress: Callable[[int, int, CaseResult], None] | None = None,
+              stages: Progress | None = None) -> SweepRun:
     """Evaluate every case of ``spec`` not already in ``out_dir``'s cache.
 
     Parameters
@@ -119,6 +122,10 @@ def run_sweep(spec: SweepSpec, out_dir: Path, *, scheduler: str | None = None,
         of ``workers`` processes with one thread each.
     progress : callable, optional
         Called as ``progress(done, total, result)`` for each case, cached ones first.
+    stages : Progress, optional
+        The work before the first case (:mod:`fbagen.progress`): the cluster's start,
+        the designs (``k`` of them done), and ``"cases"`` started when the cluster
+        gets them (with ``done`` the cached ones; ``progress`` counts on).
 
     Raises
     ------
@@ -141,14 +148,20 @@ def run_sweep(spec: SweepSpec, out_dir: Path, *, scheduler: str | None = None,
     todo = [c for c in cases if c.case_id not in done]
     where = "cache"
     if todo:
+        what = (f"connect to {scheduler}" if scheduler is not None else
+                f"start a local Dask cluster of {workers} worker(s)")
+        if stages is not None:
+            stages(what, 0, 1)
         with _client(scheduler, workers) as (client, where):
-            _compute(client, spec, todo, keys, cache, done, len(cases), progress)
+            if stages is not None:
+                stages(what, 1, 1)
+            _compute(client, spec, todo, keys, cache, done, len(cases), progress, stages)
     results = tuple(done[c.case_id] for c in cases)
     return SweepRun(results, len(todo), cached, time.perf_counter() - t_start, where)
 
 
 def _compute(client, spec: SweepSpec, todo: list[Case], keys: dict, cache: Path,
-             done: dict, total: int, progress) -> None:
+             done: dict, total: int, progress, stages: Progress | None = None) -> None:
     from distributed import as_completed   # see _client: a heavy import
 
     ev = spec.evaluate
@@ -168,8 +181,20 @@ def _compute(client, spec: SweepSpec, todo: list[Case], keys: dict, cache: Path,
                                          delay_margin_samples=ev.delay_margin_samples,
                                          recovery=ev.recovery,
                                          key=f"cases-{keys[chunk[0].case_id]}-{len(chunk)}"))
+    design_keys = {f.key for f in designs.values()}
+    what = "design" if len(designs) == 1 else f"{len(designs)} designs"
+    if stages is not None:
+        stages(what, 0, len(designs))
+    n_designs = 0
     try:
-        for fut in as_completed(futures):
+        for fut in as_completed(futures + list(designs.values())):
+            if fut.key in design_keys:      # a design is ready; its cases start
+                n_designs += 1
+                if stages is not None and fut.status == "finished":
+                    stages(what, n_designs, len(designs))
+                    if n_designs == 1:
+                        stages(CASES, len(done), total)
+                continue
             rs = fut.result()
             fut.release()
             for r in rs:

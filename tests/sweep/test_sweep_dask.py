@@ -133,6 +133,19 @@ def test_external_cluster_gives_the_same_results(spec, one_worker, external_clus
     assert _docs(run) == _docs(one_worker[1])
 
 
+def test_the_work_before_the_first_case_is_reported(spec, one_worker, tmp_path):
+    # Issue 28: the cluster's start and the design are stages, then the cases start
+    # (counted on from the cached ones), so the first line does not wait for a case.
+    shutil.copytree(one_worker[0] / "cache", tmp_path / "cache")
+    sorted((tmp_path / "cache").glob("*.json"))[0].unlink()
+    calls = []
+    run = run_sweep(spec, tmp_path, workers=1, stages=lambda *c: calls.append(c))
+    assert (run.cached, run.computed) == (3, 1)
+    cluster = "start a local Dask cluster of 1 worker(s)"
+    assert calls == [(cluster, 0, 1), (cluster, 1, 1), ("design", 0, 1), ("design", 1, 1),
+                     ("cases", 3, 4)]
+
+
 def test_interrupted_two_worker_sweep_resumes_from_its_cache(spec, one_worker, tmp_path):
     seen = []
 
@@ -156,7 +169,7 @@ def test_cli_writes_outputs_and_prints_sorted_results(sweep_file, one_worker, tm
     assert main(["sweep", str(HARDWARE), str(sweep_file), "-o", str(out), "--json"]) == 0
     printed, err = capsys.readouterr()
     assert json.loads(printed) == json.loads(json.dumps(_docs(one_worker[1])))
-    assert "fbagen: sweep [" in err and "s (all from the cache)" in err
+    assert "fbagen: sweep: cases: done (" in err and "s (all from the cache)" in err
     doc = json.loads((out / "results.json").read_text())
     assert doc["results"] == json.loads(printed)["results"] and doc["cases"] == 4
     csv_lines = (out / "results.csv").read_text().splitlines()
