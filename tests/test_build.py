@@ -106,13 +106,23 @@ def test_hardware_build_files_and_summary(hw_builds):
     assert v["complete"] and s["refused"] == [] and v["float_only"] is False
     assert v["float_stable"] and v["overflow_proved"] and v["bit_exact"] is True
     assert isinstance(v["fits_board"], bool)
+    # Issue 28: no --backend, and Verilator installed: the pins run 0.2 s in it too.
+    from fbagen.build.options import VERILATOR_PINS_SAMPLES
+    from fbagen.export.lint import verilator_command
+    pins = VERILATOR_PINS_SAMPLES if verilator_command() else 0
     assert s["settings"] == {"backend": "amaranth", "core_samples": 2000, "top_samples": 20,
-                             "synth": s["settings"]["synth"]}
-    runs = {r["level"]: r for r in s["cosim"]["runs"]}
-    assert runs["core"]["samples"] == 2000 and runs["top"]["samples"] == 20
-    assert all(r["bit_exact"] and r["passed"] and r["backend"] == "amaranth"
-               for r in runs.values())
-    assert not any(k.endswith("_s") or k == "samples_per_s" for r in runs.values() for k in r)
+                             "verilator_pins": pins, "synth": s["settings"]["synth"]}
+    runs = s["cosim"]["runs"]
+    assert [(r["level"], r["backend"], r["samples"]) for r in runs] == \
+        [("core", "amaranth", 2000), ("top", "amaranth", 20)] + \
+        ([("top", "verilator", pins)] if pins else [])
+    assert all(r["bit_exact"] and r["passed"] for r in runs)
+    assert not any(k.endswith("_s") or k == "samples_per_s" for r in runs for k in r)
+    # ...and the verdict says what "bit-exact" rests on (the line on stdout too)
+    basis = "core 2000 samples, pins 20 samples = 0.2 ms" + \
+        (", pins in verilator 20000 samples = 200 ms" if pins else "")
+    assert v["bit_exact_basis"] == basis
+    assert f"bit-exact: yes ({basis}); fits " in proc.stdout
     rows = s["architectures"]["rows"]
     assert [(r["architecture"], r["lanes"]) for r in rows] == \
         [("parallel", 1), ("serial", 1), ("serial", 2), ("serial", 4), ("serial", 8)]
@@ -153,7 +163,8 @@ def test_hardware_build_files_and_summary(hw_builds):
     assert spec["recovery"]["cases"] == spec["recovery"]["relocked"] == 3
     assert 600 < spec["bandwidth_hz"]["u"] < 620
     top = s["generate"]["top"]
-    assert top["latency"]["cycles"] == runs["top"]["latency_cycles"]
+    assert all(top["latency"]["cycles"] == r["latency_cycles"] for r in runs
+               if r["level"] == "top")
     assert [r["figure"][:6] for r in s["paper_vs_fbagen"]] == ["Fig. 3", "Fig. 3", "Fig. 5",
                                                                "Fig. 6", "Figs. "]
     # progress and wall times on stderr, never in a file

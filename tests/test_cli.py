@@ -12,6 +12,7 @@ from pathlib import Path
 import pytest
 
 from fbagen.cli.parser import build_parser
+from fbagen.progress import is_progress_line
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "examples" / "paper.toml"
@@ -26,12 +27,16 @@ def fbagen(*args: str, cwd: Path = ROOT, timeout: float = 300) -> subprocess.Com
 
 
 def assert_one_error_line(proc: subprocess.CompletedProcess, message: str | None = None) -> str:
-    """Exit code 2, nothing on stdout, exactly one ``fbagen: error:`` line, no traceback."""
+    """Exit code 2, nothing on stdout, exactly one ``fbagen: error:`` line, no traceback.
+
+    The error is the last line; before it only the stage lines of the work that ran
+    before the refusal (issue 28: a design takes seconds, and says so).
+    """
     assert proc.returncode == 2, (proc.returncode, proc.stderr)
     assert "Traceback" not in proc.stderr and "Traceback" not in proc.stdout
     assert proc.stdout == ""
-    lines = proc.stderr.splitlines()
-    assert len(lines) == 1, proc.stderr
+    lines = [ln for ln in proc.stderr.splitlines() if not is_progress_line(ln)]
+    assert len(lines) == 1 and proc.stderr.splitlines()[-1] == lines[0], proc.stderr
     assert lines[0].startswith("fbagen: error: "), lines[0]
     if message is not None:
         assert lines[0] == f"fbagen: error: {message}"
@@ -141,12 +146,13 @@ def test_unknown_scenario():
 
 
 def test_unwritable_output_gives_one_line(tmp_path):
-    # figures creates its output directory before drawing: a file in the way is a user error.
+    # figures checks its output directory before the design: a file in the way is a user error.
     blocker = tmp_path / "a_file"
     blocker.write_text("")
     out = blocker / "figs"
     proc = fbagen("figures", PAPER, "-o", out)
-    assert_one_error_line(proc, f"cannot access {str(out)!r}: Not a directory")
+    assert_one_error_line(proc, f"output directory {str(out)!r} cannot be made: "
+                                f"{str(blocker)!r} is a file")
 
 
 def test_plot_into_missing_directory_in_process(monkeypatch, capsys, tmp_path):
@@ -200,7 +206,8 @@ def test_closed_stdout_pipe_is_quiet():
     err = proc.stderr.read()
     assert proc.wait(timeout=300) == 1
     assert "Traceback" not in err and "BrokenPipe" not in err and "Exception ignored" not in err
-    assert all(line.startswith("fbagen: warning: ") for line in err.splitlines()), err
+    assert all(line.startswith("fbagen: warning: ") or is_progress_line(line)
+               for line in err.splitlines()), err
 
 
 # ----------------------------------------------------------------- design --json
@@ -241,7 +248,8 @@ def test_design_json_paper_values(design_json):
 def test_design_stderr_has_only_fbagen_lines(design_json):
     _, err = design_json
     for line in err.splitlines():
-        assert line.startswith("fbagen: warning: "), line
+        assert line.startswith("fbagen: warning: ") or is_progress_line(line), line
+    assert "fbagen: design: analysis ..." in err.splitlines()       # issue 28: its stages
 
 
 # ----------------------------------------------------------------- simulate --plot --json

@@ -272,6 +272,9 @@ def test_the_cli_refuses_in_one_line(tmp_path, edits, command):
                       "--no-synth"]}[command]
     rc, stdout, stderr = _cli(argv)
     assert (rc, stdout) == (2, ""), stderr
-    assert stderr.startswith("fbagen: error: ") and stderr.count("\n") == 1, stderr
-    assert names_a_key(stderr) and stderr[len("fbagen: error: "):-1] == run_stages(path)
+    # one error line, after the stage lines of the work that ran before the refusal
+    *stages, error = stderr.splitlines()
+    assert all(line.startswith(f"fbagen: {argv[0]}: ") for line in stages), stderr
+    assert error.startswith("fbagen: error: ") and stderr.endswith("\n"), stderr
+    assert names_a_key(error) and error[len("fbagen: error: "):] == run_stages(path)
     assert not out.exists()

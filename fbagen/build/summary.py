@@ -137,6 +137,23 @@ def timing_section(cfg: DesignConfig, gen: GenerateStage | None, archs: dict | N
             "note": None if archs is None else archs.get("timing_note")}
 
 
+def bit_exact_basis(cfg: DesignConfig, opts: BuildOptions, runs: list[dict] | None) -> str | None:
+    """What ``verdict["bit_exact"]`` rests on, one phrase per co-simulation run:
+    ``"core 2000 samples, pins 20 samples = 0.2 ms"`` (a run on another backend than the
+    build's names it: ``"pins in verilator 20000 samples = 200 ms"``); None without a run."""
+    if not runs:
+        return None
+    parts = []
+    for r in runs:
+        where = "core" if r["level"] == "core" else "pins"
+        if r["backend"] != opts.backend.value:
+            where += f" in {r['backend']}"
+        n = r["samples"]
+        span = "" if r["level"] == "core" else f" = {n / cfg.rate_hz * 1e3:.4g} ms"
+        parts.append(f"{where} {n} samples{span}")
+    return ", ".join(parts)
+
+
 def summary_of(cfg: DesignConfig, opts: BuildOptions, fs: FloatStage, runs, fixed, compare,
                gen, archs, cosim, refused: list[dict], spec=None) -> dict:
     """``summary.json``: every figure of the build, JSON-able, no wall times or paths.
@@ -154,6 +171,7 @@ def summary_of(cfg: DesignConfig, opts: BuildOptions, fs: FloatStage, runs, fixe
         "float_stable": bool(fs.summary["stable"]),
         "overflow_proved": None if fixed is None else bool(fixed.fd.overflow_proved),
         "bit_exact": bit_exact,
+        "bit_exact_basis": bit_exact_basis(cfg, opts, cos_runs),
         "fits_board": fits,
         # None: synthesised (or not known); else the cost model's estimate, said so
         "fits_board_note": fit_note,
@@ -169,7 +187,7 @@ def summary_of(cfg: DesignConfig, opts: BuildOptions, fs: FloatStage, runs, fixe
         "config": cfg.name,
         "board": {"name": board.name, "part": board.part.name, "device": board.part.device},
         "settings": {"backend": opts.backend.value, "core_samples": opts.core_samples,
-                     "top_samples": opts.pins_samples,
+                     "top_samples": opts.pins_samples, "verilator_pins": opts.verilator_pins,
                      "synth": bool(gen.synth) if gen is not None else opts.synth},
         "verdict": verdict,
         "refused": refused,

@@ -2,17 +2,17 @@
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 from ..config import load_config
 from ..cosim.front import Backend, get_backend
 from ..cosim.overload import default_grid, overload_table
-from ..design.synthesis import design_controller
 from ..errors import ConfigError
-from ..fixed.pipeline import fixed_design
+from ..export.atomic import check_output_file
 from ..model.truth import truth_plant
+from ..progress import ProgressPrinter, stage
 from ..report.overload import overload_plot, overload_text
+from .cached import designed, quantised, stage_cache
 from .printing import emit
 
 __all__ = ["cmd_overload"]
@@ -22,25 +22,25 @@ def cmd_overload(args) -> int:
     """Run the grid, print the table (or JSON), optionally write the PNG; exit 0."""
     if args.plot and not args.plot.lower().endswith(".png"):
         raise ConfigError(f"--plot must be a path ending in .png, not {args.plot!r}")
+    if args.plot:
+        check_output_file(args.plot, "overload: --plot")
     spot = None if args.cosim == "none" else Backend(args.cosim)
     if spot is not None:
         get_backend(spot)                 # refuse an unavailable backend before the grid
     cfg = load_config(args.config)
-    fd, _ = fixed_design(cfg, design_controller(cfg))
+    p = ProgressPrinter("overload")
+    cache = stage_cache(args)
+    fd, _ = quantised(cfg, designed(cfg, p, cache), p, cache)
     cases = default_grid(cfg)
-
-    def progress(i: int, n: int) -> None:
-        print(f"fbagen: overload: {i}/{n} cases run", file=sys.stderr)
-
-    def spot_progress(chosen) -> None:
-        print(f"fbagen: overload: co-simulating {len(chosen)} rows on {spot.value}",
-              file=sys.stderr)
-
-    table, _ = overload_table(cfg, fd, cases, progress=progress, spot=spot,
-                              spot_progress=spot_progress)
+    grid = f"{len(cases)} cases (bit-true loop)"
+    p(grid, 0, len(cases))
+    table, _ = overload_table(cfg, fd, cases, progress=lambda i, n: p(grid, i, n), spot=spot,
+                              spot_progress=p)
     out = table.summary()
     if args.plot:
-        overload_plot(table, Path(args.plot), f"{cfg.name}: overload recovery (bit-true loop)")
+        with stage(p, f"plot {args.plot}"):
+            overload_plot(table, Path(args.plot),
+                          f"{cfg.name}: overload recovery (bit-true loop)")
         out["plot"] = args.plot
     if args.json:
         emit(out)

@@ -7,7 +7,7 @@ from ..cosim.retune import RetuneBus, RetuneRequest
 from ..errors import FbagenError
 from ..fixed.retune import hardware_values, retune
 
-__all__ = ["check_retune_args", "retune_request"]
+__all__ = ["check_retune_args", "load_retune", "retune_request"]
 
 
 def check_retune_args(args) -> None:
@@ -23,13 +23,14 @@ def check_retune_args(args) -> None:
                           "set)")
 
 
-def retune_request(args, cfg: DesignConfig, fd) -> RetuneRequest | None:
-    """The set of ``--retune``'s file in the hardware's formats (None without ``--retune``).
+def load_retune(args, cfg: DesignConfig) -> DesignConfig | None:
+    """``--retune``'s design file, read before any work (None without ``--retune``).
 
     Raises
     ------
-    DesignError
-        If the new set does not fit the hardware (:func:`fbagen.fixed.retune.retune`).
+    FbagenError
+        If the design ``cfg`` has fixed coefficients, or the file is not a valid
+        design file.
     """
     if args.retune is None:
         return None
@@ -37,5 +38,20 @@ def retune_request(args, cfg: DesignConfig, fd) -> RetuneRequest | None:
         raise FbagenError(f"cosim: --retune needs a runtime-coefficient design "
                           f"(hdl.coefficients = \"runtime\" in {args.config}), not "
                           f"{cfg.hdl.coefficients.value!r}")
-    rt = retune(load_config(args.retune), fd, hardware=hardware_values(cfg))
+    return load_config(args.retune)
+
+
+def retune_request(args, cfg: DesignConfig, fd,
+                   new_cfg: DesignConfig | None) -> RetuneRequest | None:
+    """The set of ``--retune``'s file (``new_cfg``, :func:`load_retune`) in the hardware's
+    formats (None without ``--retune``).
+
+    Raises
+    ------
+    DesignError
+        If the new set does not fit the hardware (:func:`fbagen.fixed.retune.retune`).
+    """
+    if new_cfg is None:
+        return None
+    rt = retune(new_cfg, fd, hardware=hardware_values(cfg))
     return RetuneRequest(rt.values, rt.set_id, args.retune_at, RetuneBus(args.retune_bus))

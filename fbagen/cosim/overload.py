@@ -65,6 +65,7 @@ from ..fixed.batch import BatchRefused, run_batch_loop
 from ..fixed.loop import FixedRun, run_fixed_loop
 from ..hdl.hardware import build_core
 from ..model.truth import truth_plant
+from ..progress import Progress, steps
 from .faults import Fault, FaultKind, FaultyEnvironment, apply_shocks, check_faults
 from .env import Replay
 from .front import Backend, cosimulate, scenario_inputs
@@ -505,12 +506,13 @@ def row_of(cfg: DesignConfig, case: OverloadCase, li: LoopInput, run: FixedRun,
 def overload_table(cfg: DesignConfig, fd, cases: Sequence[OverloadCase] | None = None, *,
                    criterion: LockCriterion | None = None, engine: Engine | None = None,
                    progress=None, spot: Backend | None = None,
-                   spot_progress=None) -> tuple[OverloadTable, list[FixedRun]]:
+                   spot_progress: Progress | None = None) -> tuple[OverloadTable, list[FixedRun]]:
     """Run ``cases`` (default :func:`default_grid`) and judge each with :func:`lock_recovery`.
 
     ``engine`` None: :func:`batch_engine` (the interpreter if it refuses; see
     :func:`run_cases`). With ``spot`` a backend, :func:`spot_cases` of them are co-simulated there
-    (:func:`spot_check`). Returns the table and the runs (in ``cases``' order).
+    (:func:`spot_check`; ``spot_progress``, of :mod:`fbagen.progress`, counts them). Returns
+    the table and the runs (in ``cases``' order).
     """
     cases = default_grid(cfg) if cases is None else list(cases)
     crit = default_criterion(cfg) if criterion is None else criterion
@@ -524,9 +526,8 @@ def overload_table(cfg: DesignConfig, fd, cases: Sequence[OverloadCase] | None =
     if spot is not None:
         chosen = spot_cases(cases)
         by_id = {id(c): r for c, r in zip(cases, runs)}
-        if spot_progress is not None:
-            spot_progress(chosen)
-        checks = spot_check(cfg, fd, chosen, [by_id[id(c)] for c in chosen], backend=spot)
+        checks = spot_check(cfg, fd, chosen, [by_id[id(c)] for c in chosen], backend=spot,
+                            progress=spot_progress)
     return OverloadTable(rows, crit, sum(c.samples for c in cases), wall, tuple(checks),
                          used), runs
 
@@ -562,15 +563,18 @@ def spot_cases(cases: Sequence[OverloadCase]) -> list[OverloadCase]:
 
 
 def spot_check(cfg: DesignConfig, fd, cases: Sequence[OverloadCase], runs: Sequence[FixedRun], *,
-               backend: Backend = Backend.AMARANTH, after: int = 300, core=None) -> list[SpotCheck]:
+               backend: Backend = Backend.AMARANTH, after: int = 300, core=None,
+               progress: Progress | None = None) -> list[SpotCheck]:
     """Co-simulate each case to ``after`` samples past its overload's end.
 
-    ``runs`` are the table's bit-true runs of ``cases``, compared on the DAC codes.
+    ``runs`` are the table's bit-true runs of ``cases``, compared on the DAC codes;
+    ``progress`` (:mod:`fbagen.progress`) counts the cases done.
     """
     if core is None:
         core, _ = build_core(cfg, fd)
     out = []
-    for case, run in zip(cases, runs):
+    for case, run in steps(progress, f"co-simulation of {len(cases)} rows on {backend.value}",
+                           list(zip(cases, runs))):
         n = min(case.samples, case.end + after)
         short = replace(case, samples=n)
         t = time.perf_counter()

@@ -12,6 +12,7 @@ from ..design.controller import ControllerDesign
 from ..design.summary import full_state_variant, observer_variant
 from ..design.synthesis import make_loop
 from ..design.run import run_scenario
+from ..progress import Progress, stage, steps
 from .names import ERROR_DEF
 from .plots import bode_plot, displacement_plot, overlay_plot
 
@@ -25,14 +26,21 @@ def _aligned(u: np.ndarray, ell: int) -> np.ndarray:
     return np.concatenate([np.zeros(ell), u[:-ell]])
 
 
-def paper_figures(cfg: DesignConfig, design: ControllerDesign, out: Path) -> list[Path]:
-    """Write ``fig3_bode.png`` .. ``fig6_sines.png`` into ``out``; return the paths."""
+def paper_figures(cfg: DesignConfig, design: ControllerDesign, out: Path,
+                  progress: Progress | None = None) -> list[Path]:
+    """Write ``fig3_bode.png`` .. ``fig6_sines.png`` into ``out``; return the paths.
+
+    ``progress`` (:mod:`fbagen.progress`) hears of the observer variant's design and
+    counts the scenario runs.
+    """
     out.mkdir(parents=True, exist_ok=True)
     ell, unit, xunit = design.delay_samples, cfg.plant.input_unit, cfg.plant.displacement_unit
     freq = bode_grid(cfg.rate_hz, 600)
     curves = {}
-    for label, d in (("full state", full_state_variant(design)),
-                     ("observer", observer_variant(cfg, design))):
+    with stage(progress, "observer variant"):     # a Kalman design for a full-state file
+        observer = observer_variant(cfg, design)
+    for label, d in steps(progress, "frequency responses (full state, observer)",
+                          (("full state", full_state_variant(design)), ("observer", observer))):
         fr = frequency_response(make_loop(cfg, d, quantized=False), freq).response
         curves[f"e/F, {label}"] = fr["mu1"][:, 0]
         if label == "observer":
@@ -43,7 +51,7 @@ def paper_figures(cfg: DesignConfig, design: ControllerDesign, out: Path) -> lis
 
     squares = [run_scenario(cfg, design, Scenario(f"square {a:g} {unit}", "square", 0.2,
                                                   amplitude=a, frequency_hz=10.0))
-               for a in PAPER_SQUARES]
+               for a in steps(progress, "square-wave runs (Figs. 4, 5)", PAPER_SQUARES)]
     panels = [(r.scenario.name, r.result.t, r.result.f[:, 0], _aligned(r.result.u[:, 0], ell))
               for r in squares]
     paths.append(out / "fig4_squares.png")
@@ -54,7 +62,7 @@ def paper_figures(cfg: DesignConfig, design: ControllerDesign, out: Path) -> lis
 
     sines = [run_scenario(cfg, design, Scenario(f"sine {f:g} Hz", "sine", 4.0 / f + 0.01,
                                                 amplitude=1.0, frequency_hz=f))
-             for f in PAPER_SINES]
+             for f in steps(progress, "sine runs (Fig. 6)", PAPER_SINES)]
     panels = [(r.scenario.name, r.result.t, r.result.f[:, 0], _aligned(r.result.u[:, 0], ell))
               for r in sines]
     paths.append(out / "fig6_sines.png")

@@ -81,7 +81,8 @@ def _badges(s: dict) -> list[dict]:
         {"label": "Bit-exact", "state": _state(v["bit_exact"]),
          "value": _yn(v["bit_exact"]) if v["bit_exact"] is not None else na("cosim"),
          "detail": "" if not n_runs else
-         f"{sum(r['passed'] for r in cos['runs'])} of {n_runs} co-simulation runs"},
+         f"{sum(r['passed'] for r in cos['runs'])} of {n_runs} co-simulation runs"
+         + (f": {v['bit_exact_basis']}" if v.get("bit_exact_basis") else "")},
         {"label": f"Fits the {board['name']}", "state": _state(v["fits_board"]),
          "value": (_yn(v["fits_board"]) + (" (cost model)" if v.get("fits_board_note") else ""))
          if v["fits_board"] is not None

@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 
 from fbagen.monitor import decode_frames, load_format
+from fbagen.progress import is_progress_line
 
 ROOT = Path(__file__).resolve().parents[2]
 HARDWARE = ROOT / "examples" / "hardware.toml"
@@ -71,9 +72,11 @@ def test_cosim_runs_a_sine_past_its_duration_with_progress():
     lines = dict(ln.split(": ", 1) for ln in proc.stdout.splitlines())
     assert lines["samples"] == "2500" and lines["bit_exact"] == "True"
     err = proc.stderr.splitlines()
-    assert err[0] == "fbagen: co-simulation of the core, 2500 samples, amaranth ..."
-    assert err[1].startswith("fbagen: co-simulation of the core, 2500 samples, amaranth: done (")
-    assert len(err) == 2
+    assert all(ln.startswith("fbagen: cosim: ") for ln in err), err     # its stages
+    assert err[-2:] == ["fbagen: cosim: co-simulation of the core, 2500 samples, amaranth ...",
+                        err[-1]] and is_progress_line(err[-1])
+    assert err[-1].startswith(
+        "fbagen: cosim: co-simulation of the core, 2500 samples, amaranth: done (")
 
 
 def _needs(tool: str):

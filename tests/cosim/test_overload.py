@@ -231,8 +231,12 @@ def test_the_hardware_spot_check_matches_the_table_run(hardware):
     cfg, fd = hardware
     case = _short(cfg, (Fault.rail(300, 2, high=False),), 420)
     runs = run_cases(cfg, fd, [case])
-    (chk,) = spot_check(cfg, fd, [case], runs, backend=Backend.AMARANTH, after=100)
+    calls = []
+    (chk,) = spot_check(cfg, fd, [case], runs, backend=Backend.AMARANTH, after=100,
+                        progress=lambda *c: calls.append(c))
     assert chk.bit_exact and chk.loop_equal and chk.samples == 402
+    what = "co-simulation of 1 rows on amaranth"           # issue 28: counted on stderr
+    assert calls == [(what, 0, 1), (what, 1, 1)]
 
 
 def test_the_default_criterion(hardware):

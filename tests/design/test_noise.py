@@ -341,7 +341,8 @@ def test_cli_noise_json_and_plot(tmp_path, capsys):
     assert d["chosen"]["adc_full_scale"] == 50.0
     des = d["design"]
     assert des["measured_bandwidth_hz"] == pytest.approx(des["bandwidth_hz"], rel=0.02)
-    assert "noise sweep 1/1" in out.err
+    assert "fbagen: noise: noise sweep (1 mu_step_std x 1 ADC full scales) ..." in out.err
+    assert "fbagen: noise: noise sweep (1 mu_step_std x 1 ADC full scales): done (" in out.err
 
 
 def test_cli_noise_table(capsys, tmp_path):

@@ -27,9 +27,16 @@ def fbagen(*args, timeout: float = 600) -> subprocess.CompletedProcess:
                           capture_output=True, text=True, timeout=timeout, env=env)
 
 
+def _notes(stderr: str) -> list[str]:
+    """The lines of ``stderr`` but the stage lines of ``fbagen generate`` (issue 28)."""
+    return [ln for ln in stderr.splitlines() if not ln.startswith("fbagen: generate: ")]
+
+
 def _one_error(proc, message):
+    """One error line, last; only the stages that ran before it (a refusal after work)."""
     assert proc.returncode == 2, proc.stderr
-    assert proc.stdout == "" and proc.stderr.splitlines() == [f"fbagen: error: {message}"]
+    assert proc.stdout == "" and _notes(proc.stderr) == [f"fbagen: error: {message}"]
+    assert proc.stderr.splitlines()[-1] == f"fbagen: error: {message}"
 
 
 def _serial_toml(tmp_path: Path) -> Path:
@@ -178,7 +185,7 @@ def test_generate_without_yosys_skips_the_estimate_in_one_line(tmp_path, where):
                            "-o", out, "--json"], cwd=ROOT, capture_output=True, text=True,
                           timeout=600, env=env)
     assert proc.returncode == 0, proc.stderr
-    assert proc.stderr.splitlines() == [f"fbagen: warning: {NOT_INSTALLED}"]
+    assert _notes(proc.stderr) == [f"fbagen: warning: {NOT_INSTALLED}"]
     s = json.loads(proc.stdout)
     d = s["core" if where == ["--core-only"] else "top"]
     assert d["resources"] is None and d["resources_note"] == NOT_INSTALLED
@@ -191,7 +198,7 @@ def test_no_synth_is_silent_and_says_why_in_the_json(tmp_path):
     from fbagen.export.synth import NO_SYNTH
     proc = fbagen("generate", HARDWARE, "--core-only", "-o", tmp_path / "out", "--no-synth",
                   "--json")
-    assert proc.returncode == 0 and proc.stderr == "", proc.stderr
+    assert proc.returncode == 0 and _notes(proc.stderr) == [], proc.stderr
     d = json.loads(proc.stdout)["core"]
     assert d["resources"] is None and d["resources_note"] == NO_SYNTH
 
