@@ -127,7 +127,7 @@ class ProgressPrinter:
         return bool(getattr(self.stream, "isatty", lambda: False)())
 
     def log(self, msg: str) -> None:
-        """One line ``fbagen: <command>: <msg>`` (a :data:`fbagen.build.options.Log`)."""
+        """One line ``fbagen: <command>: <msg>`` (a :data:`fbagen.flow.options.Log`)."""
         self._line(msg)
 
     def __call__(self, what: str, done: int, total: int, note: str = "") -> None:

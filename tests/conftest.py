@@ -17,8 +17,8 @@ import os
 # (0.6 s single-threaded, 3-8 s with 2 threads under load). Must run before
 # numpy is first imported.
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-# The stage cache off (fbagen.build.cache): a test's stand-ins must not be skipped by
-# a product stored by another test. tests/build/test_build_cache.py turns it on.
+# The stage cache off (fbagen.flow.cache): a test's stand-ins must not be skipped by
+# a product stored by another test. tests/flow/test_flow_cache.py turns it on.
 os.environ["FBAGEN_NO_CACHE"] = "1"
 
 import dataclasses  # noqa: E402

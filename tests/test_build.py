@@ -107,7 +107,7 @@ def test_hardware_build_files_and_summary(hw_builds):
     assert v["float_stable"] and v["overflow_proved"] and v["bit_exact"] is True
     assert isinstance(v["fits_board"], bool)
     # Issue 28: no --backend, and Verilator installed: the pins run 0.2 s in it too.
-    from fbagen.build.options import VERILATOR_PINS_SAMPLES
+    from fbagen.flow.options import VERILATOR_PINS_SAMPLES
     from fbagen.export.lint import verilator_command
     pins = VERILATOR_PINS_SAMPLES if verilator_command() else 0
     assert s["settings"] == {"backend": "amaranth", "core_samples": 2000, "top_samples": 20,
@@ -217,7 +217,7 @@ def test_paper_build_refuses_the_hardware_stages(paper_builds):
 @pytest.fixture(scope="module")
 def cached_stages():
     """The float and fixed stages of hardware.toml, computed once for the atomicity tests."""
-    from fbagen import build as B
+    from fbagen import flow as B
     from fbagen.config import load_config
     cfg = load_config(HARDWARE)
     fs = B.float_stage(cfg)
@@ -225,7 +225,7 @@ def cached_stages():
 
 
 def _reuse(monkeypatch, cached_stages, tmp_path):
-    from fbagen.build import orchestrate as B
+    from fbagen.flow import orchestrate as B
     fs, runs, fixed = cached_stages
     monkeypatch.setattr(B, "float_stage", lambda cfg: fs)
     monkeypatch.setattr(B, "paper_stage", lambda cfg, design: runs)
@@ -238,7 +238,7 @@ def _reuse(monkeypatch, cached_stages, tmp_path):
 
 @pytest.mark.parametrize("exc", [RuntimeError("injected"), KeyboardInterrupt()])
 def test_failure_in_cosim_leaves_nothing(monkeypatch, cached_stages, tmp_path, exc):
-    from fbagen.build import orchestrate as B
+    from fbagen.flow import orchestrate as B
     systmp = _reuse(monkeypatch, cached_stages, tmp_path)
     calls = []
 
@@ -256,7 +256,7 @@ def test_failure_in_cosim_leaves_nothing(monkeypatch, cached_stages, tmp_path, e
 
 def test_ctrl_c_in_cli_exits_130_and_keeps_the_old_dir(monkeypatch, cached_stages, tmp_path,
                                                        capsys):
-    from fbagen.build import orchestrate as B
+    from fbagen.flow import orchestrate as B
     from fbagen.cli import main
     from fbagen.export.atomic import write_tree
     systmp = _reuse(monkeypatch, cached_stages, tmp_path)
@@ -275,8 +275,8 @@ def test_ctrl_c_in_cli_exits_130_and_keeps_the_old_dir(monkeypatch, cached_stage
 
 
 def test_failure_while_generating_leaves_nothing(monkeypatch, cached_stages, tmp_path):
-    from fbagen.build import orchestrate as B
-    from fbagen.build import stages
+    from fbagen.flow import orchestrate as B
+    from fbagen.flow import stages
     systmp = _reuse(monkeypatch, cached_stages, tmp_path)
     real = stages.generate_board
 
@@ -293,7 +293,7 @@ def test_failure_while_generating_leaves_nothing(monkeypatch, cached_stages, tmp
 def test_a_refused_hardware_stage_fails_the_build(monkeypatch, cached_stages, tmp_path, capsys):
     # A design that asks for hardware (a Kalman observer) but whose hardware is refused: the
     # directory is written with the refusal, and the exit code is 3, so a user's CI turns red.
-    from fbagen.build import orchestrate as B
+    from fbagen.flow import orchestrate as B
     from fbagen.cli import main
     from fbagen.errors import DesignError
     _reuse(monkeypatch, cached_stages, tmp_path)
@@ -322,7 +322,7 @@ def test_a_refused_hardware_stage_fails_the_build(monkeypatch, cached_stages, tm
     ({"bit_exact": False, "complete": False, "float_only": False}, 1),
 ])
 def test_build_exit_codes(verdict, code):
-    from fbagen.build import BuildResult
+    from fbagen.flow import BuildResult
     assert BuildResult(None, (), {"verdict": verdict}).exit_code == code
 
 
@@ -376,9 +376,9 @@ def test_without_synthesis_the_fit_is_the_cost_models_and_says_so(cached_stages)
     """Issue 28: with no Yosys count, the verdict is the cost model's estimate of the
     configured core (the ``fbagen quantize`` table's numbers), labelled; on a board the
     model does not price (ECP5) it stays unknown."""
-    from fbagen import build as B
+    from fbagen import flow as B
     from fbagen.boards import load_board
-    from fbagen.build.summary import board_fit
+    from fbagen.flow.summary import board_fit
     from fbagen.config import load_config
     cfg = load_config(HARDWARE)
     _, _, fixed = cached_stages
@@ -398,7 +398,7 @@ def test_the_phase_at_383_hz_is_the_bode_plots(cached_stages, monkeypatch):
     import matplotlib.pyplot as plt
     import numpy as np
 
-    from fbagen.build.stages import PAPER_CLAIMS
+    from fbagen.flow.stages import PAPER_CLAIMS
     from fbagen.design.analysis import phase_deg
     from fbagen.report import build_plots, plots
     fs, _, _ = cached_stages
@@ -423,7 +423,7 @@ def test_the_bode_plot_shows_the_headline_readings_error(cached_stages, monkeypa
     import matplotlib.pyplot as plt
     import numpy as np
 
-    from fbagen.build.stages import F_HAT_CURVE
+    from fbagen.flow.stages import F_HAT_CURVE
     from fbagen.report import build_plots
     fs, _, _ = cached_stages
     assert list(fs.bode) == ["float, full state", "float, observer", F_HAT_CURVE]

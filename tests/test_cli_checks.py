@@ -158,8 +158,8 @@ def test_design_prints_the_observer_gain(capsys):
 # ----------------------------------------------------------------- build: "bit-exact" rests on
 
 def test_the_verdict_says_what_bit_exact_rests_on():
-    from fbagen.build import BuildOptions
-    from fbagen.build.summary import bit_exact_basis
+    from fbagen.flow import BuildOptions
+    from fbagen.flow.summary import bit_exact_basis
     from fbagen.config import load_config
     cfg = load_config(HARDWARE)
     runs = [{"level": "core", "backend": "amaranth", "samples": 2000},

@@ -29,7 +29,7 @@ STAGES: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("report", ("fbagen.report",)),
     ("monitor", ("fbagen.monitor",)),
     ("sweep", ("fbagen.sweep",)),
-    ("build", ("fbagen.build",)),
+    ("flow", ("fbagen.flow",)),
     ("CLI", ("fbagen.cli",)),
 )
 

@@ -1,4 +1,4 @@
-"""The commands' design and quantisation, through the stage cache (:mod:`fbagen.build.cache`).
+"""The commands' design and quantisation, through the stage cache (:mod:`fbagen.flow.cache`).
 
 A second ``quantize``, ``compare``, ``simulate``, ``generate`` (every command
 that designs) of the same design file finds the controller and its fixed-point
@@ -13,7 +13,7 @@ import os
 from collections.abc import Callable
 from typing import Any, TypeVar
 
-from ..build.cache import StageCache
+from ..flow.cache import StageCache
 from ..config import DesignConfig
 from ..design.controller import ControllerDesign
 from ..design.synthesis import design_controller

@@ -14,9 +14,9 @@ from pathlib import Path
 import numpy as np
 
 from ..boards import Family, load_board
-from ..build import DEFAULT_BOARD, BuildOptions, build
-from ..build.cache import StageCache
-from ..build.options import VERILATOR_PINS_SAMPLES
+from ..flow import DEFAULT_BOARD, BuildOptions, build
+from ..flow.cache import StageCache
+from ..flow.options import VERILATOR_PINS_SAMPLES
 from ..config import load_config
 from ..config.sweep import load_sweep
 from ..config.table import finite
@@ -509,7 +509,7 @@ def cmd_cosim(args) -> int:
 
 
 def cmd_build(args) -> int:
-    """``fbagen build``: every stage into one directory, with a report (see fbagen/build/)."""
+    """``fbagen build``: every stage into one directory, with a report (see fbagen/flow/)."""
     try:
         backend = Backend(args.backend or Backend.AMARANTH.value)
     except ValueError:

@@ -6,7 +6,7 @@ import argparse
 from importlib import metadata
 
 from .. import __version__
-from ..build.options import VERILATOR_PINS_SAMPLES
+from ..flow.options import VERILATOR_PINS_SAMPLES
 
 __all__ = ["build_parser", "version"]
 

@@ -330,7 +330,7 @@ def render_report(summary: dict, plots: dict[str, bytes]) -> str:
     Parameters
     ----------
     summary : dict
-        :func:`fbagen.build.summary_of`'s dictionary (``summary.json``).
+        :func:`fbagen.flow.summary_of`'s dictionary (``summary.json``).
     plots : dict
         ``bode``, ``squares``, ``sines`` and (when the design was quantised)
         ``error``: PNG bytes.

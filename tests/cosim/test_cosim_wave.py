@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from fbagen.build.stages import cosim_stage
+from fbagen.flow.stages import cosim_stage
 from fbagen.cosim.front import Backend, cosimulate, cosimulate_top
 from fbagen.cosim.wave import (CORE_MARKER, TOP_MARKER, WaveRequest, sample_window, trim_vcd,
                                vcd_rises, vcd_signals, wave_request)

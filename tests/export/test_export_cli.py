@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fbagen.build.stages import architecture_stage, architecture_table
-from fbagen.build.supervisor_cost import unsupervised_datapath
+from fbagen.flow.stages import architecture_stage, architecture_table
+from fbagen.flow.supervisor_cost import unsupervised_datapath
 from fbagen.export.synth import yosys_available
 from fbagen.fixed.bittrue import BitTrue
 from fbagen.fixed.datapath import Supervise
@@ -212,7 +212,7 @@ def test_the_report_says_how_to_get_the_estimate():
 
 def test_the_build_architecture_table_says_why_it_has_no_resources(monkeypatch, hardware):
     """Its note: the wheel is missing (how to get it), or --no-synth was given."""
-    from fbagen.build import architecture_stage
+    from fbagen.flow import architecture_stage
     from fbagen.export.synth import NO_SYNTH, NOT_INSTALLED, yosys_available
     from fbagen.hdl.pipeline import interfaces
     cfg, fd = hardware

@@ -5,7 +5,7 @@ import os
 
 import pytest
 
-from fbagen.build.stages import architecture_stage, architecture_table
+from fbagen.flow.stages import architecture_stage, architecture_table
 from fbagen.config import Architecture, CoefficientMode
 from fbagen.export.lint import lint_verilog, verilator_command
 from fbagen.export.verilog import core_verilog, generate_core

@@ -4,7 +4,7 @@ import dataclasses
 
 import pytest
 
-from fbagen.build.stages import ARCHITECTURES, architecture_stage
+from fbagen.flow.stages import ARCHITECTURES, architecture_stage
 from fbagen.config import Architecture
 from fbagen.errors import DesignError
 from fbagen.fixed.cost import PART_CAPACITY, XC7_PRODUCT_NS

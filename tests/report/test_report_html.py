@@ -65,7 +65,7 @@ def check_in_chromium(html_path: Path, tmp_path: Path, n_images: int) -> None:
 
 @pytest.fixture(scope="module")
 def paper_page():
-    from fbagen.build import BuildOptions, build_files
+    from fbagen.flow import BuildOptions, build_files
     from fbagen.config import load_config
     files, summary = build_files(load_config(PAPER), BuildOptions())
     return files["report.html"].decode(), summary

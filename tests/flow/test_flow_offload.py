@@ -1,4 +1,4 @@
-"""The build's second process (:mod:`fbagen.build.offload`): the same products, the same errors."""
+"""The build's second process (:mod:`fbagen.flow.offload`): the same products, the same errors."""
 
 from __future__ import annotations
 
@@ -7,9 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fbagen.build import offload as O
-from fbagen.build.cache import StageCache
-from fbagen.build.stages import fixed_stage, float_stage, paper_stage
+from fbagen.flow import offload as O
+from fbagen.flow.cache import StageCache
+from fbagen.flow.stages import fixed_stage, float_stage, paper_stage
 from fbagen.config import load_config
 from fbagen.errors import DesignError
 

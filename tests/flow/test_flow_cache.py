@@ -1,4 +1,4 @@
-"""The stage cache (:mod:`fbagen.build.cache`): hits skip the stages, misses are exact.
+"""The stage cache (:mod:`fbagen.flow.cache`): hits skip the stages, misses are exact.
 
 The suite runs with the cache off (``FBAGEN_NO_CACHE`` in ``tests/conftest.py``);
 these tests turn it on in a folder of their own.
@@ -12,9 +12,9 @@ from pathlib import Path
 
 import pytest
 
-from fbagen import build as B
-from fbagen.build import cache as C
-from fbagen.build import orchestrate
+from fbagen import flow as B
+from fbagen.flow import cache as C
+from fbagen.flow import orchestrate
 from fbagen.cli import cached
 from fbagen.cli.app import main
 from fbagen.config import load_config

@@ -19,7 +19,7 @@ design and of the code that made them. :class:`StageCache` keeps them:
 * **The bytes** of an output never depend on the cache: an entry is the
   pickled product, written atomically (a temporary file, then a rename), and
   a damaged entry is a miss. ``fbagen build``'s manifest is byte-identical
-  with and without it (``tests/build/test_cache.py``).
+  with and without it (``tests/flow/test_cache.py``).
 
 ``<cache>`` is ``$FBAGEN_CACHE``, else ``~/.cache/fbagen``, the folder of the
 Verilator harness builds and the timing results too; ``FBAGEN_CACHE=off``
