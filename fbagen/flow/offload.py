@@ -23,7 +23,7 @@ from concurrent.futures import Future, ProcessPoolExecutor
 from dataclasses import dataclass
 from typing import Any, Generic, TypeVar
 
-from . import spec, stages  # noqa: F401 -- imported by the worker with this module (_warm)
+from . import spec, stages  # noqa: F401 -- the worker's stages, imported with this module
 from .cache import StageCache
 from .options import Log
 
@@ -41,11 +41,6 @@ def _timed_call(fn: Callable[..., T], *args: Any) -> tuple[T, float]:
     t = time.perf_counter()
     value = fn(*args)
     return value, time.perf_counter() - t
-
-
-def _warm() -> None:
-    """Nothing: the worker's first task, so that it imports this module (and with it the
-    stages) while the build designs."""
 
 
 def _picklable(fn: Callable, args: tuple) -> bool:
@@ -100,13 +95,18 @@ class Offload:
         if workers not in (0, 1):
             raise ValueError(f"workers must be 0 or 1, not {workers!r}")
         self.cache, self.log, self.times = cache, log, times
-        self._pool = None
-        if workers:
+        self.workers = workers
+        self._pool: ProcessPoolExecutor | None = None
+
+    def _worker(self) -> ProcessPoolExecutor:
+        """The worker, started by the first stage that is not in the cache (a build from the
+        cache starts no process)."""
+        if self._pool is None:
             ctx = multiprocessing.get_context("forkserver")
             # The server imports this module (not the caller's __main__); workers fork from it.
             ctx.set_forkserver_preload([__name__])
             self._pool = ProcessPoolExecutor(max_workers=1, mp_context=ctx)
-            self._pool.submit(_warm)
+        return self._pool
 
     def __enter__(self) -> Offload:
         return self
@@ -125,9 +125,9 @@ class Offload:
             fut.set_result((value, 0.0))
             self.times[name] = 0.0
             self.log(f"{name}: from the cache")
-        elif self._pool is not None and _picklable(fn, args):
+        elif self.workers and _picklable(fn, args):
             self.log(f"{name} ... (in a second process)")
-            fut = self._pool.submit(_timed_call, fn, *args)
+            fut = self._worker().submit(_timed_call, fn, *args)
         else:
             self.log(f"{name} ...")
             try:
