@@ -40,10 +40,12 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def run(args: list[str], env: dict) -> tuple[float, str]:
-    """Wall time and stderr of ``fbagen ARGS`` (exit code 0 required)."""
+    """Wall time and stderr of ``fbagen ARGS`` (exit code 0 required), in the tree that
+    ``env["PYTHONPATH"]`` names (else this one): ``python -m`` puts the working directory
+    first on ``sys.path``, so the working directory is that tree too."""
     t = time.perf_counter()
-    p = subprocess.run([sys.executable, "-m", "fbagen.cli", *args], cwd=ROOT, env=env,
-                       capture_output=True, text=True)
+    p = subprocess.run([sys.executable, "-m", "fbagen.cli", *args],
+                       cwd=env.get("PYTHONPATH", ROOT), env=env, capture_output=True, text=True)
     dt = time.perf_counter() - t
     if p.returncode != 0:
         raise SystemExit(f"fbagen {' '.join(args)} failed ({p.returncode}): {p.stderr[-2000:]}")
@@ -72,7 +74,8 @@ def main() -> None:
     with tempfile.TemporaryDirectory(prefix="fbagen-bench-cache-") as d:
         tree = Path(d, "before")
         extract(args.before, tree)
-        base_env = {k: v for k, v in os.environ.items() if k not in ("FBAGEN_NO_CACHE",)}
+        base_env = {k: v for k, v in os.environ.items()
+                    if k not in ("FBAGEN_NO_CACHE", "PYTHONPATH")}
         base_env["OPENBLAS_NUM_THREADS"] = "1"
         if args.after:
             extract(args.after, Path(d, "after"))
