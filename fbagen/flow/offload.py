@@ -20,6 +20,7 @@ import pickle
 import time
 from collections.abc import Callable
 from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from typing import Any, Generic, TypeVar
 
@@ -64,10 +65,19 @@ class Pending(Generic[T]):
     hit: bool
     log: Log
     times: dict
+    #: ``(fn, args)``: run in line if the worker dies (killed, out of memory).
+    call: tuple = ()
 
     def result(self) -> T:
         """The product; logs ``<name>: done (N s)`` and stores it once it arrives."""
-        value, seconds = self.future.result()
+        try:
+            value, seconds = self.future.result()
+        except BrokenProcessPool:
+            fn, args = self.call
+            self.log(f"{self.name}: the second process died; running it in this one")
+            self.future = Future()
+            self.future.set_result(_timed_call(fn, *args))
+            value, seconds = self.future.result()
         if not self.hit:
             self.cache.put(self.name, self.key, value)
             self.hit = True                    # stored: a second result() does not store again
@@ -136,4 +146,4 @@ class Offload:
                 if not isinstance(exc, Exception):
                     raise
                 fut.set_exception(exc)
-        return Pending(name, fut, self.cache, k, hit, self.log, self.times)
+        return Pending(name, fut, self.cache, k, hit, self.log, self.times, (fn, args))

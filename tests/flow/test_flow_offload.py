@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import multiprocessing
+import os
 from pathlib import Path
 
 import numpy as np
@@ -63,3 +65,18 @@ def test_a_stand_in_that_cannot_be_sent_runs_in_line_and_is_stored(tmp_path):
 def test_workers_must_be_0_or_1():
     with pytest.raises(ValueError, match="workers must be 0 or 1, not 2"):
         O.Offload(StageCache(None), lambda m: None, {}, workers=2)
+
+
+def _die_or_add(a, b):
+    """In the worker: the process dies mid-stage (killed, out of memory); in line: a + b."""
+    if multiprocessing.parent_process() is not None:
+        os._exit(3)
+    return a + b
+
+
+def test_a_dead_worker_is_replaced_by_a_run_in_line():
+    lines = []
+    with O.Offload(StageCache(None), lines.append, {}, workers=1) as off:
+        pending = off.stage("sum", _die_or_add, 2, 3)
+        assert pending.result() == 5
+    assert "sum: the second process died; running it in this one" in lines
