@@ -101,23 +101,48 @@ class CyclePlant {
         const int64_t j = cycle - m_cnv;
         double fs, fe;
         if (j < m_period) {
-            const double t0 = static_cast<double>(j) / static_cast<double>(m_period);
+            // F at this cycle's start is the last cycle's F at its end when this cycle
+            // follows it in the same sample: the same expression of the same j, so the
+            // same double (it is not computed twice).
+            if (m_fk == m_k && m_fj + 1 == j) {
+                fs = m_fe;
+            } else {
+                const double t0 = static_cast<double>(j) / static_cast<double>(m_period);
+                fs = m_f0[k] * (1.0 - t0) + m_f1[k] * t0;
+            }
             const double t1 = static_cast<double>(j + 1) / static_cast<double>(m_period);
-            fs = m_f0[k] * (1.0 - t0) + m_f1[k] * t0;
             fe = m_f0[k] * (1.0 - t1) + m_f1[k] * t1;
+            m_fk = m_k;
+            m_fj = j;
+            m_fe = fe;
         } else {                           // a late CNV edge: F holds its end value
             fs = fe = m_f1[k];
+            m_fk = -1;
         }
-        const size_t nx = static_cast<size_t>(m_nx);
-        for (size_t i = 0; i < nx; ++i) {
-            double s = 0.0;
-            for (size_t c = 0; c < nx; ++c) s += m_dphi[i * nx + c] * m_x[c];
-            m_d[i] = s - m_gam[i] * m_u + m_psi0[i] * fs + m_psi1[i] * fe;
+        // The same operations in the same order for every nx; the small ones unrolled.
+        switch (m_nx) {
+            case 2: integrate<2>(fs, fe); break;
+            case 3: integrate<3>(fs, fe); break;
+            case 4: integrate<4>(fs, fe); break;
+            default: integrate<0>(fs, fe); break;
         }
-        for (size_t i = 0; i < nx; ++i) m_x[i] += m_d[i];
     }
 
   private:
+    // x <- x + (dphi x - gam U_eff + psi0 fs + psi1 fe); N = nx, or 0: m_nx at run time.
+    template <int N> inline void integrate(double fs, double fe) {
+        const size_t nx = N > 0 ? static_cast<size_t>(N) : static_cast<size_t>(m_nx);
+        const double* dphi = m_dphi.data();
+        double* x = m_x.data();
+        double* d = m_d.data();
+        for (size_t i = 0; i < nx; ++i) {
+            double s = 0.0;
+            for (size_t c = 0; c < nx; ++c) s += dphi[i * nx + c] * x[c];
+            d[i] = s - m_gam[i] * m_u + m_psi0[i] * fs + m_psi1[i] * fe;
+        }
+        for (size_t i = 0; i < nx; ++i) x[i] += d[i];
+    }
+
     struct Pending {
         int64_t cycle;
         double u;
@@ -129,6 +154,8 @@ class CyclePlant {
     std::deque<Pending> m_pending;
     double m_u = 0.0;
     int64_t m_k = -1, m_cnv = 0;
+    int64_t m_fk = -1, m_fj = 0;   // the sample and cycle of m_fe, F at the last cycle's end
+    double m_fe = 0.0;
 };
 
 // Open loop: ADC codes from a "FBAGENR1" file (as fbagen::ReplayCodes); no plant.

@@ -12,6 +12,16 @@ cycle at a time (``sim/fbagen_cycle_plant.h``), so the plant feels each DAC
 update at the very cycle the AD5791 model reports its LDAC falling edge, plus
 the analog delay rounded to whole cycles. No Python runs per cycle.
 
+The harness evaluates the instances of :data:`GATED` (the controller core above
+all) only at the edges that can change them (:mod:`.verilator_gate`: an edge is
+left out when the instance's last edge changed none of its registers and its inputs
+have not moved since, so the same edge again would compute the same state), and
+Verilator's model once per cycle while no input pin moves. The pins, the models and
+the plant still see every cycle; ``tests/cosim/test_cosim_verilator_gate.py`` and
+``bench/bench_verilator_top.py`` hold the output to the ungated harness's, byte for
+byte. ``harness_source(..., gated=False)`` with ``sim_verilog(..., gated=False)``
+builds the ungated harness.
+
 The per-cycle plant is the continuous plant of the environment's
 :class:`~fbagen.model.truth.TruthPlant` discretised exactly for one clock period
 ``h = 1 / clock_hz`` (:func:`cycle_matrices`); the acceleration is linear within
@@ -63,11 +73,13 @@ from ..faults import FaultyEnvironment, controls_of
 from ..retune import RetuneBus, bus_summary, line_check
 from ..trace import CoreTrace
 from .verilator_core import RunInfo, wave_vars
+from .verilator_gate import Gating, gate
 from .verilator_harness import (SIM_HEADERS, build_harness, read_trace, run_harness,
                                 trace_columns, trace_flags, traced_build, wave_env,
                                 write_codes_file, write_controls_file)
 
-__all__ = ["DUT", "MODULE", "TEMPLATE", "sim_wrapper", "HEADERS", "BFM_HEADER", "bfm_header",
+__all__ = ["DUT", "MODULE", "TEMPLATE", "GATED", "gating", "sim_wrapper", "sim_verilog",
+           "HEADERS", "BFM_HEADER", "bfm_header",
            "harness_source", "cycle_matrices",
            "analog_cycles", "write_cycle_plant_file", "build_top", "run_top"]
 
@@ -85,10 +97,26 @@ BFM_HEADER = "fbagen_bfm.h"
 #: Its template in ``hdl_templates/``.
 BFM_TEMPLATE = "fbagen_bfm.h.j2"
 
+#: The DUT's sub-instances whose idle clock edges the harness leaves out
+#: (:mod:`~fbagen.cosim.backends.verilator_gate`; those a top does not have, or whose
+#: state the gate cannot read, stay on ``clk``). The controller core works ~33 of a
+#: sample period's 1000 cycles and, evaluated every cycle, took ~80 % of the run time;
+#: a runtime top's command channel, AXI4-Lite slave and register arbiter are idle
+#: between bus transactions (the coefficient bank's write decode reads their
+#: outputs); the converters' controllers work ~10 % of the cycles. The telemetry UART
+#: and the sample timer count every cycle: gating them costs more than it saves.
+GATED = ("core", "command", "axi_lite", "reg_arbiter", "adc", "dac")
+
+#: With gating, the wrapper's ``rst`` register has a clock of its own (the harness raises it
+#: when ``board_rst`` differs from ``rst``) and is an output.
+RESET_CLOCK, RESET = "gclk_rst", "gate_rst"
+
 #: Harness exit codes (``fbagen_bfm.h``) and what they raise.
 _ERRORS = {3: ProtocolError, 4: RuntimeError, 5: ValueError}
 
 _verilog_cache: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+_gating_cache: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+_waiver_cache: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 
 
 def _verilog(top) -> str:
@@ -102,7 +130,45 @@ def _verilog(top) -> str:
     return text
 
 
-def sim_wrapper(top) -> str:
+def _waivers(top, text: str) -> str:
+    """The lint waivers of ``top``'s Verilog ``text``, memoised per top (their per-line scan
+    of the Verilog took ~0.4 s of every run)."""
+    try:
+        found = _waiver_cache.get(top)
+    except TypeError:
+        return waiver_config(verilog=text)
+    if found is None:
+        found = _waiver_cache[top] = waiver_config(verilog=text)
+    return found
+
+
+def gating(top) -> Gating | None:
+    """The clock gating of :data:`GATED` in ``top``'s Verilog, memoised per top; None when
+    the gate's parse does not cover it (then every edge of every instance is evaluated)."""
+    try:
+        if top in _gating_cache:
+            return _gating_cache[top]
+    except TypeError:
+        pass
+    try:
+        g = gate(_verilog(top), DUT, GATED)
+    except DesignError:
+        g = None
+    try:
+        _gating_cache[top] = g
+    except TypeError:
+        pass
+    return g
+
+
+def sim_verilog(top, *, gated: bool = True) -> str:
+    """The Verilog the harness is built from: the DUT (its :data:`GATED` instances on their own
+    clocks unless ``gated`` is false or :func:`gating` is None), then :func:`sim_wrapper`."""
+    g = gating(top) if gated else None
+    return (_verilog(top) if g is None else g.verilog) + sim_wrapper(top, g)
+
+
+def sim_wrapper(top, gating: Gating | None = None) -> str:
     """Verilog module :data:`MODULE`: :data:`DUT` with its ``rst`` held high for one cycle.
 
     With ``rst`` a top-level input, Verilator evaluates the logic that depends on
@@ -111,6 +177,8 @@ def sim_wrapper(top) -> str:
     same as the harness driving ``rst`` high for the first cycle. After that
     the register follows the input ``board_rst`` one cycle late (the harness
     raises it the cycle before: a board reset, :func:`~fbagen.cosim.faults.pin_resets`).
+    With ``gating`` (:func:`gating`), it also has the gated instances' clocks and the
+    words that tell the harness an edge can be left out (:mod:`.verilator_gate`).
     """
     ports = []
     for name, member in top.signature.members.items():
@@ -120,11 +188,21 @@ def sim_wrapper(top) -> str:
     decl = "\n".join(f"  {d} {r}{n};" for n, d, r in ports)
     conn = ", ".join(f".{n}({n})" for n, _, _ in ports)
     names = ", ".join(n for n, _, _ in ports)
+    extra, body, rst_clk = "", "", "clk"
+    if gating is not None:
+        # rst on a clock of its own too, which the harness raises only when board_rst
+        # differs from rst (an edge that would not change it is left out): else every
+        # gated register's reset term would be re-evaluated at every clk edge.
+        extra = "".join(f", {name}" for _, name in gating.ports) + f", {RESET_CLOCK}, {RESET}"
+        conn += "".join(f", .{g.clock}({g.clock})" for g in gating.instances)
+        body = (gating.body + f"  input {RESET_CLOCK};\n  output {RESET};\n"
+                f"  assign {RESET} = rst;\n")
+        rst_clk = RESET_CLOCK
     return (f"\n// Simulation wrapper (fbagen/cosim/backends/verilator_top.py): {DUT} with rst held high "
             f"in the first cycle, then board_rst a cycle late.\n"
-            f"module {MODULE}(clk, board_rst, {names});\n  input clk;\n  input board_rst;\n"
-            f"{decl}\n  reg rst = 1'b1;\n  always @(posedge clk) rst <= board_rst;\n"
-            f"  {DUT} dut(.clk(clk), .rst(rst), {conn});\nendmodule\n")
+            f"module {MODULE}(clk, board_rst, {names}{extra});\n  input clk;\n  input board_rst;\n"
+            f"{decl}\n  reg rst = 1'b1;\n  always @(posedge {rst_clk}) rst <= board_rst;\n"
+            f"  {DUT} dut(.clk(clk), .rst(rst), {conn});\n{body}endmodule\n")
 
 
 def _cpp_double(x: float) -> str:
@@ -164,11 +242,13 @@ def bfm_header() -> str:
 
 
 def harness_source(top, clock_hz: float, *, direct_eval: bool = True,
-                   wave: str | None = None) -> str:
+                   wave: str | None = None, gated: bool = True) -> str:
     """The C++ main of ``top`` at ``clock_hz`` (the converters' limits are compiled in).
 
     ``direct_eval`` calls Verilator's generated eval loop directly (see the template).
-    ``wave`` (``"vcd"`` or ``"fst"``) dumps the run to ``$FBAGEN_WAVE``.
+    ``wave`` (``"vcd"`` or ``"fst"``) dumps the run to ``$FBAGEN_WAVE``. ``gated``
+    leaves out the idle edges of :func:`gating`'s instances (with :func:`sim_verilog`'s
+    ``gated``; false: every edge of the whole DUT, the harness before issue 28).
     """
     sig = top.core.signature.members
     aw, sw = sig["accel"].shape.width, sig["status"].shape.width
@@ -184,7 +264,19 @@ def harness_source(top, clock_hz: float, *, direct_eval: bool = True,
                            adc_part=_adc_part(AD4003(), clock_hz),
                            dac_part=_dac_part(AD5791(), clock_hz),
                            runtime=bool(getattr(top, "runtime", False)),
-                           **wave_vars(wave, clock_hz))
+                           **_gate_vars(top, gated), **wave_vars(wave, clock_hz))
+
+
+def _gate_vars(top, gated: bool) -> dict:
+    """The template's gating variables: the gated instances, the wrapper's clock inputs and
+    its other inputs (the pins the harness drives)."""
+    g = gating(top) if gated else None
+    if g is None:
+        return {"gated": [], "clocks": [], "inputs": []}
+    pins = [n for n, m in top.signature.members.items() if m.flow == wiring.In]
+    return {"gated": list(g.instances),
+            "clocks": ["clk", RESET_CLOCK, *(i.clock for i in g.instances)],
+            "inputs": ["board_rst", *pins]}
 
 
 def build_top(top, clock_hz: float, *, cache: Path | None = None, wave=None):
@@ -194,14 +286,14 @@ def build_top(top, clock_hz: float, *, cache: Path | None = None, wave=None):
     """
     text = _verilog(top)
     # The wrapper goes last: the per-line waivers keep the DUT's line numbers.
-    args = dict(cache=cache, headers=HEADERS, waivers=waiver_config(verilog=text),
+    args = dict(cache=cache, headers=HEADERS, waivers=_waivers(top, text),
                 generated={BFM_HEADER: bfm_header()}, flags=trace_flags(wave))
-    verilog = text + sim_wrapper(top)
+    verilog = sim_verilog(top)
     fmt = None if wave is None else wave[1].value
     try:
         return build_harness(verilog, MODULE, harness_source(top, clock_hz, wave=fmt), **args)
     except DesignError as exc:
-        if "___024root___eval" not in _log_of(exc):
+        if not any(s in _log_of(exc) for s in ("___024root___eval", "__Vtrigprevexpr")):
             raise
     return build_harness(verilog, MODULE, harness_source(top, clock_hz, direct_eval=False,
                                                          wave=fmt), **args)
