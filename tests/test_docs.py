@@ -134,6 +134,26 @@ def run_fbagen(command: str, tmp: Path) -> tuple[int, list[str], str]:
 
 ALL = [t for page in PAGES for t in transcripts(page)]
 COMMANDS = sorted({t.command for t in ALL})
+_RUNS: dict[str, tuple[int, list[str], str]] = {}
+
+
+@pytest.fixture(scope="module")
+def runs(request, tmp_path_factory):
+    """The selected transcripts' commands, each run once; two at a time in one process.
+
+    Under pytest-xdist each worker runs only the commands of its own tests (one each);
+    in one process the selected commands run two at a time, the build first (it takes
+    longest).
+    """
+    selected = {item.callspec.params["command"] for item in request.session.items
+                if getattr(item, "callspec", None) and "command" in item.callspec.params}
+    if os.environ.get("PYTEST_XDIST_WORKER") is None and len(selected) > 1:
+        from concurrent.futures import ThreadPoolExecutor
+        order = sorted(selected, key=lambda c: not c.startswith("fbagen build"))
+        with ThreadPoolExecutor(max_workers=2) as pool:
+            done = pool.map(lambda c: run_fbagen(c, tmp_path_factory.mktemp("run")), order)
+            _RUNS.update(zip(order, done))
+    return _RUNS
 
 
 def test_there_are_transcripts():
@@ -142,8 +162,10 @@ def test_there_are_transcripts():
 
 
 @pytest.mark.parametrize("command", COMMANDS)
-def test_transcript(command, tmp_path):
-    rc, actual, err = run_fbagen(command, tmp_path)
+def test_transcript(command, runs, tmp_path):
+    if command not in runs:
+        runs[command] = run_fbagen(command, tmp_path)
+    rc, actual, err = runs[command]
     assert rc == 0, f"`{command}` exited {rc}:\n{err[-2000:]}"
     failures = [f"{t.where()}: {why}" for t in ALL if t.command == command
                 for why in [mismatch(t.quoted, actual)] if why]
