@@ -28,7 +28,7 @@ from timing import median_time  # bench/timing.py
 
 from fbagen.config import load_config
 from fbagen.design.synthesis import design_controller
-from fbagen.fixed.batch import run_batch_loop
+from fbagen.fixed.batch_engine import run_batch_loop
 from fbagen.fixed.loop import run_fixed_loop
 from fbagen.fixed.pipeline import fixed_design
 from fbagen.model.plant import Plant

@@ -1,10 +1,10 @@
 """Benchmark: ``fbagen overload``'s grid on examples/hardware.toml, batch engine against the interpreter.
 
-Runs the default grid (:func:`fbagen.cosim.overload.default_grid`) twice in one
-process: through :func:`~fbagen.cosim.overload.batch_engine` (what ``fbagen
-overload`` runs) and through :func:`~fbagen.cosim.overload.per_case_engine`
-(one ``run_fixed_loop`` per case), prints the wall time, samples/s and CPU of
-each, checks that the two tables' rows are equal, and prints the batch table.
+Runs the default grid (:func:`fbagen.fixed.overload.default_grid`) twice in one
+process: with ``Engine.AUTO`` (the batch engine: what ``fbagen overload`` runs)
+and with ``Engine.INTERPRETER`` (one ``run_fixed_loop`` per case), prints the wall
+time, samples/s and CPU of each, checks that the two tables' rows are equal, and prints
+the batch table.
 
     python bench/bench_overload.py [--no-interpreter] [--json OUT.json]
 """
@@ -17,7 +17,8 @@ import time
 from pathlib import Path
 
 from fbagen.config import load_config
-from fbagen.cosim.overload import batch_engine, overload_table, per_case_engine
+from fbagen.fixed.loops import Engine
+from fbagen.fixed.overload import overload_table
 from fbagen.design.synthesis import design_controller
 from fbagen.fixed.pipeline import fixed_design
 from fbagen.model.truth import truth_plant
@@ -34,8 +35,8 @@ def main() -> None:
     cfg = load_config(HARDWARE)
     fd, _ = fixed_design(cfg, design_controller(cfg))
     print(f"supervisor enabled: {cfg.supervisor.enable}")
-    engines = [("batch", batch_engine)] + ([] if a.no_interpreter else
-                                           [("interpreter", per_case_engine)])
+    engines = [("batch", Engine.AUTO)] + ([] if a.no_interpreter else
+                                          [("interpreter", Engine.INTERPRETER)])
     tables = {}
     for name, eng in engines:
         c = time.process_time()

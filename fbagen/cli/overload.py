@@ -6,9 +6,10 @@ from pathlib import Path
 
 from ..config import load_config
 from ..cosim.front import Backend, get_backend
-from ..cosim.overload import default_grid, overload_table
+from ..cosim.overload import overload_table
 from ..errors import ConfigError
 from ..export.atomic import check_output_file
+from ..fixed.overload import default_grid
 from ..model.truth import truth_plant
 from ..progress import ProgressPrinter, stage
 from ..report.overload import overload_plot, overload_text

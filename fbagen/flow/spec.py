@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import replace
 
 from ..config import DesignConfig
-from ..cosim.overload import OverloadCase, default_grid, overload_table
+from ..fixed.overload import OverloadCase, default_grid, overload_table
 from ..fixed.design import FixedDesign
 from ..fixed.specsheet import SpecSheet, spec_sheet
 

@@ -1,6 +1,6 @@
-"""The overload recovery table as text and as a PNG (:mod:`fbagen.cosim.overload`).
+"""The overload recovery table as text and as a PNG (:mod:`fbagen.fixed.overload`).
 
-The text and the plot only present an :class:`~fbagen.cosim.overload.OverloadTable`;
+The text and the plot only present an :class:`~fbagen.fixed.overload.OverloadTable`;
 they compute nothing.
 """
 
@@ -13,7 +13,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-from ..cosim.overload import OverloadTable  # noqa: E402
+from ..fixed.overload import OverloadTable  # noqa: E402
 
 __all__ = ["overload_text", "overload_plot"]
 

@@ -10,14 +10,13 @@ uncertainty varies no design key) is built once:
    (:func:`~fbagen.design.noise.evaluate_point`, the noise sweep's), the delay
    margin, and a bit-true closed-loop step. :func:`evaluate_cases` runs the
    steps of all its cases (one design, many true plants and draws) in one
-   call of the batch engine (:func:`~fbagen.fixed.batch.run_batch_loop`),
-   or case by case through the interpreter
-   (:func:`~fbagen.fixed.loop.run_fixed_loop`) when the batch engine refuses
-   the datapath; both give the same words, so the same results.
+   call of the bit-true front (:func:`~fbagen.fixed.loops.run_loops`): the
+   batch engine, or the interpreter when the batch engine refuses the
+   datapath; both give the same words, so the same results.
    With ``recovery``, each case also runs :func:`recovery_cases`, a small
-   subset of ``fbagen overload``'s grid, against its true plant on the batch
-   engine, judged by the one definition of locked
-   (:func:`~fbagen.cosim.overload.lock_recovery`).
+   subset of ``fbagen overload``'s grid, against its true plant in one more
+   call, judged by the one definition of locked
+   (:func:`~fbagen.fixed.overload.lock_recovery`).
 
 A design the pipeline refuses, or a true plant that cannot exist, is a result
 with its reason (:attr:`CaseStatus.REFUSED`), never an exception.
@@ -34,18 +33,18 @@ import numpy as np
 
 from ..config import DesignConfig, Scenario, ScenarioKind, parse_config
 from ..config.sweep import ParamOp, Uncertainty, override
-from ..cosim.faults import Fault
-from ..cosim.overload import (Background, OverloadCase, case_input, default_criterion,
-                              lock_recovery, tracking_error)
 from ..design.analysis import delay_robustness, spectral_radius
 from ..design.controller import ControllerDesign
 from ..design.noise import evaluate_point
 from ..design.stimuli import adc_noise, stimulus
 from ..design.synthesis import design_controller, make_loop
 from ..errors import FbagenError
-from ..fixed.batch import BatchRefused, run_batch_loop
 from ..fixed.design import FixedDesign
+from ..fixed.faults import Fault
 from ..fixed.loop import FixedRun, run_fixed_loop
+from ..fixed.loops import Engine, LoopInputs, run_loops
+from ..fixed.overload import (Background, OverloadCase, case_input, default_criterion,
+                              lock_recovery, stacked_inputs, tracking_error)
 from ..fixed.pipeline import fixed_design
 from ..model import Plant
 from ..model.truth import TruthPlant, truth_plant
@@ -67,8 +66,8 @@ class CaseStatus(str, enum.Enum):
 class BitTrueEngine(str, enum.Enum):
     """Which engine runs the bit-true steps of a sweep's cases."""
 
-    #: All cases of a call at once (:func:`~fbagen.fixed.batch.run_batch_loop`), or the
-    #: interpreter if the batch engine refuses the datapath.
+    #: All cases of a call at once (:attr:`Engine.AUTO <fbagen.fixed.loops.Engine.AUTO>`:
+    #: the batch engine, or the interpreter if it refuses the datapath).
     BATCH = "batch"
     #: Case by case through :func:`~fbagen.fixed.loop.run_fixed_loop`.
     INTERPRETER = "interpreter"
@@ -230,33 +229,19 @@ def bit_true_figures(fd: FixedDesign, truths: list[TruthPlant], cfg: DesignConfi
     """The bit-true runs of ``fd`` against each of ``truths``, and the engine that ran them.
 
     ``f0``, ``f1`` and ``noise`` are ``(runs, samples)``, row ``b`` for ``truths[b]``.
-    With :attr:`BitTrueEngine.BATCH` every run is one row of one batch call,
-    unless the batch engine refuses the datapath (:class:`~fbagen.fixed.batch.BatchRefused`):
-    then, as with :attr:`BitTrueEngine.INTERPRETER`, each run goes through
-    :func:`bit_true_run`. The figures are the same either way (the engines agree
-    word for word).
+    All runs are the rows of one :func:`~fbagen.fixed.loops.run_loops` call: with
+    :attr:`BitTrueEngine.BATCH` the batch engine, unless it refuses the datapath
+    (then, as with :attr:`BitTrueEngine.INTERPRETER`, the interpreter). The
+    figures are the same either way (the engines agree word for word).
     """
     if not isinstance(engine, BitTrueEngine):
         raise ValueError(f"engine must be a BitTrueEngine, not {engine!r}")
-    if engine is BitTrueEngine.BATCH:
-        try:
-            br = run_batch_loop(fd.datapath, truths, cfg.adc.lsb, cfg.adc.bits, cfg.dac.lsb,
-                                f0, f1, noise)
-        except BatchRefused:
-            pass
-        else:
-            x_peak = np.max(np.abs(br.x), axis=1)
-            dac_peak = np.max(np.abs(br.dac), axis=1)
-            return [BitTrueFigures(float(x_peak[b]), float(dac_peak[b]) * cfg.dac.lsb,
-                                   int(sum(br.events_of(b).values())))
-                    for b in range(br.batch)], BitTrueEngine.BATCH
-    figures = []
-    for b, truth in enumerate(truths):
-        run = bit_true_run(fd, truth, cfg, f0[b][:, None], f1[b][:, None], noise[b][:, None])
-        figures.append(BitTrueFigures(float(np.max(np.abs(run.x))),
-                                      float(np.max(np.abs(run.dac.astype(float)))) * cfg.dac.lsb,
-                                      int(sum(run.events.values()))))
-    return figures, BitTrueEngine.INTERPRETER
+    br = run_loops(fd, LoopInputs(tuple(truths), f0, f1, noise),
+                   Engine.AUTO if engine is BitTrueEngine.BATCH else Engine.INTERPRETER)
+    return [BitTrueFigures(float(np.max(np.abs(br.x[b]))),
+                           float(np.max(np.abs(br.dac[b]))) * cfg.dac.lsb,
+                           int(sum(br.events_of(b).values())))
+            for b in range(br.batch)], BitTrueEngine(br.engine.value)
 
 
 #: The overload subset of a sweep case: (name, background, sine phase in degrees).
@@ -294,33 +279,16 @@ class RecoveryFigures:
 
 def recovery_figures(fd: FixedDesign, truths: list[TruthPlant], cfg: DesignConfig
                      ) -> list[RecoveryFigures]:
-    """:func:`recovery_cases` against each of ``truths``: one batch call for all of them.
-
-    If the batch engine refuses the datapath, each run goes through the
-    interpreter (the same words, so the same figures).
+    """:func:`recovery_cases` against each of ``truths``: one :func:`~fbagen.fixed.loops.run_loops`
+    call for all of them (each case padded to the longest; the interpreter if the batch
+    engine refuses the datapath: the same words, so the same figures).
     """
     cases = recovery_cases(cfg)
     inputs = [case_input(cfg, c) for c in cases]
-    n = max(c.samples for c in cases)
     rows = [(t, li) for t in truths for li in inputs]
-
-    def pad(a, dtype=None):
-        a = np.asarray(a, dtype=dtype)
-        return np.concatenate([a, np.zeros(n - len(a), dtype=a.dtype)])
-
-    try:
-        br = run_batch_loop(fd.datapath, [t for t, _ in rows], cfg.adc.lsb, cfg.adc.bits,
-                            cfg.dac.lsb, np.stack([pad(li.f0[:, 0]) for _, li in rows]),
-                            np.stack([pad(li.f1[:, 0]) for _, li in rows]),
-                            np.stack([pad(li.noise[:, 0]) for _, li in rows]),
-                            adc_override=(np.stack([pad(li.override[0], bool) for _, li in rows]),
-                                          np.stack([pad(li.override[1], np.int64)
-                                                    for _, li in rows])))
-        dacs = [br.dac[b] for b in range(len(rows))]
-    except BatchRefused:
-        dacs = [run_fixed_loop(fd.datapath, t, cfg.adc.lsb, cfg.adc.bits, cfg.dac.lsb, li.f0,
-                               li.f1, li.noise, record_states=False,
-                               adc_override=li.override).dac for t, li in rows]
+    br = run_loops(fd, stacked_inputs([t for t, _ in rows], [li for _, li in rows],
+                                      max(c.samples for c in cases)))
+    dacs = [br.dac[b] for b in range(len(rows))]
     crit = default_criterion(cfg)
     out = []
     for i, t in enumerate(truths):

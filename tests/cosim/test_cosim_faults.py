@@ -44,7 +44,7 @@ from fbagen.cosim.faults import (NO_CONTROL, Control, Fault, FaultKind, FaultyEn
                                  apply_shocks, check_faults, controls_of, expected_cycles,
                                  pin_resets, recovery, settling_samples, telemetry_schedule)
 from fbagen.cosim.front import Backend, cosimulate, cosimulate_top, scenario_inputs
-from fbagen.cosim.overload import default_criterion, lock_recovery, tracking_error
+from fbagen.fixed.overload import default_criterion, lock_recovery, tracking_error
 from fbagen.errors import DesignError
 from fbagen.export.lint import verilator_command
 from fbagen.fixed.bittrue import BitTrue

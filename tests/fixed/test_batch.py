@@ -9,7 +9,8 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from fbagen.fixed.batch import BatchBitTrue, BatchRefused, run_batch, run_batch_loop
+from fbagen.fixed.batch import BatchRefused
+from fbagen.fixed.batch_engine import BatchBitTrue, run_batch, run_batch_loop
 from fbagen.fixed.bittrue import BitTrue
 from fbagen.fixed.datapath import (Datapath, Dot, Gate, Integrate, LockState, Node, NodeKind,
                                    NodeRole, Requant, Select, Supervise)
@@ -248,7 +249,7 @@ def datapaths(draw):
             continue
         if kind == "init":          # a format that holds any code of its source: never hits
             src = nodes[readable.index(draw(st.sampled_from(in_format)))]
-            frac = src.fmt.frac_bits + draw(st.integers(-3, 3))
+            frac = max(src.fmt.frac_bits + draw(st.integers(-3, 3)), -src.fmt.int_bits)  # >= 1 bit
             nodes.append(Node(dst, QFormat(src.fmt.int_bits + 1, frac), NodeKind.COMB, 1.0,
                               "u", NodeRole.ESTIMATE_INIT))
             ops.append(Requant(dst, src.name, rnd, Overflow.SATURATE))

@@ -19,7 +19,7 @@ from fbagen.config.sweep import ParamOp, Uncertainty, parse_sweep
 from fbagen.config.table import read_toml
 from fbagen.sweep import (BitTrueEngine, CaseStatus, bit_true_figures, build_design,
                           evaluate_case, evaluate_cases, expand)
-from fbagen.cosim.overload import MIN_BATCH, overload_table
+from fbagen.fixed.overload import MIN_BATCH, overload_table
 from fbagen.sweep.evaluate import _analytic, _Pending, recovery_cases, true_plant
 
 HARDWARE = Path(__file__).resolve().parents[2] / "examples" / "hardware.toml"

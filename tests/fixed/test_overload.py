@@ -1,29 +1,38 @@
-"""The overload recovery table (fbagen.cosim.overload): the lock definition and the machinery.
+"""The overload recovery table (fbagen.fixed.overload): the lock definition and the machinery.
 
 The definition of "locked" is checked on figures (synthetic tracking errors
 whose recovery is known in closed form); the table on short runs of the real
 design: a fault of size zero re-locks at 0 ms, an overload the loop cannot
 leave within the run reports not re-locked. Nothing here depends on how well
-today's controller recovers.
+today's controller recovers. (The table's hardware spot check is
+tests/cosim/test_cosim_overload.py's.)
 """
 
 import numpy as np
 import pytest
 
-from fbagen.cli.app import main
+import fbagen.fixed.loops as loops
+import fbagen.fixed.overload as overload
 from fbagen.cosim.check import bittrue_vectors
-from fbagen.cosim.faults import Fault, FaultKind, apply_shocks
-from fbagen.cosim.front import Backend
-import fbagen.cosim.overload as overload
-from fbagen.cosim.overload import (Background, LockCriterion, OverloadCase, batch_engine,
-                                   case_input, default_criterion, default_grid, length_groups,
-                                   lock_recovery, overload_table, per_case_engine, run_cases,
-                                   spot_check, tracking_error)
 from fbagen.errors import DesignError
-from fbagen.fixed.batch import BatchRefused, run_batch_loop
+from fbagen.fixed.batch import BatchRefused
 from fbagen.fixed.bittrue import COUNTER_BITS
+from fbagen.fixed.faults import Fault, FaultKind, apply_shocks
 from fbagen.fixed.loop import run_fixed_loop
+from fbagen.fixed.loops import Engine, run_loops
+from fbagen.fixed.overload import (Background, LockCriterion, OverloadCase, case_input,
+                                   default_criterion, default_grid, length_groups,
+                                   lock_recovery, overload_table, run_cases, stacked_inputs,
+                                   tracking_error)
 from fbagen.model.truth import truth_plant
+
+
+@pytest.fixture(scope="module")
+def hardware(hw):
+    """``(cfg, fixed design)`` of examples/hardware.toml."""
+    cfg, _, fd, _, _ = hw
+    return cfg, fd
+
 
 CRIT = LockCriterion(window=100, factor=2.0, hold=50, floor=1e-3)
 
@@ -156,20 +165,34 @@ def test_an_overload_the_loop_cannot_leave_in_the_run_is_not_relocked(hardware):
     assert s["groups"][0]["cases"] == 1 and s["rows"][0]["relocked"] is False
 
 
-def test_a_batch_engine_replaces_the_per_case_loop_at_one_call_site(hardware):
+def _spy(monkeypatch, calls):
+    real = overload.run_loops
+
+    def spy(fd, inputs, engine=Engine.AUTO, **kwargs):
+        calls.append((inputs.f0.shape, engine))
+        return real(fd, inputs, engine, **kwargs)
+
+    monkeypatch.setattr(overload, "run_loops", spy)
+
+
+def test_every_case_runs_through_the_one_front(hardware, monkeypatch):
+    """run_cases calls run_loops only: a small group case by case on the interpreter
+    (AUTO), as one batch with Engine.BATCH; the same words either way."""
     cfg, fd = hardware
     calls = []
-
-    def engine(dp, truth, adc_lsb, adc_bits, dac_lsb, inputs, progress=None):
-        calls.append(len(inputs))
-        return per_case_engine(dp, truth, adc_lsb, adc_bits, dac_lsb, inputs, progress)
-
+    _spy(monkeypatch, calls)
     cases = [_short(cfg, (Fault.rail(300, 2),), 500), _short(cfg, (Fault.stuck(300, 5, 0),), 500)]
-    runs = run_cases(cfg, fd, cases, engine=engine)
-    assert calls == [2]
     plain = run_cases(cfg, fd, cases)
+    assert calls == [((1, 500), Engine.INTERPRETER)] * 2
+    calls.clear()
+    runs = run_cases(cfg, fd, cases, engine=Engine.BATCH)
+    assert calls == [((2, 500), Engine.BATCH)]
     for a, b in zip(runs, plain):
-        np.testing.assert_array_equal(a.dac, b.dac)
+        for k in ("adc", "dac", "accel", "flags", "count", "hits", "x"):
+            np.testing.assert_array_equal(getattr(a, k), getattr(b, k))
+        assert a.events == b.events
+    with pytest.raises(TypeError, match="engine must be an Engine"):
+        run_cases(cfg, fd, cases, engine="batch")
 
 
 def test_cases_of_similar_length_share_a_batch():
@@ -181,13 +204,8 @@ def test_the_batch_engine_gives_the_interpreters_rows(hardware, monkeypatch):
     """Eight cases of 700-850 samples in one batch (padded), one alone (the interpreter):
     rows, words, hits and events equal to the interpreter's."""
     cfg, fd = hardware
-    sizes = []
-
-    def spy(dp, truth, adc_lsb, adc_bits, dac_lsb, f0, *args, **kwargs):
-        sizes.append(f0.shape)
-        return run_batch_loop(dp, truth, adc_lsb, adc_bits, dac_lsb, f0, *args, **kwargs)
-
-    monkeypatch.setattr(overload, "run_batch_loop", spy)
+    calls = []
+    _spy(monkeypatch, calls)
     crit = LockCriterion(window=100, factor=2.0, hold=100, floor=2 * cfg.dac.lsb)
     rest = Background.REST
     cases = [_short(cfg, (Fault.rail(300, 2),), 700),
@@ -200,8 +218,9 @@ def test_the_batch_engine_gives_the_interpreters_rows(hardware, monkeypatch):
              _short(cfg, (Fault.overrange(300, 200, 5.0),), 760),
              _short(cfg, (Fault.shock(300, 20, 5.0),), 780, rest)]
     tb, rb = overload_table(cfg, fd, cases, criterion=crit)
-    ti, ri = overload_table(cfg, fd, cases, criterion=crit, engine=per_case_engine)
-    assert sizes == [(8, 850)] and overload.MIN_BATCH == 8
+    assert calls == [((8, 850), Engine.AUTO), ((1, 2000), Engine.INTERPRETER)]
+    assert overload.MIN_BATCH == 8
+    ti, ri = overload_table(cfg, fd, cases, criterion=crit, engine=Engine.INTERPRETER)
     assert (tb.engine, ti.engine) == ("batch", "interpreter")
     assert tb.rows == ti.rows
     assert not tb.rows[1].relocked and tb.rows[1].events > 0   # padded, and saturating
@@ -217,26 +236,15 @@ def test_the_interpreter_runs_the_grid_when_the_batch_engine_refuses(hardware, m
     def refuse(*args, **kwargs):
         raise BatchRefused("no", node="u", width=70, op_type="Dot")
 
-    monkeypatch.setattr(overload, "run_batch_loop", refuse)
+    monkeypatch.setitem(loops._REGISTRY, Engine.BATCH, refuse)
     case = _short(cfg, (Fault.rail(300, 2),), 500)
     table, _ = overload_table(cfg, fd, [case] * overload.MIN_BATCH,
                               criterion=LockCriterion(100, 2.0, 50, 1e-3))
     assert table.engine == "interpreter" and table.summary()["engine"] == "interpreter"
     with pytest.raises(BatchRefused):
-        batch_engine(fd.datapath, truth_plant(cfg.plant, cfg.delay_s, cfg.t0), cfg.adc.lsb,
-                     cfg.adc.bits, cfg.dac.lsb, [case_input(cfg, case)] * overload.MIN_BATCH)
-
-
-def test_the_hardware_spot_check_matches_the_table_run(hardware):
-    cfg, fd = hardware
-    case = _short(cfg, (Fault.rail(300, 2, high=False),), 420)
-    runs = run_cases(cfg, fd, [case])
-    calls = []
-    (chk,) = spot_check(cfg, fd, [case], runs, backend=Backend.AMARANTH, after=100,
-                        progress=lambda *c: calls.append(c))
-    assert chk.bit_exact and chk.loop_equal and chk.samples == 402
-    what = "co-simulation of 1 rows on amaranth"           # issue 28: counted on stderr
-    assert calls == [(what, 0, 1), (what, 1, 1)]
+        run_loops(fd, stacked_inputs(truth_plant(cfg.plant, cfg.delay_s, cfg.t0),
+                                     [case_input(cfg, case)] * overload.MIN_BATCH),
+                  Engine.BATCH)
 
 
 def test_the_default_criterion(hardware):
@@ -244,9 +252,3 @@ def test_the_default_criterion(hardware):
     c = default_criterion(cfg)
     assert (c.window, c.factor, c.hold) == (500, 2.0, 1000)
     assert c.floor == 2 * cfg.dac.lsb
-
-
-def test_the_cli_refuses_a_plot_that_is_not_png(capsys):
-    assert main(["overload", "examples/hardware.toml", "--plot", "x.svg"]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert err == ["fbagen: error: --plot must be a path ending in .png, not 'x.svg'"]
