@@ -20,7 +20,7 @@ from .verilator_core import MODULE, RunInfo, harness_source, verilog_of, write_i
 from .verilator_harness import (HarnessBuild, build_harness, read_trace, run_harness,
                                 trace_columns, trace_flags, traced_build, wave_env,
                                 write_controls_file)
-from .verilator_top import run_top
+from .verilator_top import build_top, run_top
 
 __all__ = ["VerilatorBackend"]
 
@@ -58,6 +58,24 @@ class VerilatorBackend:
             verilog_of(core), MODULE,
             harness_source(core, period_cycles, wave=fmt, clock_hz=clock_hz),
             cache=self.cache, flags=trace_flags(self.wave)))
+
+    def built(self, hardware, *, top: bool, period_cycles: int | None, clock_hz: float,
+              wave_format=None) -> bool:
+        """Whether the harness of the run is in the build cache already (nothing is built):
+        the core of ``hardware`` at ``period_cycles`` (None: its interval), or with
+        ``top`` its whole pipeline; ``wave_format`` (a
+        :class:`~fbagen.cosim.wave.WaveFormat`) for a traced build."""
+        wave = None if wave_format is None else (None, wave_format)
+        if top:
+            return build_top(hardware.top, clock_hz, cache=self.cache, wave=wave,
+                             lookup=True) is not None
+        core = hardware.core
+        period = core.interval if period_cycles is None else period_cycles
+        fmt = None if wave is None else wave_format.value
+        return build_harness(verilog_of(core), MODULE,
+                             harness_source(core, period, wave=fmt, clock_hz=clock_hz),
+                             cache=self.cache, flags=trace_flags(wave),
+                             lookup=True) is not None
 
     def run(self, core, env, period_cycles: int, clock_hz: float) -> CoreTrace:
         """Drive ``env.samples`` samples, one every ``period_cycles`` cycles.

@@ -279,10 +279,13 @@ def _gate_vars(top, gated: bool) -> dict:
             "inputs": ["board_rst", *pins]}
 
 
-def build_top(top, clock_hz: float, *, cache: Path | None = None, wave=None):
+def build_top(top, clock_hz: float, *, cache: Path | None = None, wave=None,
+              lookup: bool = False):
     """Build (or find cached) the top-level harness of ``top``; a :class:`HarnessBuild`.
 
     ``wave`` (``(path, format)``) builds it with tracing (:func:`harness_source`).
+    With ``lookup``, nothing is built: the cached build, or None when a build would
+    happen.
     """
     text = _verilog(top)
     # The wrapper goes last: the per-line waivers keep the DUT's line numbers.
@@ -290,6 +293,11 @@ def build_top(top, clock_hz: float, *, cache: Path | None = None, wave=None):
                 generated={BFM_HEADER: bfm_header()}, flags=trace_flags(wave))
     verilog = sim_verilog(top)
     fmt = None if wave is None else wave[1].value
+    if lookup:
+        return build_harness(verilog, MODULE, harness_source(top, clock_hz, wave=fmt),
+                             lookup=True, **args) or build_harness(
+            verilog, MODULE, harness_source(top, clock_hz, direct_eval=False, wave=fmt),
+            lookup=True, **args)
     try:
         return build_harness(verilog, MODULE, harness_source(top, clock_hz, wave=fmt), **args)
     except DesignError as exc:
