@@ -4,11 +4,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
-
-from ..config import DesignConfig, Scenario
+from ..config import DesignConfig
 from ..design.analysis import bode_grid, frequency_response
 from ..design.controller import ControllerDesign
+from ..design.error import aligned_reading
+from ..design.paper import PAPER_SINES, PAPER_SQUARES, paper_sine, paper_square
 from ..design.summary import full_state_variant, observer_variant
 from ..design.synthesis import make_loop
 from ..design.run import run_scenario
@@ -17,13 +17,6 @@ from .names import ERROR_DEF
 from .plots import bode_plot, displacement_plot, overlay_plot
 
 __all__ = ["paper_figures", "PAPER_SQUARES", "PAPER_SINES"]
-
-PAPER_SQUARES = (0.5, 2.5)           # g, Fig. 4 and 5
-PAPER_SINES = (25.0, 200.0, 500.0)   # Hz, Fig. 6, at 1 g
-
-
-def _aligned(u: np.ndarray, ell: int) -> np.ndarray:
-    return np.concatenate([np.zeros(ell), u[:-ell]])
 
 
 def paper_figures(cfg: DesignConfig, design: ControllerDesign, out: Path,
@@ -49,22 +42,20 @@ def paper_figures(cfg: DesignConfig, design: ControllerDesign, out: Path,
     bode_plot(freq, curves, paths[0], cfg.analysis.bandwidth_level_db,
               f"Measurement error e/F, {ERROR_DEF} (Fig. 3; the paper's μ1/F)")
 
-    squares = [run_scenario(cfg, design, Scenario(f"square {a:g} {unit}", "square", 0.2,
-                                                  amplitude=a, frequency_hz=10.0))
+    squares = [run_scenario(cfg, design, paper_square(a, unit))
                for a in steps(progress, "square-wave runs (Figs. 4, 5)", PAPER_SQUARES)]
-    panels = [(r.scenario.name, r.result.t, r.result.f[:, 0], _aligned(r.result.u[:, 0], ell))
-              for r in squares]
+    panels = [(r.scenario.name, r.result.t, r.result.f[:, 0],
+               aligned_reading(r.result.u[:, 0], ell)) for r in squares]
     paths.append(out / "fig4_squares.png")
     overlay_plot(panels, paths[-1], unit, ell)
     paths.append(out / "fig5_displacement.png")
     displacement_plot([(r.scenario.name, r.result.t, r.result.x[:, 0]) for r in squares],
                       paths[-1], xunit, "Displacement for rectangular inputs (Fig. 5)")
 
-    sines = [run_scenario(cfg, design, Scenario(f"sine {f:g} Hz", "sine", 4.0 / f + 0.01,
-                                                amplitude=1.0, frequency_hz=f))
+    sines = [run_scenario(cfg, design, paper_sine(f))
              for f in steps(progress, "sine runs (Fig. 6)", PAPER_SINES)]
-    panels = [(r.scenario.name, r.result.t, r.result.f[:, 0], _aligned(r.result.u[:, 0], ell))
-              for r in sines]
+    panels = [(r.scenario.name, r.result.t, r.result.f[:, 0],
+               aligned_reading(r.result.u[:, 0], ell)) for r in sines]
     paths.append(out / "fig6_sines.png")
     overlay_plot(panels, paths[-1], unit, ell)
     paths.append(out / "fig6d_displacement.png")
