@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from fbagen.cli import commands, main
+from fbagen.cli import common, design_commands, fixed_commands, main
 from fbagen.config import load_config
 from fbagen.design.synthesis import design_controller
 from fbagen.fixed.pipeline import fixed_design
@@ -39,8 +39,8 @@ def fast(monkeypatch, hardware):
         with stage(progress, "quantise"):
             return fd, err
 
-    monkeypatch.setattr(commands, "_designed", designed)
-    monkeypatch.setattr(commands, "_quantised", quantised)
+    monkeypatch.setattr(common, "design_of", designed)
+    monkeypatch.setattr(common, "quantise_of", quantised)
 
 
 def run(capsys, argv):
@@ -74,7 +74,7 @@ def test_compare_passes_the_printer_to_its_runs(capsys, monkeypatch, fast):
             pass
         return summary, None
 
-    monkeypatch.setattr(commands, "compare_summary", compare_summary)
+    monkeypatch.setattr(fixed_commands, "compare_summary", compare_summary)
     out, err = run(capsys, ["compare", HARDWARE, "--json"])
     assert json.loads(out) == summary
     assert stages(err, "compare") == ["design", "quantise", "noise-floor runs"]
@@ -87,7 +87,7 @@ def test_figures_passes_the_printer_to_its_runs(capsys, monkeypatch, fast, tmp_p
             pass
         return [out / "fig6_sines.png"]
 
-    monkeypatch.setattr(commands, "paper_figures", paper_figures)
+    monkeypatch.setattr(design_commands, "paper_figures", paper_figures)
     out, err = run(capsys, ["figures", HARDWARE, "-o", tmp_path / "figs"])
     assert out == f"{tmp_path / 'figs' / 'fig6_sines.png'}\n"
     assert stages(err, "figures") == ["design", "sine runs (Fig. 6)"]

@@ -10,7 +10,7 @@ import shutil
 import pytest
 
 from fbagen.boards import Family, available_boards, load_board
-from fbagen.cli import commands
+from fbagen.cli import commands, common
 from fbagen.cli.parser import build_parser
 from fbagen.errors import FbagenError
 from fbagen.export.board import DESIGN_NAME, board_files
@@ -109,7 +109,7 @@ def test_a_clock_no_mmcm_makes_is_refused_before_the_work(tmp_path, monkeypatch)
     def no_design(cfg):
         raise AssertionError("the fixed-point design ran before the clock check")
 
-    monkeypatch.setattr(commands, "_fixed", no_design)   # a tripwire, not the thing under test
+    monkeypatch.setattr(common, "fixed_of", no_design)   # a tripwire, not the thing under test
     args = build_parser().parse_args(["generate", str(p), "--board", "arty_a7_35", "-o",
                                       str(tmp_path / "x"), "--no-synth"])
     with pytest.raises(FbagenError) as exc:

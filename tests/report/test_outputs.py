@@ -17,7 +17,7 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 from fbagen import cli  # noqa: E402
-from fbagen.cli import cached, commands  # noqa: E402
+from fbagen.cli import cached, fixed_commands  # noqa: E402
 from fbagen.config import Scenario, load_config  # noqa: E402
 from fbagen.design.synthesis import design_controller  # noqa: E402
 from fbagen.fixed import pipeline  # noqa: E402
@@ -268,7 +268,7 @@ def test_compare_prints_a_table_with_units(hardware, capsys, monkeypatch):
     cfg, fd, err, s, data = hardware
     # The computation is the fixture's (the same call); the CLI's printing is under test.
     monkeypatch.setattr(cached, "fixed_design", lambda *_: (fd, err))
-    monkeypatch.setattr(commands, "compare_summary", lambda *_, **__: (dict(s), data))
+    monkeypatch.setattr(fixed_commands, "compare_summary", lambda *_, **__: (dict(s), data))
     assert cli.main(["compare", str(HARDWARE)]) == 0
     out = capsys.readouterr().out
     _no_raw_floats(out)
