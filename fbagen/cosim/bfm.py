@@ -10,18 +10,21 @@ cycle ``c - 1``; the time between edges in cycles ``a`` and ``b`` is
 (:func:`fbagen.hdl.parts.cycles`). A violation raises :class:`ProtocolError`
 whose message names the part and the datasheet symbol and gives the measured
 and the required ns.
+
+The shared check runner is :mod:`fbagen.cosim.bfm_base`; the telemetry UART's
+receiver and decoder are :mod:`fbagen.cosim.telemetry_bfm` (both named here too).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from collections.abc import Callable
 
 from amaranth.sim import Simulator
 
-from ..hdl.checks import EVENTS, TIMING_CHECKS, checks_at, format_message, timing_check
 from ..hdl.parts import (AD4003, AD5791, AD5791_POWER_ON_CONTROL, Ad5791Control, Ad5791Register,
-                         cycles, ns)
+                         cycles)
+from .bfm_base import ProtocolError, _g, _Timed  # noqa: F401 -- _g: the cocotb models copy it
+from .telemetry_bfm import TelemetryFrame, UartRxModel, decode_telemetry
 
 __all__ = [
     "Ad4003Model",
@@ -33,53 +36,6 @@ __all__ = [
     "decode_telemetry",
     "simulate",
 ]
-
-
-class ProtocolError(Exception):
-    """A pin sequence breaks a datasheet timing or the frame format."""
-
-
-def _g(x: float) -> str:
-    return f"{x:g}"
-
-
-class _Timed:
-    """Shared by the converter models: the clock and the ns/cycle conversions."""
-
-    def __init__(self, part, clock_hz: float):
-        if isinstance(clock_hz, bool) or not isinstance(clock_hz, (int, float)) \
-                or not clock_hz > 0:
-            raise ValueError(f"clock_hz must be a positive number, not {clock_hz!r}")
-        self.part = part
-        self.clock_hz = float(clock_hz)
-        self.cycle = 0          # the cycle the next step() describes
-        self._cycles = {c.key: cycles(getattr(part, c.limit), self.clock_hz)
-                        for c in TIMING_CHECKS if c.part == type(part).__name__}
-        self._events = {e: checks_at(type(part).__name__, e) for e in EVENTS}
-
-    def _at(self, event: str, c: int) -> None:
-        """Run the timing checks of ``event`` (:data:`~fbagen.hdl.checks.EVENTS`) at cycle ``c``."""
-        for key in self._events.get(event, ()):
-            self._check(key, c)
-
-    def _check(self, key: str, c: int) -> None:
-        """Run timing check ``key`` (:data:`~fbagen.hdl.checks.TIMING_CHECKS`) at cycle ``c``.
-
-        The time is measured from the check's ``since`` edge (attribute
-        ``_<since>``); before that edge has been seen there is nothing to measure.
-        """
-        since = getattr(self, "_" + timing_check(key).since)
-        if since is None:
-            return
-        got, need = c - since, self._cycles[key]
-        if got < need:
-            chk = timing_check(key)
-            raise ProtocolError(chk.message(_g(ns(got, self.clock_hz)),
-                                            _g(getattr(self.part, chk.limit))))
-
-    def _fail(self, key: str, **values) -> None:
-        """Raise the format rule ``key`` (:data:`~fbagen.hdl.checks.FORMAT_CHECKS`)."""
-        raise ProtocolError(format_message(key, self.part, **values))
 
 
 class Ad4003Model(_Timed):
@@ -401,96 +357,6 @@ def controller_code(part: AD5791, code: int, bits: int, sample: int) -> int:
                             f"not a {bits}-bit code left-justified in "
                             f"{part.bits} bits (DB{shift - 1}..DB0 must be 0)")
     return code >> shift
-
-
-class UartRxModel:
-    """A UART 8N1 receiver with ``divisor`` clock cycles per bit, LSB first, idle high.
-
-    Strict: every cycle of a bit must show the same level (the transmitter is
-    synchronous to the same clock), the start bit low and the stop bit high;
-    otherwise :class:`ProtocolError`.
-
-    Attributes
-    ----------
-    bytes : list of int
-        The received bytes.
-    starts : list of int
-        The cycle each byte's start bit began.
-    """
-
-    def __init__(self, divisor: int):
-        if isinstance(divisor, bool) or not isinstance(divisor, int) or divisor < 1:
-            raise ValueError(f"divisor must be a positive integer, not {divisor!r}")
-        self.divisor = divisor
-        self.cycle = 0
-        self.bytes: list[int] = []
-        self.starts: list[int] = []
-        self._start = None
-        self._level = 1
-        self._value = 0
-
-    @property
-    def busy(self) -> bool:
-        """True while a byte is being received."""
-        return self._start is not None
-
-    def step(self, tx: int) -> None:
-        """Advance one cycle with the line level ``tx``."""
-        c, tx = self.cycle, int(bool(tx))
-        self.cycle += 1
-        if self._start is None:
-            if not tx:
-                self._start, self._level, self._value = c, 0, 0
-            return
-        k, phase = divmod(c - self._start, self.divisor)
-        if phase == 0:
-            self._level = tx
-            if k == 9 and not tx:
-                raise ProtocolError(f"UART framing error: the stop bit of the byte starting in "
-                                    f"cycle {self._start} is low")
-            if 1 <= k <= 8:
-                self._value |= tx << (k - 1)
-        elif tx != self._level:
-            raise ProtocolError(f"UART bit {k} of the byte starting in cycle {self._start} "
-                                f"changed mid-bit in cycle {c}")
-        if k == 9 and phase == self.divisor - 1:
-            self.bytes.append(self._value)
-            self.starts.append(self._start)
-            self._start = None
-
-
-@dataclass(frozen=True)
-class TelemetryFrame:
-    """One decoded telemetry frame."""
-
-    sequence: int
-    accel: int
-    status: int
-    cycle: int          # start bit of its sync byte
-
-
-def decode_telemetry(data: Sequence[int], starts: Sequence[int], *, accel_width: int,
-                     status_width: int) -> list[TelemetryFrame]:
-    """Split received bytes into frames (see :mod:`fbagen.hdl.telemetry`).
-
-    Raises ProtocolError if a frame does not begin with 0xA5 or the bytes end
-    mid-frame.
-    """
-    na, ns_ = -(-accel_width // 8), -(-status_width // 8)
-    size = 2 + na + ns_
-    if len(data) % size:
-        raise ProtocolError(f"telemetry: {len(data)} bytes are not a whole number of "
-                            f"{size}-byte frames")
-    out = []
-    for i in range(0, len(data), size):
-        f = data[i:i + size]
-        if f[0] != 0xA5:
-            raise ProtocolError(f"telemetry: frame at byte {i} starts with {f[0]:#04x}, "
-                                f"needs 0xa5")
-        accel = int.from_bytes(bytes(f[2:2 + na]), "little", signed=True)
-        status = int.from_bytes(bytes(f[2 + na:]), "little")
-        out.append(TelemetryFrame(f[1], accel, status, starts[i]))
-    return out
 
 
 def simulate(dut, n_cycles: int, per_cycle: Callable, *, clock_hz: float = 100e6) -> None:
