@@ -115,7 +115,6 @@ class CoefficientBank(wiring.Component):
     def elaborate(self, platform) -> Module:
         m = Module()
         slots, reg = self._slots, self.reg
-        n = len(slots)
         rid = set_id(self._reset)
         shadow = [Signal(signed(s.bits), init=c, name=f"shadow_{s.index}")
                   for s, c in zip(slots, self._reset)]
@@ -128,11 +127,51 @@ class CoefficientBank(wiring.Component):
         commit_sample = Signal(DATA_BITS, name="commit_sample")
         pending = self.pending
 
-        # ---- decode (combinational, in the request cycle)
+        index, is_shadow, is_ctrl, result = self._decode(m)
+        values = {Register.MAGIC: Const(MAGIC, DATA_BITS),
+                  Register.VERSION: Const(MAP_VERSION | len(slots) << 16, DATA_BITS),
+                  Register.CONTROL: Const(0, DATA_BITS),
+                  Register.STATUS: pending,
+                  Register.COMMITS: commits, Register.REJECTS: rejects,
+                  Register.ACTIVE_ID: active_id, Register.SHADOW_ID: shadow_id,
+                  Register.COMMIT_SAMPLE: commit_sample, Register.SAMPLE: sample}
+        rdata = self._read_mux(m, values, shadow)
+
+        # ---- the answer, one cycle after the request
+        request = reg.we | reg.re
+        ok = result == Result.OK
+        m.d.sync += [reg.ack.eq(request), reg.result.eq(Mux(request, result, 0)),
+                     reg.rdata.eq(Mux(reg.re & ok, rdata, 0))]
+
+        # ---- accepted writes
+        write = reg.we & ok
+        for s, sh in zip(slots, shadow):     # one enable per slot (no incomplete case)
+            with m.If(write & is_shadow & (index == s.index)):
+                m.d.sync += sh.eq(reg.wdata[:s.bits].as_signed())
+        with m.If(write & is_ctrl[Register.SHADOW_ID]):
+            m.d.sync += shadow_id.eq(reg.wdata)
+        with m.If(write & is_ctrl[Register.CONTROL] & reg.wdata[COMMIT_BIT]):
+            m.d.sync += pending.eq(1)
+
+        # ---- the sample boundary: a pending commit takes effect
+        with m.If(self.sample):
+            m.d.sync += sample.eq(sample + 1)
+            with m.If(pending):
+                m.d.sync += [a.eq(sh) for a, sh in zip(active, shadow)]
+                m.d.sync += [active_id.eq(shadow_id), commits.eq(commits + 1),
+                             commit_sample.eq(sample), pending.eq(0)]
+
+        m.d.sync += rejects.eq(rejects + (request & ~ok) + self.reject)
+        return m
+
+    def _decode(self, m: Module):
+        """The request's decode, combinational in its cycle: the slot index, whether it is a
+        SHADOW slot, ``{register: addressed}``, and the :class:`Result` it gets."""
+        slots, reg = self._slots, self.reg
         addr = reg.addr
         aligned = addr[:2] == 0
         index = addr[2:10]
-        in_slots = aligned & (index < n)
+        in_slots = aligned & (index < len(slots))
         is_shadow = in_slots & (addr[10:] == SHADOW_BASE >> 10)
         is_active = in_slots & (addr[10:] == ACTIVE_BASE >> 10)
         is_ctrl = {r: addr == int(r) for r in Register}
@@ -162,58 +201,27 @@ class CoefficientBank(wiring.Component):
             m.d.comb += result.eq(Result.OK)
         with m.Elif(~writable):
             m.d.comb += result.eq(Result.READ_ONLY)
-        with m.Elif(pending):
+        with m.Elif(self.pending):
             m.d.comb += result.eq(Result.BUSY)
         with m.Elif(is_shadow & ~fits):
             m.d.comb += result.eq(Result.RANGE)
         with m.Else():
             m.d.comb += result.eq(Result.OK)
+        return index, is_shadow, is_ctrl, result
 
-        # ---- read mux
+    def _read_mux(self, m: Module, values: dict, shadow: list) -> Signal:
+        """The register the request addresses: ``values`` of the control registers, the
+        SHADOW and ACTIVE slots sign-extended, 0 elsewhere."""
         rdata = Signal(DATA_BITS, name="rdata_now")
-        values = {Register.MAGIC: Const(MAGIC, DATA_BITS),
-                  Register.VERSION: Const(MAP_VERSION | n << 16, DATA_BITS),
-                  Register.CONTROL: Const(0, DATA_BITS),
-                  Register.STATUS: pending,
-                  Register.COMMITS: commits, Register.REJECTS: rejects,
-                  Register.ACTIVE_ID: active_id, Register.SHADOW_ID: shadow_id,
-                  Register.COMMIT_SAMPLE: commit_sample, Register.SAMPLE: sample}
-        with m.Switch(addr):
+        with m.Switch(self.reg.addr):
             for r, v in values.items():
                 with m.Case(int(r)):
                     m.d.comb += rdata.eq(v)
-            for s, sh, ac in zip(slots, shadow, active):
+            for s, sh, ac in zip(self._slots, shadow, self.active):
                 with m.Case(SHADOW_BASE + 4 * s.index):
                     m.d.comb += rdata.eq(sh)          # sign-extended
                 with m.Case(ACTIVE_BASE + 4 * s.index):
                     m.d.comb += rdata.eq(ac)
             with m.Default():
                 m.d.comb += rdata.eq(0)
-
-        # ---- the answer, one cycle after the request
-        request = reg.we | reg.re
-        ok = result == Result.OK
-        m.d.sync += [reg.ack.eq(request), reg.result.eq(Mux(request, result, 0)),
-                     reg.rdata.eq(Mux(reg.re & ok, rdata, 0))]
-
-        # ---- accepted writes
-        write = reg.we & ok
-        for s, sh in zip(slots, shadow):     # one enable per slot (no incomplete case)
-            with m.If(write & is_shadow & (index == s.index)):
-                m.d.sync += sh.eq(reg.wdata[:s.bits].as_signed())
-        with m.If(write & is_ctrl[Register.SHADOW_ID]):
-            m.d.sync += shadow_id.eq(reg.wdata)
-        with m.If(write & is_ctrl[Register.CONTROL] & reg.wdata[COMMIT_BIT]):
-            m.d.sync += pending.eq(1)
-
-        # ---- the sample boundary: a pending commit takes effect
-        with m.If(self.sample):
-            m.d.sync += sample.eq(sample + 1)
-            with m.If(pending):
-                m.d.sync += [a.eq(sh) for a, sh in zip(active, shadow)]
-                m.d.sync += [active_id.eq(shadow_id), commits.eq(commits + 1),
-                             commit_sample.eq(sample), pending.eq(0)]
-
-        m.d.sync += rejects.eq(rejects + (request & ~ok) + self.reject)
-        return m
-
+        return rdata

@@ -33,6 +33,8 @@ import enum
 import math
 from dataclasses import dataclass, fields
 
+from .check_table import timing_check
+
 __all__ = [
     "AD4003",
     "AD5791",
@@ -324,18 +326,7 @@ class AdcTiming:
         """Raise ValueError naming the first AD4003 symbol this timing violates."""
         _check_part(part, AD4003)
         clock_hz = _check_clock("clock_hz", clock_hz)
-        o = "AdcTiming"
-        for fname, symbol, t in (("conv", "tCONV", part.t_conv_max_ns),
-                                 ("conv", "tCNVH", part.t_cnvh_min_ns),
-                                 ("en", "tEN", part.t_en_max_ns),
-                                 ("sck_high", "tSCKH", part.t_sckh_min_ns),
-                                 ("sck_low", "tSCKL", part.t_sckl_min_ns),
-                                 ("sck_low", "tDSDO", part.t_dsdo_max_ns),
-                                 ("quiet", "tQUIET2", part.t_quiet2_min_ns),
-                                 ("cycle", "tCYC", part.t_cyc_min_ns)):
-            _need(o, fname, getattr(self, fname), part.name, symbol, t, clock_hz)
-        _need(o, "sck_high + sck_low", self.sck_high + self.sck_low, part.name, "tSCK",
-              part.t_sck_min_ns, clock_hz)
+        _run_checks(self, _ADC_CHECKED, part, clock_hz)
 
     def sck_hz(self, clock_hz: float) -> float:
         """The SCK frequency of this timing."""
@@ -409,24 +400,34 @@ class DacTiming:
         """Raise ValueError naming the first AD5791 symbol this timing violates."""
         _check_part(part, AD5791)
         clock_hz = _check_clock("clock_hz", clock_hz)
-        o = "DacTiming"
-        for fname, symbol, t in (("lead", "t4", part.t4_sync_setup_min_ns),
-                                 ("lead", "t8", part.t8_data_setup_min_ns),
-                                 ("sclk_high", "t2", part.t2_sclk_high_min_ns),
-                                 ("sclk_high", "t8", part.t8_data_setup_min_ns),
-                                 ("sclk_low", "t3", part.t3_sclk_low_min_ns),
-                                 ("sclk_low", "t9", part.t9_data_hold_min_ns),
-                                 ("sclk_low", "t5", part.t5_sync_hold_min_ns),
-                                 ("sync_high", "t6", part.t6_sync_high_min_ns),
-                                 ("ldac_delay", "t11", part.t11_sync_to_ldac_min_ns),
-                                 ("ldac_low", "t10", part.t10_ldac_low_min_ns)):
-            _need(o, fname, getattr(self, fname), part.name, symbol, t, clock_hz)
-        _need(o, "sclk_high + sclk_low", self.sclk_high + self.sclk_low, part.name, "t1",
-              part.t1_sclk_cycle_min_ns, clock_hz)
+        _run_checks(self, _DAC_CHECKED, part, clock_hz)
 
     def sclk_hz(self, clock_hz: float) -> float:
         """The SCLK frequency of this timing."""
         return clock_hz / (self.sclk_high + self.sclk_low)
+
+
+#: What :meth:`AdcTiming.check` checks, in order: ``(field or sum of fields, timing check
+#: key)``; the symbol and the limit are the table's (:data:`~fbagen.hdl.checks.TIMING_CHECKS`).
+_ADC_CHECKED: tuple[tuple[str, str], ...] = (
+    ("conv", "adc_conv"), ("conv", "adc_cnvh"), ("en", "adc_en"), ("sck_high", "adc_sckh"),
+    ("sck_low", "adc_sckl"), ("sck_low", "adc_dsdo"), ("quiet", "adc_quiet2"),
+    ("cycle", "adc_cyc"), ("sck_high + sck_low", "adc_sck"))
+#: What :meth:`DacTiming.check` checks, in order, as :data:`_ADC_CHECKED`.
+_DAC_CHECKED: tuple[tuple[str, str], ...] = (
+    ("lead", "dac_t4"), ("lead", "dac_t8"), ("sclk_high", "dac_t2"), ("sclk_high", "dac_t8"),
+    ("sclk_low", "dac_t3"), ("sclk_low", "dac_t9"), ("sclk_low", "dac_t5"),
+    ("sync_high", "dac_t6"), ("ldac_delay", "dac_t11"), ("ldac_low", "dac_t10"),
+    ("sclk_high + sclk_low", "dac_t1"))
+
+
+def _run_checks(timing, checked, part, clock_hz: float) -> None:
+    """Raise ValueError at the first of ``checked`` that ``timing`` violates."""
+    owner = type(timing).__name__
+    for fname, key in checked:
+        c = timing_check(key)
+        got = sum(getattr(timing, f) for f in fname.split(" + "))
+        _need(owner, fname, got, part.name, c.symbol, getattr(part, c.limit), clock_hz)
 
 
 def _check_part(part, cls) -> None:

@@ -151,19 +151,13 @@ def _inputs(ctx, p: int, terms: list, pre: dict) -> tuple[dict, dict]:
     return inputs, rows
 
 
-def _lane(ctx, p: int, lane_terms: dict, pre: dict, preload: int = 0):
-    """Build lane ``p``; return its accumulator (each Dot's sum starts at ``preload``)."""
-    m, sch = ctx.m, ctx.sch
-    slots = [s if s.term is None else replace(s, term=lane_terms[(s.op, s.term)])
-             for s in sch.slots if s.lane == p]
-    terms = [s.term for s in slots if s.term is not None]
-    # A padding cycle has the coefficient 0: any shift will do (no class of its own).
-    shifts = sorted({t.shift for t in terms}) or [0]
-    a_lo, a_hi = arith.hull((0, 0), *[_operand_range(ctx, t.src, pre) for t in terms])
-    b_lo, b_hi = arith.hull((0, 0), *[t.coef_range for t in terms])
-    p_lo, p_hi = arith.hull((0, 0), *[t.product_range(*_operand_range(ctx, t.src, pre))
-                                      for t in terms])
-    # Every partial sum the accumulator can hold: the prefixes of each Dot's terms.
+def _lane_ranges(ctx, slots: list, terms: list, pre: dict, preload: int) -> dict:
+    """The intervals of a lane's registers: operand ``a``, coefficient ``b``, product ``p``
+    and accumulator ``acc`` (every partial sum it can hold: the prefixes of each Dot's terms)."""
+    a = arith.hull((0, 0), *[_operand_range(ctx, t.src, pre) for t in terms])
+    b = arith.hull((0, 0), *[t.coef_range for t in terms])
+    prod = arith.hull((0, 0), *[t.product_range(*_operand_range(ctx, t.src, pre))
+                                for t in terms])
     acc_rng = [(0, 0)]
     run = {}
     for s in slots:
@@ -173,12 +167,14 @@ def _lane(ctx, p: int, lane_terms: dict, pre: dict, preload: int = 0):
             lo, hi = lo + t_lo, hi + t_hi
         run[s.op] = (lo, hi)
         acc_rng.append((lo, hi))
-    acc_lo, acc_hi = arith.hull(*acc_rng)
+    return {"a": a, "b": b, "p": prod, "acc": arith.hull(*acc_rng)}
 
-    a = Signal(arith.shape_for(a_lo, a_hi), name=f"lane{p}_a")
-    b = Signal(arith.shape_for(b_lo, b_hi), name=f"lane{p}_b")
-    sh = Signal(range(len(shifts)), name=f"lane{p}_sh")
-    first = Signal(name=f"lane{p}_first")
+
+def _lane_issue(ctx, p: int, slots: list, terms: list, pre: dict, shifts: list,
+                a: Signal, b: Signal, sh: Signal, first: Signal) -> None:
+    """Stages 0 and 1 of lane ``p``: the cycle's ROM, then the operand ``a``, the
+    coefficient ``b``, the shift class ``sh`` and the ``first`` flag of the cycle's term."""
+    m = ctx.m
     # The cycle's choices come from a ROM of the cycle, registered a cycle ahead (its
     # case is the cycle before the slot's): the operand input index (a binary
     # multiplexer tree, one input per source or per delay buffer in RAM, whose read
@@ -224,16 +220,21 @@ def _lane(ctx, p: int, lane_terms: dict, pre: dict, preload: int = 0):
                       for kind, v in choices], c_rom) if runtime else c_rom
     m.d.sync += [b.eq(coef), sh.eq(sh_rom), first.eq(first_rom)]
 
+
+def _lane_product(ctx, p: int, a: Bounded, b: Bounded, sh: Signal, first: Signal,
+                  n_shifts: int, p_range: tuple[int, int]):
+    """Stages 2 and 3 of lane ``p``: the product ``a * b`` as registered leaves summed in
+    ``ctx.sch.lane_levels`` levels; return it with ``sh`` and ``first`` delayed as much."""
+    m = ctx.m
     # The product's leaves (fbagen.fixed.cost.leaf_plan), registered, then summed in
     # exactly ctx.sch.lane_levels registered levels (a streaming pipeline: a product
     # with fewer leaves is delayed as much).
     # (A register coefficient's leaves are never negated.)
     leaves = [arith.register(m, v, f"lane{p}_leaf{i}") for i, (v, _) in
-              enumerate(dsp.product_leaves(Bounded(a, a_lo, a_hi), Bounded(b, b_lo, b_hi),
-                                           ctx.multiplier, register=True))]
+              enumerate(dsp.product_leaves(a, b, ctx.multiplier, register=True))]
     sh_d, first_d = sh, first
     for level in range(ctx.sch.lane_levels + 1):
-        sh_d = arith.register(m, Bounded(sh_d, 0, len(shifts) - 1), f"lane{p}_sh{level + 2}").value
+        sh_d = arith.register(m, Bounded(sh_d, 0, n_shifts - 1), f"lane{p}_sh{level + 2}").value
         first_d = arith.register(m, Bounded(first_d, 0, 1), f"lane{p}_first{level + 2}").value
         if level == ctx.sch.lane_levels:
             break
@@ -243,9 +244,32 @@ def _lane(ctx, p: int, lane_terms: dict, pre: dict, preload: int = 0):
     if len(leaves) != 1:
         raise AssertionError(f"internal: lane {p}'s product has more leaves than "
                              f"{ctx.sch.lane_levels} levels sum")
+    p_lo, p_hi = p_range
     prod = Bounded(leaves[0].value, max(leaves[0].lo, p_lo), min(leaves[0].hi, p_hi))
-    sh2, first2 = sh_d, first_d
+    return prod, sh_d, first_d
 
+
+def _lane(ctx, p: int, lane_terms: dict, pre: dict, preload: int = 0):
+    """Build lane ``p``; return its accumulator (each Dot's sum starts at ``preload``)."""
+    m, sch = ctx.m, ctx.sch
+    slots = [s if s.term is None else replace(s, term=lane_terms[(s.op, s.term)])
+             for s in sch.slots if s.lane == p]
+    terms = [s.term for s in slots if s.term is not None]
+    # A padding cycle has the coefficient 0: any shift will do (no class of its own).
+    shifts = sorted({t.shift for t in terms}) or [0]
+    rng = _lane_ranges(ctx, slots, terms, pre, preload)
+    (a_lo, a_hi), (b_lo, b_hi), (p_lo, p_hi) = rng["a"], rng["b"], rng["p"]
+    acc_lo, acc_hi = rng["acc"]
+
+    a = Signal(arith.shape_for(a_lo, a_hi), name=f"lane{p}_a")
+    b = Signal(arith.shape_for(b_lo, b_hi), name=f"lane{p}_b")
+    sh = Signal(range(len(shifts)), name=f"lane{p}_sh")
+    first = Signal(name=f"lane{p}_first")
+    _lane_issue(ctx, p, slots, terms, pre, shifts, a, b, sh, first)
+    prod, sh2, first2 = _lane_product(ctx, p, Bounded(a, a_lo, a_hi), Bounded(b, b_lo, b_hi),
+                                      sh, first, len(shifts), (p_lo, p_hi))
+
+    # Stage 4: the product shifted by its class, accumulated.
     s_lo, s_hi = arith.hull(*[(p_lo << k, p_hi << k) for k in shifts])
     shifted = Signal(arith.shape_for(s_lo, s_hi), name=f"lane{p}_shifted")
     with m.Switch(sh2):   # the last shift is the default: every case is covered
@@ -331,59 +355,10 @@ def _shared_finish(ctx, dots: list, total: Bounded, sums: dict, shift: int, half
     m, dp, env = ctx.m, ctx.dp, ctx.env
     rounding = dots[0][1].rounding
     cyc = {k: ctx.sch.ops[k].ready - 1 for k, _ in dots}
-    total = Bounded(total.value, total.lo, total.hi)
-    t_lo, t_hi = total.lo, total.hi
-    if shift > 0:
-        v = total.value >> shift
-        if rounding is Rounding.CONVERGENT:
-            tie = total.value[:shift] == 0
-            v = Cat(v[0] & ~tie, v[1:]).as_signed() if v.shape().signed else \
-                Cat(v[0] & ~tie, v[1:])
-        r = Bounded(v, qformat.shift_round(t_lo - half, shift, rounding),
-                    qformat.shift_round(t_hi - half, shift, rounding))
-    else:
-        r = arith.shift_round(total, shift, rounding)
-    # Rounded (and the base chosen) two cycles before each Dot's write, the base added
-    # in the cycle before it, saturated in it: one adder, or one saturation, a cycle.
-    r = arith.register(m, r, "serial_round")
-    based = [(k, op) for k, op in dots if op.base is not None]
-    if based:
-        b_lo, b_hi = arith.hull((0, 0), *[env[op.base] for _, op in based])
-        base = Bounded(_case_mux(ctx, "serial_base", {cyc[k] - 2: env[op.base].value
-                                                      for k, op in based}, b_lo, b_hi),
-                       b_lo, b_hi)
-        r = arith.add(r, arith.register(m, base, "serial_base_r"))
-    r = arith.register(m, r, "serial_sum")
-    v = r.value
-    sign = v[-1] if v.shape().signed else Const(0, 1)
+    v = _rounded_sum(ctx, dots, total, shift, half, cyc).value
     fmts = {k: dp.fmt(op.dst) for k, op in dots}
-    widths = sorted({f.width for f in fmts.values()})
-    fits = {}
-    for w in widths:
-        if w >= len(v):
-            fits[w] = Const(1, 1)
-        else:
-            top = v[w - 1:]
-            fits[w] = (top == 0) | (top == (1 << len(top)) - 1) if v.shape().signed \
-                else top == 0
-    fit = _case_mux(ctx, "serial_fits", {cyc[k]: fits[f.width] for k, f in fmts.items()}, 0, 1)
-    is_top = {w: _case_mux(ctx, f"serial_top{w}", {cyc[k]: 1 for k, f in fmts.items()
-                                                   if f.width == w}, 0, 1) for w in widths}
-    out_w = min(len(v), max(widths))
-    bits = [Mux(fit, v[i], Mux(is_top[i + 1], sign, ~sign) if i + 1 in is_top else ~sign)
-            for i in range(out_w)]
-    # The Selects the stage writes: {Dot's dst: (the Select's dst, when)}; a Select
-    # of a Dot and 0 forces the word to 0 in that Dot's cycle.
-    target, zero = {}, []
-    for j, (a, b) in _bus_selects(ctx, dots).items():
-        sel = dp.ops[j]
-        cond = ctx.env[sel.cond].value != 0
-        target[b] = (sel.dst, ~cond if a is not None else None)
-        if a is None:
-            zero.append(ctx.at(cyc[next(k for k, op in dots if op.dst == b)]) & cond)
-        else:
-            target[a] = (sel.dst, cond)
-        ctx.built.add(j)
+    bits, fits = _saturated_bits(ctx, v, fmts, cyc)
+    target, zero = _select_targets(ctx, dots, cyc)
     if zero:
         forced = Signal(name="serial_zero")
         m.d.comb += forced.eq(Cat(*zero).any())
@@ -408,6 +383,75 @@ def _shared_finish(ctx, dots: list, total: Bounded, sums: dict, shift: int, half
         val = out[:shape.width]
         ctx.write(k, dst, Bounded(val.as_signed() if shape.signed else val, lo, hi), hit,
                   cyc[k], enable)
+
+
+def _rounded_sum(ctx, dots: list, total: Bounded, shift: int, half: int, cyc: dict) -> Bounded:
+    """The shared stage's rounding of ``total`` by ``shift`` bits and its base adder, registered:
+    the word to saturate, in each Dot's cycle."""
+    m, env = ctx.m, ctx.env
+    rounding = dots[0][1].rounding
+    total = Bounded(total.value, total.lo, total.hi)
+    t_lo, t_hi = total.lo, total.hi
+    if shift > 0:
+        v = total.value >> shift
+        if rounding is Rounding.CONVERGENT:
+            tie = total.value[:shift] == 0
+            v = Cat(v[0] & ~tie, v[1:]).as_signed() if v.shape().signed else \
+                Cat(v[0] & ~tie, v[1:])
+        r = Bounded(v, qformat.shift_round(t_lo - half, shift, rounding),
+                    qformat.shift_round(t_hi - half, shift, rounding))
+    else:
+        r = arith.shift_round(total, shift, rounding)
+    # Rounded (and the base chosen) two cycles before each Dot's write, the base added
+    # in the cycle before it, saturated in it: one adder, or one saturation, a cycle.
+    r = arith.register(m, r, "serial_round")
+    based = [(k, op) for k, op in dots if op.base is not None]
+    if based:
+        b_lo, b_hi = arith.hull((0, 0), *[env[op.base] for _, op in based])
+        base = Bounded(_case_mux(ctx, "serial_base", {cyc[k] - 2: env[op.base].value
+                                                      for k, op in based}, b_lo, b_hi),
+                       b_lo, b_hi)
+        r = arith.add(r, arith.register(m, base, "serial_base_r"))
+    return arith.register(m, r, "serial_sum")
+
+
+def _saturated_bits(ctx, v: Value, fmts: dict, cyc: dict) -> tuple[list, dict]:
+    """The bits of ``v`` saturated to each Dot's destination width in its cycle, and
+    ``{width: v fits it}`` (a sign-extension check of bits ``width - 1`` and up)."""
+    sign = v[-1] if v.shape().signed else Const(0, 1)
+    widths = sorted({f.width for f in fmts.values()})
+    fits = {}
+    for w in widths:
+        if w >= len(v):
+            fits[w] = Const(1, 1)
+        else:
+            top = v[w - 1:]
+            fits[w] = (top == 0) | (top == (1 << len(top)) - 1) if v.shape().signed \
+                else top == 0
+    fit = _case_mux(ctx, "serial_fits", {cyc[k]: fits[f.width] for k, f in fmts.items()}, 0, 1)
+    is_top = {w: _case_mux(ctx, f"serial_top{w}", {cyc[k]: 1 for k, f in fmts.items()
+                                                   if f.width == w}, 0, 1) for w in widths}
+    out_w = min(len(v), max(widths))
+    bits = [Mux(fit, v[i], Mux(is_top[i + 1], sign, ~sign) if i + 1 in is_top else ~sign)
+            for i in range(out_w)]
+    return bits, fits
+
+
+def _select_targets(ctx, dots: list, cyc: dict) -> tuple[dict, list]:
+    """The Selects the stage writes (:func:`_bus_selects`): ``{Dot's dst: (the Select's dst,
+    when)}``, and the conditions that force the word to 0 (a Select of a Dot and 0)."""
+    dp = ctx.dp
+    target, zero = {}, []
+    for j, (a, b) in _bus_selects(ctx, dots).items():
+        sel = dp.ops[j]
+        cond = ctx.env[sel.cond].value != 0
+        target[b] = (sel.dst, ~cond if a is not None else None)
+        if a is None:
+            zero.append(ctx.at(cyc[next(k for k, op in dots if op.dst == b)]) & cond)
+        else:
+            target[a] = (sel.dst, cond)
+        ctx.built.add(j)
+    return target, zero
 
 
 def build_serial_dots(ctx, lanes: int) -> None:

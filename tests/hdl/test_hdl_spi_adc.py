@@ -8,6 +8,8 @@ import pytest
 from amaranth.hdl import Fragment, signed
 
 from fbagen.cosim.bfm import Ad4003Model, ProtocolError, simulate
+from fbagen.hdl import parts
+from fbagen.hdl.checks import TIMING_CHECKS
 from fbagen.hdl.parts import AD4003, AdcTiming
 from fbagen.hdl.spi_adc import SpiAdcReader
 
@@ -149,3 +151,13 @@ def test_a_slower_part_is_caught():
     reader = SpiAdcReader(timing=TIMING)
     with pytest.raises(ProtocolError, match="tEN violated"):
         run_reader(reader, [0x15555], {0}, reader.latency + 2, part=part)
+
+
+def test_the_timings_check_every_limit_of_the_table_of_checks():
+    """``AdcTiming.check`` and ``DacTiming.check`` read their symbols and limits from
+    :data:`fbagen.hdl.checks.TIMING_CHECKS`: every limit of the table is checked."""
+    for checked, part in ((parts._ADC_CHECKED, "AD4003"), (parts._DAC_CHECKED, "AD5791")):
+        keys = {k for _, k in checked}
+        table = [c for c in TIMING_CHECKS if c.part == part]
+        assert keys <= {c.key for c in table}
+        assert {c.limit for c in table} == {c.limit for c in table if c.key in keys}
