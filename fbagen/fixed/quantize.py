@@ -123,15 +123,7 @@ def build_datapath(real: Realisation, wl: WordLengths, adc_bits: int, dac_bits: 
         ibits = ib.get(name, PROVISIONAL_INT_BITS) if ibits is None else ibits
         nodes[name] = Node(name, QFormat(ibits, frac), kind, unit, uname, role)
 
-    y, = real.inputs
-    u, = real.integrators
-    add(y, NodeKind.INPUT, 0, adc_bits, NodeRole.ADC)
-    for a in real.deltas:
-        add(a, NodeKind.STATE, fr[group_of(a)], role=NodeRole.ESTIMATE)
-    for b in real.buffer:     # it holds du_eff (up to twice the DAC range when the coil is held)
-        add(b, NodeKind.STATE, fr["u"], max(ib.get(b, PROVISIONAL_INT_BITS), dac_bits + 1),
-            NodeRole.BUFFER)
-    add(u, NodeKind.STATE, fr["u"], dac_bits, NodeRole.INTEGRATOR)
+    y, u = _state_nodes(real, add, fr, ib, adc_bits, dac_bits)
     ops = []
     rename = {}
     if supervisor.enable:
@@ -167,32 +159,11 @@ def build_datapath(real: Realisation, wl: WordLengths, adc_bits: int, dac_bits: 
         nodes[h] = Node(h, dn.fmt, NodeKind.STATE, dn.unit, dn.unit_name, NodeRole.DAC_HISTORY)
     add("accel", NodeKind.COMB, fr["u"], role=NodeRole.ACCEL)
     ops.append(_dot(real, "accel", None, nodes, wl, rename=rename))
-    for a in real.deltas:
-        add(f"{a}_next", NodeKind.COMB, fr[group_of(a)], nodes[a].fmt.int_bits,
-            NodeRole.ESTIMATE_NEXT)
-        if wl.delta_form:
-            ops.append(_dot(real, f"{a}_next", a, nodes, wl, terms=rows[a], rename=rename))
-        else:   # direct form: the coefficient on the state itself is 1 + (A - I)_aa
-            row = dict(rows[a])
-            row[a] = row.get(a, 0.0) + 1.0
-            ops.append(_dot(real, f"{a}_next", None, nodes, wl, terms=row, rename=rename))
+    _observer_ops(real, wl, nodes, ops, add, rows, rename)
     upd = {a: f"{a}_next" for a in real.deltas}
     if supervisor.enable:
         _supervisor_ops(real, wl, adc_bits, supervisor, nodes, ops, upd, add, y, u)
-    updates = [(a, upd[a]) for a in real.deltas]
-    buf = list(real.buffer)                      # oldest first
-    updates += [(buf[j], buf[j + 1]) for j in range(len(buf) - 1)]
-    updates += [(buf[-1], "du_eff"), (u, "u_next")]
-    updates += [(h, src) for h, src in zip(history, ["dac"] + history[:-1])]
-    nxt = dict(updates)
-    for name, (a, b) in diffs.items():           # its next value from theirs
-        nodes[f"{name}_next"] = replace(nodes[name], name=f"{name}_next", kind=NodeKind.COMB,
-                                        role=None)
-        ops.append(_dot(real, f"{name}_next", None, nodes, wl, terms={nxt[a]: 1.0, nxt[b]: -1.0}))
-        updates.append((name, f"{name}_next"))
-    if supervisor.enable:
-        updates += [("lock", "lock_next"), ("lock_count", "lock_count_next"),
-                    ("lock_losses", "lock_losses_next"), ("u_hold", "u_hold_next")]
+    updates = _updates(real, wl, nodes, ops, upd, history, diffs, u, supervisor.enable)
     return Datapath(tuple(nodes.values()), tuple(ops), tuple(updates), (y,),
                     (("dac", "dac"), ("accel", "accel")),
                     tuple((d, a, b) for d, (a, b) in diffs.items()))
@@ -257,6 +228,59 @@ def _shared_differences(real, nodes) -> tuple[dict, dict]:
                     row[name] = row.pop(a)
                     del row[b]
     return rows, diffs
+
+
+
+def _state_nodes(real: Realisation, add, fr: dict, ib: dict, adc_bits: int,
+                 dac_bits: int) -> tuple[str, str]:
+    """Add the ADC input and the states (estimates, delay buffer, integrator); return the
+    input's and the integrator's names."""
+    y, = real.inputs
+    u, = real.integrators
+    add(y, NodeKind.INPUT, 0, adc_bits, NodeRole.ADC)
+    for a in real.deltas:
+        add(a, NodeKind.STATE, fr[group_of(a)], role=NodeRole.ESTIMATE)
+    for b in real.buffer:     # it holds du_eff (up to twice the DAC range when the coil is held)
+        add(b, NodeKind.STATE, fr["u"], max(ib.get(b, PROVISIONAL_INT_BITS), dac_bits + 1),
+            NodeRole.BUFFER)
+    add(u, NodeKind.STATE, fr["u"], dac_bits, NodeRole.INTEGRATOR)
+    return y, u
+
+
+def _observer_ops(real: Realisation, wl: WordLengths, nodes: dict, ops: list, add, rows: dict,
+                  rename: dict) -> None:
+    """The observer's update ``a_next`` of every estimate ``a`` (delta or direct form)."""
+    fr = wl.frac
+    for a in real.deltas:
+        add(f"{a}_next", NodeKind.COMB, fr[group_of(a)], nodes[a].fmt.int_bits,
+            NodeRole.ESTIMATE_NEXT)
+        if wl.delta_form:
+            ops.append(_dot(real, f"{a}_next", a, nodes, wl, terms=rows[a], rename=rename))
+        else:   # direct form: the coefficient on the state itself is 1 + (A - I)_aa
+            row = dict(rows[a])
+            row[a] = row.get(a, 0.0) + 1.0
+            ops.append(_dot(real, f"{a}_next", None, nodes, wl, terms=row, rename=rename))
+
+
+def _updates(real: Realisation, wl: WordLengths, nodes: dict, ops: list, upd: dict,
+             history: list, diffs: dict, u: str, supervised: bool) -> list:
+    """``[(state, its next value)]``: estimates, buffer, integrator, DAC history, the shared
+    differences (their next values added to ``ops``) and the supervisor's states."""
+    updates = [(a, upd[a]) for a in real.deltas]
+    buf = list(real.buffer)                      # oldest first
+    updates += [(buf[j], buf[j + 1]) for j in range(len(buf) - 1)]
+    updates += [(buf[-1], "du_eff"), (u, "u_next")]
+    updates += [(h, src) for h, src in zip(history, ["dac"] + history[:-1])]
+    nxt = dict(updates)
+    for name, (a, b) in diffs.items():           # its next value from theirs
+        nodes[f"{name}_next"] = replace(nodes[name], name=f"{name}_next", kind=NodeKind.COMB,
+                                        role=None)
+        ops.append(_dot(real, f"{name}_next", None, nodes, wl, terms={nxt[a]: 1.0, nxt[b]: -1.0}))
+        updates.append((name, f"{name}_next"))
+    if supervised:
+        updates += [("lock", "lock_next"), ("lock_count", "lock_count_next"),
+                    ("lock_losses", "lock_losses_next"), ("u_hold", "u_hold_next")]
+    return updates
 
 
 def _unit_key(name: str) -> str:

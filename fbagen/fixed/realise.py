@@ -93,6 +93,41 @@ def realise(design: ControllerDesign, adc_lsb: float, dac_lsb: float) -> Realisa
     DesignError
         For a full-state design (the hardware measures only ``X``), or a zero gain.
     """
+    _check_realisable(design)
+    n, ell, t0 = design.n_axes, design.delay_samples, design.t0
+    alpha, buf, integ, inputs = state_names(n, ell)
+    units, du, du_eff, accel = _units(n, t0, adc_lsb, dac_lsb, alpha, buf, integ, inputs)
+    weights = reference_weights(design)
+    rows: dict = {}
+
+    def put(dst, src, value):
+        unit_dst, unit_src = units[dst][0], units[src][0]
+        v = float(value) * unit_src / unit_dst
+        if v != 0.0:
+            rows.setdefault(dst, {})[src] = rows.get(dst, {}).get(src, 0.0) + v
+
+    _update_rows(design, put, alpha, buf, inputs, du, du_eff)
+    refs = _reading_rows(design, put, units, dac_lsb, weights, alpha, buf, integ, inputs,
+                         accel)
+    # The observer's re-initial value of mu1 from a settled measurement (the coil held):
+    # X = G0 mu1, with G0 the model's static gain from mu1 to X.
+    a_hat = design.model.model.a_hat
+    app, apm = a_hat[:2 * n, :2 * n], a_hat[:2 * n, 2 * n:]
+    g0 = np.linalg.solve(np.eye(2 * n) - app, apm)[:n]
+    for i in range(n):
+        init = f"{alpha[2 * n + i]}_init"
+        units[init] = units[alpha[2 * n + i]]
+        if g0[i, i] != 0:
+            put(init, inputs[i], 1.0 / g0[i, i])
+    rho = float(np.max(np.abs(np.linalg.eigvals(app))))
+    tau = -1.0 / np.log(rho) if 0 < rho < 1 else 0.0
+    return Realisation(_prune(rows), units, tuple(alpha), tuple(buf), tuple(integ),
+                       tuple(inputs), n, ell, tuple(refs), tau,
+                       tuple(d for _ in range(n) for d in weights))
+
+
+def _check_realisable(design: ControllerDesign) -> None:
+    """Refuse a design the fixed-point controller cannot realise (one line, the key)."""
     if design.mode is ObserverMode.FULL_STATE:
         raise DesignError('observer.mode must be "kalman" or "poles" for a fixed-point '
                           'controller (the hardware measures only X), not "full_state"')
@@ -100,15 +135,12 @@ def realise(design: ControllerDesign, adc_lsb: float, dac_lsb: float) -> Realisa
         raise DesignError(f"mpc.horizon: the MPC gain is zero, so the loop is open (a horizon "
                           f"that does not reach past the {design.delay_samples}-sample loop "
                           f"delay gives it); raise mpc.horizon")
-    n, ell, t0 = design.n_axes, design.delay_samples, design.t0
-    alpha, buf, integ, inputs = state_names(n, ell)
-    na = 3 * n
-    a_hat, taps = design.model.model.a_hat, design.model.model.taps
-    lg = design.observer_gain
-    cm = measurement_matrix(n)
-    ka, kb = design.gain[:, :na], design.gain[:, na:]
-    i_lc = np.eye(na) - lg @ cm
-    # Physical units of each source / destination.
+
+
+def _units(n: int, t0: float, adc_lsb: float, dac_lsb: float, alpha: list, buf: list,
+           integ: list, inputs: list) -> tuple[dict, list, list, list]:
+    """``{node: (physical unit of one code, its name)}``, and the names of ``du``,
+    ``du_eff`` and ``accel`` per axis."""
     units = {}
     for i in range(n):
         units[alpha[i]] = (adc_lsb, "ADC LSB")
@@ -123,6 +155,20 @@ def realise(design: ControllerDesign, adc_lsb: float, dac_lsb: float) -> Realisa
     accel = [f"accel{'_%d' % i if n > 1 else ''}" for i in range(n)]
     for name in du + du_eff + accel + ["dac"]:
         units[name] = (dac_lsb, "DAC LSB")
+    return units, du, du_eff, accel
+
+
+def _update_rows(design: ControllerDesign, put, alpha: list, buf: list, inputs: list,
+                 du: list, du_eff: list) -> None:
+    """The rows of ``du`` and of the observer's update ``alpha_p'`` (``put(dst, src, value)``
+    with physical-unit coefficients)."""
+    n, ell, t0 = design.n_axes, design.delay_samples, design.t0
+    na = 3 * n
+    a_hat, taps = design.model.model.a_hat, design.model.model.taps
+    lg = design.observer_gain
+    cm = measurement_matrix(n)
+    ka, kb = design.gain[:, :na], design.gain[:, na:]
+    i_lc = np.eye(na) - lg @ cm
     # Physical-unit coefficient blocks, columns [alpha_p (3n), buf (l n, Uhat units), y (n)].
     # du = T0 * U_hat = -T0 Ka (I - L C) alpha_p - T0 Ka L y - T0 Kb U_hat_buf
     du_alpha = -t0 * ka @ i_lc
@@ -133,16 +179,6 @@ def realise(design: ControllerDesign, adc_lsb: float, dac_lsb: float) -> Realisa
     nx_y = a_hat @ lg
     nx_buf = np.hstack([taps[ell - j] for j in range(ell)])     # slot j holds U_hat(k-l+j)
     nx_du = taps[0]
-    mu_alpha, mu_y = i_lc[2 * n:], lg[2 * n:]
-    weights = reference_weights(design)
-    rows: dict = {}
-
-    def put(dst, src, value):
-        unit_dst, unit_src = units[dst][0], units[src][0]
-        v = float(value) * unit_src / unit_dst
-        if v != 0.0:
-            rows.setdefault(dst, {})[src] = rows.get(dst, {}).get(src, 0.0) + v
-
     for i in range(n):
         for j in range(na):
             put(du[i], alpha[j], du_alpha[i, j])
@@ -158,6 +194,17 @@ def realise(design: ControllerDesign, adc_lsb: float, dac_lsb: float) -> Realisa
         for j in range(n):
             put(alpha[r], inputs[j], nx_y[r, j])
             put(alpha[r], du_eff[j], nx_du[r, j] / t0)
+
+
+def _reading_rows(design: ControllerDesign, put, units: dict, dac_lsb: float, weights: dict,
+                  alpha: list, buf: list, integ: list, inputs: list, accel: list) -> list:
+    """The rows of the reading ``accel = U_ref + mu1_hat`` and of the held DAC codes it
+    reads; return the ``(reference, held code)`` node pairs."""
+    n, ell = design.n_axes, design.delay_samples
+    na = 3 * n
+    lg = design.observer_gain
+    i_lc = np.eye(na) - lg @ measurement_matrix(n)
+    mu_alpha, mu_y = i_lc[2 * n:], lg[2 * n:]
     # accel = U_ref + mu1_hat, U_ref = sum_d w_d D(k - d): the DAC code at k - d, from
     # U(k - d) = U(k-1) - sum_{j=1}^{d-1} dU(k-j) (requantised by the datapath).
     refs = []
@@ -175,20 +222,7 @@ def realise(design: ControllerDesign, adc_lsb: float, dac_lsb: float) -> Realisa
             put(accel[i], alpha[j], mu_alpha[i, j])
         for j in range(n):
             put(accel[i], inputs[j], mu_y[i, j])
-    # The observer's re-initial value of mu1 from a settled measurement (the coil held):
-    # X = G0 mu1, with G0 the model's static gain from mu1 to X.
-    app, apm = a_hat[:2 * n, :2 * n], a_hat[:2 * n, 2 * n:]
-    g0 = np.linalg.solve(np.eye(2 * n) - app, apm)[:n]
-    for i in range(n):
-        init = f"{alpha[2 * n + i]}_init"
-        units[init] = units[alpha[2 * n + i]]
-        if g0[i, i] != 0:
-            put(init, inputs[i], 1.0 / g0[i, i])
-    rho = float(np.max(np.abs(np.linalg.eigvals(app))))
-    tau = -1.0 / np.log(rho) if 0 < rho < 1 else 0.0
-    return Realisation(_prune(rows), units, tuple(alpha), tuple(buf), tuple(integ),
-                       tuple(inputs), n, ell, tuple(refs), tau,
-                       tuple(d for _ in range(n) for d in weights))
+    return refs
 
 
 def _prune(rows: dict, rel: float = 1e-12) -> dict:
