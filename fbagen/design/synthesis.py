@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -10,12 +11,13 @@ from ..config import DesignConfig
 from ..errors import DesignError
 from ..model import augment, discretise, split_delay
 from .closed_loop import AdcModel, DacModel, Loop
-from ..model.truth import truth_plant
+from ..model.truth import LoopSetup, truth_plant
 from .controller import ControllerDesign
 from .gains import mpc_gain
 from .observer import ObserverMode, kalman_gain, measurement_matrix, pole_placement_gain
 
-__all__ = ["weights", "design_controller", "make_loop", "check_pbh"]
+__all__ = ["weights", "design_controller", "loop_setup", "make_loop", "DesignLoops",
+           "check_pbh"]
 
 
 def weights(cfg: DesignConfig, ell: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -141,8 +143,15 @@ def design_controller(cfg: DesignConfig) -> ControllerDesign:
     return ControllerDesign(model, gain, lgain, obs.mode, u_limit)
 
 
+def loop_setup(cfg: DesignConfig) -> LoopSetup:
+    """The truth plant at ``plant.delay_s`` and the converters of a design file, made once."""
+    return LoopSetup(truth_plant(cfg.plant, cfg.delay_s, cfg.t0), cfg.adc.lsb, cfg.adc.bits,
+                     cfg.dac.lsb, cfg.dac.bits)
+
+
 def make_loop(cfg: DesignConfig, design: ControllerDesign, *, quantized: bool = True,
-              truth_delay_s: float | None = None, adc_noise: bool = True) -> Loop:
+              truth_delay_s: float | None = None, adc_noise: bool = True,
+              setup: LoopSetup | None = None) -> Loop:
     """The closed loop of a design against the ZOH truth plant.
 
     Parameters
@@ -153,9 +162,12 @@ def make_loop(cfg: DesignConfig, design: ControllerDesign, *, quantized: bool = 
         The true loop delay; defaults to the design delay.
     adc_noise : bool
         Whether the run should add the configured ADC noise (used by stimuli).
+    setup : LoopSetup, optional
+        :func:`loop_setup` of ``cfg``, made here when not given.
     """
-    truth = truth_plant(cfg.plant, cfg.delay_s if truth_delay_s is None else truth_delay_s,
-                        cfg.t0)
+    truth = (loop_setup(cfg) if setup is None else setup).truth
+    if truth_delay_s is not None:
+        truth = truth.with_delay(truth_delay_s)
     adc = AdcModel(dataclasses.replace(cfg.adc, quantize=quantized and cfg.adc.quantize),
                    with_noise=adc_noise)
     dac = DacModel(cfg.dac.bits, cfg.dac.full_scale, quantize=quantized, saturate=True)
@@ -163,3 +175,29 @@ def make_loop(cfg: DesignConfig, design: ControllerDesign, *, quantized: bool = 
         design = dataclasses.replace(design, u_limit=np.inf)
         dac = DacModel(cfg.dac.bits, cfg.dac.full_scale, quantize=False, saturate=False)
     return Loop(design, truth, adc, dac)
+
+
+@dataclass(frozen=True, eq=False)
+class DesignLoops:
+    """The closed loops of one float design against the truth plant, made once and carried.
+
+    Attributes
+    ----------
+    setup : LoopSetup
+        The truth plant and the converters every loop runs with.
+    full_state : Loop
+        The gain with every state measured (the paper's idealisation), ideal converters.
+    observer : Loop
+        The gain with its observer (a default Kalman filter for a full-state
+        design, :func:`fbagen.design.summary.observer_variant`), ideal converters.
+    own : Loop
+        The design as configured (``observer`` or ``full_state``), ideal converters.
+    quantized : Loop
+        The design as configured with the converters quantised (and the DAC saturating).
+    """
+
+    setup: LoopSetup
+    full_state: Loop
+    observer: Loop
+    own: Loop
+    quantized: Loop

@@ -17,8 +17,8 @@ from scipy.linalg import expm
 from .discretise import DelaySplit, expm_integral, split_delay
 from .plant import Plant
 
-__all__ = ["TruthPlant", "truth_plant", "sine_input_vector", "plant_step", "force_in_effect",
-           "plant_step_terms", "drive_terms"]
+__all__ = ["TruthPlant", "truth_plant", "LoopSetup", "sine_input_vector", "plant_step",
+           "force_in_effect", "plant_step_terms", "drive_terms"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -41,6 +41,59 @@ class TruthPlant:
     def n_axes(self) -> int:
         """Number of axes."""
         return self.plant.n_axes
+
+    def with_delay(self, tau: float) -> "TruthPlant":
+        """The same plant with the loop delay ``tau`` (seconds): ``truth_plant(plant, tau, T0)``.
+
+        Only the split of the DAC force between the two values held within a period
+        depends on the delay, so ``phi`` and the ``F`` terms are kept; the result
+        equals a fresh :func:`truth_plant` bit for bit. A delay that splits as this
+        one does (the hardware's analog plus digital delay, adding up to the design
+        delay) gives this very plant.
+        """
+        delay = split_delay(tau, self.delay.t0)
+        if delay == self.delay:
+            return self
+        a1, b1 = self.plant.first_order()
+        gam_t0 = expm_integral(a1, b1, delay.t0)[1]
+        gam_eps = expm_integral(a1, b1, delay.eps)[1] if delay.eps > 0 else np.zeros_like(b1)
+        return TruthPlant(self.plant, delay, self.phi, gam_t0 - gam_eps, gam_eps, self.psi0,
+                          self.psi1)
+
+
+@dataclass(frozen=True, eq=False)
+class LoopSetup:
+    """What every closed loop of one design shares: the truth plant and the converters.
+
+    Made once from the design file (:func:`fbagen.design.synthesis.loop_setup`) and
+    carried by the design's products (:attr:`fbagen.fixed.design.FixedDesign.setup`),
+    so no stage derives the truth plant or reads the converters' formats again.
+
+    Attributes
+    ----------
+    truth : TruthPlant
+        The plant at the design delay ``plant.delay_s``.
+    adc_lsb, adc_bits : float, int
+        The ADC: displacement per code, and its word length.
+    dac_lsb, dac_bits : float, int
+        The DAC: input units (force) per code, and its word length.
+    """
+
+    truth: TruthPlant
+    adc_lsb: float
+    adc_bits: int
+    dac_lsb: float
+    dac_bits: int
+
+    @property
+    def t0(self) -> float:
+        """The sample period ``T0`` (seconds)."""
+        return self.truth.delay.t0
+
+    @property
+    def delay_samples(self) -> int:
+        """The loop delay ``l`` in whole samples (``tau = l T0 - eps``)."""
+        return self.truth.delay.samples
 
 
 def truth_plant(plant: Plant, tau: float, t0: float) -> TruthPlant:
