@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import __version__
-from ..boards import load_board
+from ..boards import Board, load_board
 from ..config import Architecture, CoefficientMode, DesignConfig, ObserverMode
 from ..export.synth import Resources, capacity, overflows
 from ..fixed.cost import XC7_LOGIC_SHARE, parallel_cost, serial_cost
@@ -155,13 +155,14 @@ def bit_exact_basis(cfg: DesignConfig, opts: BuildOptions, runs: list[dict] | No
 
 
 def summary_of(cfg: DesignConfig, opts: BuildOptions, fs: FloatStage, runs, fixed, compare,
-               gen, archs, cosim, refused: list[dict], spec=None) -> dict:
+               gen, archs, cosim, refused: list[dict], spec=None,
+               board: Board | None = None) -> dict:
     """``summary.json``: every figure of the build, JSON-able, no wall times or paths.
 
     ``verdict["complete"]`` needs every stage done and the timing not failed
-    (:func:`timing_section`).
+    (:func:`timing_section`). ``board`` is ``opts.board``'s, loaded when not given.
     """
-    board = load_board(opts.board)
+    board = load_board(opts.board) if board is None else board
     timing = timing_section(cfg, gen, archs)
     cos_runs = None if cosim is None else cosim["runs"]
     bit_exact = None if not cos_runs else all(r["passed"] for r in cos_runs)
@@ -186,8 +187,8 @@ def summary_of(cfg: DesignConfig, opts: BuildOptions, fs: FloatStage, runs, fixe
         "fbagen": __version__,
         "config": cfg.name,
         "board": {"name": board.name, "part": board.part.name, "device": board.part.device},
-        "settings": {"backend": opts.backend.value, "core_samples": opts.core_samples,
-                     "top_samples": opts.pins_samples, "verilator_pins": opts.verilator_pins,
+        "settings": {"backend": opts.backend.value, "core_samples": opts.samples,
+                     "top_samples": opts.top_samples, "verilator_pins": opts.verilator_pins,
                      "synth": bool(gen.synth) if gen is not None else opts.synth},
         "verdict": verdict,
         "refused": refused,

@@ -1,23 +1,22 @@
 """One design's hardware, built once: the interfaces, the core, the top level and the delay budget.
 
-:func:`build_hardware` checks the delay budget first, then builds the
-:class:`~fbagen.hdl.core.ControllerCore` and (unless asked not to) the whole
-pipeline :class:`~fbagen.hdl.top.Top` around it. The :class:`Hardware` it
-returns is what export, co-simulation and the report are given, so none of
-them derives the hardware again.
+:func:`build_hardware` builds the :class:`~fbagen.hdl.core.ControllerCore`,
+checks the delay budget on its schedule (a refused core is never elaborated),
+then (unless asked not to) builds the whole pipeline :class:`~fbagen.hdl.top.Top`
+around it. The :class:`Hardware` it returns is what export, co-simulation and
+the report are given, so none of them derives the hardware again.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ..config import CoefficientMode, DesignConfig
+from ..config import DesignConfig
 from ..errors import DesignError
 from ..fixed.cost import Multiplier
 from .choose import resolve_architecture
 from .core import ControllerCore
 from .pipeline import DelayBudget, Interfaces, check_delay, check_widths, interfaces
-from .schedule import schedule
 from .top import Top
 
 __all__ = ["Hardware", "build_hardware", "build_core", "build_top"]
@@ -57,7 +56,7 @@ class Hardware:
 
 def build_hardware(cfg: DesignConfig, fixed_design, *, top: bool = True,
                    multiplier: Multiplier = Multiplier.DSP48E1) -> Hardware:
-    """The hardware of ``cfg.hdl`` for ``fixed_design``, with its delay budget checked first.
+    """The hardware of ``cfg.hdl`` for ``fixed_design``, its delay budget checked before the top.
 
     Parameters
     ----------
@@ -80,10 +79,14 @@ def build_hardware(cfg: DesignConfig, fixed_design, *, top: bool = True,
     if top:
         check_widths(cfg)                      # the parts the top level drives
     io = interfaces(cfg)
-    runtime = cfg.hdl.coefficients is CoefficientMode.RUNTIME
-    budget = check_delay(cfg, schedule(fixed_design.datapath, arch, lanes, runtime=runtime), io)
+    # The core schedules itself once; its schedule is the one the budget is checked on.
     core = ControllerCore.from_design(fixed_design, architecture=arch, lanes=lanes,
                                       coefficients=cfg.hdl.coefficients, multiplier=multiplier)
+    try:
+        budget = check_delay(cfg, core.schedule, io)
+    except DesignError:
+        core._MustUse__silence = True          # refused: never elaborated, no unused warning
+        raise
     if not top:
         return Hardware(io, core, budget)
     pipeline = Top(core=core, period=io.period, adc_timing=io.adc, dac_timing=io.dac,
