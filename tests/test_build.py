@@ -224,12 +224,19 @@ def cached_stages():
     return fs, B.paper_stage(cfg, fs.design), B.fixed_stage(cfg, fs.design)
 
 
+def _left(systmp: Path) -> list[Path]:
+    """What a build left in the temporary folder, but multiprocessing's own ``pymp-*`` folder
+    of the build's worker process (the forkserver's socket; removed when the interpreter
+    exits, so a CLI run leaves nothing)."""
+    return [p for p in systmp.iterdir() if not p.name.startswith("pymp-")]
+
+
 def _reuse(monkeypatch, cached_stages, tmp_path):
     from fbagen.flow import orchestrate as B
     fs, runs, fixed = cached_stages
     monkeypatch.setattr(B, "float_stage", lambda cfg: fs)
-    monkeypatch.setattr(B, "paper_stage", lambda cfg, design: runs)
-    monkeypatch.setattr(B, "fixed_stage", lambda cfg, design: fixed)
+    monkeypatch.setattr(B, "paper_stage", lambda cfg, design, loops=None: runs)
+    monkeypatch.setattr(B, "fixed_stage", lambda cfg, design, loops=None: fixed)
     systmp = tmp_path / "systmp"
     systmp.mkdir()
     monkeypatch.setattr("tempfile.tempdir", str(systmp))
@@ -251,7 +258,7 @@ def test_failure_in_cosim_leaves_nothing(monkeypatch, cached_stages, tmp_path, e
         B.build(HARDWARE, out, B.BuildOptions(synth=False))
     assert calls == [1]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["systmp"]
-    assert list(systmp.iterdir()) == []
+    assert _left(systmp) == []
 
 
 def test_ctrl_c_in_cli_exits_130_and_keeps_the_old_dir(monkeypatch, cached_stages, tmp_path,
@@ -271,7 +278,7 @@ def test_ctrl_c_in_cli_exits_130_and_keeps_the_old_dir(monkeypatch, cached_stage
     assert "fbagen: interrupted" in capsys.readouterr().err
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out", "systmp"]
-    assert list(systmp.iterdir()) == []
+    assert _left(systmp) == []
 
 
 def test_failure_while_generating_leaves_nothing(monkeypatch, cached_stages, tmp_path):
@@ -287,7 +294,7 @@ def test_failure_while_generating_leaves_nothing(monkeypatch, cached_stages, tmp
     with pytest.raises(KeyboardInterrupt):
         B.build(HARDWARE, tmp_path / "out", B.BuildOptions(synth=False))
     assert sorted(p.name for p in tmp_path.iterdir()) == ["systmp"]
-    assert list(systmp.iterdir()) == []
+    assert _left(systmp) == []
 
 
 def test_a_refused_hardware_stage_fails_the_build(monkeypatch, cached_stages, tmp_path, capsys):

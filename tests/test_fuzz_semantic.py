@@ -36,12 +36,11 @@ from hypothesis import strategies as st
 
 from fbagen.cli import main
 from fbagen.config import load_config
-from fbagen.design.synthesis import design_controller
+from fbagen.design.synthesis import design_controller, loop_setup
 from fbagen.errors import FbagenError
 from fbagen.fixed.design import quantize_design
 from fbagen.fixed.pipeline import fixed_design
 from fbagen.hdl.hardware import build_core, build_top
-from fbagen.model.truth import truth_plant
 from test_fuzz_config import BASES, one_printable_line, toml_dumps
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -241,10 +240,8 @@ def test_designs_the_fuzzer_found_refused_or_crashing(tmp_path, edits):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         cfg = load_config(design_file(edits, tmp_path))
-        quantize_design(design_controller(cfg), truth_plant(cfg.plant, cfg.delay_s, cfg.t0),
-                        adc_lsb=cfg.adc.lsb, adc_bits=cfg.adc.bits,
-                        adc_noise_lsb=cfg.adc.noise_rms_lsb, dac_lsb=cfg.dac.lsb,
-                        dac_bits=cfg.dac.bits, spec=cfg.fixed,
+        quantize_design(design_controller(cfg), loop_setup(cfg),
+                        adc_noise_lsb=cfg.adc.noise_rms_lsb, spec=cfg.fixed,
                         band_hz=cfg.analysis.noise_band_hz)
 
 

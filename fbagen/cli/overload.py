@@ -10,7 +10,6 @@ from ..cosim.overload import overload_table
 from ..errors import ConfigError
 from ..export.atomic import check_output_file
 from ..fixed.overload import default_grid
-from ..model.truth import truth_plant
 from ..progress import ProgressPrinter, stage
 from ..report.overload import overload_plot, overload_text
 from .cached import designed, quantised, stage_cache
@@ -46,7 +45,7 @@ def cmd_overload(args) -> int:
     if args.json:
         emit(out)
         return 0
-    ell = truth_plant(cfg.plant, cfg.delay_s, cfg.t0).delay.samples
+    ell = fd.truth.delay.samples
     print(overload_text(table, unit=cfg.plant.input_unit, x_unit=cfg.plant.displacement_unit,
                         ell=ell))
     if args.plot:

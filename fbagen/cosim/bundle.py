@@ -71,15 +71,15 @@ verdict top
 """
 
 
-def _loop(cfg: DesignConfig, budget, samples: int) -> ClosedLoop:
+def _loop(cfg: DesignConfig, budget, samples: int, truth=None) -> ClosedLoop:
     sc = budget_scenario(cfg)
     sc = dataclasses.replace(sc, duration_s=max(sc.duration_s, samples * cfg.t0))
     f0, f1, v = scenario_inputs(cfg, sc, samples)
-    return ClosedLoop.for_hardware(cfg, budget.total_delay_s, f0, f1, v)
+    return ClosedLoop.for_hardware(cfg, budget.total_delay_s, f0, f1, v, truth=truth)
 
 
 def testbench_bundle(cfg: DesignConfig, top, budget, *, core_text: str, top_text: str,
-                     top_module: str) -> dict[str, str]:
+                     top_module: str, truth=None) -> dict[str, str]:
     """``sim/core/*``, ``sim/top/*`` and ``sim/run_{xsim,icarus}.sh`` for ``top``.
 
     ``core_text`` and ``top_text`` are the emitted Verilog (module names
@@ -87,10 +87,10 @@ def testbench_bundle(cfg: DesignConfig, top, budget, *, core_text: str, top_text
     directory's top level, not copied.
     """
     core = top.core
-    expected = bittrue_loop(core, _loop(cfg, budget, CORE_SAMPLES))
+    expected = bittrue_loop(core, _loop(cfg, budget, CORE_SAMPLES, truth))
     bench = make_bench(core, expected, period_cycles=core.interval, clock_hz=cfg.hdl.clock_hz,
                        module=cfg.hdl.module, verilog=core_text)
-    top_expected = bittrue_loop(core, _loop(cfg, budget, TOP_SAMPLES))
+    top_expected = bittrue_loop(core, _loop(cfg, budget, TOP_SAMPLES, truth))
     tbench = make_top_bench(top, top_expected, clock_hz=cfg.hdl.clock_hz, module=top_module,
                             verilog=top_text)
     files = {f"sim/core/{n}": t for n, t in bench.files.items() if n != f"{cfg.hdl.module}.v"}
@@ -101,14 +101,15 @@ def testbench_bundle(cfg: DesignConfig, top, budget, *, core_text: str, top_text
     return files
 
 
-def bundle_for(cfg: DesignConfig):
+def bundle_for(cfg: DesignConfig, truth=None):
     """The ``extra`` callback of :func:`fbagen.export.top.generate_board` for ``cfg``: the
-    testbenches, and the cocotb tests of :mod:`fbagen.cosim.cocotb`."""
+    testbenches, and the cocotb tests of :mod:`fbagen.cosim.cocotb` (``truth``: the
+    design's truth plant, :attr:`fbagen.fixed.design.FixedDesign.truth`, else made)."""
     def extra(top, budget, core_text: str, top_text: str) -> dict[str, str]:
         files = testbench_bundle(cfg, top, budget, core_text=core_text, top_text=top_text,
-                                 top_module=TOP_MODULE)
+                                 top_module=TOP_MODULE, truth=truth)
         files.update(cocotb_files(cfg, top.core, budget, core_text=core_text, top=top,
-                                  top_text=top_text, top_module=TOP_MODULE))
+                                  top_text=top_text, top_module=TOP_MODULE, truth=truth))
         return files
     return extra
 

@@ -103,11 +103,11 @@ def format_expected(core, rows: dict[str, list[int]], title: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _loop(cfg: DesignConfig, budget, samples: int) -> ClosedLoop:
+def _loop(cfg: DesignConfig, budget, samples: int, truth=None) -> ClosedLoop:
     sc = budget_scenario(cfg)
     sc = dataclasses.replace(sc, duration_s=max(sc.duration_s, samples * cfg.t0))
     f0, f1, v = scenario_inputs(cfg, sc, samples)
-    return ClosedLoop.for_hardware(cfg, budget.total_delay_s, f0, f1, v)
+    return ClosedLoop.for_hardware(cfg, budget.total_delay_s, f0, f1, v, truth=truth)
 
 
 def _expected_rows(core, vec, n: int, dac_cycle: int, accel_cycle: int) -> dict[str, list[int]]:
@@ -160,20 +160,22 @@ def models_source() -> str:
 
 
 def cocotb_files(cfg: DesignConfig, core, budget, *, core_text: str, top=None,
-                 top_text: str | None = None, top_module: str | None = None) -> dict[str, str]:
+                 top_text: str | None = None, top_module: str | None = None,
+                 truth=None) -> dict[str, str]:
     """The files of :data:`COCOTB_DIR` (``{relative path: text}``).
 
     ``top`` (a :class:`~fbagen.hdl.top.Top`, with its Verilog module
     ``top_module``) adds the top-level test; without it only the core's.
     The Verilog files are the output directory's own (``../../<module>.v``);
     ``core_text`` and ``top_text`` are their text (for the Verilator waivers of
-    their lines, ``<module>.vlt``).
+    their lines, ``<module>.vlt``). ``truth``: the design's truth plant, made
+    from ``cfg`` when not given.
     """
     gen = f"fbagen {__version__}"
     widths = _widths(core)
     columns = [{"name": c, "width": widths[c][0], "signed": widths[c][1]} for c in COLUMNS]
     n_loop = max(CORE_SAMPLES, TOP_SAMPLES if top is not None else 0)
-    loop = _loop(cfg, budget, n_loop)
+    loop = _loop(cfg, budget, n_loop, truth)
     expected = bittrue_loop(core, loop)
     files = {
         EXPECTED_CORE: format_expected(

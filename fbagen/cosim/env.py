@@ -99,9 +99,16 @@ class ClosedLoop:
         self.adc = np.zeros(self.samples, dtype=np.int64)
 
     @classmethod
-    def for_hardware(cls, cfg, total_delay_s: float, f0, f1, noise=None) -> "ClosedLoop":
-        """The loop of design file ``cfg`` with the hardware's real delay (analog + digital)."""
-        truth = truth_plant(cfg.plant, total_delay_s, cfg.t0)
+    def for_hardware(cls, cfg, total_delay_s: float, f0, f1, noise=None, *,
+                     truth: TruthPlant | None = None) -> "ClosedLoop":
+        """The loop of design file ``cfg`` with the hardware's real delay (analog + digital).
+
+        ``truth`` is the design's truth plant (:attr:`FixedDesign.truth
+        <fbagen.fixed.design.FixedDesign.truth>`), given the hardware's delay here;
+        made from ``cfg`` when not given.
+        """
+        truth = truth_plant(cfg.plant, total_delay_s, cfg.t0) if truth is None else \
+            truth.with_delay(total_delay_s)
         return cls(truth, cfg.adc.lsb, cfg.adc.bits, cfg.dac.lsb, f0, f1, noise)
 
     @property

@@ -25,7 +25,7 @@ import numpy as np
 
 from ..config import DesignConfig, Scenario
 from ..errors import DesignError
-from ..design.stimuli import adc_noise, n_samples, stimulus
+from ..fixed.loops import scenario_inputs
 from .check import Comparison, Vectors, bittrue_vectors, compare
 from ..hdl.hardware import Hardware, build_hardware
 from ..hdl.pipeline import check_delay
@@ -114,18 +114,6 @@ def replay(core, expected: Vectors, *, backend: Backend = Backend.AMARANTH,
                        core.latency, period_cycles or core.interval)
 
 
-def scenario_inputs(cfg: DesignConfig, sc: Scenario, samples: int | None):
-    """``(f0, f1, noise)`` of the first ``samples`` samples of a scenario."""
-    total = n_samples(sc, cfg.t0)
-    n = total if samples is None else samples
-    if not 1 <= n <= total:
-        raise DesignError(f"samples must be from 1 to the {total} samples of scenario "
-                          f"{sc.name!r}, not {n}")
-    f0, f1 = stimulus(sc, cfg.t0, 1, cfg.base_dir)
-    v = adc_noise(sc, f0.shape[0], 1, cfg.adc.noise_rms_lsb * cfg.adc.lsb)
-    return f0[:n], f1[:n], v[:n]
-
-
 def cosimulate(cfg: DesignConfig, fixed_design, scenario: Scenario, *,
                samples: int | None = None, backend: Backend = Backend.AMARANTH,
                hardware: Hardware | None = None, core=None,
@@ -174,7 +162,8 @@ def cosimulate(cfg: DesignConfig, fixed_design, scenario: Scenario, *,
                           f"the {budget.cycles_per_sample} cycles of a sample period, "
                           f"not {period_cycles}")
     if not faults:
-        env = ClosedLoop.for_hardware(cfg, budget.total_delay_s, f0, f1, v)
+        env = ClosedLoop.for_hardware(cfg, budget.total_delay_s, f0, f1, v,
+                                      truth=fixed_design.truth)
         with _raw_wave(wave) as raw:
             trace = run_core(core, env, backend=backend, period_cycles=period_cycles,
                              clock_hz=cfg.hdl.clock_hz, wave=raw)
@@ -185,7 +174,8 @@ def cosimulate(cfg: DesignConfig, fixed_design, scenario: Scenario, *,
                            period_cycles or core.interval, env.x, wave=path)
     faults = check_faults(faults, f0.shape[0], cfg.adc.bits)
     f0, f1 = apply_shocks(faults, f0, f1)
-    loop = ClosedLoop.for_hardware(cfg, budget.total_delay_s, f0, f1, v)
+    loop = ClosedLoop.for_hardware(cfg, budget.total_delay_s, f0, f1, v,
+                                   truth=fixed_design.truth)
     env = with_faults(loop, faults, cfg.adc.bits)
     with _raw_wave(wave) as raw:
         trace = run_core(core, env, backend=backend, period_cycles=period_cycles,
@@ -276,7 +266,8 @@ def cosimulate_top(cfg: DesignConfig, fixed_design, scenario: Scenario, *,
                           f0.shape[0])
     runner.bus = script
     f0, f1 = apply_shocks(faults, f0, f1)
-    env = with_faults(ClosedLoop.for_hardware(cfg, budget.total_delay_s, f0, f1, v), faults,
+    env = with_faults(ClosedLoop.for_hardware(cfg, budget.total_delay_s, f0, f1, v,
+                                              truth=fixed_design.truth), faults,
                       cfg.adc.bits, at_pins=True)
     controls = controls_of(env)
     _check_pin_resets(top, faults, controls)

@@ -90,14 +90,19 @@ def margin(stable: Callable[[float], bool], *, step: float, limit: float,
 
 def _radius(base: Loop, plant: Plant, delay_s: float) -> float:
     """Spectral radius of ``base`` against another truth plant."""
-    truth = truth_plant(plant, delay_s, base.truth.delay.t0)
+    truth = base.truth.with_delay(delay_s) if plant is base.truth.plant else \
+        truth_plant(plant, delay_s, base.truth.delay.t0)
     return spectral_radius(dataclasses.replace(base, truth=truth))
 
 
 def delay_margin(cfg: DesignConfig, design: ControllerDesign, *,
-                 limit: float = DELAY_LIMIT_SAMPLES, resolution: float = 0.01) -> Margin:
-    """How many samples the true delay may be shorter (``minus``) or longer (``plus``)."""
-    base = make_loop(cfg, design, quantized=False)
+                 limit: float = DELAY_LIMIT_SAMPLES, resolution: float = 0.01,
+                 base: Loop | None = None) -> Margin:
+    """How many samples the true delay may be shorter (``minus``) or longer (``plus``).
+
+    ``base``: the design's loop with ideal converters, when the caller has made it.
+    """
+    base = make_loop(cfg, design, quantized=False) if base is None else base
 
     def side(sign):
         def ok(off):
@@ -108,10 +113,13 @@ def delay_margin(cfg: DesignConfig, design: ControllerDesign, *,
 
 
 def plant_margins(cfg: DesignConfig, design: ControllerDesign, *,
-                  limit: float = PLANT_LIMIT_PCT, resolution: float = 0.25
-                  ) -> dict[PlantParameter, Margin]:
-    """For each plant parameter, how many percent it may fall (``minus``) or rise (``plus``)."""
-    base = make_loop(cfg, design, quantized=False)
+                  limit: float = PLANT_LIMIT_PCT, resolution: float = 0.25,
+                  base: Loop | None = None) -> dict[PlantParameter, Margin]:
+    """For each plant parameter, how many percent it may fall (``minus``) or rise (``plus``).
+
+    ``base``: the design's loop with ideal converters, when the caller has made it.
+    """
+    base = make_loop(cfg, design, quantized=False) if base is None else base
     out = {}
     for p in PlantParameter:
         def side(sign, p=p):

@@ -26,9 +26,13 @@ class ScenarioRun:
 
 
 def run_scenario(cfg: DesignConfig, design: ControllerDesign, sc: Scenario, *,
-                 quantized: bool = True, engine: Engine = Engine.AUTO) -> ScenarioRun:
-    """Simulate one scenario against the ZOH truth plant."""
-    loop = make_loop(cfg, design, quantized=quantized)
+                 quantized: bool = True, engine: Engine = Engine.AUTO,
+                 loop: Loop | None = None) -> ScenarioRun:
+    """Simulate one scenario against the ZOH truth plant.
+
+    ``loop``: ``make_loop(cfg, design, quantized=quantized)``, when the caller has made it.
+    """
+    loop = make_loop(cfg, design, quantized=quantized) if loop is None else loop
     f0, f1 = stimulus(sc, cfg.t0, cfg.plant.n_axes, cfg.base_dir)
     v = adc_noise(sc, f0.shape[0], cfg.plant.n_axes, loop.adc.noise_rms)
     return ScenarioRun(sc, loop, simulate(loop, f0, f1, v, engine), quantized)

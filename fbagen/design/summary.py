@@ -13,7 +13,7 @@ from .analysis import (bandwidth_hz, controller_poles, delay_robustness, spectra
 from .controller import ControllerDesign
 from .margins import delay_margin, plant_margins
 from .observer import ObserverMode
-from .synthesis import design_controller, make_loop
+from .synthesis import DesignLoops, design_controller, make_loop
 
 __all__ = ["design_summary", "observer_variant", "full_state_variant"]
 
@@ -51,16 +51,19 @@ def _plant_warnings(cfg: DesignConfig) -> list[str]:
             f"controller is in reset it runs away"]
 
 
-def design_summary(cfg: DesignConfig, design: ControllerDesign) -> dict:
+def design_summary(cfg: DesignConfig, design: ControllerDesign,
+                   made: DesignLoops | None = None) -> dict:
     """Everything ``fbagen design --json`` reports.
 
     Every loop figure is against the ZOH truth plant (the real DAC), with the
     quantisers off; ``warnings`` says when a design is unstable or degraded.
+    ``made``: the design's loops, when the caller has made them.
     """
-    fs, obs = full_state_variant(design), observer_variant(cfg, design)
+    obs = observer_variant(cfg, design)
     lvl = cfg.analysis.bandwidth_level_db
-    loops = {"full_state": make_loop(cfg, fs, quantized=False),
-             "observer": make_loop(cfg, obs, quantized=False)}
+    loops = ({"full_state": make_loop(cfg, full_state_variant(design), quantized=False),
+              "observer": make_loop(cfg, obs, quantized=False)} if made is None else
+             {"full_state": made.full_state, "observer": made.observer})
     rho = {k: spectral_radius(v) for k, v in loops.items()}
     bw = {k: (bandwidth_hz(v, level_db=lvl) if rho[k] < 1 else None) for k, v in loops.items()}
     bw_fhat = bandwidth_hz(loops["observer"], "F_hat", lvl) if rho["observer"] < 1 else None
@@ -78,7 +81,7 @@ def design_summary(cfg: DesignConfig, design: ControllerDesign) -> dict:
                         "(ZOH), so the observer's model does not match the hardware")
     step = step_metrics(loops[own], cfg.analysis.step_amplitude) if rho[own] < 1 else None
     robust = delay_robustness(
-        lambda tau: make_loop(cfg, design, quantized=False, truth_delay_s=tau),
+        lambda tau: dataclasses.replace(loops[own], truth=loops[own].truth.with_delay(tau)),
         cfg.delay_s, cfg.t0, cfg.analysis.delay_mismatch_samples)
     unstable = [r["offset_samples"] for r in robust
                 if abs(r["offset_samples"]) <= 1 and r["offset_samples"] != 0 and not r["stable"]]
@@ -91,8 +94,9 @@ def design_summary(cfg: DesignConfig, design: ControllerDesign) -> dict:
                         f"{step.max_u:.3g}, beyond dac.full_scale = {cfg.dac.full_scale:g}: "
                         "the DAC saturates")
     # The margins around nominal (none when the nominal loop is unstable).
-    dmargin = delay_margin(cfg, design).as_dict() if rho[own] < 1 else None
-    pmargin = ({p.value: m.as_dict() for p, m in plant_margins(cfg, design).items()}
+    dmargin = delay_margin(cfg, design, base=loops[own]).as_dict() if rho[own] < 1 else None
+    pmargin = ({p.value: m.as_dict() for p, m in plant_margins(cfg, design,
+                                                               base=loops[own]).items()}
                if rho[own] < 1 else None)
     labels = design.model.state_labels()
     d = design.model.model.delay

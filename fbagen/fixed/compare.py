@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..design.controller import controller_step
+from ..design.error import measurement_error
 from ..design.observer import ObserverMode, measurement_matrix
 from .datapath import Dot, NodeRole
 from .design import FixedDesign
@@ -173,7 +174,7 @@ def shock_recovery(fd: FixedDesign, truth, amplitude: float, duration_s: float =
                          record_states=False)
     ell = truth.delay.samples
     u = run.dac * fd.dac_lsb
-    err = np.abs(f[ell:, 0] - u[:-ell])
+    err = np.abs(measurement_error(f[:, 0], u, ell))
     after = np.nonzero(err[k_shock:] > tolerance * fd.spec.input_full_scale)[0]
     rec = None if len(after) and after[-1] >= len(err) - k_shock - 1 else \
         (float((after[-1] + 1) * t0) if len(after) else 0.0)

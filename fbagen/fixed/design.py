@@ -21,7 +21,7 @@ from scipy.optimize import linear_sum_assignment
 from ..config.schema import FixedSpec, SupervisorSpec
 from ..design.controller import ControllerDesign
 from ..errors import DesignError
-from ..model.truth import TruthPlant
+from ..model.truth import LoopSetup, TruthPlant
 from .analysis import bandwidth_of
 from .cost import parallel_cost
 from .datapath import Datapath, Dot, NodeRole
@@ -70,6 +70,10 @@ class FixedDesign:
         Datapath rounding noise at the controller output relative to the ADC
         quantisation noise there, over the whole band and over the measurement
         band (``analysis.noise_band_hz``).
+    setup : LoopSetup
+        The truth plant and the converters the design was quantised and proved
+        against (:func:`~fbagen.design.synthesis.loop_setup`): every later closed
+        loop of the design runs in it.
     """
 
     design: ControllerDesign
@@ -77,10 +81,7 @@ class FixedDesign:
     datapath: Datapath
     word_lengths: WordLengths
     spec: FixedSpec
-    adc_lsb: float
-    adc_bits: int
-    dac_lsb: float
-    dac_bits: int
+    setup: LoopSetup
     bounds: dict
     proof: tuple[ProofRow, ...]
     accumulator_bits: dict
@@ -94,9 +95,39 @@ class FixedDesign:
     #: :mod:`fbagen.fixed.wordopt` narrowed the terms where that saves DSP48E1 tiles.
     baseline_datapath: Datapath | None = field(default=None, repr=False)
 
+    def linear_loop(self, quantized: bool = True, datapath: Datapath | None = None
+                    ) -> LinearLoop:
+        """The linear loop of :attr:`datapath` (or of ``datapath``) in :attr:`setup`."""
+        return _loop(self.datapath if datapath is None else datapath, self.setup, quantized)
 
-def _loop(dp, truth, adc_lsb, dac_lsb, quantized=True) -> LinearLoop:
-    return LinearLoop(dp, truth, adc_lsb, dac_lsb, quantized)
+    @property
+    def truth(self) -> TruthPlant:
+        """The truth plant at the design delay (:attr:`setup`'s)."""
+        return self.setup.truth
+
+    @property
+    def adc_lsb(self) -> float:
+        """The ADC's LSB, displacement units."""
+        return self.setup.adc_lsb
+
+    @property
+    def adc_bits(self) -> int:
+        """The ADC's word length."""
+        return self.setup.adc_bits
+
+    @property
+    def dac_lsb(self) -> float:
+        """The DAC's LSB, input units."""
+        return self.setup.dac_lsb
+
+    @property
+    def dac_bits(self) -> int:
+        """The DAC's word length."""
+        return self.setup.dac_bits
+
+
+def _loop(dp: Datapath, setup: LoopSetup, quantized: bool = True) -> LinearLoop:
+    return LinearLoop(dp, setup.truth, setup.adc_lsb, setup.dac_lsb, quantized)
 
 
 def loop_radius(loop: LinearLoop) -> float:
@@ -197,16 +228,17 @@ def _choose_frac(loop, powers: dict, adc_var, spec, caps: dict | None = None) ->
         frac[worst] += 1
 
 
-def quantize_design(design: ControllerDesign, truth: TruthPlant, *, adc_lsb: float,
-                    adc_bits: int, adc_noise_lsb: float, dac_lsb: float, dac_bits: int,
+def quantize_design(design: ControllerDesign, setup: LoopSetup, *, adc_noise_lsb: float,
                     spec: FixedSpec = FixedSpec(),
                     band_hz: tuple[float, float] = (1.0, 100.0),
                     supervisor: SupervisorSpec = SupervisorSpec(),
                     term_coef_bits: dict | None = None) -> FixedDesign:
     """Choose word lengths, prove the ranges, and build the :class:`FixedDesign`.
 
-    ``term_coef_bits`` (``{(dst, src): bits}``) overrides the coefficient width
-    of single terms (see :mod:`fbagen.fixed.wordopt`).
+    ``setup`` is the truth plant and the converters
+    (:func:`~fbagen.design.synthesis.loop_setup`); ``adc_noise_lsb`` the ADC's
+    noise (``adc.noise_rms_lsb``). ``term_coef_bits`` (``{(dst, src): bits}``)
+    overrides the coefficient width of single terms (see :mod:`fbagen.fixed.wordopt`).
 
     Raises
     ------
@@ -215,17 +247,19 @@ def quantize_design(design: ControllerDesign, truth: TruthPlant, *, adc_lsb: flo
         (for example the integrator could pass the DAC full scale for inputs
         within ``fixed.input_full_scale``).
     """
+    adc_lsb, adc_bits, dac_lsb, dac_bits = (setup.adc_lsb, setup.adc_bits, setup.dac_lsb,
+                                            setup.dac_bits)
     real = realise(design, adc_lsb, dac_lsb)
     wl = WordLengths(frac=dict(spec.frac_bits or {g: 0 for g in GROUPS}),
                      coef_bits=spec.coef_bits, rounding=spec.rounding,
                      term_coef_bits=dict(term_coef_bits or {}))
     adc_var = 1 / 12                 # the ADC quantisation noise alone (codes^2)
     dp0 = build_datapath(real, wl, adc_bits, dac_bits, supervisor=supervisor)
-    loop0 = _loop(dp0, truth, adc_lsb, dac_lsb)
+    loop0 = _loop(dp0, setup)
     if not loop_radius(loop0) < RHO_MAX:
         # fixed.coef_bits is where the widening starts: too few bits to keep the loop
         # stable are widened below; the noise gains come from the unquantised loop.
-        loop0 = _loop(dp0, truth, adc_lsb, dac_lsb, quantized=False)
+        loop0 = _loop(dp0, setup, quantized=False)
     try:
         gains0 = peak_gains(loop0)
     except ValueError as exc:
@@ -241,9 +275,9 @@ def quantize_design(design: ControllerDesign, truth: TruthPlant, *, adc_lsb: flo
                   f"{band_hz[0]:g}-{band_hz[1]:g} Hz": band_power_gains(loop0, band_hz)}
         wl = replace(wl, frac=_cheapest_frac(real, wl, loop0, gains0, powers, adc_var, spec,
                                              adc_bits, dac_bits, adc_noise_lsb, supervisor))
-    wl = _choose_coef_bits(real, wl, truth, adc_lsb, dac_lsb, adc_bits, dac_bits, spec)
+    wl = _choose_coef_bits(real, wl, setup, spec)
     dp1 = build_datapath(real, wl, adc_bits, dac_bits, supervisor=supervisor)
-    loop1 = _loop(dp1, truth, adc_lsb, dac_lsb)
+    loop1 = _loop(dp1, setup)
     gains = peak_gains(loop1)
     inputs = InputBounds(spec.input_full_scale, 0.5 + spec.adc_noise_sigmas * adc_noise_lsb)
     bounds = node_bounds(loop1, gains, inputs)
@@ -262,8 +296,8 @@ def quantize_design(design: ControllerDesign, truth: TruthPlant, *, adc_lsb: flo
         ib[b] = applied
     dp = build_datapath(real, wl, adc_bits, dac_bits, ib, supervisor)
     check_gate(dp, bounds, supervisor)
-    loop = _loop(dp, truth, adc_lsb, dac_lsb)
-    exact = _loop(dp, truth, adc_lsb, dac_lsb, quantized=False)
+    loop = _loop(dp, setup)
+    exact = _loop(dp, setup, quantized=False)
     shift, rho_q, rho_f = pole_shift(loop, exact)
     proof = tuple(proof_row(dp, name, bounds[name]) for name in bounds)
     acc = {op.dst: int_bits_for(accumulator_bound(op, dp, bounds) * 1.0, dp.acc_frac(op))
@@ -271,9 +305,8 @@ def quantize_design(design: ControllerDesign, truth: TruthPlant, *, adc_lsb: flo
     ratio = noise_ratio_db(loop, whole_band_power_gains(loop, gains), wl.frac, adc_var)
     ratio_band = noise_ratio_db(loop, band_power_gains(loop, band_hz), wl.frac, adc_var)
     proved = all(r.proved for r in proof)
-    return FixedDesign(design, real, dp, wl, spec, adc_lsb, adc_bits, dac_lsb, dac_bits,
-                       bounds, proof, acc, ratio, ratio_band, shift,
-                       {"fixed": rho_q, "float": rho_f}, proved, gains)
+    return FixedDesign(design, real, dp, wl, spec, setup, bounds, proof, acc, ratio, ratio_band,
+                       shift, {"fixed": rho_q, "float": rho_f}, proved, gains)
 
 
 def check_gate(dp: Datapath, bounds: dict, supervisor: SupervisorSpec) -> None:
@@ -340,12 +373,12 @@ def _cheapest_frac(real, wl, loop0, gains0, powers, adc_var, spec, adc_bits, dac
     return best
 
 
-def _choose_coef_bits(real, wl, truth, adc_lsb, dac_lsb, adc_bits, dac_bits, spec):
+def _choose_coef_bits(real, wl, setup: LoopSetup, spec):
     bits = wl.coef_bits
     while True:
         w = replace(wl, coef_bits=bits)
-        dp = build_datapath(real, w, adc_bits, dac_bits)
-        q, e = _loop(dp, truth, adc_lsb, dac_lsb), _loop(dp, truth, adc_lsb, dac_lsb, False)
+        dp = build_datapath(real, w, setup.adc_bits, setup.dac_bits)
+        q, e = _loop(dp, setup), _loop(dp, setup, False)
         shift, rho_q, _ = pole_shift(q, e)
         stable = rho_q < RHO_MAX          # else its ranges cannot be bounded
         if stable:

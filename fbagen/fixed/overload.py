@@ -58,7 +58,7 @@ import numpy as np
 from ..config import DesignConfig, Scenario
 from ..config.schema import ScenarioKind
 from ..errors import DesignError
-from ..model.truth import TruthPlant, truth_plant
+from ..model.truth import TruthPlant
 from .design import FixedDesign
 from .faults import Fault, FaultKind, adc_overrides, apply_shocks, check_faults
 from .loop import FixedRun
@@ -353,7 +353,7 @@ def _run_cases(cfg, fd, cases, *, engine, progress, inputs) -> tuple[list[FixedR
     """The runs, and the engine that ran the grid (``"batch"``, ``"interpreter"``)."""
     if not isinstance(engine, Engine):
         raise TypeError(f"engine must be an Engine, not {engine!r}")
-    truth = truth_plant(cfg.plant, cfg.delay_s, cfg.t0)
+    truth = fd.truth                       # the design's own plant (its LoopSetup)
     inputs = [case_input(cfg, c) for c in cases] if inputs is None else list(inputs)
     out: list[FixedRun | None] = [None] * len(inputs)
     used = Engine.INTERPRETER if engine is Engine.INTERPRETER else Engine.BATCH
@@ -483,7 +483,7 @@ def overload_table(cfg: DesignConfig, fd: FixedDesign,
     """
     cases = default_grid(cfg) if cases is None else list(cases)
     crit = default_criterion(cfg) if criterion is None else criterion
-    ell = truth_plant(cfg.plant, cfg.delay_s, cfg.t0).delay.samples
+    ell = fd.truth.delay.samples
     t = time.perf_counter()
     inputs = [case_input(cfg, c) for c in cases]
     runs, used = _run_cases(cfg, fd, cases, engine=engine, progress=progress, inputs=inputs)

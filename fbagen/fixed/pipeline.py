@@ -10,7 +10,7 @@ from ..config import DesignConfig, Scenario
 from ..design.controller import ControllerDesign
 from ..errors import DesignError
 from ..design.stimuli import adc_noise, stimulus
-from ..model.truth import truth_plant
+from ..design.synthesis import DesignLoops, loop_setup
 from .compare import OneStepError, one_step_error, shock_recovery
 from .datapath import NodeRole
 from .design import FixedDesign, FixedSpec, quantize_design
@@ -35,19 +35,24 @@ def budget_scenario(cfg: DesignConfig) -> Scenario:
 
 def run_fixed_scenario(cfg: DesignConfig, fd: FixedDesign, sc: Scenario,
                        record_states: bool = True, progress=None) -> FixedRun:
-    """A scenario through the bit-true controller and the ZOH truth plant."""
-    truth = truth_plant(cfg.plant, cfg.delay_s, cfg.t0)
+    """A scenario through the bit-true controller and the ZOH truth plant (``fd.setup``)."""
+    s = fd.setup
     f0, f1 = stimulus(sc, cfg.t0, 1, cfg.base_dir)
-    v = adc_noise(sc, f0.shape[0], 1, cfg.adc.noise_rms_lsb * cfg.adc.lsb)
-    return run_fixed_loop(fd.datapath, truth, cfg.adc.lsb, cfg.adc.bits, cfg.dac.lsb, f0, f1,
+    v = adc_noise(sc, f0.shape[0], 1, cfg.adc.noise_rms_lsb * s.adc_lsb)
+    return run_fixed_loop(fd.datapath, s.truth, s.adc_lsb, s.adc_bits, s.dac_lsb, f0, f1,
                           v, record_states=record_states, progress=progress)
 
 
-def fixed_design(cfg: DesignConfig, design: ControllerDesign) -> tuple[FixedDesign, OneStepError]:
+def fixed_design(cfg: DesignConfig, design: ControllerDesign, loops: DesignLoops | None = None
+                 ) -> tuple[FixedDesign, OneStepError]:
     """Quantise, prove, and meet the one-step error budget.
 
-    The fraction bits of the output group (``u``) grow until the RMS one-step
-    error on :func:`budget_scenario` is within ``fixed.rms_error_budget_lsb``.
+    ``loops`` are the design's (:class:`~fbagen.design.synthesis.DesignLoops`), when
+    the caller has made them; their truth plant and converters (else
+    :func:`~fbagen.design.synthesis.loop_setup` of ``cfg``) are the
+    :class:`FixedDesign`'s :attr:`~FixedDesign.setup`. The fraction bits of the output
+    group (``u``) grow until the RMS one-step error on :func:`budget_scenario` is within
+    ``fixed.rms_error_budget_lsb``.
 
     Raises
     ------
@@ -58,22 +63,21 @@ def fixed_design(cfg: DesignConfig, design: ControllerDesign) -> tuple[FixedDesi
     if cfg.plant.n_axes != 1:
         raise DesignError("plant: the fixed-point controller supports one axis per core, "
                           f"not {cfg.plant.n_axes}")
-    check_stable(cfg, design)
+    setup = loop_setup(cfg) if loops is None else loops.setup
+    check_stable(cfg, design, setup, None if loops is None else loops.own)
     spec = fixed_spec(cfg)
-    truth = truth_plant(cfg.plant, cfg.delay_s, cfg.t0)
 
     def quantize(s: FixedSpec, term_coef_bits: dict | None = None) -> FixedDesign:
-        return quantize_design(design, truth, adc_lsb=cfg.adc.lsb, adc_bits=cfg.adc.bits,
-                               adc_noise_lsb=cfg.adc.noise_rms_lsb, dac_lsb=cfg.dac.lsb,
-                               dac_bits=cfg.dac.bits, spec=s, band_hz=cfg.analysis.noise_band_hz,
-                               supervisor=cfg.supervisor, term_coef_bits=term_coef_bits)
+        return quantize_design(design, setup, adc_noise_lsb=cfg.adc.noise_rms_lsb, spec=s,
+                               band_hz=cfg.analysis.noise_band_hz, supervisor=cfg.supervisor,
+                               term_coef_bits=term_coef_bits)
 
     fd = quantize(spec)
     while True:
         check_proof(fd, cfg)
         err = one_step_error(fd, run_fixed_scenario(cfg, fd, budget_scenario(cfg)))
         if err.rms_lsb <= spec.rms_error_budget_lsb:
-            return _narrow_terms(cfg, fd, err, truth, quantize)
+            return _narrow_terms(cfg, fd, err, quantize)
         frac, bits = dict(fd.word_lengths.frac), fd.word_lengths.coef_bits
         g = group_of(fd.datapath.the(NodeRole.INTEGRATOR))
         # The one-step error is the rounding of U (RMS 2**-f / sqrt(12)) plus the
@@ -93,7 +97,7 @@ def fixed_design(cfg: DesignConfig, design: ControllerDesign) -> tuple[FixedDesi
                                           max_coef_bits=max(bits, spec.max_coef_bits)))
 
 
-def _narrow_terms(cfg: DesignConfig, fd: FixedDesign, err: OneStepError, truth, quantize
+def _narrow_terms(cfg: DesignConfig, fd: FixedDesign, err: OneStepError, quantize
                   ) -> tuple[FixedDesign, OneStepError]:
     """Narrow the coefficients where that saves DSP48E1 tiles (:mod:`fbagen.fixed.wordopt`).
 
@@ -105,6 +109,7 @@ def _narrow_terms(cfg: DesignConfig, fd: FixedDesign, err: OneStepError, truth, 
     fixed_spec_ = dataclasses.replace(spec, frac_bits=dict(wl.frac), coef_bits=wl.coef_bits,
                                       max_coef_bits=wl.coef_bits)
     shock = 10 * spec.input_full_scale
+    truth = fd.truth
     baseline: list[bool] = []          # whether the one-width design recovers (run when needed)
 
     def baseline_recovers() -> bool:

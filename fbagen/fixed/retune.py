@@ -34,7 +34,7 @@ from ..config import Architecture, DesignConfig
 from ..design.controller import ControllerDesign
 from ..design.synthesis import design_controller
 from ..errors import DesignError
-from ..model.truth import truth_plant
+from ..model.truth import LoopSetup, truth_plant
 from .analysis import bandwidth_of
 from .coefbank import (coefficient_slots, coefficients, set_id, structural_dots,
                        with_coefficients)
@@ -333,6 +333,71 @@ def _codes(hw: Datapath, new: Datapath) -> tuple[int, ...]:
     return tuple(values)
 
 
+def _checked_design(cfg_new: DesignConfig, fd: FixedFormats,
+                    design: ControllerDesign | None) -> ControllerDesign:
+    """The float design of ``cfg_new`` (designed when not given), refused unless the
+    hardware of ``fd`` can run it: its fixed values, one axis, the delay, a stable loop."""
+    _check_hardware(cfg_new, fd)
+    if cfg_new.plant.n_axes != 1:
+        raise DesignError(f"plant must have the hardware's one axis, not {cfg_new.plant.n_axes}")
+    design = design_controller(cfg_new) if design is None else design
+    if design.delay_samples != fd.delay_samples:
+        raise DesignError(f"plant.delay_s must give the hardware's {fd.delay_samples}"
+                          f"-sample delay buffer, not {design.delay_samples} samples")
+    check_stable(cfg_new, design)
+    return design
+
+
+def _new_codes(cfg_new: DesignConfig, fd: FixedFormats, design: ControllerDesign):
+    """``(realisation, codes, datapath)``: the new design realised in the hardware's
+    structure, its codes at the slots' exponents, and the hardware's datapath with them
+    (the float originals kept: the unquantised loop of the checks)."""
+    hw = fd.datapath
+    real = realise(design, fd.adc_lsb, fd.dac_lsb)
+    int_bits = {n.name: n.fmt.int_bits for n in hw.nodes}
+    new = build_datapath(real, fd.word_lengths, fd.adc_bits, fd.dac_bits, int_bits,
+                         cfg_new.supervisor)
+    _structure(hw, new)
+    values = _codes(hw, new)
+    # the new codes with the float originals kept (the unquantised loop of the checks)
+    floats = {op.dst: dict(zip(op.srcs, op.float_coefs)) for op in new.ops
+              if isinstance(op, Dot)}
+    dp = with_coefficients(hw, values)
+    dp = dataclasses.replace(dp, ops=tuple(
+        dataclasses.replace(op, float_coefs=tuple(floats[op.dst].get(s, 0.0) for s in op.srcs))
+        if isinstance(op, Dot) else op for op in dp.ops))
+    return real, values, dp
+
+
+def _check_criteria(cfg_new: DesignConfig, new_fd: FixedDesign, loop: LinearLoop,
+                    exact: LinearLoop, shift: float, ratio: float, ratio_band: float):
+    """Refuse a set that misses ``cfg_new``'s fixed-point criteria in the hardware's formats
+    (pole move, bandwidth change, rounding noise, one-step error); return the bandwidth
+    change (%), the quantised loop's bandwidth and the one-step error."""
+    spec, band = cfg_new.fixed, cfg_new.analysis.noise_band_hz
+    if shift > spec.pole_tol:
+        raise DesignError(f"fixed.pole_tol: the hardware's coefficient formats move a dominant "
+                          f"closed-loop pole by {shift * 100:.3g}% (fixed.pole_tol = "
+                          f"{spec.pole_tol:g})")
+    bw_q, bw_e = bandwidth_of(loop), bandwidth_of(exact)
+    change = abs(bw_q - bw_e) / bw_e * 100
+    if change > spec.bandwidth_tol_pct:
+        raise DesignError(f"fixed.bandwidth_tol_pct: the hardware's coefficient formats move "
+                          f"the bandwidth by {change:.2f}% (fixed.bandwidth_tol_pct = "
+                          f"{spec.bandwidth_tol_pct:g})")
+    for name, got in (("whole band", ratio), (f"{band[0]:g}-{band[1]:g} Hz", ratio_band)):
+        if got > spec.noise_ratio_db:
+            raise DesignError(f"fixed.noise_ratio_db: the rounding noise ({name}) is "
+                              f"{got:.1f} dB in the hardware's fraction bits, above "
+                              f"fixed.noise_ratio_db = {spec.noise_ratio_db:g}")
+    err = one_step_error(new_fd, run_fixed_scenario(cfg_new, new_fd, budget_scenario(cfg_new)))
+    if err.rms_lsb > spec.rms_error_budget_lsb:
+        raise DesignError(f"fixed.rms_error_budget_lsb: the one-step error is "
+                          f"{err.rms_lsb:.3g} DAC LSB RMS in the hardware's formats, above the "
+                          f"budget {spec.rms_error_budget_lsb:g}")
+    return change, bw_q, err
+
+
 def retune(cfg_new: DesignConfig, fd: FixedDesign | FixedFormats, *,
            hardware: dict | None = None, design: ControllerDesign | None = None) -> Retune:
     """The coefficient set of ``cfg_new`` for the hardware of ``fd``, re-proved and re-checked.
@@ -360,28 +425,9 @@ def retune(cfg_new: DesignConfig, fd: FixedDesign | FixedFormats, *,
         fd = formats_of(fd, hardware)
     elif hardware is not None:
         fd = dataclasses.replace(fd, hardware=hardware)
-    _check_hardware(cfg_new, fd)
-    if cfg_new.plant.n_axes != 1:
-        raise DesignError(f"plant must have the hardware's one axis, not {cfg_new.plant.n_axes}")
-    design = design_controller(cfg_new) if design is None else design
-    if design.delay_samples != fd.delay_samples:
-        raise DesignError(f"plant.delay_s must give the hardware's {fd.delay_samples}"
-                          f"-sample delay buffer, not {design.delay_samples} samples")
-    check_stable(cfg_new, design)
+    design = _checked_design(cfg_new, fd, design)
     hw = fd.datapath
-    real = realise(design, fd.adc_lsb, fd.dac_lsb)
-    int_bits = {n.name: n.fmt.int_bits for n in hw.nodes}
-    new = build_datapath(real, fd.word_lengths, fd.adc_bits, fd.dac_bits, int_bits,
-                         cfg_new.supervisor)
-    _structure(hw, new)
-    values = _codes(hw, new)
-    # the new codes with the float originals kept (the unquantised loop of the checks)
-    floats = {op.dst: dict(zip(op.srcs, op.float_coefs)) for op in new.ops
-              if isinstance(op, Dot)}
-    dp = with_coefficients(hw, values)
-    dp = dataclasses.replace(dp, ops=tuple(
-        dataclasses.replace(op, float_coefs=tuple(floats[op.dst].get(s, 0.0) for s in op.srcs))
-        if isinstance(op, Dot) else op for op in dp.ops))
+    real, values, dp = _new_codes(cfg_new, fd, design)
     spec = cfg_new.fixed
     truth = truth_plant(cfg_new.plant, cfg_new.delay_s, cfg_new.t0)
     loop = LinearLoop(dp, truth, fd.adc_lsb, fd.dac_lsb, True)
@@ -401,35 +447,16 @@ def retune(cfg_new: DesignConfig, fd: FixedDesign | FixedFormats, *,
     ratio_band = noise_ratio_db(loop, band_power_gains(loop, band), wl.frac, 1 / 12)
     acc = {op.dst: int_bits_for(accumulator_bound(op, dp, bounds) * 1.0, dp.acc_frac(op))
            + dp.acc_frac(op) for op in dp.ops if isinstance(op, Dot)}
-    new_fd = FixedDesign(design, real, dp, wl, spec, fd.adc_lsb, fd.adc_bits, fd.dac_lsb,
-                         fd.dac_bits, bounds, proof, acc, ratio, ratio_band, shift,
-                         {"fixed": rho_q, "float": loop_radius(exact)},
+    setup = LoopSetup(truth, fd.adc_lsb, fd.adc_bits, fd.dac_lsb, fd.dac_bits)
+    new_fd = FixedDesign(design, real, dp, wl, spec, setup, bounds, proof, acc, ratio,
+                         ratio_band, shift, {"fixed": rho_q, "float": loop_radius(exact)},
                          all(r.proved for r in proof), gains)
     try:
         check_proof(new_fd, cfg_new)
         check_gate(dp, bounds, cfg_new.supervisor)
     except DesignError as exc:
         raise DesignError(f"{exc}, in the hardware's formats") from None
-    if shift > spec.pole_tol:
-        raise DesignError(f"fixed.pole_tol: the hardware's coefficient formats move a dominant "
-                          f"closed-loop pole by {shift * 100:.3g}% (fixed.pole_tol = "
-                          f"{spec.pole_tol:g})")
-    bw_q, bw_e = bandwidth_of(loop), bandwidth_of(exact)
-    change = abs(bw_q - bw_e) / bw_e * 100
-    if change > spec.bandwidth_tol_pct:
-        raise DesignError(f"fixed.bandwidth_tol_pct: the hardware's coefficient formats move "
-                          f"the bandwidth by {change:.2f}% (fixed.bandwidth_tol_pct = "
-                          f"{spec.bandwidth_tol_pct:g})")
-    for name, got in (("whole band", ratio), (f"{band[0]:g}-{band[1]:g} Hz", ratio_band)):
-        if got > spec.noise_ratio_db:
-            raise DesignError(f"fixed.noise_ratio_db: the rounding noise ({name}) is "
-                              f"{got:.1f} dB in the hardware's fraction bits, above "
-                              f"fixed.noise_ratio_db = {spec.noise_ratio_db:g}")
-    err = one_step_error(new_fd, run_fixed_scenario(cfg_new, new_fd, budget_scenario(cfg_new)))
-    if err.rms_lsb > spec.rms_error_budget_lsb:
-        raise DesignError(f"fixed.rms_error_budget_lsb: the one-step error is "
-                          f"{err.rms_lsb:.3g} DAC LSB RMS in the hardware's formats, above the "
-                          f"budget {spec.rms_error_budget_lsb:g}")
+    change, bw_q, err = _check_criteria(cfg_new, new_fd, loop, exact, shift, ratio, ratio_band)
     previous = coefficients(hw)
     worst = min(proof, key=lambda r: r.margin)
     return Retune(values, previous, dp, set_id(values), new_fd,

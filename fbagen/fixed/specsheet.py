@@ -32,10 +32,8 @@ import scipy.signal
 
 from ..config import DesignConfig
 from ..design.noise import ug_per_unit
-from ..model.truth import truth_plant
 from .analysis import bandwidth_of
 from .design import FixedDesign
-from .linear import LinearLoop
 from .loop import run_fixed_loop
 
 __all__ = ["ClipLevel", "clip_level", "half_octave_rms", "allan_deviation", "SpecSheet",
@@ -48,12 +46,12 @@ SINE_HZ = 200.0
 
 def _clean(cfg: DesignConfig, fd: FixedDesign, f: np.ndarray, noise: np.ndarray) -> bool:
     """Whether the loop runs ``f`` (per sample) without saturation or a railed ADC code."""
-    truth = truth_plant(cfg.plant, cfg.delay_s, cfg.t0)
+    s = fd.setup
     f0 = f.reshape(-1, 1)
     f1 = np.concatenate([f[1:], f[-1:]]).reshape(-1, 1)
-    run = run_fixed_loop(fd.datapath, truth, cfg.adc.lsb, cfg.adc.bits, cfg.dac.lsb, f0, f1,
+    run = run_fixed_loop(fd.datapath, s.truth, s.adc_lsb, s.adc_bits, s.dac_lsb, f0, f1,
                          noise[:len(f)].reshape(-1, 1), record_states=False)
-    top = 1 << (cfg.adc.bits - 1)
+    top = 1 << (s.adc_bits - 1)
     return int(run.count[-1]) == 0 and not np.any((run.adc == top - 1) | (run.adc == -top))
 
 
@@ -207,15 +205,15 @@ class SpecSheet:
 def spec_sheet(cfg: DesignConfig, fd: FixedDesign, *, samples: int = 65536,
                bandwidth_f_hat_hz: float | None = None, seed: int = 2024) -> SpecSheet:
     """Measure the spec sheet (a few seconds: one zero-input run, about 20 bisection runs)."""
-    truth = truth_plant(cfg.plant, cfg.delay_s, cfg.t0)
+    truth = fd.truth
     unit = cfg.plant.input_unit
     to_ug = ug_per_unit(unit)
     fs = cfg.rate_hz
     z = np.zeros((samples, 1))
     v = np.random.default_rng(seed).normal(0.0, cfg.adc.noise_rms_lsb * cfg.adc.lsb, z.shape)
-    run = run_fixed_loop(fd.datapath, truth, cfg.adc.lsb, cfg.adc.bits, cfg.dac.lsb, z, z, v,
+    run = run_fixed_loop(fd.datapath, truth, fd.adc_lsb, fd.adc_bits, fd.dac_lsb, z, z, v,
                          record_states=False)
-    u = run.dac * cfg.dac.lsb
+    u = run.dac * fd.dac_lsb
     nper = min(16384, samples)
     f, p = scipy.signal.welch(u, fs, nperseg=nper)
     band = (max(cfg.analysis.noise_band_hz[0], 3 * fs / nper), cfg.analysis.noise_band_hz[1])
@@ -226,7 +224,7 @@ def spec_sheet(cfg: DesignConfig, fd: FixedDesign, *, samples: int = 65536,
     rms_full = float(np.std(u))
     ho = half_octave_rms(f, p, max(1.0, 3 * fs / nper), 0.45 * fs)
     tau, adev = allan_deviation(u, cfg.t0)
-    lq = LinearLoop(fd.datapath, truth, fd.adc_lsb, fd.dac_lsb, quantized=True)
+    lq = fd.linear_loop(quantized=True)
     return SpecSheet(clip_level(cfg, fd), band, asd_in, rms_in, rms_full, ho, f,
                      np.sqrt(p) * to_ug, bandwidth_of(lq, cfg.analysis.bandwidth_level_db),
                      bandwidth_f_hat_hz, tau, adev, samples, unit)

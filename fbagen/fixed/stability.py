@@ -47,12 +47,15 @@ def _need(rho: float) -> str:
                                 f"{PEAK_SAMPLES} samples and needs below {RHO_MAX:.5f}")
 
 
-def check_stable(cfg: DesignConfig, design: ControllerDesign) -> None:
+def check_stable(cfg: DesignConfig, design: ControllerDesign, setup=None, loop=None) -> None:
     """Raise :class:`DesignError` unless the float loop of ``design`` is stable.
 
     The loop the hardware runs (the gain with its observer) is checked against
     the ZOH truth plant with ideal converters; if it is unstable, the
     full-state loop (the gain alone) tells the gain's fault from the observer's.
+    ``setup`` is the design's :func:`~fbagen.design.synthesis.loop_setup` (made
+    when not given), ``loop`` the design's loop with ideal converters (made when
+    not given).
 
     Raises
     ------
@@ -70,10 +73,12 @@ def check_stable(cfg: DesignConfig, design: ControllerDesign) -> None:
         raise DesignError(
             f"mpc.q_state: the MPC gain is zero (mpc.horizon = {_horizon(cfg)}): the loop "
             f"is open and {_NOT_PROVABLE}; weight X or mu1 in mpc.q_state")
-    rho = spectral_radius(make_loop(cfg, design, quantized=False))
+    rho = spectral_radius(make_loop(cfg, design, quantized=False, setup=setup)
+                          if loop is None else loop)
     if rho < RHO_MAX:
         return                            # the loop the hardware runs can be bounded
-    rho_fs = spectral_radius(make_loop(cfg, full_state_variant(design), quantized=False))
+    rho_fs = spectral_radius(make_loop(cfg, full_state_variant(design), quantized=False,
+                                       setup=setup))
     if not rho_fs < RHO_MAX:
         ramp = (' or set model.hold = "zoh" (the ramp model does not match the DAC)'
                 if cfg.hold is Hold.RAMP else "")

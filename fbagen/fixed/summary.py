@@ -9,10 +9,10 @@ import scipy.signal
 
 from ..config import DesignConfig, Scenario
 from ..design.noise import ug_per_unit
-from ..design.synthesis import make_loop
+from ..design.synthesis import DesignLoops, make_loop
 from ..design.closed_loop import simulate
+from ..design.error import measurement_error
 from ..design.run import run_scenario
-from ..model.truth import truth_plant
 from ..progress import Progress, stage, steps
 from .analysis import bandwidth_of, reading_error
 from .compare import OneStepError, limit_cycle_amplitude, one_step_error, shock_recovery
@@ -74,12 +74,14 @@ def resource_model(fd: FixedDesign) -> dict:
                                for (d, s), b in sorted(fd.word_lengths.term_coef_bits.items())]}
 
 
-def coefficient_sensitivity(fd: FixedDesign, truth, widths=(10, 12, 14, 16, 18, 20, 22),
+def coefficient_sensitivity(fd: FixedDesign, truth=None, widths=(10, 12, 14, 16, 18, 20, 22),
                             progress: Progress | None = None) -> list[dict]:
     """Dominant-pole move and bandwidth change against coefficient width, delta vs direct form.
 
-    ``progress`` (:mod:`fbagen.progress`) counts the widths done.
+    ``truth`` defaults to the design's (``fd.truth``); ``progress``
+    (:mod:`fbagen.progress`) counts the widths done.
     """
+    truth = fd.truth if truth is None else truth
     rows = []
     for bits in steps(progress, "coefficient sensitivity (widths)", widths):
         for delta in (True, False):
@@ -124,8 +126,7 @@ def quantize_summary(cfg: DesignConfig, fd: FixedDesign, err: OneStepError,
         "pole_shift": fd.pole_shift,
         "spectral_radius": fd.spectral_radius,
         "one_step_error_budget_run": {"rms_dac_lsb": err.rms_lsb, "max_dac_lsb": err.max_lsb},
-        "coefficient_sensitivity": coefficient_sensitivity(
-            fd, truth_plant(cfg.plant, cfg.delay_s, cfg.t0), progress=progress),
+        "coefficient_sensitivity": coefficient_sensitivity(fd, progress=progress),
     }
 
 
@@ -205,7 +206,8 @@ def accel_values(fd: FixedDesign, words: np.ndarray) -> np.ndarray:
 
 
 def noise_floor_check(cfg: DesignConfig, fd: FixedDesign, samples: int = 65536,
-                      progress: Progress | None = None) -> dict:
+                      progress: Progress | None = None,
+                      loops: DesignLoops | None = None) -> dict:
     """The in-band noise floor of U at zero input: measured against the analytic model.
 
     Three closed-loop runs share one ADC noise sequence: the float controller
@@ -215,8 +217,10 @@ def noise_floor_check(cfg: DesignConfig, fd: FixedDesign, samples: int = 65536,
     the bit-true run verifies the latter. ``measured_f_hat`` is the floor of the
     bit-true run's ``accel`` words (F_hat), the reading the instrument gives.
     Values in ug/sqrt(Hz). ``progress`` (:mod:`fbagen.progress`) counts the runs.
+    ``loops``: the float design's loops (:class:`~fbagen.design.synthesis.DesignLoops`),
+    made here when not given.
     """
-    truth = truth_plant(cfg.plant, cfg.delay_s, cfg.t0)
+    truth = fd.truth
     to_ug = ug_per_unit(cfg.plant.input_unit)
     band, fs = cfg.analysis.noise_band_hz, cfg.rate_hz
     z = np.zeros((samples, 1))
@@ -229,10 +233,12 @@ def noise_floor_check(cfg: DesignConfig, fd: FixedDesign, samples: int = 65536,
                          record_states=False)
     if progress is not None:
         progress(what, 1, 3)
-    ideal = simulate(make_loop(cfg, fd.design, quantized=False), z, z, v)
+    ideal = simulate(make_loop(cfg, fd.design, quantized=False, setup=fd.setup)
+                     if loops is None else loops.own, z, z, v)
     if progress is not None:
         progress(what, 2, 3)
-    quant = simulate(make_loop(cfg, fd.design, quantized=True), z, z, v)
+    quant = simulate(make_loop(cfg, fd.design, quantized=True, setup=fd.setup)
+                     if loops is None else loops.quantized, z, z, v)
     if progress is not None:
         progress(what, 3, 3)
     meas = {}
@@ -245,7 +251,7 @@ def noise_floor_check(cfg: DesignConfig, fd: FixedDesign, samples: int = 65536,
         meas[label] = _band_rms(f, np.sqrt(a) * to_ug, band)
     f, a = scipy.signal.welch(accel_values(fd, run.accel), fs, nperseg=nper)
     f_hat = _band_rms(f, np.sqrt(a) * to_ug, band)
-    lq = LinearLoop(fd.datapath, truth, fd.adc_lsb, fd.dac_lsb, quantized=True)
+    lq = fd.linear_loop(quantized=True)
     f = np.geomspace(band[0], band[1], 64)
     adc_var = 1 / 12 + cfg.adc.noise_rms_lsb ** 2
     adc = _output_asd(lq, f, cfg, [(lq.input_index(LoopInput.ADC), adc_var)]) * to_ug
@@ -257,19 +263,22 @@ def noise_floor_check(cfg: DesignConfig, fd: FixedDesign, samples: int = 65536,
 
 
 def compare_summary(cfg: DesignConfig, fd: FixedDesign, sc: Scenario,
-                    progress: Progress | None = None) -> tuple[dict, CompareData]:
+                    progress: Progress | None = None, loops: DesignLoops | None = None
+                    ) -> tuple[dict, CompareData]:
     """Fixed against float on one scenario, and the statistics the report needs.
 
-    ``progress`` (:mod:`fbagen.progress`) hears of each run and analysis.
+    ``progress`` (:mod:`fbagen.progress`) hears of each run and analysis. ``loops``:
+    the float design's loops (:class:`~fbagen.design.synthesis.DesignLoops`), made
+    here when not given.
     """
-    truth = truth_plant(cfg.plant, cfg.delay_s, cfg.t0)
+    ideal_loop, quant_loop = (None, None) if loops is None else (loops.own, loops.quantized)
+    truth = fd.truth
     to_ug = ug_per_unit(cfg.plant.input_unit)
     with stage(progress, f"bit-true run of {sc.name!r}"):
         run = run_fixed_scenario(cfg, fd, sc)
     err = one_step_error(fd, run)
     with stage(progress, "linear loop: bandwidths and noise spectra"):
-        lq = LinearLoop(fd.datapath, truth, fd.adc_lsb, fd.dac_lsb, quantized=True)
-        lf = LinearLoop(fd.datapath, truth, fd.adc_lsb, fd.dac_lsb, quantized=False)
+        lq, lf = fd.linear_loop(quantized=True), fd.linear_loop(quantized=False)
         bw_q, bw_f = bandwidth_of(lq), bandwidth_of(lf)
         freq = np.geomspace(1.0, 0.45 * cfg.rate_hz, 400)
         fs = cfg.rate_hz
@@ -279,15 +288,17 @@ def compare_summary(cfg: DesignConfig, fd: FixedDesign, sc: Scenario,
         rounding = _rounding_asd(lq, pf, cfg) * to_ug
     ell = fd.design.delay_samples
     spectra = {}
-    float_ideal, float_quant = [run_scenario(cfg, fd.design, sc, quantized=q) for q in steps(
-        progress, f"float runs of {sc.name!r} (ideal, quantised ADC)", (False, True))]
+    float_ideal, float_quant = [run_scenario(
+        cfg, fd.design, sc, quantized=q, loop=quant_loop if q else ideal_loop)
+        for q in steps(progress, f"float runs of {sc.name!r} (ideal, quantised ADC)",
+                       (False, True))]
     for label, u in (("float, ideal ADC", float_ideal.result.u[:, 0]),
                      ("float, quantised ADC", float_quant.result.u[:, 0]),
                      ("fixed", run.dac * cfg.dac.lsb)):
-        e = float_ideal.result.f[ell:, 0] - u[:-ell]
+        e = measurement_error(float_ideal.result.f[:, 0], u, ell)
         fe, ae = welch_asd(e, fs, to_ug)        # its own frequency axis (segment length)
         spectra[label] = {"rms": float(np.sqrt(np.mean(e ** 2))), "f": fe, "asd": ae}
-    floor_check = noise_floor_check(cfg, fd, progress=progress)
+    floor_check = noise_floor_check(cfg, fd, progress=progress, loops=loops)
     with stage(progress, "limit cycle at zero input"):
         lc = limit_cycle_amplitude(fd, truth)
     with stage(progress, "shock recovery"):

@@ -28,12 +28,15 @@ __all__ = ["coefficient_jobs"]
 
 
 def coefficient_jobs(cfg: DesignConfig, fd: FixedDesign, synth: bool,
-                     executor: ThreadPoolExecutor | None, table: dict | None = None
+                     executor: ThreadPoolExecutor | None, table: dict | None = None,
+                     schedules: dict | None = None
                      ) -> tuple[tuple[dict, ...], tuple[Future | None, ...]]:
     """The configured architecture's rows, constant then runtime coefficients; synthesis submitted.
 
     ``table`` maps ``(architecture, lanes)`` to the architecture table's
-    synthesis future of that core in the configured mode (reused, not submitted again).
+    synthesis future of that core in the configured mode (reused, not submitted again);
+    ``schedules`` (``{(architecture, lanes, runtime): Schedule}`` of ``fd.datapath``)
+    the schedules already made.
     """
     a, lanes = resolve_architecture(cfg.hdl, fd.datapath)
     lanes = 1 if a is Architecture.PARALLEL else lanes
@@ -41,7 +44,8 @@ def coefficient_jobs(cfg: DesignConfig, fd: FixedDesign, synth: bool,
     rows, futs = [], []
     for mode in (CoefficientMode.CONSTANT, CoefficientMode.RUNTIME):
         rt = mode is CoefficientMode.RUNTIME
-        sch = schedule(fd.datapath, a, lanes, runtime=rt)
+        sch = (schedules or {}).get((a, lanes, rt)) or schedule(fd.datapath, a, lanes,
+                                                                runtime=rt)
         rows.append({"architecture": a.value, "lanes": lanes, "coefficients": mode.value,
                      "configured": mode is cfg.hdl.coefficients,
                      "latency_cycles": sch.latency, "interval_cycles": sch.interval,

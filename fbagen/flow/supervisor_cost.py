@@ -35,11 +35,13 @@ def unsupervised_datapath(fd: FixedDesign) -> Datapath | None:
 
 
 def supervisor_jobs(cfg: DesignConfig, fd: FixedDesign, synth: bool,
-                    executor: ThreadPoolExecutor | None
+                    executor: ThreadPoolExecutor | None, schedules: dict | None = None
                     ) -> tuple[tuple[dict, ...], tuple[Future | None, ...]]:
     """The configured architecture's rows, supervisor on then off; synthesis submitted.
 
-    No rows when the design has no supervisor.
+    No rows when the design has no supervisor. ``schedules`` (``{(architecture,
+    lanes, runtime): Schedule}`` of ``fd.datapath``) holds the schedules already made;
+    the one made here for ``fd.datapath`` is added to it.
     """
     off = unsupervised_datapath(fd)
     if off is None:
@@ -48,7 +50,10 @@ def supervisor_jobs(cfg: DesignConfig, fd: FixedDesign, synth: bool,
     lanes = 1 if a is Architecture.PARALLEL else lanes
     rows, futs = [], []
     for on, dp in ((True, fd.datapath), (False, off)):
-        sch = schedule(dp, a, lanes)
+        made = (schedules or {}).get((a, lanes, False)) if dp is fd.datapath else None
+        sch = made or schedule(dp, a, lanes)
+        if schedules is not None and dp is fd.datapath:
+            schedules[a, lanes, False] = sch
         rows.append({"architecture": a.value, "lanes": lanes, "supervisor": on,
                      "latency_cycles": sch.latency, "interval_cycles": sch.interval,
                      "DSP48E1": None, "LUT": None, "FF": None})

@@ -1,4 +1,11 @@
-"""Design file + fixed design -> a checked core or pipeline, and the delay budget.
+"""The loop's delay budget, and the converter timing and widths it is counted from.
+
+:func:`interfaces` turns ``cfg.hdl`` into the converters' and the telemetry's
+timing in clock cycles (:class:`Interfaces`), :func:`check_widths` refuses
+converter widths the parts cannot carry, :func:`delay_budget` and
+:func:`check_delay` add up the delay (:class:`DelayBudget`), and
+:func:`matched_hdl` gives ``cfg.hdl`` for another architecture with the
+analog delay that fits it. No core is built here.
 
 The loop delay the controller was designed for (``plant.delay_s``) is the
 analog delay outside the digital pipeline (``hdl.analog_delay_s``: sensor
@@ -229,22 +236,29 @@ def check_delay(cfg: DesignConfig, sch: Schedule, io: Interfaces | None = None) 
 
 
 def matched_hdl(cfg: DesignConfig, datapath, *, architecture: Architecture | None = None,
-                lanes: int | None = None, io: Interfaces | None = None) -> HdlConfig:
+                lanes: int | None = None, io: Interfaces | None = None,
+                sch: Schedule | None = None) -> HdlConfig:
     """``cfg.hdl`` with another architecture or lane count, and the analog delay that fits.
 
     ``hdl.analog_delay_s`` becomes ``plant.delay_s - latency / hdl.clock_hz``
     for the new pipeline, so its delay budget adds up exactly (for example to
     compare architectures on one design file). ``io`` is ``interfaces(cfg)``
     (computed when not given): the converters' timing does not depend on the
-    core's architecture.
+    core's architecture. ``sch`` is the new core's schedule (of ``datapath``,
+    ``cfg.hdl.coefficients``), made here when not given.
     """
     io = interfaces(cfg) if io is None else io
     arch = cfg.hdl.architecture if architecture is None else architecture
     n = cfg.hdl.lanes if lanes is None else lanes
     if arch is Architecture.AUTO:
         arch, n = resolve_architecture(replace(cfg.hdl, architecture=arch), datapath)
-    core = schedule(datapath, arch, n if arch is Architecture.SERIAL else 1,
-                    runtime=cfg.hdl.coefficients is CoefficientMode.RUNTIME).latency
+    if sch is None:
+        sch = schedule(datapath, arch, n if arch is Architecture.SERIAL else 1,
+                       runtime=cfg.hdl.coefficients is CoefficientMode.RUNTIME)
+    elif (sch.architecture, sch.lanes) != (arch, n if arch is Architecture.SERIAL else 1):
+        raise ValueError(f"sch must be the schedule of the {arch.value} core with {n} lane(s), "
+                         f"not of the {sch.architecture.value} core with {sch.lanes}")
+    core = sch.latency
     latency = io.adc_cycles + core + io.dac_cycles
     return replace(cfg.hdl, architecture=arch, lanes=n,
                    analog_delay_s=cfg.delay_s - latency / cfg.hdl.clock_hz)

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fbagen.flow.stages import architecture_stage, architecture_table
+from fbagen.flow.stages import architecture_stage, filled_architectures
 from fbagen.flow.supervisor_cost import unsupervised_datapath
 from fbagen.export.synth import yosys_available
 from fbagen.fixed.bittrue import BitTrue
@@ -226,7 +226,7 @@ def test_the_build_architecture_table_says_why_it_has_no_resources(monkeypatch, 
 def test_the_build_architecture_table_prices_the_supervisor(hardware):
     """The configured core with the supervisor on and off: the same DAC codes in the envelope."""
     cfg, fd = hardware
-    sup = architecture_table(architecture_stage(cfg, fd, interfaces(cfg), "xc7a35t", False,
+    sup = filled_architectures(architecture_stage(cfg, fd, interfaces(cfg), "xc7a35t", False,
                                                 None))["supervisor"]
     assert [(r["architecture"], r["supervisor"]) for r in sup] == [("parallel", True),
                                                                    ("parallel", False)]

@@ -5,7 +5,7 @@ import os
 
 import pytest
 
-from fbagen.flow.stages import architecture_stage, architecture_table
+from fbagen.flow.stages import architecture_stage, filled_architectures
 from fbagen.config import Architecture, CoefficientMode
 from fbagen.export.lint import lint_verilog, verilator_command
 from fbagen.export.verilog import core_verilog, generate_core
@@ -59,7 +59,7 @@ def test_the_build_table_prices_the_runtime_coefficients(hardware, mode):
     """The configured core's constant and runtime rows (no synthesis asked: no resources)."""
     cfg, fd = hardware
     cfg = dataclasses.replace(cfg, hdl=dataclasses.replace(cfg.hdl, coefficients=mode))
-    rows = architecture_table(architecture_stage(cfg, fd, interfaces(cfg), "xc7a35t", False,
+    rows = filled_architectures(architecture_stage(cfg, fd, interfaces(cfg), "xc7a35t", False,
                                                  None))["coefficients"]
     assert [(r["coefficients"], r["configured"]) for r in rows] == [
         ("constant", mode is CoefficientMode.CONSTANT), ("runtime", mode is RUNTIME)]

@@ -157,7 +157,7 @@ def test_a_build_from_the_cache_is_byte_identical_and_runs_no_stage(tmp_path, mo
     cold, _ = B.build_files(cfg, opts, cache=store)
     for name in ("float_stage", "paper_stage", "fixed_stage", "compare_stage", "spec_stage",
                  "hardware_stage", "generate_stage", "cosim_stage", "architecture_stage",
-                 "architecture_table", "_all_plots"):
+                 "filled_architectures", "_all_plots"):
         monkeypatch.setattr(orchestrate, name, _redone)
     lines = []
     warm, _ = B.build_files(cfg, opts, log=lines.append, cache=store)
