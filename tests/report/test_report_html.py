@@ -172,3 +172,20 @@ def test_an_unsynthesised_fit_is_the_cost_models_labelled(paper_page):
                                                     fits_board_note=note)), plots)
     assert ('<div class="value">yes (cost model)</div>\n      <div class="detail">'
             f"{note}</div>") in page
+
+
+@pytest.mark.parametrize("mode, says", [
+    ("full_state", "This is the paper's own idealisation (every state measured): a row that "
+                   "disagrees is a figure of the paper that fbagen does not reproduce."),
+    ("kalman", "so its figures are <em>expected</em> to differ from the paper's"),
+])
+def test_the_paper_section_says_whether_a_difference_is_expected(paper_page, mode, says):
+    """Issue 27: a design that is not the paper's is expected to differ, and the report
+    says so; the paper's own design says that a disagreement is not reproduced."""
+    from fbagen.report.html import render_report
+    _, summary = paper_page
+    plots = {"bode": b"\x89PNG1", "squares": b"\x89PNG2", "sines": b"\x89PNG3"}
+    page = render_report(dict(summary, design=dict(summary["design"], observer_mode=mode)),
+                         plots)
+    section = page[page.index('<section id="paper">'):]
+    assert " ".join(says.split()) in " ".join(section.split())
