@@ -193,3 +193,16 @@ def test_build_runs_the_pins_in_verilator_when_it_is_there(monkeypatch, tmp_path
     with pytest.raises(Stop):
         commands.cmd_build(args)
     assert seen["opts"].verilator_pins == pins
+
+
+@pytest.mark.parametrize("argv, message", [
+    (("send", "/nonexistent/tune", "--port", "loop://", "--timeout", "inf"),
+     "send: --timeout must be a finite positive number of seconds, not inf"),
+    (("send", "/nonexistent/tune", "--port", "loop://", "--timeout", "0"),
+     "send: --timeout must be a finite positive number of seconds, not 0.0"),
+    (("noise", HARDWARE, "--mu-steps", "0.01,inf"),
+     "--mu-steps must be a comma-separated list of finite positive numbers, not '0.01,inf'"),
+])
+def test_a_flag_that_must_be_finite_says_so_before_any_work(argv, message, capsys):
+    assert main([str(a) for a in argv]) == 2
+    assert capsys.readouterr().err == f"fbagen: error: {message}\n"

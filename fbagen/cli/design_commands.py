@@ -128,8 +128,8 @@ def cmd_noise(args) -> int:
         except ValueError:
             vals = ()
         if not vals or not all(np.isfinite(v) and v > 0 for v in vals):
-            raise ConfigError(f"{flag} must be a comma-separated list of positive numbers, "
-                              f"not {text!r}")
+            raise ConfigError(f"{flag} must be a comma-separated list of finite positive "
+                              f"numbers, not {text!r}")
         return vals
 
     mus = positive_list(args.mu_steps, "--mu-steps") if args.mu_steps is not None else None

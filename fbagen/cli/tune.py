@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 from ..config import load_config
@@ -86,12 +87,12 @@ def _read_image(out: Path) -> tuple[dict, bytes]:
 
 
 def cmd_send(args) -> int:
+    timeout = DEFAULT_TIMEOUT_S if args.timeout is None else args.timeout
+    if not (math.isfinite(timeout) and timeout > 0):       # before the image is read
+        raise FbagenError(f"send: --timeout must be a finite positive number of seconds, not "
+                          f"{timeout!r}")
     out = Path(args.image)
     image, commands = _read_image(out)
-    timeout = DEFAULT_TIMEOUT_S if args.timeout is None else args.timeout
-    if not timeout > 0:
-        raise FbagenError(f"send: --timeout must be a positive number of seconds, not "
-                          f"{timeout!r}")
     baud = args.baud or image.get("telemetry_baud")
     if not baud or baud <= 0:
         raise FbagenError("send: the image names no baud rate; pass --baud")
