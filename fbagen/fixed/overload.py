@@ -58,7 +58,7 @@ import numpy as np
 from ..config import DesignConfig, Scenario
 from ..config.schema import ScenarioKind
 from ..errors import DesignError
-from ..model.truth import TruthPlant
+from ..model.truth import TruthPlant, truth_plant
 from .design import FixedDesign
 from .faults import Fault, FaultKind, adc_overrides, apply_shocks, check_faults
 from .loop import FixedRun
@@ -346,14 +346,21 @@ def run_cases(cfg: DesignConfig, fd: FixedDesign, cases: Sequence[OverloadCase],
     cases' :func:`case_input` if already built; ``progress(i, n)`` is called after each
     group with the cases run so far.
     """
-    return _run_cases(cfg, fd, cases, engine=engine, progress=progress, inputs=inputs)[0]
+    return _run_cases(cfg, fd, cases, _truth(cfg, fd), engine=engine, progress=progress,
+                      inputs=inputs)[0]
 
 
-def _run_cases(cfg, fd, cases, *, engine, progress, inputs) -> tuple[list[FixedRun], str]:
+def _truth(cfg: DesignConfig, fd: FixedDesign) -> TruthPlant:
+    """The plant the cases run against: ``cfg``'s, not ``fd``'s own (a sweep judges the
+    nominal design ``fd`` against each case's true plant, in ``cfg``); made once a table."""
+    return truth_plant(cfg.plant, cfg.delay_s, cfg.t0)
+
+
+def _run_cases(cfg, fd, cases, truth: TruthPlant, *, engine, progress, inputs
+               ) -> tuple[list[FixedRun], str]:
     """The runs, and the engine that ran the grid (``"batch"``, ``"interpreter"``)."""
     if not isinstance(engine, Engine):
         raise TypeError(f"engine must be an Engine, not {engine!r}")
-    truth = fd.truth                       # the design's own plant (its LoopSetup)
     inputs = [case_input(cfg, c) for c in cases] if inputs is None else list(inputs)
     out: list[FixedRun | None] = [None] * len(inputs)
     used = Engine.INTERPRETER if engine is Engine.INTERPRETER else Engine.BATCH
@@ -483,10 +490,12 @@ def overload_table(cfg: DesignConfig, fd: FixedDesign,
     """
     cases = default_grid(cfg) if cases is None else list(cases)
     crit = default_criterion(cfg) if criterion is None else criterion
-    ell = fd.truth.delay.samples
+    truth = _truth(cfg, fd)
+    ell = truth.delay.samples
     t = time.perf_counter()
     inputs = [case_input(cfg, c) for c in cases]
-    runs, used = _run_cases(cfg, fd, cases, engine=engine, progress=progress, inputs=inputs)
+    runs, used = _run_cases(cfg, fd, cases, truth, engine=engine, progress=progress,
+                            inputs=inputs)
     wall = time.perf_counter() - t
     rows = tuple(row_of(cfg, c, li, r, crit, ell) for c, li, r in zip(cases, inputs, runs))
     return OverloadTable(rows, crit, sum(c.samples for c in cases), wall, (), used), runs

@@ -13,7 +13,7 @@ import dataclasses
 from types import SimpleNamespace
 
 import numpy as np
-from hypothesis import HealthCheck, Phase, event, given, settings
+from hypothesis import HealthCheck, Phase, event, given, reject, settings
 from hypothesis import strategies as st
 
 from fbagen.cosim.check import bittrue_vectors
@@ -42,7 +42,6 @@ def _design(data, support):
     try:
         return support.random_datapath(data, st)
     except DesignError:
-        from hypothesis import reject
         reject()
 
 
@@ -85,9 +84,15 @@ def test_random_designs_open_loop(support, data):
 def test_random_designs_closed_loop(support, data):
     cfg, dp = _design(data, support)
     arch, lanes = data.draw(archs)
-    cfg = dataclasses.replace(cfg, hdl=matched_hdl(cfg, dp, architecture=arch, lanes=lanes))
+    try:
+        hdl = matched_hdl(cfg, dp, architecture=arch, lanes=lanes)
+    except DesignError:           # a DAC wider than the AD5791's 20 bits has no delay budget
+        reject()
+    cfg = dataclasses.replace(cfg, hdl=hdl)
     sc = support.random_stimulus(data, st, cfg, 200)
-    res = cosimulate(cfg, SimpleNamespace(datapath=dp), sc)   # it needs only the datapath
+    # cosimulate reads only the datapath and the design's truth plant (its LoopSetup's)
+    fd = SimpleNamespace(datapath=dp, truth=truth_plant(cfg.plant, cfg.delay_s, cfg.t0))
+    res = cosimulate(cfg, fd, sc)
     assert res.comparison.first is None, str(res.comparison.first)
     np.testing.assert_array_equal(res.trace.vectors.dac, res.expected.dac)
     np.testing.assert_array_equal(res.trace.vectors.accel, res.expected.accel)
