@@ -362,4 +362,4 @@ def test_cli_noise_bad_lists(flag, value, capsys):
     err = capsys.readouterr().err
     assert rc == 2
     assert err.strip() == (f"fbagen: error: {flag} must be a comma-separated list of "
-                           f"positive numbers, not {value!r}")
+                           f"finite positive numbers, not {value!r}")
