@@ -135,9 +135,8 @@ class Offload:
             fut.set_result((value, 0.0))
             self.times[name] = 0.0
             self.log(f"{name}: from the cache")
-        elif self.workers and _picklable(fn, args):
-            self.log(f"{name} ... (in a second process)")
-            fut = self._worker().submit(_timed_call, fn, *args)
+        elif self.workers and _picklable(fn, args) and (sent := self._send(name, fn, args)):
+            fut = sent
         else:
             self.log(f"{name} ...")
             try:
@@ -147,3 +146,16 @@ class Offload:
                     raise
                 fut.set_exception(exc)
         return Pending(name, fut, self.cache, k, hit, self.log, self.times, (fn, args))
+
+    def _send(self, name: str, fn: Callable, args: tuple) -> Future | None:
+        """``fn(*args)`` submitted to the worker, or None if no worker can start (the
+        forkserver's socket cannot be made, say in a temporary folder whose path is too long
+        for AF_UNIX): then this and every later stage runs in line."""
+        try:
+            fut = self._worker().submit(_timed_call, fn, *args)
+        except OSError as exc:
+            self.workers = 0
+            self.log(f"{name}: no second process ({exc}); the numeric stages run in this one")
+            return None
+        self.log(f"{name} ... (in a second process)")
+        return fut

@@ -80,3 +80,18 @@ def test_a_dead_worker_is_replaced_by_a_run_in_line():
         pending = off.stage("sum", _die_or_add, 2, 3)
         assert pending.result() == 5
     assert "sum: the second process died; running it in this one" in lines
+
+
+def test_a_worker_that_cannot_start_leaves_the_stages_in_line(monkeypatch):
+    """A forkserver socket path too long for AF_UNIX (a long TMPDIR) is not a failed build."""
+    lines = []
+
+    def refuse(self):
+        raise OSError("AF_UNIX path too long")
+    monkeypatch.setattr(O.Offload, "_worker", refuse)
+    with O.Offload(StageCache(None), lines.append, {}, workers=1) as off:
+        assert off.stage("sum", _die_or_add, 2, 3).result() == 5
+        assert off.stage("again", _die_or_add, 1, 1).result() == 2
+    assert lines[:2] == ["sum: no second process (AF_UNIX path too long); the numeric stages "
+                         "run in this one", "sum ..."]
+    assert "again ..." in lines and off.workers == 0
