@@ -329,8 +329,10 @@ def test_a_refused_hardware_stage_fails_the_build(monkeypatch, cached_stages, tm
     ({"bit_exact": False, "complete": False, "float_only": False}, 1),
 ])
 def test_build_exit_codes(verdict, code):
-    from fbagen.flow import BuildResult
-    assert BuildResult(None, (), {"verdict": verdict}).exit_code == code
+    from fbagen.flow import Verdict
+    full = dict(float_stable=True, overflow_proved=True, bit_exact_basis=None, fits_board=None,
+                fits_board_note=None, delay_budget_cycles_off=0, timing_met=None)
+    assert Verdict(**full, **verdict).exit_code == code
 
 
 # --------------------------------------------------------------------- CLI errors
@@ -435,8 +437,8 @@ def test_the_bode_plot_shows_the_headline_readings_error(cached_stages, monkeypa
     fs, _, _ = cached_stages
     assert list(fs.bode) == ["float, full state", "float, observer", F_HAT_CURVE]
     db = 20 * np.log10(np.abs(fs.bode[F_HAT_CURVE]))
-    cross = fs.bode_freq_hz[np.argmax(db >= fs.summary["bandwidth_level_db"])]
-    assert cross == pytest.approx(fs.summary["bandwidth_f_hat_hz"], rel=0.02)
+    cross = fs.bode_freq_hz[np.argmax(db >= fs.summary.bandwidth_level_db)]
+    assert cross == pytest.approx(fs.summary.bandwidth_f_hat_hz, rel=0.02)
     assert 5000 < cross < 7000
     figs = []
     monkeypatch.setattr(build_plots, "png_bytes", lambda fig: figs.append(fig) or b"")

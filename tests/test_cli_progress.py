@@ -13,6 +13,7 @@ from fbagen.config import load_config
 from fbagen.design.synthesis import design_controller
 from fbagen.fixed.pipeline import fixed_design
 from fbagen.progress import is_progress_line, stage, steps
+from fbagen.records import Record
 
 HARDWARE = Path(__file__).resolve().parents[1] / "examples" / "hardware.toml"
 
@@ -69,10 +70,14 @@ def test_quantize_end_to_end_prints_its_stages_and_one_json_object(capsys):
 def test_compare_passes_the_printer_to_its_runs(capsys, monkeypatch, fast):
     summary = {"scenario": "budget", "samples": 3}
 
+    class Summary(Record):                  # the JSON form is what the command prints
+        def as_json(self):
+            return summary
+
     def compare_summary(cfg, fd, sc, progress=None):
         for _ in steps(progress, "noise-floor runs", range(3)):
             pass
-        return summary, None
+        return Summary(), None
 
     monkeypatch.setattr(fixed_commands, "compare_summary", compare_summary)
     out, err = run(capsys, ["compare", HARDWARE, "--json"])

@@ -21,7 +21,8 @@ PKG = Path(__file__).resolve().parents[1] / "fbagen"
 
 #: The pipeline's stages, earliest first: (name, module prefixes). README "Layout".
 STAGES: tuple[tuple[str, tuple[str, ...]], ...] = (
-    ("ground", ("fbagen", "fbagen.errors", "fbagen.resources", "fbagen.progress")),
+    ("ground", ("fbagen", "fbagen.errors", "fbagen.resources", "fbagen.progress",
+                "fbagen.records")),
     ("plant model", ("fbagen.model",)),
     ("config", ("fbagen.config",)),
     ("design", ("fbagen.design",)),

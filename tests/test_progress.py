@@ -11,7 +11,8 @@ import pytest
 from fbagen.config import load_config
 from fbagen.design.synthesis import design_controller
 from fbagen.fixed.pipeline import fixed_design
-from fbagen.fixed.summary import coefficient_sensitivity, noise_floor_check
+from fbagen.fixed.comparison import noise_floor_check
+from fbagen.fixed.summary import coefficient_sensitivity
 from fbagen.model.truth import truth_plant
 from fbagen.progress import (ProgressPrinter, done_line, is_progress_line, stage, start_line,
                              steps)

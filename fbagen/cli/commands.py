@@ -232,28 +232,28 @@ def cmd_build(args) -> int:
     r = build(args.config, Path(args.output), opts, log, _cache(args))
     times = {**r.times_s, "total": time.perf_counter() - t_start}
     log("wall times: " + ", ".join(f"{k} {v:.1f} s" for k, v in times.items()))
-    for w in r.summary["design"]["warnings"]:
+    for w in r.summary.design.warnings:
         print(f"fbagen: warning: {w}", file=sys.stderr)
-    for ref in r.summary["refused"]:
-        print(f"fbagen: warning: {ref['stage']} refused ({', '.join(ref['skipped'])} not "
-              f"built): {ref['reason']}", file=sys.stderr)
-    v = r.summary["verdict"]
+    for ref in r.summary.refused:
+        print(f"fbagen: warning: {ref.stage} refused ({', '.join(ref.skipped)} not "
+              f"built): {ref.reason}", file=sys.stderr)
+    v = r.summary.verdict
     if args.json:
         emit({"output": str(r.out_dir), "files": list(r.files), "verdict": v,
-               "refused": r.summary["refused"], "times_s": times})
+               "refused": r.summary.refused, "times_s": times})
     else:
         yn = lambda x: "-" if x is None else ("yes" if x else "NO")  # noqa: E731
         print(f"{r.out_dir}/report.html")
-        print(f"float loop stable: {yn(v['float_stable'])}; overflow proved: "
-              f"{yn(v['overflow_proved'])}; bit-exact: {yn(v['bit_exact'])}"
-              + (f" ({v['bit_exact_basis']})" if v.get("bit_exact_basis") else "") + "; fits "
-              f"{r.summary['board']['name']}: {yn(v['fits_board'])}"
-              + (f" ({v['fits_board_note']})" if v.get("fits_board_note") else "")
+        print(f"float loop stable: {yn(v.float_stable)}; overflow proved: "
+              f"{yn(v.overflow_proved)}; bit-exact: {yn(v.bit_exact)}"
+              + (f" ({v.bit_exact_basis})" if v.bit_exact_basis else "") + "; fits "
+              f"{r.summary.board.name}: {yn(v.fits_board)}"
+              + (f" ({v.fits_board_note})" if v.fits_board_note else "")
               + f"; timing met: "
-              f"{yn(v['timing_met'])}; complete: {yn(v['complete'])}")
-        print(f"timing: {r.summary['timing']['basis']}")
+              f"{yn(v.timing_met)}; complete: {yn(v.complete)}")
+        print(f"timing: {r.summary.timing.basis}")
         print(f"{len(r.files)} files in {r.out_dir} (manifest.json lists them)")
-        if v["float_only"] and not v["complete"]:
+        if v.float_only and not v.complete:
             print("float-only design (observer.mode = \"full_state\", the paper's "
                   "idealisation): the hardware stages are not built, by intent")
     if r.refused:

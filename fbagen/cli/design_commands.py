@@ -45,11 +45,43 @@ def cmd_design(args) -> int:
     cfg, design = common.load_designed(args.config, p, _cache(args))
     with stage(p, "analysis"):
         s = design_summary(cfg, design)
-    for w in s["warnings"]:
+    for w in s.warnings:
         print(f"fbagen: warning: {w}", file=sys.stderr)
     if args.json:
         emit(s)
         return 0
+    bw, units = s.bandwidth_hz, s.units
+    fmt = lambda v: "unstable" if v is None else f"{v:.1f} Hz"  # noqa: E731
+    print(f"design {s.name}: hold={s.hold.value}, observer={s.observer_mode.value}, "
+          f"delay l={s.delay.samples_l} (case {s.delay.case})")
+    print(_delay_source(cfg))
+    print("gain over Z:")
+    for lab, g in zip(s.state_labels, s.gain[0]):
+        print(f"  {lab:>14s}  {g: .6e}")
+    if s.observer_gain is None:
+        print("observer gain: none (observer.mode = \"full_state\": every state is measured; "
+              "the observer figures below use a default Kalman filter's)")
+    else:
+        print(f"observer gain ({s.observer_mode.value}, on the innovation of the measured X):")
+        for lab, row in zip(s.observer_state_labels, s.observer_gain):
+            print(f"  {lab:>14s}  " + "  ".join(f"{g: .6e}" for g in row))
+    print(f"spectral radius: {s.spectral_radius:.6f} "
+          f"({'stable' if s.stable else 'UNSTABLE'})")
+    print(f"{bandwidth_name(s.bandwidth_level_db, ascii=True)}, {ERROR_DEF_ASCII}: full state "
+          f"{fmt(bw.full_state)}, observer {fmt(bw.observer)}; F_hat "
+          f"{fmt(s.bandwidth_f_hat_hz)}")
+    if s.step:
+        st = s.step
+        print(f"{st.amplitude:g} {units.input} step: max displacement "
+              f"{st.max_displacement:.3f} {units.displacement}, U peak "
+              f"{st.max_u:.3f} {units.input} ({st.u_overshoot_ratio:.2f}x), "
+              f"settles in "
+              f"{st.settling_time_s * 1e3:.2f} ms")
+    rob = ", ".join(f"{r.offset_samples:+g}:{'ok' if r.stable else 'UNSTABLE'}"
+                    for r in s.delay_robustness)
+    print(f"delay mismatch (samples): {rob}")
+    print(design_margin_text(s.as_json()))
+    return 0
     bw = s["bandwidth_hz"]
     fmt = lambda v: "unstable" if v is None else f"{v:.1f} Hz"  # noqa: E731
     print(f"design {s['name']}: hold={s['hold']}, observer={s['observer_mode']}, "
@@ -92,7 +124,7 @@ def cmd_simulate(args) -> int:
     design = common.design_of(cfg, p, _cache(args))
     with stage(p, f"scenario {sc.name!r}"):
         run = run_scenario(cfg, design, sc, quantized=not args.ideal)
-    summary = scenario_summary(cfg, run)
+    summary = scenario_summary(cfg, run).as_json()
     if args.plot:
         r = run.result
         scenario_plot(r.t, r.f[:, 0], aligned_reading(r.u[:, 0], r.delay_samples), r.x[:, 0],

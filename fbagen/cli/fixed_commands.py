@@ -6,7 +6,8 @@ from __future__ import annotations
 from ..config import load_config
 from ..export.estimate import synth_cores
 from ..fixed.pipeline import budget_scenario
-from ..fixed.summary import compare_summary, quantize_summary
+from ..fixed.comparison import compare_summary
+from ..fixed.summary import quantize_summary
 from ..hdl.choose import (AUTO_MARGIN, AUTO_PART, architecture_table, choose_architecture,
                           pareto)
 from ..progress import ProgressPrinter, stage
@@ -24,7 +25,7 @@ def cmd_quantize(args) -> int:
     p = ProgressPrinter("quantize")
     cfg, design = common.load_designed(args.config, p, _cache(args))
     fd, err = common.quantise_of(cfg, design, p, _cache(args))
-    q = quantize_summary(cfg, fd, err, progress=p)
+    q = quantize_summary(cfg, fd, err, progress=p).as_json()    # the output's document
     synth = _core_synth(cfg, fd, p) if getattr(args, "synth", False) else None
     with stage(p, "architectures (cost model)"):
         q["architectures"] = _architectures(fd, cfg.hdl.clock_hz)
@@ -67,7 +68,7 @@ def _architectures(fd, clock_hz: float) -> list[dict]:
     best = choose_architecture(fd.datapath, clock_hz=clock_hz) if any(r.fits for r in rows) \
         else None
     return [{"architecture": r.architecture.value, "lanes": r.lanes, "latency": r.latency,
-             "interval": r.interval, **r.cost.as_dict(), "stage_ns": round(r.stage_ns, 3),
+             "interval": r.interval, **r.cost.as_json(), "stage_ns": round(r.stage_ns, 3),
              "meets_timing": r.meets_timing, "fits": r.fits, "pareto": p,
              "chosen": best is not None and (r.architecture, r.lanes) == (best.architecture,
                                                                           best.lanes)}
@@ -86,11 +87,12 @@ def cmd_compare(args) -> int:
     plot = plot_path(args.plot, "compare")    # the inputs' checks first: design takes seconds
     p = ProgressPrinter("compare")
     fd = common.fixed_of(cfg, p, _cache(args))
-    summary, data = compare_summary(cfg, fd, sc, progress=p)
+    result, data = compare_summary(cfg, fd, sc, progress=p)
+    summary = result.as_json()                # the output's document
     if args.plot:
         with stage(p, f"plot {args.plot}"):
             compare_plot(data, plot, cfg.plant.input_unit, cfg.analysis.noise_band_hz,
-                         summary["measurement_error_rms"])
+                         result.measurement_error_rms)
         summary["plot"] = args.plot
     if args.json:
         emit(summary)

@@ -4,26 +4,16 @@ from __future__ import annotations
 
 import json
 
-import numpy as np
-
 from ..fixed.cost import XC7_LOGIC_SHARE
+from ..records import jsonable
 
 __all__ = ["emit", "print_core", "print_top", "print_resources", "print_architectures"]
 
 
-def emit(obj: dict) -> None:
-    """Print ``obj`` as one JSON object (sorted keys; numpy values as Python values)."""
-    print(json.dumps(obj, indent=2, sort_keys=True, default=_jsonable))
-
-
-def _jsonable(v):
-    if isinstance(v, (np.floating, np.integer, np.bool_)):
-        return v.item()
-    if isinstance(v, np.ndarray):
-        return v.tolist()
-    if isinstance(v, complex):
-        return [v.real, v.imag]
-    raise TypeError(type(v).__name__)
+def emit(obj) -> None:
+    """Print ``obj`` (a typed result or a dictionary) as one JSON object: sorted keys, the
+    values of :func:`fbagen.records.jsonable` (non-finite floats kept, as ``NaN``)."""
+    print(json.dumps(jsonable(obj, finite=False), indent=2, sort_keys=True))
 
 
 def _delay(b: dict) -> str:

@@ -15,11 +15,12 @@ import numpy as np
 import scipy.optimize
 
 from ..model.truth import sine_input_vector
+from ..records import Record
 from .closed_loop import OUTPUTS, Engine, Loop, lti_matrices, simulate
 from .controller import controller_step, initial_controller_state
 
 __all__ = ["closed_loop_poles", "spectral_radius", "frequency_response", "controller_poles",
-           "StepMetrics", "step_metrics", "delay_robustness",
+           "StepMetrics", "step_metrics", "DelayCase", "delay_robustness",
            "noise_response", "bandwidth_hz", "FrequencyResponse", "BODE_FROM_HZ", "bode_grid",
            "phase_deg", "phase_at_deg"]
 
@@ -167,7 +168,7 @@ def controller_poles(design) -> np.ndarray:
 
 
 @dataclass(frozen=True)
-class StepMetrics:
+class StepMetrics(Record):
     """Response of the linear loop to an acceleration step."""
 
     amplitude: float
@@ -195,8 +196,17 @@ def step_metrics(loop: Loop, amplitude: float, duration_s: float = 0.05) -> Step
                        float(settle))
 
 
+@dataclass(frozen=True)
+class DelayCase(Record):
+    """The loop when the true delay is ``offset_samples`` off the design delay."""
+
+    offset_samples: float
+    spectral_radius: float
+    stable: bool
+
+
 def delay_robustness(loop_for_delay, design_delay_s: float, t0: float,
-                     max_offset: int, step: float = 0.5) -> list[dict]:
+                     max_offset: int, step: float = 0.5) -> tuple[DelayCase, ...]:
     """Spectral radius when the true delay is off the design delay by ``+-step, +-2 step, ..``
     samples, up to ``max_offset`` (half samples by default: a fraction of a sample
     matters, because the DAC update then crosses a sampling instant).
@@ -211,5 +221,5 @@ def delay_robustness(loop_for_delay, design_delay_s: float, t0: float,
         if tau <= 0:
             continue
         rho = spectral_radius(loop_for_delay(tau))
-        rows.append({"offset_samples": off, "spectral_radius": rho, "stable": rho < 1})
-    return rows
+        rows.append(DelayCase(off, rho, bool(rho < 1)))
+    return tuple(rows)

@@ -25,6 +25,7 @@ from typing import Callable
 from ..config import DesignConfig
 from ..model.plant import Plant
 from ..model.truth import truth_plant
+from ..records import Record
 from .analysis import spectral_radius
 from .closed_loop import Loop
 from .controller import ControllerDesign
@@ -47,17 +48,13 @@ class PlantParameter(enum.Enum):
 
 
 @dataclass(frozen=True)
-class Margin:
+class Margin(Record):
     """The stable range ``[-minus, +plus]`` around nominal, each side capped at ``limit``."""
 
     minus: float
     plus: float
     limit: float
     resolution: float
-
-    def as_dict(self) -> dict:
-        """JSON form."""
-        return dataclasses.asdict(self)
 
 
 def perturbed_plant(plant: Plant, *, natural_frequency_pct: float = 0.0,

@@ -1,21 +1,25 @@
-"""The figures of a float design, as one JSON-serialisable dictionary."""
+"""The figures of a float design: :class:`DesignSummary`, ``fbagen design --json``'s."""
 
 from __future__ import annotations
 
 import dataclasses
+from dataclasses import dataclass
 
 import numpy as np
 
 from ..config import DesignConfig, ObserverConfig
 from ..model import Hold
-from .analysis import (bandwidth_hz, controller_poles, delay_robustness, spectral_radius,
-                       step_metrics)
+from ..records import Record
+from .analysis import (DelayCase, StepMetrics, bandwidth_hz, controller_poles,
+                       delay_robustness, spectral_radius, step_metrics)
 from .controller import ControllerDesign
-from .margins import delay_margin, plant_margins
+from .margins import Margin, PlantParameter, delay_margin, plant_margins
 from .observer import ObserverMode
+from .run import Units
 from .synthesis import DesignLoops, design_controller, make_loop
 
-__all__ = ["design_summary", "observer_variant", "full_state_variant"]
+__all__ = ["DesignSummary", "ByMode", "DelaySplit", "design_summary",
+           "observer_variant", "full_state_variant"]
 
 
 def full_state_variant(design: ControllerDesign) -> ControllerDesign:
@@ -51,25 +55,74 @@ def _plant_warnings(cfg: DesignConfig) -> list[str]:
             f"controller is in reset it runs away"]
 
 
-def design_summary(cfg: DesignConfig, design: ControllerDesign,
-                   made: DesignLoops | None = None) -> dict:
-    """Everything ``fbagen design --json`` reports.
+@dataclass(frozen=True)
+class ByMode(Record):
+    """A figure of the full-state loop and of the observer loop (``None``: unstable)."""
 
-    Every loop figure is against the ZOH truth plant (the real DAC), with the
-    quantisers off; ``warnings`` says when a design is unstable or degraded.
-    ``made``: the design's loops, when the caller has made them.
+    full_state: float | None
+    observer: float | None
+
+    def of(self, mode: ObserverMode) -> float | None:
+        """The figure of the loop a design of ``mode`` runs."""
+        return self.full_state if mode is ObserverMode.FULL_STATE else self.observer
+
+
+@dataclass(frozen=True)
+class DelaySplit(Record):
+    """The loop delay ``tau = (l - 1) T0 + eps`` (DESIGN.md, case 1: ``eps = 0``)."""
+
+    seconds: float
+    samples_l: int
+    eps_s: float
+    case: int
+
+
+@dataclass(frozen=True, eq=False)
+class DesignSummary(Record):
+    """Everything ``fbagen design --json`` reports, against the ZOH truth plant.
+
+    Attributes
+    ----------
+    spectral_radius, stable, step
+        The design's own loop (observer, or full state in the paper's idealisation).
+    spectral_radius_by_mode, bandwidth_hz : ByMode
+        Both loops; a bandwidth is ``None`` when its loop is unstable.
+    delay_margin_samples, plant_margin_pct
+        The margins around nominal; ``None`` when the nominal loop is unstable.
+    warnings : tuple of str
+        What makes the design unstable or degraded, one sentence each.
     """
-    obs = observer_variant(cfg, design)
-    lvl = cfg.analysis.bandwidth_level_db
-    loops = ({"full_state": make_loop(cfg, full_state_variant(design), quantized=False),
-              "observer": make_loop(cfg, obs, quantized=False)} if made is None else
-             {"full_state": made.full_state, "observer": made.observer})
-    rho = {k: spectral_radius(v) for k, v in loops.items()}
-    bw = {k: (bandwidth_hz(v, level_db=lvl) if rho[k] < 1 else None) for k, v in loops.items()}
-    bw_fhat = bandwidth_hz(loops["observer"], "F_hat", lvl) if rho["observer"] < 1 else None
-    own = "observer" if design.mode is not ObserverMode.FULL_STATE else "full_state"
+
+    name: str
+    units: Units
+    hold: Hold
+    observer_mode: ObserverMode
+    delay: DelaySplit
+    state_labels: tuple[str, ...]
+    gain: np.ndarray
+    observer_gain: np.ndarray | None
+    observer_state_labels: tuple[str, ...]
+    observer_gain_used_for_observer_figures: np.ndarray
+    spectral_radius: float
+    spectral_radius_by_mode: ByMode
+    stable: bool
+    bandwidth_hz: ByMode
+    bandwidth_level_db: float
+    bandwidth_f_hat_hz: float | None
+    controller_max_pole_magnitude: float
+    max_displacement_step: float | None
+    step: StepMetrics | None
+    delay_robustness: tuple[DelayCase, ...]
+    delay_margin_samples: Margin | None
+    plant_margin_pct: dict[PlantParameter, Margin] | None
+    warnings: tuple[str, ...]
+
+
+def _warnings(cfg: DesignConfig, design: ControllerDesign, rho: ByMode,
+              robust: tuple[DelayCase, ...], step: StepMetrics | None) -> tuple[str, ...]:
+    """What makes the design unstable or degraded, one sentence each."""
     warnings = _plant_warnings(cfg)
-    for k, r in rho.items():
+    for k, r in dataclasses.asdict(rho).items():
         if r >= 1:
             warnings.append(f"the {k} loop is UNSTABLE against the ZOH truth plant "
                             f"(spectral radius {r:.6f})")
@@ -79,12 +132,8 @@ def design_summary(cfg: DesignConfig, design: ControllerDesign,
     if cfg.hold is Hold.RAMP and design.mode is not ObserverMode.FULL_STATE:
         warnings.append('hold = "ramp" assumes U ramps between samples; the DAC holds it '
                         "(ZOH), so the observer's model does not match the hardware")
-    step = step_metrics(loops[own], cfg.analysis.step_amplitude) if rho[own] < 1 else None
-    robust = delay_robustness(
-        lambda tau: dataclasses.replace(loops[own], truth=loops[own].truth.with_delay(tau)),
-        cfg.delay_s, cfg.t0, cfg.analysis.delay_mismatch_samples)
-    unstable = [r["offset_samples"] for r in robust
-                if abs(r["offset_samples"]) <= 1 and r["offset_samples"] != 0 and not r["stable"]]
+    unstable = [r.offset_samples for r in robust
+                if abs(r.offset_samples) <= 1 and r.offset_samples != 0 and not r.stable]
     if unstable:
         warnings.append("the loop is UNSTABLE if the true delay is off the design delay by "
                         + ", ".join(f"{o:+g}" for o in unstable) + " sample(s): "
@@ -93,36 +142,50 @@ def design_summary(cfg: DesignConfig, design: ControllerDesign,
         warnings.append(f"a {step.amplitude:g} {cfg.plant.input_unit} step needs U up to "
                         f"{step.max_u:.3g}, beyond dac.full_scale = {cfg.dac.full_scale:g}: "
                         "the DAC saturates")
-    # The margins around nominal (none when the nominal loop is unstable).
-    dmargin = delay_margin(cfg, design, base=loops[own]).as_dict() if rho[own] < 1 else None
-    pmargin = ({p.value: m.as_dict() for p, m in plant_margins(cfg, design,
-                                                               base=loops[own]).items()}
-               if rho[own] < 1 else None)
-    labels = design.model.state_labels()
+    return tuple(warnings)
+
+
+def design_summary(cfg: DesignConfig, design: ControllerDesign,
+                   made: DesignLoops | None = None) -> DesignSummary:
+    """Everything ``fbagen design --json`` reports (:class:`DesignSummary`).
+
+    Every loop figure is against the ZOH truth plant (the real DAC), with the
+    quantisers off; ``warnings`` says when a design is unstable or degraded.
+    ``made``: the design's loops, when the caller has made them.
+    """
+    obs = observer_variant(cfg, design)
+    lvl = cfg.analysis.bandwidth_level_db
+    if made is None:
+        fs, ob = (make_loop(cfg, full_state_variant(design), quantized=False),
+                  make_loop(cfg, obs, quantized=False))
+    else:
+        fs, ob = made.full_state, made.observer
+    rho = ByMode(spectral_radius(fs), spectral_radius(ob))
+    bw = ByMode(bandwidth_hz(fs, level_db=lvl) if rho.full_state < 1 else None,
+                bandwidth_hz(ob, level_db=lvl) if rho.observer < 1 else None)
+    own, rho_own = (fs, rho.full_state) if design.mode is ObserverMode.FULL_STATE else \
+        (ob, rho.observer)
+    step = step_metrics(own, cfg.analysis.step_amplitude) if rho_own < 1 else None
+    robust = delay_robustness(
+        lambda tau: dataclasses.replace(own, truth=own.truth.with_delay(tau)),
+        cfg.delay_s, cfg.t0, cfg.analysis.delay_mismatch_samples)
+    stable = rho_own < 1
+    labels = tuple(design.model.state_labels())
     d = design.model.model.delay
-    return {
-        "name": cfg.name,
-        "units": {"input": cfg.plant.input_unit, "displacement": cfg.plant.displacement_unit},
-        "hold": cfg.hold.value,
-        "observer_mode": design.mode.value,
-        "delay": {"seconds": d.tau, "samples_l": d.samples, "eps_s": d.eps,
-                  "case": 1 if d.is_integer else 2},
-        "state_labels": labels,
-        "gain": design.gain.tolist(),
-        "observer_gain": None if design.observer_gain is None else design.observer_gain.tolist(),
-        "observer_state_labels": labels[:obs.observer_gain.shape[0]],
-        "observer_gain_used_for_observer_figures": obs.observer_gain.tolist(),
-        "spectral_radius": rho[own],
-        "spectral_radius_by_mode": rho,
-        "stable": rho[own] < 1,
-        "bandwidth_hz": bw,
-        "bandwidth_level_db": lvl,
-        "bandwidth_f_hat_hz": bw_fhat,
-        "controller_max_pole_magnitude": float(np.max(np.abs(controller_poles(obs)))),
-        "max_displacement_step": None if step is None else step.max_displacement,
-        "step": None if step is None else dataclasses.asdict(step),
-        "delay_robustness": robust,
-        "delay_margin_samples": dmargin,
-        "plant_margin_pct": pmargin,
-        "warnings": warnings,
-    }
+    return DesignSummary(
+        name=cfg.name,
+        units=Units(cfg.plant.input_unit, cfg.plant.displacement_unit),
+        hold=cfg.hold, observer_mode=design.mode,
+        delay=DelaySplit(d.tau, d.samples, d.eps, 1 if d.is_integer else 2),
+        state_labels=labels, gain=design.gain, observer_gain=design.observer_gain,
+        observer_state_labels=labels[:obs.observer_gain.shape[0]],
+        observer_gain_used_for_observer_figures=obs.observer_gain,
+        spectral_radius=rho_own, spectral_radius_by_mode=rho, stable=bool(stable),
+        bandwidth_hz=bw, bandwidth_level_db=lvl,
+        bandwidth_f_hat_hz=bandwidth_hz(ob, "F_hat", lvl) if rho.observer < 1 else None,
+        controller_max_pole_magnitude=float(np.max(np.abs(controller_poles(obs)))),
+        max_displacement_step=None if step is None else step.max_displacement,
+        step=step, delay_robustness=robust,
+        delay_margin_samples=delay_margin(cfg, design, base=own) if stable else None,
+        plant_margin_pct=plant_margins(cfg, design, base=own) if stable else None,
+        warnings=_warnings(cfg, design, rho, robust, step))

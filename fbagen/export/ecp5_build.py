@@ -164,7 +164,7 @@ class Ecp5Build:
 
     def timing(self, report: str) -> dict:
         """The JSON form for the description: per clock, and the verdict."""
-        return {"clocks": [c.as_dict() for c in self.clocks], "tool": self.tool,
+        return {"clocks": [c.as_json() for c in self.clocks], "tool": self.tool,
                 "seed": self.seed, "report": report,
                 "met": all(c.met for c in self.clocks) if self.clocks else None}
 

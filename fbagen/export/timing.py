@@ -31,6 +31,7 @@ from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
 from ..errors import ToolMissing
+from ..records import Record
 from .synth import SYNTH_SCRIPT, yosys_available
 
 __all__ = ["ClockTiming", "Segment", "read_nextpnr_report", "read_sta_report", "ecp5_timing",
@@ -70,7 +71,7 @@ class Segment(str, Enum):
 
 
 @dataclass(frozen=True)
-class ClockTiming:
+class ClockTiming(Record):
     """The timing of one clock domain of one placed (or estimated) design.
 
     Attributes
@@ -122,13 +123,13 @@ class ClockTiming:
         """:data:`XC7_ESTIMATE_NOTE` for an estimate, else ``""``."""
         return XC7_ESTIMATE_NOTE if self.estimate else ""
 
-    def as_dict(self) -> dict:
+    def as_json(self) -> dict:
         """The JSON form: the fields, ``slack_ns``, ``met`` and ``note``."""
         return {**asdict(self), "slack_ns": self.slack_ns, "met": self.met, "note": self.note}
 
     @classmethod
     def from_dict(cls, d: dict) -> ClockTiming:
-        """The inverse of :meth:`as_dict` (the derived keys are ignored)."""
+        """The inverse of :meth:`as_json` (the derived keys are ignored)."""
         return cls(**{k: d[k] for k in cls.__dataclass_fields__})
 
 
@@ -296,7 +297,7 @@ def _cached(verilog: str, recipe: str, run: Callable[[], ClockTiming]) -> ClockT
         try:
             cache.parent.mkdir(parents=True, exist_ok=True)
             tmp = cache.with_suffix(f".{os.getpid()}.tmp")
-            tmp.write_text(json.dumps(res.as_dict(), sort_keys=True))
+            tmp.write_text(json.dumps(res.as_json(), sort_keys=True))
             os.replace(tmp, cache)
         except OSError:
             pass

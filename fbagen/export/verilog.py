@@ -142,7 +142,7 @@ def core_description(cfg: DesignConfig, core: ControllerCore, budget: DelayBudge
         "ports": ports,
         "lint": lint_summary(lint),
         "resources": None if resources is None else resources.as_dict(),
-        "resource_model": _model(core).as_dict(),
+        "resource_model": _model(core).as_json(),
     }
 
 

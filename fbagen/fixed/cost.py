@@ -27,6 +27,7 @@ import enum
 import math
 from dataclasses import dataclass
 
+from ..records import Record
 from .chains import delay_chains
 from .datapath import Datapath, Dot
 
@@ -35,7 +36,7 @@ __all__ = ["PORT_A", "PORT_B", "LUT_CHUNK_BITS", "MULT18_PORT", "Multiplier", "L
            "stage_ns", "PART_CAPACITY", "Chunk", "MulPlan",
            "signed_width", "odd_part", "yosys_tiles", "mul_plan", "free_coef_bits",
            "shift_classes", "Cost", "parallel_cost", "serial_cost",
-           "multiply_table"]
+           "MultiplyRow", "multiply_table"]
 
 #: Signed widths of the DSP48E1 multiplier ports (Xilinx UG479, "7 Series DSP48E1 Slice").
 PORT_A = 25
@@ -256,7 +257,7 @@ def shift_classes(terms: list[tuple[int, int]]) -> dict[tuple[int, int], int]:
 
 
 @dataclass(frozen=True)
-class Cost:
+class Cost(Record):
     """Model resources of a core: DSP48E1 tiles, then LUT and FF."""
 
     tiles: int
@@ -264,8 +265,8 @@ class Cost:
     ff: int
     multipliers: int
 
-    def as_dict(self) -> dict:
-        """The JSON form."""
+    def as_json(self) -> dict[str, int]:
+        """The JSON form: the counts under the names of the parts' resources."""
         return {"DSP48E1": self.tiles, "LUT": self.lut, "FF": self.ff,
                 "multipliers": self.multipliers}
 
@@ -278,7 +279,20 @@ def _terms(op: Dot, dp: Datapath):
             yield src, odd, signed_width(odd), dp.fmt(src).width
 
 
-def multiply_table(dp: Datapath, naive: bool = False) -> list[dict]:
+@dataclass(frozen=True)
+class MultiplyRow(Record):
+    """One product of the datapath: its data and coefficient widths, its DSP48E1 tiles and the
+    data operand's port (0: the 25-bit A port)."""
+
+    node: str
+    source: str
+    data_bits: int
+    coef_bits: int
+    tiles: int
+    data_port: int
+
+
+def multiply_table(dp: Datapath, naive: bool = False) -> tuple[MultiplyRow, ...]:
     """One row per product: its data and coefficient widths and its tiles.
 
     ``naive``: the tiles Yosys uses for a plain ``$mul`` of the full
@@ -299,9 +313,8 @@ def multiply_table(dp: Datapath, naive: bool = False) -> list[dict]:
             else:
                 plan = mul_plan(wd, wc)
                 tiles, port = plan.tiles, plan.port
-            rows.append({"node": op.dst, "source": src, "data_bits": wd, "coef_bits": wc,
-                         "tiles": tiles, "data_port": port})
-    return rows
+            rows.append(MultiplyRow(op.dst, src, wd, wc, tiles, port))
+    return tuple(rows)
 
 
 def _spans(op: Dot, dp: Datapath) -> list[tuple[int, int]]:

@@ -1,41 +1,44 @@
-"""The figures of a fixed design and of its comparison with the float design."""
+"""The figures of a fixed design: ``fbagen quantize``'s (:class:`QuantizeSummary`): word
+lengths, formats, the overflow proof, the coefficients, the DSP fit and the cost model.
+
+Fixed against float is :mod:`.comparison`'s."""
 
 from __future__ import annotations
 
 import dataclasses
 
-import numpy as np
-import scipy.signal
-
-from ..config import DesignConfig, Scenario
-from ..design.noise import ug_per_unit
-from ..design.synthesis import DesignLoops, make_loop
-from ..design.closed_loop import simulate
-from ..design.error import measurement_error
-from ..design.run import run_scenario
-from ..progress import Progress, stage, steps
-from .analysis import bandwidth_of, reading_error
-from .compare import OneStepError, limit_cycle_amplitude, one_step_error, shock_recovery
+from ..config import DesignConfig
+from ..progress import Progress, steps
+from ..records import Record
 from . import cost
-from .datapath import Dot, Integrate
-from .design import DSP_ACC_BITS, FixedDesign, pole_shift
-from .linear import LinearLoop, LoopInput, coefficient_values
-from .loop import run_fixed_loop
-from .pipeline import run_fixed_scenario
+from .analysis import bandwidth_of
+from .compare import OneStepError
+from .datapath import Dot
+from .design import DSP_ACC_BITS, FixedDesign, ProofRow, pole_shift
+from .linear import LinearLoop, coefficient_values
 from .quantize import build_datapath
 
-__all__ = ["coefficient_table", "dsp_fit", "resource_model", "coefficient_sensitivity",
-           "quantize_summary",
-           "compare_summary", "one_step_through_loop", "welch_asd", "SPECTRUM_SEGMENT",
-           "CompareData", "accel_values"]
-
-#: Welch segment of the closed-loop measurement-error spectra (Hann window, half
-#: overlap): averaging a few segments makes a readable ASD; a single segment of a
-#: square's record is a comb of its harmonics with noise-like scatter between.
-SPECTRUM_SEGMENT = 1024
+__all__ = ["CoefficientRow", "coefficient_table", "DspTile", "dsp_fit", "CostChange",
+           "NarrowedTerm", "ResourceModel", "resource_model", "SensitivityRow",
+           "coefficient_sensitivity", "WordLengthSummary", "NodeFormat", "DspFit", "ErrorSize",
+           "QuantizeSummary", "quantize_summary"]
 
 
-def coefficient_table(fd: FixedDesign) -> list[dict]:
+@dataclasses.dataclass(frozen=True)
+class CoefficientRow(Record):
+    """A coefficient: its float value, integer code, exponent and relative error."""
+
+    node: str
+    source: str
+    float: float
+    integer: int
+    frac_bits: int
+    quantized: float
+    coef_bits: int
+    rel_error: float
+
+
+def coefficient_table(fd: FixedDesign) -> tuple[CoefficientRow, ...]:
     """Every coefficient: float value, integer code and exponent, and the error."""
     rows = []
     for op in fd.datapath.ops:
@@ -43,39 +46,80 @@ def coefficient_table(fd: FixedDesign) -> list[dict]:
             continue
         q = coefficient_values(op, quantized=True)
         for src, c, cf, fv, qv in zip(op.srcs, op.coefs, op.coef_fracs, op.float_coefs, q):
-            rows.append({"node": op.dst, "source": src, "float": fv, "integer": c,
-                         "frac_bits": cf, "quantized": float(qv),
-                         "coef_bits": fd.word_lengths.coef_bits_of(op.dst, src),
-                         "rel_error": float(abs(qv - fv) / abs(fv))})
-    return rows
+            rows.append(CoefficientRow(op.dst, src, fv, c, cf, float(qv),
+                                       fd.word_lengths.coef_bits_of(op.dst, src),
+                                       float(abs(qv - fv) / abs(fv))))
+    return tuple(rows)
 
 
-def dsp_fit(fd: FixedDesign) -> list[dict]:
-    """Each multiply: its data and coefficient widths and DSP48E1 tiles (:mod:`.cost`).
+@dataclasses.dataclass(frozen=True)
+class DspTile(cost.MultiplyRow):
+    """A product and whether it fits one DSP48E1 (at most one tile; a shift takes none)."""
 
-    ``fits_dsp48e1``: at most one tile (a shift, ``+-2**k``, takes none).
-    """
-    return [{**r, "fits_dsp48e1": r["tiles"] <= 1} for r in cost.multiply_table(fd.datapath)]
+    fits_dsp48e1: bool = False
 
 
-def resource_model(fd: FixedDesign) -> dict:
+def dsp_fit(fd: FixedDesign) -> tuple[DspTile, ...]:
+    """Each multiply: its data and coefficient widths and DSP48E1 tiles (:mod:`.cost`)."""
+    return tuple(DspTile(**{f.name: getattr(r, f.name) for f in dataclasses.fields(r)},
+                         fits_dsp48e1=r.tiles <= 1) for r in cost.multiply_table(fd.datapath))
+
+
+@dataclasses.dataclass(frozen=True)
+class CostChange(Record):
+    """A core's modelled cost after the word-length choice, and before it."""
+
+    after: cost.Cost
+    before: cost.Cost
+
+
+@dataclasses.dataclass(frozen=True)
+class NarrowedTerm(Record):
+    """A product whose coefficient is narrower than ``word_lengths.coef_bits``."""
+
+    node: str
+    source: str
+    coef_bits: int
+
+
+@dataclasses.dataclass(frozen=True)
+class ResourceModel(Record):
     """The cost model of the cores, with these word lengths and before the optimisation.
 
     ``before``: the datapath with one coefficient width and a plain ``$mul`` per
     product (Yosys puts the wider operand on the 25-bit port and splits both).
     """
+
+    parallel: CostChange
+    serial_1: CostChange
+    narrowed_terms: tuple[NarrowedTerm, ...]
+
+
+def resource_model(fd: FixedDesign) -> ResourceModel:
+    """The cost model of the cores (:class:`ResourceModel`)."""
     dp = fd.datapath
     base = fd.baseline_datapath or dp
-    return {"parallel": {"after": cost.parallel_cost(dp).as_dict(),
-                         "before": cost.parallel_cost(base, naive=True).as_dict()},
-            "serial_1": {"after": cost.serial_cost(dp).as_dict(),
-                         "before": cost.serial_cost(base, naive=True).as_dict()},
-            "narrowed_terms": [{"node": d, "source": s, "coef_bits": b}
-                               for (d, s), b in sorted(fd.word_lengths.term_coef_bits.items())]}
+    return ResourceModel(
+        CostChange(cost.parallel_cost(dp), cost.parallel_cost(base, naive=True)),
+        CostChange(cost.serial_cost(dp), cost.serial_cost(base, naive=True)),
+        tuple(NarrowedTerm(d, s, b)
+              for (d, s), b in sorted(fd.word_lengths.term_coef_bits.items())))
+
+
+@dataclasses.dataclass(frozen=True)
+class SensitivityRow(Record):
+    """The loop at one coefficient width and form: its dominant-pole move, spectral radius and
+    bandwidth change (``None``: unstable)."""
+
+    coef_bits: int
+    form: str
+    pole_shift_pct: float
+    spectral_radius: float
+    bandwidth_change_pct: float | None
 
 
 def coefficient_sensitivity(fd: FixedDesign, truth=None, widths=(10, 12, 14, 16, 18, 20, 22),
-                            progress: Progress | None = None) -> list[dict]:
+                            progress: Progress | None = None) -> tuple[SensitivityRow, ...]:
     """Dominant-pole move and bandwidth change against coefficient width, delta vs direct form.
 
     ``truth`` defaults to the design's (``fd.truth``); ``progress``
@@ -91,272 +135,99 @@ def coefficient_sensitivity(fd: FixedDesign, truth=None, widths=(10, 12, 14, 16,
             e = LinearLoop(dp, truth, fd.adc_lsb, fd.dac_lsb, quantized=False)
             shift, rho_q, _ = pole_shift(q, e)
             bw = abs(bandwidth_of(q) / bandwidth_of(e) - 1) * 100 if rho_q < 1 else None
-            rows.append({"coef_bits": bits, "form": "delta" if delta else "direct",
-                         "pole_shift_pct": shift * 100, "spectral_radius": rho_q,
-                         "bandwidth_change_pct": bw})
-    return rows
+            rows.append(SensitivityRow(bits, "delta" if delta else "direct", shift * 100,
+                                       rho_q, bw))
+    return tuple(rows)
+
+
+@dataclasses.dataclass(frozen=True)
+class WordLengthSummary(Record):
+    """The chosen word lengths: fraction bits per node, the coefficient width, the rounding."""
+
+    frac_bits: dict[str, int]
+    coef_bits: int
+    rounding: str
+    headroom_bits: int
+
+
+@dataclasses.dataclass(frozen=True)
+class NodeFormat(Record):
+    """A node's fixed-point format, its unit and kind."""
+
+    format: str
+    width: int
+    int_bits: int
+    frac_bits: int
+    unit: str
+    kind: str
+
+
+@dataclasses.dataclass(frozen=True)
+class DspFit(Record):
+    """How the products fit DSP48E1 tiles, and the accumulators' widths."""
+
+    multiplies: int
+    fit: int
+    tiles: tuple[DspTile, ...]
+    not_fitting: tuple[DspTile, ...]
+    accumulator_bits: dict[str, int]
+    accumulators_over_48_bits: tuple[str, ...]
+
+
+@dataclasses.dataclass(frozen=True)
+class ErrorSize(Record):
+    """The one-step error of U (DAC LSB): RMS and largest."""
+
+    rms_dac_lsb: float
+    max_dac_lsb: float
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class QuantizeSummary(Record):
+    """Everything ``fbagen quantize --json`` reports: word lengths, formats, the overflow proof,
+    the coefficients, the DSP fit, the cost model and the quantisation's figures."""
+
+    name: str
+    word_lengths: WordLengthSummary
+    formats: dict[str, NodeFormat]
+    proof: tuple[ProofRow, ...]
+    overflow_proved: bool
+    input_full_scale: float
+    coefficients: tuple[CoefficientRow, ...]
+    dsp_fit: DspFit
+    resource_model: ResourceModel
+    noise_ratio_db: float
+    noise_ratio_in_band_db: float
+    pole_shift: float
+    spectral_radius: float
+    one_step_error_budget_run: ErrorSize
+    coefficient_sensitivity: tuple[SensitivityRow, ...]
 
 
 def quantize_summary(cfg: DesignConfig, fd: FixedDesign, err: OneStepError,
-                     progress: Progress | None = None) -> dict:
+                     progress: Progress | None = None) -> QuantizeSummary:
     """Everything ``fbagen quantize --json`` reports (``progress``: its long loop)."""
     dp = fd.datapath
     fit = dsp_fit(fd)
     acc = fd.accumulator_bits
-    return {
-        "name": cfg.name,
-        "word_lengths": {"frac_bits": fd.word_lengths.frac, "coef_bits": fd.word_lengths.coef_bits,
-                         "rounding": fd.word_lengths.rounding.value,
-                         "headroom_bits": fd.spec.headroom_bits},
-        "formats": {n.name: {"format": str(n.fmt), "width": n.fmt.width,
-                             "int_bits": n.fmt.int_bits, "frac_bits": n.fmt.frac_bits,
-                             "unit": n.unit_name, "kind": n.kind.value} for n in dp.nodes},
-        "proof": [dataclasses.asdict(r) for r in fd.proof],
-        "overflow_proved": fd.overflow_proved,
-        "input_full_scale": fd.spec.input_full_scale,
-        "coefficients": coefficient_table(fd),
-        "dsp_fit": {"multiplies": len(fit), "fit": sum(r["fits_dsp48e1"] for r in fit),
-                    "tiles": fit,
-                    "not_fitting": [r for r in fit if not r["fits_dsp48e1"]],
-                    "accumulator_bits": acc,
-                    "accumulators_over_48_bits": [k for k, v in acc.items() if v > DSP_ACC_BITS]},
-        "resource_model": resource_model(fd),
-        "noise_ratio_db": fd.noise_ratio_db,
-        "noise_ratio_in_band_db": fd.noise_ratio_in_band_db,
-        "pole_shift": fd.pole_shift,
-        "spectral_radius": fd.spectral_radius,
-        "one_step_error_budget_run": {"rms_dac_lsb": err.rms_lsb, "max_dac_lsb": err.max_lsb},
-        "coefficient_sensitivity": coefficient_sensitivity(fd, progress=progress),
-    }
-
-
-@dataclasses.dataclass(frozen=True, eq=False)
-class CompareData:
-    """Arrays behind the comparison plot."""
-
-    freq_hz: np.ndarray
-    bode_float: np.ndarray
-    bode_fixed: np.ndarray
-    psd_freq: np.ndarray
-    error_asd_ug: np.ndarray
-    adc_floor_ug: np.ndarray
-    rounding_ug: np.ndarray
-    t: np.ndarray
-    one_step: np.ndarray
-    spectra: dict
-    #: ASD (ug/sqrt(Hz)) at the DAC output of the measured one-step error sequence
-    #: run through the linear closed loop: like the ADC floor, shaped by the loop.
-    one_step_closed_ug: np.ndarray | None = None
-    #: The scenario of the one-step error and the spectra (not of the Bode curves).
-    scenario: Scenario | None = None
-
-
-def _band_rms(f: np.ndarray, asd: np.ndarray, band: tuple[float, float]) -> float:
-    """RMS average of an ASD over a band (the "noise floor" of the band)."""
-    sel = (f >= band[0]) & (f <= band[1])
-    if not np.any(sel):
-        sel = np.argsort(np.abs(f - band[1]))[:1]
-    return float(np.sqrt(np.mean(asd[sel] ** 2)))
-
-
-def _asd(x: np.ndarray, fs: float, unit_to_ug: float):
-    f, p = scipy.signal.welch(x, fs, nperseg=min(len(x), 4096))
-    return f, np.sqrt(p) * unit_to_ug
-
-
-def welch_asd(x: np.ndarray, fs: float, unit_to_ug: float = 1.0,
-              nperseg: int = SPECTRUM_SEGMENT) -> tuple[np.ndarray, np.ndarray]:
-    """Frequencies and one-sided ASD of ``x``: Welch, Hann window, half overlap.
-
-    ``nperseg`` is capped at the record length; the result is in
-    ``unit_to_ug`` times the unit of ``x`` per sqrt(Hz).
-    """
-    f, p = scipy.signal.welch(x, fs, window="hann", nperseg=min(len(x), nperseg),
-                              noverlap=None, detrend="constant", scaling="density")
-    return f, np.sqrt(p) * unit_to_ug
-
-
-def one_step_through_loop(loop: LinearLoop, errors: np.ndarray) -> np.ndarray:
-    """The DAC output (DAC LSB) of the closed loop driven only by ``errors`` at ``U``.
-
-    ``errors[k]`` is the one-step error of sample ``k`` (DAC LSB), injected
-    where it arises, as the error of the integrator's update ``u_next``; the
-    loop then carries it on as the fixed controller's state does. The result
-    is what those errors do to the DAC output in closed loop, to first order:
-    the quantity to set against the ADC floor at ``U``, which is shaped by the
-    same loop.
-    """
-    a, b, c, d = loop.matrices
-    u_name, = (op.dst for op in loop.dp.ops if isinstance(op, Integrate))
-    i = loop.input_index(LoopInput.OP, u_name)
-    j = loop.node_names.index(loop.dp.output("dac"))
-    x = np.zeros(a.shape[0])
-    out = np.empty(len(errors))
-    bi, cj, dji = b[:, i], c[j], d[j, i]
-    for k, e in enumerate(np.asarray(errors, float)):
-        out[k] = cj @ x + dji * e
-        x = a @ x + bi * e
-    return out
-
-
-def accel_values(fd: FixedDesign, words: np.ndarray) -> np.ndarray:
-    """The ``accel`` words (F_hat) in the input unit."""
-    frac = fd.datapath.fmt(fd.datapath.output("accel")).frac_bits
-    return np.asarray(words, dtype=float) * 2.0 ** -frac * fd.dac_lsb
-
-
-def noise_floor_check(cfg: DesignConfig, fd: FixedDesign, samples: int = 65536,
-                      progress: Progress | None = None,
-                      loops: DesignLoops | None = None) -> dict:
-    """The in-band noise floor of U at zero input: measured against the analytic model.
-
-    Three closed-loop runs share one ADC noise sequence: the float controller
-    with an ideal ADC (noise only), the float controller with the quantising
-    ADC, and the bit-true controller. The analytic floors are the ADC's
-    (quantisation plus noise) alone and with the datapath's rounding added;
-    the bit-true run verifies the latter. ``measured_f_hat`` is the floor of the
-    bit-true run's ``accel`` words (F_hat), the reading the instrument gives.
-    Values in ug/sqrt(Hz). ``progress`` (:mod:`fbagen.progress`) counts the runs.
-    ``loops``: the float design's loops (:class:`~fbagen.design.synthesis.DesignLoops`),
-    made here when not given.
-    """
-    truth = fd.truth
-    to_ug = ug_per_unit(cfg.plant.input_unit)
-    band, fs = cfg.analysis.noise_band_hz, cfg.rate_hz
-    z = np.zeros((samples, 1))
-    rng = np.random.default_rng(2024)
-    v = rng.normal(0.0, cfg.adc.noise_rms_lsb * cfg.adc.lsb, z.shape)
-    what = f"noise-floor runs ({samples} samples at zero input)"
-    if progress is not None:
-        progress(what, 0, 3)
-    run = run_fixed_loop(fd.datapath, truth, fd.adc_lsb, fd.adc_bits, fd.dac_lsb, z, z, v,
-                         record_states=False)
-    if progress is not None:
-        progress(what, 1, 3)
-    ideal = simulate(make_loop(cfg, fd.design, quantized=False, setup=fd.setup)
-                     if loops is None else loops.own, z, z, v)
-    if progress is not None:
-        progress(what, 2, 3)
-    quant = simulate(make_loop(cfg, fd.design, quantized=True, setup=fd.setup)
-                     if loops is None else loops.quantized, z, z, v)
-    if progress is not None:
-        progress(what, 3, 3)
-    meas = {}
-    nper = 16384
-    # The lowest Welch bins leak the loop's large broadband (kHz) power: start at 3 bins.
-    band = (max(band[0], 3 * fs / nper), band[1])
-    for label, u in (("float, ideal ADC", ideal.u[:, 0]), ("float, quantised ADC", quant.u[:, 0]),
-                     ("fixed", run.dac * cfg.dac.lsb)):
-        f, a = scipy.signal.welch(u, fs, nperseg=nper)
-        meas[label] = _band_rms(f, np.sqrt(a) * to_ug, band)
-    f, a = scipy.signal.welch(accel_values(fd, run.accel), fs, nperseg=nper)
-    f_hat = _band_rms(f, np.sqrt(a) * to_ug, band)
-    lq = fd.linear_loop(quantized=True)
-    f = np.geomspace(band[0], band[1], 64)
-    adc_var = 1 / 12 + cfg.adc.noise_rms_lsb ** 2
-    adc = _output_asd(lq, f, cfg, [(lq.input_index(LoopInput.ADC), adc_var)]) * to_ug
-    rnd = _rounding_asd(lq, f, cfg) * to_ug
-    return {"band_hz": list(band), "measured": meas, "measured_f_hat": f_hat,
-            "analytic_adc": float(np.sqrt(np.mean(adc ** 2))),
-            "analytic_adc_and_rounding": float(np.sqrt(np.mean(adc ** 2 + rnd ** 2))),
-            "analytic_rounding": float(np.sqrt(np.mean(rnd ** 2)))}
-
-
-def compare_summary(cfg: DesignConfig, fd: FixedDesign, sc: Scenario,
-                    progress: Progress | None = None, loops: DesignLoops | None = None
-                    ) -> tuple[dict, CompareData]:
-    """Fixed against float on one scenario, and the statistics the report needs.
-
-    ``progress`` (:mod:`fbagen.progress`) hears of each run and analysis. ``loops``:
-    the float design's loops (:class:`~fbagen.design.synthesis.DesignLoops`), made
-    here when not given.
-    """
-    ideal_loop, quant_loop = (None, None) if loops is None else (loops.own, loops.quantized)
-    truth = fd.truth
-    to_ug = ug_per_unit(cfg.plant.input_unit)
-    with stage(progress, f"bit-true run of {sc.name!r}"):
-        run = run_fixed_scenario(cfg, fd, sc)
-    err = one_step_error(fd, run)
-    with stage(progress, "linear loop: bandwidths and noise spectra"):
-        lq, lf = fd.linear_loop(quantized=True), fd.linear_loop(quantized=False)
-        bw_q, bw_f = bandwidth_of(lq), bandwidth_of(lf)
-        freq = np.geomspace(1.0, 0.45 * cfg.rate_hz, 400)
-        fs = cfg.rate_hz
-        pf, easd = _asd(err.errors * cfg.dac.lsb, fs, 1.0 * to_ug)
-        _, closed = _asd(one_step_through_loop(lq, err.errors) * cfg.dac.lsb, fs, to_ug)
-        floor = _adc_floor(lq, pf, cfg) * to_ug
-        rounding = _rounding_asd(lq, pf, cfg) * to_ug
-    ell = fd.design.delay_samples
-    spectra = {}
-    float_ideal, float_quant = [run_scenario(
-        cfg, fd.design, sc, quantized=q, loop=quant_loop if q else ideal_loop)
-        for q in steps(progress, f"float runs of {sc.name!r} (ideal, quantised ADC)",
-                       (False, True))]
-    for label, u in (("float, ideal ADC", float_ideal.result.u[:, 0]),
-                     ("float, quantised ADC", float_quant.result.u[:, 0]),
-                     ("fixed", run.dac * cfg.dac.lsb)):
-        e = measurement_error(float_ideal.result.f[:, 0], u, ell)
-        fe, ae = welch_asd(e, fs, to_ug)        # its own frequency axis (segment length)
-        spectra[label] = {"rms": float(np.sqrt(np.mean(e ** 2))), "f": fe, "asd": ae}
-    floor_check = noise_floor_check(cfg, fd, progress=progress, loops=loops)
-    with stage(progress, "limit cycle at zero input"):
-        lc = limit_cycle_amplitude(fd, truth)
-    with stage(progress, "shock recovery"):
-        shock = shock_recovery(fd, truth, 10 * fd.spec.input_full_scale)
-    summary = {
-        "scenario": sc.name,
-        "samples": int(run.dac.size),
-        "rms_error_dac_lsb": err.rms_lsb,
-        "max_error_dac_lsb": err.max_lsb,
-        "rms_error_g": err.rms_lsb * cfg.dac.lsb,
-        "max_error_g": err.max_lsb * cfg.dac.lsb,
-        "one_step_error_asd_ug_rthz": float(np.sqrt(np.mean(easd[1:] ** 2))),
-        "rounding_noise_asd_ug_rthz_in_band": _band_rms(pf, rounding, cfg.analysis.noise_band_hz),
-        "adc_floor_ug_rthz_in_band": _band_rms(pf, floor, cfg.analysis.noise_band_hz),
-        "bandwidth_hz": {"float": bw_f, "fixed": bw_q},
-        "bandwidth_change_pct": abs(bw_q - bw_f) / bw_f * 100,
-        "overflow_proved": fd.overflow_proved,
-        "saturation_events": run.events,
-        "resource_model": resource_model(fd),
-        "noise_ratio_db": fd.noise_ratio_db,
-        "noise_ratio_in_band_db": fd.noise_ratio_in_band_db,
-        "measurement_error_rms": {k: v["rms"] for k, v in spectra.items()},
-        "noise_floor_ug_rthz": floor_check,
-        "limit_cycle_p2p_dac_lsb": lc,
-        "shock": {"amplitude": shock.amplitude, "duration_s": shock.duration_s,
-                  "saturation_events": shock.total_events,
-                  "recovery_time_s": shock.recovery_time_s},
-    }
-    data = CompareData(freq, reading_error(lf, freq), reading_error(lq, freq), pf, easd,
-                       floor, rounding, np.arange(err.samples) * cfg.t0, err.errors,
-                       {k: (v["f"], v["asd"]) for k, v in spectra.items()}, closed, sc)
-    return summary, data
-
-
-def _output_asd(loop: LinearLoop, freq: np.ndarray, cfg: DesignConfig,
-                inputs: list[tuple[int, float]]) -> np.ndarray:
-    """ASD at the DAC output (input units/sqrt(Hz)) of white inputs ``(column, variance)``."""
-    a, b, c, d = loop.matrices
-    t0 = cfg.t0
-    j = loop.node_names.index(loop.dp.output("dac"))
-    eye = np.eye(a.shape[0])
-    cols = [i for i, _ in inputs]
-    var = np.array([v for _, v in inputs])
-    psd = np.empty(len(freq))
-    for k, f in enumerate(freq):
-        h = c[j] @ np.linalg.solve(np.exp(2j * np.pi * f * t0) * eye - a, b[:, cols]) + d[j, cols]
-        psd[k] = np.sum(np.abs(h) ** 2 * var) * 2 * t0
-    return np.sqrt(psd) * cfg.dac.lsb
-
-
-def _adc_floor(loop: LinearLoop, freq: np.ndarray, cfg: DesignConfig) -> np.ndarray:
-    """ASD of the DAC output due to ADC quantisation alone."""
-    return _output_asd(loop, freq, cfg, [(loop.input_index(LoopInput.ADC), 1 / 12)])
-
-
-def _rounding_asd(loop: LinearLoop, freq: np.ndarray, cfg: DesignConfig) -> np.ndarray:
-    """ASD of the DAC output due to the datapath's own rounding (every Dot node)."""
-    dp = loop.dp
-    ins = [(loop.input_index(LoopInput.OP, op.dst), 4.0 ** -dp.fmt(op.dst).frac_bits / 12)
-           for op in dp.ops if isinstance(op, Dot) and not dp.is_exact(op)]
-    return _output_asd(loop, freq, cfg, ins)
+    wl = fd.word_lengths
+    return QuantizeSummary(
+        name=cfg.name,
+        word_lengths=WordLengthSummary(wl.frac, wl.coef_bits, wl.rounding.value,
+                                       fd.spec.headroom_bits),
+        formats={n.name: NodeFormat(str(n.fmt), n.fmt.width, n.fmt.int_bits, n.fmt.frac_bits,
+                                    n.unit_name, n.kind.value) for n in dp.nodes},
+        proof=tuple(fd.proof),
+        overflow_proved=fd.overflow_proved,
+        input_full_scale=fd.spec.input_full_scale,
+        coefficients=coefficient_table(fd),
+        dsp_fit=DspFit(len(fit), sum(r.fits_dsp48e1 for r in fit), fit,
+                       tuple(r for r in fit if not r.fits_dsp48e1), acc,
+                       tuple(k for k, v in acc.items() if v > DSP_ACC_BITS)),
+        resource_model=resource_model(fd),
+        noise_ratio_db=fd.noise_ratio_db,
+        noise_ratio_in_band_db=fd.noise_ratio_in_band_db,
+        pole_shift=fd.pole_shift,
+        spectral_radius=fd.spectral_radius,
+        one_step_error_budget_run=ErrorSize(err.rms_lsb, err.max_lsb),
+        coefficient_sensitivity=coefficient_sensitivity(fd, progress=progress))

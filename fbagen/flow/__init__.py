@@ -25,13 +25,14 @@ paper-against-fbagen table, with every refused stage and its reason in
 ``summary.json["refused"]`` and in the report's banner.
 """
 
-from .options import DEFAULT_BOARD, DEFAULT_SAMPLES, BuildOptions, BuildResult
-from .orchestrate import build, build_files
+from .options import DEFAULT_BOARD, DEFAULT_SAMPLES, BuildOptions
+from .orchestrate import BuildResult, build, build_files
 from .stages import (ARCHITECTURES, PAPER_CLAIMS, architecture_stage, compare_stage, cosim_stage,
                      fixed_stage, float_stage, generate_stage, hardware_stage, paper_stage)
-from .summary import paper_table, summary_of, to_json
+from .summary import BuildSummary, Verdict, paper_table, summary_of, to_json
 
 __all__ = ["BuildOptions", "BuildResult", "DEFAULT_SAMPLES", "DEFAULT_BOARD", "ARCHITECTURES",
            "PAPER_CLAIMS", "build", "build_files", "float_stage", "paper_stage",
            "fixed_stage", "hardware_stage", "generate_stage", "architecture_stage",
-           "cosim_stage", "compare_stage", "paper_table", "summary_of", "to_json"]
+           "cosim_stage", "compare_stage", "paper_table", "BuildSummary", "Verdict",
+           "summary_of", "to_json"]

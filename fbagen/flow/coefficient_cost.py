@@ -23,6 +23,7 @@ from ..fixed.design import FixedDesign
 from ..hdl.choose import resolve_architecture
 from ..hdl.core import ControllerCore
 from ..hdl.schedule import schedule
+from .rows import CoefficientModeRow
 
 __all__ = ["coefficient_jobs"]
 
@@ -30,7 +31,7 @@ __all__ = ["coefficient_jobs"]
 def coefficient_jobs(cfg: DesignConfig, fd: FixedDesign, synth: bool,
                      executor: ThreadPoolExecutor | None, table: dict | None = None,
                      schedules: dict | None = None
-                     ) -> tuple[tuple[dict, ...], tuple[Future | None, ...]]:
+                     ) -> tuple[tuple[CoefficientModeRow, ...], tuple[Future | None, ...]]:
     """The configured architecture's rows, constant then runtime coefficients; synthesis submitted.
 
     ``table`` maps ``(architecture, lanes)`` to the architecture table's
@@ -46,11 +47,9 @@ def coefficient_jobs(cfg: DesignConfig, fd: FixedDesign, synth: bool,
         rt = mode is CoefficientMode.RUNTIME
         sch = (schedules or {}).get((a, lanes, rt)) or schedule(fd.datapath, a, lanes,
                                                                 runtime=rt)
-        rows.append({"architecture": a.value, "lanes": lanes, "coefficients": mode.value,
-                     "configured": mode is cfg.hdl.coefficients,
-                     "latency_cycles": sch.latency, "interval_cycles": sch.interval,
-                     "multipliers": multiplier_count(fd.datapath, a, lanes, runtime=rt),
-                     "DSP48E1": None, "LUT": None, "FF": None})
+        rows.append(CoefficientModeRow(a.value, lanes, mode.value, mode is cfg.hdl.coefficients,
+                                       sch.latency, sch.interval,
+                                       multiplier_count(fd.datapath, a, lanes, runtime=rt)))
         reuse = (table or {}).get((a.value, lanes))
         if mode is cfg.hdl.coefficients and reuse is not None:
             futs.append(reuse)

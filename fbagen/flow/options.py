@@ -1,14 +1,13 @@
-"""What ``fbagen build`` is asked for and what it returns: :class:`BuildOptions`, :class:`BuildResult`."""
+"""What ``fbagen build`` is asked for: :class:`BuildOptions`."""
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
-from pathlib import Path
+from dataclasses import dataclass
 
 from ..cosim.registry import Backend
 
-__all__ = ["BuildOptions", "BuildResult", "DEFAULT_BOARD", "DEFAULT_SAMPLES", "Log",
+__all__ = ["BuildOptions", "DEFAULT_BOARD", "DEFAULT_SAMPLES", "Log",
            "VERILATOR_PINS_SAMPLES"]
 
 #: The board of ``fbagen build`` when ``--board`` is not given.
@@ -55,33 +54,3 @@ class BuildOptions:
             object.__setattr__(self, "samples", core)
         if self.top_samples is None:
             object.__setattr__(self, "top_samples", top)
-
-
-@dataclass(frozen=True)
-class BuildResult:
-    """What :func:`build` wrote, the verdict, and the wall time of each step (seconds)."""
-
-    out_dir: Path | None
-    files: tuple[str, ...]
-    summary: dict
-    times_s: dict = field(default_factory=dict)
-
-    @property
-    def verified(self) -> bool:
-        """False when a co-simulation run was not bit-exact, or the timing was not met."""
-        v = self.summary["verdict"]
-        return v["bit_exact"] is not False and v.get("timing_met") is not False
-
-    @property
-    def refused(self) -> bool:
-        """True when a stage the design asked for was refused (a float-only design, with a
-        full-state observer, asks for no hardware stage)."""
-        v = self.summary["verdict"]
-        return not v["complete"] and not v["float_only"]
-
-    @property
-    def exit_code(self) -> int:
-        """``fbagen build``'s exit code: 0 built and verified, 1 a co-simulation mismatch or
-        the timing not met, 3 a stage the design asked for was refused (the directory is
-        written either way)."""
-        return 1 if not self.verified else 3 if self.refused else 0

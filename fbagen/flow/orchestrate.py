@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import time
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..boards import Family, load_board
@@ -19,14 +20,39 @@ from ..report.html import render_report
 from ..report.spec import spec_png
 from .cache import StageCache
 from .offload import Offload, default_workers
-from .options import BuildOptions, BuildResult, Log
+from .options import BuildOptions, Log
 from .stages import (FloatStage, architecture_stage, filled_architectures, compare_stage,
                      cosim_stage, fixed_stage, float_stage, generate_stage, hardware_stage,
                      paper_stage)
 from .spec import spec_stage
-from .summary import summary_of, to_json
+from .summary import BuildSummary, Refusal, summary_of, to_json
 
-__all__ = ["build", "build_files"]
+__all__ = ["BuildResult", "build", "build_files"]
+
+
+@dataclass(frozen=True)
+class BuildResult:
+    """What :func:`build` wrote, its figures, and the wall time of each step (seconds)."""
+
+    out_dir: Path | None
+    files: tuple[str, ...]
+    summary: BuildSummary
+    times_s: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def verified(self) -> bool:
+        """:attr:`Verdict.verified <fbagen.flow.summary.Verdict.verified>`."""
+        return self.summary.verdict.verified
+
+    @property
+    def refused(self) -> bool:
+        """:attr:`Verdict.refused <fbagen.flow.summary.Verdict.refused>`."""
+        return self.summary.verdict.refused
+
+    @property
+    def exit_code(self) -> int:
+        """:attr:`Verdict.exit_code <fbagen.flow.summary.Verdict.exit_code>`."""
+        return self.summary.verdict.exit_code
 
 
 def _timed(name: str, fn, log: Log, times: dict):
@@ -40,7 +66,7 @@ def _timed(name: str, fn, log: Log, times: dict):
 
 def build_files(cfg: DesignConfig, opts: BuildOptions, log: Log | None = None,
                 times: dict | None = None,
-                cache: StageCache = StageCache(None)) -> tuple[dict, dict]:
+                cache: StageCache = StageCache(None)) -> tuple[dict[str, bytes], BuildSummary]:
     """Every stage; returns ``({file name: bytes}, summary)``. Writes nothing.
 
     With two cores the numeric stages (the paper's scenarios, fixed against
@@ -85,8 +111,8 @@ def _cached(name: str, fn, *args, key: tuple | None = None, cache: StageCache, l
 
 
 def _stages(cfg: DesignConfig, opts: BuildOptions, board, synth: bool, off: Offload,
-            cache: StageCache, log: Log, times: dict) -> tuple[dict, dict]:
-    refused: list[dict] = []
+            cache: StageCache, log: Log, times: dict) -> tuple[dict[str, bytes], BuildSummary]:
+    refused: list[Refusal] = []
     fixed = compare = gen = archs = cosim = spec = None
     io = dict(cache=cache, log=log, times=times)
 
@@ -95,16 +121,15 @@ def _stages(cfg: DesignConfig, opts: BuildOptions, board, synth: bool, off: Offl
     try:
         fixed = _cached("quantise", fixed_stage, cfg, fs.design, fs.loops, key=(cfg,), **io)
     except DesignError as exc:
-        refused.append({"stage": "quantise",
-                        "skipped": ["compare", "generate", "architectures", "cosim"],
-                        "reason": str(exc)})
+        refused.append(Refusal("quantise", ("compare", "generate", "architectures", "cosim"),
+                               str(exc)))
         log(f"quantise: refused: {exc}")
     pending = {}
     if fixed is not None:
         pending["compare"] = off.stage("compare", compare_stage, cfg, fixed.fd, fs.loops,
                                        key=(cfg,))
         pending["spec sheet"] = off.stage("spec sheet", spec_stage, cfg, fixed.fd,
-                                          fs.summary.get("bandwidth_f_hat_hz"), key=(cfg,))
+                                          fs.summary.bandwidth_f_hat_hz, key=(cfg,))
     executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="fbagen-synth") \
         if synth and fixed is not None else None
     try:
@@ -117,15 +142,15 @@ def _stages(cfg: DesignConfig, opts: BuildOptions, board, synth: bool, off: Offl
         if executor is not None:
             executor.shutdown(wait=False, cancel_futures=True)
     runs = runs.result()
-    waves = cosim.get("wave_files", {}) if cosim is not None else {}
-    cosim = None if cosim is None else {k: v for k, v in cosim.items() if k != "wave_files"}
-    summary = summary_of(cfg, opts, fs, runs, fixed, compare, gen, archs, cosim, refused,
-                         spec=spec, board=board)
+    summary = summary_of(cfg, opts, fs, runs, fixed, compare, gen, archs, cosim,
+                         tuple(refused), spec=spec, board=board)
+    doc = summary.as_json()                   # summary.json, and what the report renders
     plots = _cached("plots", _all_plots, cfg, fs, runs, compare, spec, key=(cfg,), **io)
-    html = _timed("report", lambda: render_report(summary, plots), log, times)
+    html = _timed("report", lambda: render_report(doc, plots), log, times)
     files = dict(gen.files) if gen is not None else {}
-    files.update(waves)                       # the waveforms of failing co-simulations
-    files["summary.json"] = to_json(summary).encode()
+    if cosim is not None:
+        files.update(cosim.wave_files)        # the waveforms of failing co-simulations
+    files["summary.json"] = to_json(doc).encode()
     files["report.html"] = html.encode()
     return files, summary
 
@@ -164,8 +189,7 @@ def _hardware_stages(cfg: DesignConfig, opts: BuildOptions, board, synth: bool, 
         if gen.description.get("timing"):
             log(f"generate: {timing_line(gen.description['timing'])}")
     except DesignError as exc:
-        refused.append({"stage": "generate", "skipped": ["architectures", "cosim"],
-                        "reason": str(exc)})
+        refused.append(Refusal("generate", ("architectures", "cosim"), str(exc)))
         log(f"generate: refused: {exc}")
         return None, None, None
     # Icarus is a system tool of any version: its runs are not kept.
@@ -216,7 +240,7 @@ def _plots(cfg, fs: FloatStage, runs, compare) -> dict:
                                        "The paper's sines (Fig. 6)", fs.design.delay_samples)}
     if compare is not None:
         plots["error"] = bp.error_png(compare.data, iu, cfg.analysis.noise_band_hz,
-                                      compare.summary["measurement_error_rms"])
+                                      compare.summary.measurement_error_rms)
     return plots
 
 

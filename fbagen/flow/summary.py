@@ -4,20 +4,25 @@ from __future__ import annotations
 
 import json
 import math
-from pathlib import Path
-
-import numpy as np
+from dataclasses import dataclass
 
 from .. import __version__
 from ..boards import Board, load_board
 from ..config import Architecture, CoefficientMode, DesignConfig, ObserverMode
+from ..design.summary import DesignSummary
 from ..export.synth import Resources, capacity, overflows
 from ..fixed.cost import XC7_LOGIC_SHARE, parallel_cost, serial_cost
+from ..fixed.comparison import CompareSummary
+from ..fixed.summary import QuantizeSummary
 from ..hdl.choose import resolve_architecture
+from ..records import Record, jsonable
 from .options import BuildOptions
-from .stages import PAPER_CLAIMS, FloatStage, GenerateStage, PaperRun
+from .stages import (PAPER_CLAIMS, ArchitectureTable, CosimRun, CosimStage, FloatStage,
+                     GenerateStage, PaperRun, PaperStats)
 
-__all__ = ["board_fit", "paper_table", "summary_of", "timing_section", "to_json"]
+__all__ = ["PaperRow", "paper_table", "board_fit", "CoreTiming", "TimingSection",
+           "timing_section", "bit_exact_basis", "Refusal", "Verdict", "BoardInfo",
+           "BuildSettings", "GeneratedSummary", "BuildSummary", "summary_of", "to_json"]
 
 
 def _agrees(ours: float | None, paper: float, tol: float) -> bool | None:
@@ -26,55 +31,70 @@ def _agrees(ours: float | None, paper: float, tol: float) -> bool | None:
     return abs(ours / paper - 1) <= tol
 
 
-def paper_table(cfg: DesignConfig, fs: FloatStage, runs: tuple[PaperRun, ...]) -> list[dict]:
+@dataclass(frozen=True)
+class PaperRow(Record):
+    """One of the paper's figures beside this design's, and whether they agree (``None``:
+    not judged, as ``rule`` says)."""
+
+    figure: str
+    paper: str
+    paper_value: float | None
+    fbagen: str | None
+    fbagen_value: float | None
+    agrees: bool | None
+    rule: str
+
+
+def paper_table(cfg: DesignConfig, fs: FloatStage, runs: tuple[PaperRun, ...]
+                ) -> tuple[PaperRow, ...]:
     """The paper's figures next to this design's (README "Paper against fbagen")."""
     s = fs.summary
     iu, du = cfg.plant.input_unit, cfg.plant.displacement_unit
-    bw = s["bandwidth_hz"]["full_state"]
-    step = s["step"] or {}
-    sine200 = next((r for r in runs if r.kind == "sine" and r.stats["frequency_hz"] == 200.0),
+    bw = s.bandwidth_hz.full_state
+    step = s.step
+    sine200 = next((r for r in runs if r.kind == "sine" and r.stats.frequency_hz == 200.0),
                    None)
-    d200 = None if sine200 is None else sine200.stats["steady_state_displacement"] * 2.5
+    d200 = None if sine200 is None else sine200.stats.steady_state_displacement * 2.5
     sines = [r for r in runs if r.kind == "sine"]
     squares = [r for r in runs if r.kind == "square"]
-    followed = all(r.stats["steady_state_error_db"] < -10 for r in sines) and \
-        s["stable"] and step.get("settling_time_s") is not None
-    return [
-        {"figure": "Fig. 3: -10 dB bandwidth of |e/F|, e(k) = F(k) - U(k-l) (full state)",
-         "paper": "about 1000 Hz", "paper_value": PAPER_CLAIMS["bandwidth_hz"],
-         "fbagen": None if bw is None else f"{bw:.1f} Hz", "fbagen_value": bw,
-         "agrees": _agrees(bw, PAPER_CLAIMS["bandwidth_hz"], 0.1),
-         "rule": "within 10 %"},
-        {"figure": "Fig. 3: phase of e/F flat up to 383.1 Hz",
-         "paper": "383.1 Hz", "paper_value": PAPER_CLAIMS["phase_flat_to_hz"],
-         "fbagen": None if fs.phase_at_claim_deg is None
-         else f"{fs.phase_at_claim_deg:.0f} deg at 383.1 Hz (the phase drifts slowly)",
-         "fbagen_value": fs.phase_at_claim_deg, "agrees": None,
-         "rule": "not judged: the paper gives no phase value"},
-        {"figure": f"Fig. 5: max displacement, {s['step']['amplitude'] if s['step'] else 2.5:g} "
-                   f"{iu} step",
-         "paper": "60 um", "paper_value": PAPER_CLAIMS["step_max_displacement_um"],
-         "fbagen": None if not step else f"{step['max_displacement']:.2f} {du}",
-         "fbagen_value": step.get("max_displacement"),
-         "agrees": _agrees(step.get("max_displacement"),
-                           PAPER_CLAIMS["step_max_displacement_um"], 0.2),
-         "rule": "within 20 %"},
-        {"figure": f"Fig. 6d / 11d: displacement at 200 Hz, 2.5 {iu}",
-         "paper": "~5 um (experiment)", "paper_value": PAPER_CLAIMS["displacement_200hz_um"],
-         "fbagen": None if d200 is None else f"{d200:.2f} {du} (2.5 x the 1 {iu} run)",
-         "fbagen_value": d200,
-         "agrees": _agrees(d200, PAPER_CLAIMS["displacement_200hz_um"], 0.3),
-         "rule": "within 30 %"},
-        {"figure": "Figs. 4, 6: squares 0.5 / 2.5 g and sines 25 / 200 / 500 Hz followed",
-         "paper": "yes", "paper_value": None,
-         "fbagen": ("steady-state error " + ", ".join(
-             f"{r.stats['steady_state_error_db']:.0f} dB ({r.stats['frequency_hz']:g} Hz)"
-             for r in sines) + "; squares: " + ", ".join(
-             f"{r.stats['scenario']} rms error {r.stats['rms_error']:.3g} {iu}"
-             for r in squares)),
-         "fbagen_value": None, "agrees": bool(followed),
-         "rule": "every sine's steady-state error below -10 dB and the step settles"},
-    ]
+    followed = all(r.stats.steady_state_error_db < -10 for r in sines) and \
+        s.stable and step is not None and step.settling_time_s is not None
+    max_d = None if step is None else step.max_displacement
+    return (
+        PaperRow(figure="Fig. 3: -10 dB bandwidth of |e/F|, e(k) = F(k) - U(k-l) (full state)",
+                 paper="about 1000 Hz", paper_value=PAPER_CLAIMS["bandwidth_hz"],
+                 fbagen=None if bw is None else f"{bw:.1f} Hz", fbagen_value=bw,
+                 agrees=_agrees(bw, PAPER_CLAIMS["bandwidth_hz"], 0.1),
+                 rule="within 10 %"),
+        PaperRow(figure="Fig. 3: phase of e/F flat up to 383.1 Hz",
+                 paper="383.1 Hz", paper_value=PAPER_CLAIMS["phase_flat_to_hz"],
+                 fbagen=None if fs.phase_at_claim_deg is None
+                 else f"{fs.phase_at_claim_deg:.0f} deg at 383.1 Hz (the phase drifts slowly)",
+                 fbagen_value=fs.phase_at_claim_deg, agrees=None,
+                 rule="not judged: the paper gives no phase value"),
+        PaperRow(figure=f"Fig. 5: max displacement, {step.amplitude if step else 2.5:g} "
+                           f"{iu} step",
+                 paper="60 um", paper_value=PAPER_CLAIMS["step_max_displacement_um"],
+                 fbagen=None if not step else f"{max_d:.2f} {du}",
+                 fbagen_value=max_d,
+                 agrees=_agrees(max_d, PAPER_CLAIMS["step_max_displacement_um"], 0.2),
+                 rule="within 20 %"),
+        PaperRow(figure=f"Fig. 6d / 11d: displacement at 200 Hz, 2.5 {iu}",
+                 paper="~5 um (experiment)", paper_value=PAPER_CLAIMS["displacement_200hz_um"],
+                 fbagen=None if d200 is None else f"{d200:.2f} {du} (2.5 x the 1 {iu} run)",
+                 fbagen_value=d200,
+                 agrees=_agrees(d200, PAPER_CLAIMS["displacement_200hz_um"], 0.3),
+                 rule="within 30 %"),
+        PaperRow(figure="Figs. 4, 6: squares 0.5 / 2.5 g and sines 25 / 200 / 500 Hz followed",
+                 paper="yes", paper_value=None,
+                 fbagen=("steady-state error " + ", ".join(
+                     f"{r.stats.steady_state_error_db:.0f} dB ({r.stats.frequency_hz:g} Hz)"
+                     for r in sines) + "; squares: " + ", ".join(
+                     f"{r.stats.scenario} rms error {r.stats.rms_error:.3g} {iu}"
+                     for r in squares)),
+                 fbagen_value=None, agrees=bool(followed),
+                 rule="every sine's steady-state error below -10 dB and the step settles"),
+    )
 
 
 def board_fit(cfg: DesignConfig, fixed, gen: GenerateStage | None,
@@ -104,8 +124,38 @@ def board_fit(cfg: DesignConfig, fixed, gen: GenerateStage | None,
     return not over, note
 
 
-def timing_section(cfg: DesignConfig, gen: GenerateStage | None, archs: dict | None) -> dict:
-    """``summary.json["timing"]``: the board's place and route, and each core's xc7 estimate.
+@dataclass(frozen=True)
+class CoreTiming(Record):
+    """A core's xc7 logic-only timing estimate, against the period's logic share."""
+
+    label: str
+    configured: bool
+    latency_cycles: int
+    arrival_ns: float
+    logic_levels: int | None
+    start: str
+    end: str
+    tool: str
+    within_budget: bool
+
+
+@dataclass(frozen=True)
+class TimingSection(Record):
+    """``summary.json["timing"]``: the target, whether it is met and on what basis, the
+    board's place and route (its description's ``timing``) and each core's xc7 estimate."""
+
+    target_hz: float
+    period_ns: float
+    met: bool | None
+    basis: str
+    board: dict | None
+    cores_xc7_estimate: tuple[CoreTiming, ...]
+    note: str | None
+
+
+def timing_section(cfg: DesignConfig, gen: GenerateStage | None,
+                   archs: ArchitectureTable | None) -> TimingSection:
+    """The board's place and route, and each core's xc7 estimate (:class:`TimingSection`).
 
     ``met`` is the verdict: nextpnr's post-route slack where fbagen ran the
     board's flow (ECP5), else the configured core's xc7 logic-only arrival
@@ -115,29 +165,27 @@ def timing_section(cfg: DesignConfig, gen: GenerateStage | None, archs: dict | N
     period_ns = 1e9 / cfg.hdl.clock_hz
     board = None if gen is None else gen.description.get("timing")
     rows = []
-    for r in (archs or {}).get("rows", ()):
-        t = r.get("timing")
+    for r in (() if archs is None else archs.rows):
+        t = r.timing
         if t is not None:
-            arrival = 1e9 / t["fmax_hz"]
-            rows.append({"label": r["label"], "configured": r["configured"],
-                         "latency_cycles": r["latency_cycles"], "arrival_ns": arrival,
-                         "logic_levels": t["logic_levels"], "start": t["start"], "end": t["end"],
-                         "tool": t["tool"],
-                         "within_budget": arrival <= XC7_LOGIC_SHARE * period_ns})
+            arrival = 1e9 / t.fmax_hz
+            rows.append(CoreTiming(r.label, r.configured, r.latency_cycles, arrival,
+                                   t.logic_levels, t.start, t.end, t.tool,
+                                   arrival <= XC7_LOGIC_SHARE * period_ns))
     if board:
         met, basis = bool(board["met"]), "nextpnr-ecp5 post-route (board at its pins)"
-    elif any(r["configured"] for r in rows):
-        met = next(r["within_budget"] for r in rows if r["configured"])
+    elif any(r.configured for r in rows):
+        met = next(r.within_budget for r in rows if r.configured)
         basis = (f"xc7 estimate of the configured core: logic only, no routing, within "
                  f"{XC7_LOGIC_SHARE:.0%} of the {period_ns:g} ns period")
     else:
         met, basis = None, "not measured (no synthesis)"
-    return {"target_hz": cfg.hdl.clock_hz, "period_ns": period_ns, "met": met, "basis": basis,
-            "board": board, "cores_xc7_estimate": rows,
-            "note": None if archs is None else archs.get("timing_note")}
+    return TimingSection(cfg.hdl.clock_hz, period_ns, met, basis, board, tuple(rows),
+                         None if archs is None else archs.timing_note)
 
 
-def bit_exact_basis(cfg: DesignConfig, opts: BuildOptions, runs: list[dict] | None) -> str | None:
+def bit_exact_basis(cfg: DesignConfig, opts: BuildOptions,
+                    runs: tuple[CosimRun, ...] | None) -> str | None:
     """What ``verdict["bit_exact"]`` rests on, one phrase per co-simulation run:
     ``"core 2000 samples, pins 20 samples = 0.2 ms"`` (a run on another backend than the
     build's names it: ``"pins in verilator 20000 samples = 200 ms"``); None without a run."""
@@ -145,90 +193,154 @@ def bit_exact_basis(cfg: DesignConfig, opts: BuildOptions, runs: list[dict] | No
         return None
     parts = []
     for r in runs:
-        where = "core" if r["level"] == "core" else "pins"
-        if r["backend"] != opts.backend.value:
-            where += f" in {r['backend']}"
-        n = r["samples"]
-        span = "" if r["level"] == "core" else f" = {n / cfg.rate_hz * 1e3:.4g} ms"
+        where = "core" if r.level == "core" else "pins"
+        if r.backend != opts.backend.value:
+            where += f" in {r.backend}"
+        n = r.samples
+        span = "" if r.level == "core" else f" = {n / cfg.rate_hz * 1e3:.4g} ms"
         parts.append(f"{where} {n} samples{span}")
     return ", ".join(parts)
 
 
-def summary_of(cfg: DesignConfig, opts: BuildOptions, fs: FloatStage, runs, fixed, compare,
-               gen, archs, cosim, refused: list[dict], spec=None,
-               board: Board | None = None) -> dict:
-    """``summary.json``: every figure of the build, JSON-able, no wall times or paths.
+@dataclass(frozen=True)
+class Refusal(Record):
+    """A stage that refused the design, the later stages it skipped, and why."""
 
-    ``verdict["complete"]`` needs every stage done and the timing not failed
+    stage: str
+    skipped: tuple[str, ...]
+    reason: str
+
+
+@dataclass(frozen=True)
+class Verdict(Record):
+    """Whether the build is what it claims: stable, proved, bit-exact, fits, meets timing.
+
+    ``None``: not known (the stage did not run). ``complete`` needs every stage done
+    and the timing not failed; ``float_only`` is the paper's idealisation (every
+    state measured), whose refused hardware stages are expected, not a failure.
+    """
+
+    float_stable: bool
+    overflow_proved: bool | None
+    bit_exact: bool | None
+    bit_exact_basis: str | None
+    fits_board: bool | None
+    #: None: synthesised (or not known); else the cost model's estimate, said so.
+    fits_board_note: str | None
+    delay_budget_cycles_off: int | None
+    timing_met: bool | None
+    complete: bool
+    float_only: bool
+
+    @property
+    def verified(self) -> bool:
+        """False when a co-simulation run was not bit-exact, or the timing was not met."""
+        return self.bit_exact is not False and self.timing_met is not False
+
+    @property
+    def refused(self) -> bool:
+        """True when a stage the design asked for was refused (a float-only design, with a
+        full-state observer, asks for no hardware stage)."""
+        return not self.complete and not self.float_only
+
+    @property
+    def exit_code(self) -> int:
+        """``fbagen build``'s exit code: 0 built and verified, 1 a co-simulation mismatch or
+        the timing not met, 3 a stage the design asked for was refused (the directory is
+        written either way)."""
+        return 1 if not self.verified else 3 if self.refused else 0
+
+
+@dataclass(frozen=True)
+class BoardInfo(Record):
+    """The board the build is for."""
+
+    name: str
+    part: str
+    device: str
+
+
+@dataclass(frozen=True)
+class BuildSettings(Record):
+    """The build's options that enter its figures."""
+
+    backend: str
+    core_samples: int
+    top_samples: int
+    verilator_pins: int
+    synth: bool
+
+
+@dataclass(frozen=True)
+class GeneratedSummary(Record):
+    """The generated files' names, and the top level's description (``fbagen_top.json``)."""
+
+    files: tuple[str, ...]
+    top: dict
+
+
+@dataclass(frozen=True, eq=False)
+class BuildSummary(Record):
+    """``summary.json``: every figure of the build (:func:`summary_of`); no wall times or
+    paths, so that two builds of one design are byte-identical."""
+
+    fbagen: str
+    config: str
+    board: BoardInfo
+    settings: BuildSettings
+    verdict: Verdict
+    refused: tuple[Refusal, ...]
+    design: DesignSummary
+    paper_scenarios: tuple[PaperStats, ...]
+    paper_vs_fbagen: tuple[PaperRow, ...]
+    quantize: QuantizeSummary | None
+    compare: CompareSummary | None
+    generate: GeneratedSummary | None
+    architectures: ArchitectureTable | None
+    timing: TimingSection
+    cosim: CosimStage | None
+    spec_sheet: dict | None
+
+
+def summary_of(cfg: DesignConfig, opts: BuildOptions, fs: FloatStage, runs, fixed, compare,
+               gen, archs, cosim, refused: tuple[Refusal, ...], spec=None,
+               board: Board | None = None) -> BuildSummary:
+    """Every figure of the build (:class:`BuildSummary`).
+
+    ``verdict.complete`` needs every stage done and the timing not failed
     (:func:`timing_section`). ``board`` is ``opts.board``'s, loaded when not given.
     """
     board = load_board(opts.board) if board is None else board
     timing = timing_section(cfg, gen, archs)
-    cos_runs = None if cosim is None else cosim["runs"]
-    bit_exact = None if not cos_runs else all(r["passed"] for r in cos_runs)
+    cos_runs = None if cosim is None else cosim.runs
+    bit_exact = None if not cos_runs else all(r.passed for r in cos_runs)
     delay = None if gen is None else gen.description["delay"]
     fits, fit_note = board_fit(cfg, fixed, gen, board.part.device)
-    verdict = {
-        "float_stable": bool(fs.summary["stable"]),
-        "overflow_proved": None if fixed is None else bool(fixed.fd.overflow_proved),
-        "bit_exact": bit_exact,
-        "bit_exact_basis": bit_exact_basis(cfg, opts, cos_runs),
-        "fits_board": fits,
-        # None: synthesised (or not known); else the cost model's estimate, said so
-        "fits_board_note": fit_note,
-        "delay_budget_cycles_off": None if delay is None else delay["mismatch_cycles"],
-        "timing_met": timing["met"],
-        "complete": not refused and timing["met"] is not False,
-        # The paper's idealisation (every state measured) has no hardware by intent: its
-        # refused hardware stages are expected, not a failure of the build.
-        "float_only": cfg.observer.mode is ObserverMode.FULL_STATE,
-    }
-    return {
-        "fbagen": __version__,
-        "config": cfg.name,
-        "board": {"name": board.name, "part": board.part.name, "device": board.part.device},
-        "settings": {"backend": opts.backend.value, "core_samples": opts.samples,
-                     "top_samples": opts.top_samples, "verilator_pins": opts.verilator_pins,
-                     "synth": bool(gen.synth) if gen is not None else opts.synth},
-        "verdict": verdict,
-        "refused": refused,
-        "design": fs.summary,
-        "paper_scenarios": [r.stats for r in runs],
-        "paper_vs_fbagen": paper_table(cfg, fs, runs),
-        "quantize": None if fixed is None else fixed.summary,
-        "compare": None if compare is None else compare.summary,
-        "generate": None if gen is None else {"files": sorted(gen.files),
-                                              "top": gen.description},
-        "architectures": archs,
-        "timing": timing,
-        "cosim": cosim,
-        "spec_sheet": None if spec is None else spec.summary(),
-    }
-
-
-def _clean(v):
-    """JSON-able and deterministic: numpy to Python, non-finite floats to ``None``."""
-    if isinstance(v, dict):
-        return {str(k): _clean(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_clean(x) for x in v]
-    if isinstance(v, np.ndarray):
-        return _clean(v.tolist())
-    if isinstance(v, (np.bool_, bool)):
-        return bool(v)
-    if isinstance(v, (np.integer, int)):
-        return int(v)
-    if isinstance(v, (np.floating, float)):
-        return float(v) if math.isfinite(v) else None
-    if isinstance(v, complex):
-        return [_clean(v.real), _clean(v.imag)]
-    if isinstance(v, Path):
-        return v.as_posix()
-    if hasattr(v, "value") and isinstance(getattr(v, "value"), (str, int)):   # enums
-        return v.value
-    return v
+    verdict = Verdict(
+        float_stable=bool(fs.summary.stable),
+        overflow_proved=None if fixed is None else bool(fixed.fd.overflow_proved),
+        bit_exact=bit_exact, bit_exact_basis=bit_exact_basis(cfg, opts, cos_runs),
+        fits_board=fits, fits_board_note=fit_note,
+        delay_budget_cycles_off=None if delay is None else delay["mismatch_cycles"],
+        timing_met=timing.met, complete=not refused and timing.met is not False,
+        float_only=cfg.observer.mode is ObserverMode.FULL_STATE)
+    return BuildSummary(
+        fbagen=__version__, config=cfg.name,
+        board=BoardInfo(board.name, board.part.name, board.part.device),
+        settings=BuildSettings(opts.backend.value, opts.samples, opts.top_samples,
+                               opts.verilator_pins,
+                               bool(gen.synth) if gen is not None else opts.synth),
+        verdict=verdict, refused=tuple(refused), design=fs.summary,
+        paper_scenarios=tuple(r.stats for r in runs),
+        paper_vs_fbagen=paper_table(cfg, fs, runs),
+        quantize=None if fixed is None else fixed.summary,
+        compare=None if compare is None else compare.summary,
+        generate=None if gen is None else GeneratedSummary(tuple(sorted(gen.files)),
+                                                           gen.description),
+        architectures=archs, timing=timing, cosim=cosim,
+        spec_sheet=None if spec is None else spec.summary())
 
 
 def to_json(obj) -> str:
     """The text of ``summary.json`` (sorted keys, two-space indent, trailing newline)."""
-    return json.dumps(_clean(obj), indent=2, sort_keys=True, allow_nan=False) + "\n"
+    return json.dumps(jsonable(obj), indent=2, sort_keys=True, allow_nan=False) + "\n"

@@ -20,6 +20,7 @@ from ..fixed.quantize import build_datapath
 from ..hdl.choose import resolve_architecture
 from ..hdl.core import ControllerCore
 from ..hdl.schedule import schedule
+from .rows import SupervisorRow
 
 __all__ = ["unsupervised_datapath", "supervisor_jobs"]
 
@@ -36,7 +37,7 @@ def unsupervised_datapath(fd: FixedDesign) -> Datapath | None:
 
 def supervisor_jobs(cfg: DesignConfig, fd: FixedDesign, synth: bool,
                     executor: ThreadPoolExecutor | None, schedules: dict | None = None
-                    ) -> tuple[tuple[dict, ...], tuple[Future | None, ...]]:
+                    ) -> tuple[tuple[SupervisorRow, ...], tuple[Future | None, ...]]:
     """The configured architecture's rows, supervisor on then off; synthesis submitted.
 
     No rows when the design has no supervisor. ``schedules`` (``{(architecture,
@@ -54,9 +55,7 @@ def supervisor_jobs(cfg: DesignConfig, fd: FixedDesign, synth: bool,
         sch = made or schedule(dp, a, lanes)
         if schedules is not None and dp is fd.datapath:
             schedules[a, lanes, False] = sch
-        rows.append({"architecture": a.value, "lanes": lanes, "supervisor": on,
-                     "latency_cycles": sch.latency, "interval_cycles": sch.interval,
-                     "DSP48E1": None, "LUT": None, "FF": None})
+        rows.append(SupervisorRow(a.value, lanes, on, sch.latency, sch.interval))
         if synth and executor is not None:
             text = core_verilog(ControllerCore(datapath=dp, architecture=a, lanes=lanes),
                                 cfg.hdl.module)

@@ -199,8 +199,8 @@ def delay_margin(cfg: DesignConfig, design: ControllerDesign, max_offset: int) -
                                                   truth_delay_s=tau),
                             cfg.delay_s, cfg.t0, max_offset)
     margin = None
-    for level in sorted({abs(r["offset_samples"]) for r in rows}):
-        if not all(r["stable"] for r in rows if abs(r["offset_samples"]) <= level):
+    for level in sorted({abs(r.offset_samples) for r in rows}):
+        if not all(r.stable for r in rows if abs(r.offset_samples) <= level):
             break
         margin = level
     return margin

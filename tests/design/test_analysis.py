@@ -214,7 +214,7 @@ def test_delay_robustness_half_samples(designs):
     cfg, design = designs.get(Hold.RAMP, FULL)
     rows = delay_robustness(lambda tau: make_loop(cfg, design, quantized=False, truth_delay_s=tau),
                             cfg.delay_s, cfg.t0, 1)
-    by_off = {r["offset_samples"]: r["stable"] for r in rows}
+    by_off = {r.offset_samples: r.stable for r in rows}
     assert by_off == {-1.0: False, -0.5: False, 0.0: True, 0.5: True, 1.0: False}
 
 
@@ -230,15 +230,15 @@ def test_delay_robustness_paper_design(designs):
     cfg, design = designs.get(Hold.RAMP, FULL)
     rows = delay_robustness(lambda tau: make_loop(cfg, design, quantized=False, truth_delay_s=tau),
                             cfg.delay_s, cfg.t0, 1, step=1.0)
-    by_off = {r["offset_samples"]: r for r in rows}
+    by_off = {r.offset_samples: r for r in rows}
     assert sorted(by_off) == [-1, 0, 1]
-    assert by_off[0]["stable"] and by_off[0]["spectral_radius"] == pytest.approx(0.927110, abs=1e-6)
-    assert not by_off[-1]["stable"] and not by_off[1]["stable"]
-    assert by_off[-1]["spectral_radius"] == pytest.approx(1.04657, abs=1e-4)
-    assert by_off[1]["spectral_radius"] == pytest.approx(1.04219, abs=1e-4)
+    assert by_off[0].stable and by_off[0].spectral_radius == pytest.approx(0.927110, abs=1e-6)
+    assert not by_off[-1].stable and not by_off[1].stable
+    assert by_off[-1].spectral_radius == pytest.approx(1.04657, abs=1e-4)
+    assert by_off[1].spectral_radius == pytest.approx(1.04219, abs=1e-4)
     for off in (-1, 0, 1):
         assert _mismatch_radius(design, cfg.plant, 10 + off) == pytest.approx(
-            by_off[off]["spectral_radius"], abs=1e-9)
+            by_off[off].spectral_radius, abs=1e-9)
 
 
 def test_delay_mismatch_growth_matches_spectral_radius(designs):
@@ -271,7 +271,7 @@ def test_delay_robustness_observer_designs(designs, hold, mode, expected):
     cfg, design = designs.get(hold, mode)
     rows = delay_robustness(lambda tau: make_loop(cfg, design, quantized=False, truth_delay_s=tau),
                             cfg.delay_s, cfg.t0, 1, step=1.0)
-    got = {r["offset_samples"]: r["spectral_radius"] for r in rows}
+    got = {r.offset_samples: r.spectral_radius for r in rows}
     assert got == pytest.approx(expected, abs=1e-4)
 
 

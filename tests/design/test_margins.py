@@ -46,7 +46,7 @@ def test_delay_margin_agrees_with_the_robustness_rows(designs):
     dm = delay_margin(cfg, design)
     rows = delay_robustness(lambda tau: make_loop(cfg, design, quantized=False, truth_delay_s=tau),
                             cfg.delay_s, cfg.t0, 1)
-    stable = {r["offset_samples"]: r["stable"] for r in rows}
+    stable = {r.offset_samples: r.stable for r in rows}
     assert stable[0.5] and not stable[1.0] and not stable[-0.5]
     assert 0.5 <= dm.plus < 1.0 and dm.minus < 0.5
     base = make_loop(cfg, design, quantized=False)
@@ -83,8 +83,8 @@ def test_hardware_example_survives_a_wrong_delay_and_plant():
     design = design_controller(cfg)
     rows = delay_robustness(lambda tau: make_loop(cfg, design, quantized=False, truth_delay_s=tau),
                             cfg.delay_s, cfg.t0, 2)
-    assert [r["offset_samples"] for r in rows] == [i / 2 for i in range(-4, 5)]
-    assert all(r["stable"] for r in rows), rows
+    assert [r.offset_samples for r in rows] == [i / 2 for i in range(-4, 5)]
+    assert all(r.stable for r in rows), rows
     base = make_loop(cfg, design, quantized=False)
     worst = max(_radius(base, perturbed_plant(cfg.plant, natural_frequency_pct=a,
                                               damping_pct=b, gain_pct=c),

@@ -309,9 +309,9 @@ def test_hardware_example_holds_a_2g5_square_without_railing(hw_file_cfg, hw_fil
     hw_cfg, hw_design = hw_file_cfg, hw_file_design
     run = run_scenario(hw_cfg, hw_design, hw_cfg.scenario("square_2g5"))
     s = scenario_summary(hw_cfg, run)
-    assert s["engine"] == "event" and s["adc_quantized"] and s["dac_quantized"]
+    assert s.engine is Engine.EVENT and s.adc_quantized and s.dac_quantized
     assert np.max(np.abs(run.result.y)) < hw_cfg.adc.full_scale / 1.5
-    assert s["dac_saturated_samples"] == 0 and s["max_u"] < hw_cfg.dac.full_scale / 1.5
+    assert s.dac_saturated_samples == 0 and s.max_u < hw_cfg.dac.full_scale / 1.5
 
 
 # --------------------------------------------------------------------- CLI

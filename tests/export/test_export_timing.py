@@ -77,8 +77,8 @@ def test_the_nextpnr_report_of_the_multiplier():
     assert clk.logic_ns + clk.routing_ns == pytest.approx(1e9 / clk.fmax_hz, abs=1e-5)
     assert clk.slack_ns == pytest.approx(10 - 1e3 / 142.3487548828125) and clk.met
     assert (clk.logic_levels, clk.seed, clk.estimate, clk.note) == (1, 1, False, "")
-    assert clk.as_dict()["slack_ns"] == clk.slack_ns
-    assert ClockTiming.from_dict(json.loads(json.dumps(clk.as_dict()))) == clk
+    assert clk.as_json()["slack_ns"] == clk.slack_ns
+    assert ClockTiming.from_dict(json.loads(json.dumps(clk.as_json()))) == clk
 
 
 def test_a_missed_target_has_negative_slack():

@@ -11,7 +11,7 @@ from fbagen.fixed.datapath import Dot, NodeRole
 from fbagen.fixed.linear import linear_step
 from fbagen.fixed.loop import run_fixed_loop
 from fbagen.fixed.qformat import Overflow
-from fbagen.fixed.summary import accel_values
+from fbagen.fixed.comparison import accel_values
 
 
 def test_compiled_step_matches_reference_dot(hw):

@@ -12,7 +12,8 @@ from fbagen.design.controller import controller_step
 from fbagen.fixed.compare import float_state, limit_cycle_amplitude, one_step_error, shock_recovery
 from fbagen.fixed.design import DSP_COEF_BITS
 from fbagen.fixed.pipeline import fixed_design, run_fixed_scenario
-from fbagen.fixed.summary import compare_summary, quantize_summary
+from fbagen.fixed.comparison import compare_summary
+from fbagen.fixed.summary import quantize_summary
 
 
 def test_hardware_spec_is_met(hw):
@@ -50,14 +51,14 @@ def compared(hw):
 def test_compare_figures(hw, compared):
     cfg, _, fd, _, _ = hw
     s, data = compared
-    assert s["overflow_proved"] and sum(s["saturation_events"].values()) == 0
-    assert s["rms_error_dac_lsb"] <= 0.5
-    assert s["bandwidth_change_pct"] <= 1.0
-    assert 600 < s["bandwidth_hz"]["fixed"] < 620          # measured 608.43 Hz (retuned)
+    assert s.overflow_proved and sum(s.saturation_events.values()) == 0
+    assert s.rms_error_dac_lsb <= 0.5
+    assert s.bandwidth_change_pct <= 1.0
+    assert 600 < s.bandwidth_hz.fixed < 620          # measured 608.43 Hz (retuned)
     # In the loop, the datapath's rounding noise is below the ADC quantisation floor.
-    assert s["rounding_noise_asd_ug_rthz_in_band"] < s["adc_floor_ug_rthz_in_band"]
+    assert s.rounding_noise_asd_ug_rthz_in_band < s.adc_floor_ug_rthz_in_band
     # Closed-loop statistics: fixed and float (quantised ADC) errors agree to 1 %.
-    rms = s["measurement_error_rms"]
+    rms = s.measurement_error_rms
     assert rms["fixed"] == pytest.approx(rms["float, quantised ADC"], rel=0.01)
     np.testing.assert_allclose(np.abs(data.bode_fixed), np.abs(data.bode_float), rtol=0.01)
 
@@ -88,16 +89,16 @@ def test_limit_cycle_is_the_adc_quantiser_not_the_datapath(hw):
 def test_quantize_summary_tables(hw):
     cfg, _, fd, err, _ = hw
     q = quantize_summary(cfg, fd, err)
-    assert q["overflow_proved"] and len(q["proof"]) == len(fd.datapath.nodes)
-    for c in q["coefficients"]:
-        assert c["coef_bits"] <= q["word_lengths"]["coef_bits"]
-        assert c["rel_error"] <= 2.0 ** -(c["coef_bits"] - 2)
-        assert abs(c["integer"]) < 2 ** (c["coef_bits"] - 1)
-    assert q["dsp_fit"]["multiplies"] == len(q["coefficients"])
-    for row in q["dsp_fit"]["not_fitting"]:
-        assert row["tiles"] > 1
-        assert min(row["data_bits"], row["coef_bits"]) > DSP_COEF_BITS or \
-            max(row["data_bits"], row["coef_bits"]) > 25
+    assert q.overflow_proved and len(q.proof) == len(fd.datapath.nodes)
+    for c in q.coefficients:
+        assert c.coef_bits <= q.word_lengths.coef_bits
+        assert c.rel_error <= 2.0 ** -(c.coef_bits - 2)
+        assert abs(c.integer) < 2 ** (c.coef_bits - 1)
+    assert q.dsp_fit.multiplies == len(q.coefficients)
+    for row in q.dsp_fit.not_fitting:
+        assert row.tiles > 1
+        assert min(row.data_bits, row.coef_bits) > DSP_COEF_BITS or \
+            max(row.data_bits, row.coef_bits) > 25
 
 
 def test_word_lengths_minimise_dsp_tiles(hw):
@@ -110,10 +111,10 @@ def test_word_lengths_minimise_dsp_tiles(hw):
     which every row reads with opposite coefficients, are one state ``mu1_hat - dU(k-l)``
     and one product per row (6 tiles fewer than 49)."""
     cfg, _, fd, err, _ = hw
-    rm = quantize_summary(cfg, fd, err)["resource_model"]
-    assert rm["parallel"]["before"]["DSP48E1"] == 81          # one width, plain $mul
-    assert rm["parallel"]["after"]["DSP48E1"] == 43
-    assert rm["serial_1"]["after"]["DSP48E1"] <= 2
+    rm = quantize_summary(cfg, fd, err).resource_model
+    assert rm.parallel.before.tiles == 81          # one width, plain $mul
+    assert rm.parallel.after.tiles == 43
+    assert rm.serial_1.after.tiles <= 2
     dp = fd.datapath
     assert dp.fmt("du_km1").width == 29
     assert fd.word_lengths.term_coef_bits == {}                # nothing a narrower one saves
@@ -184,35 +185,35 @@ def test_coefficient_sensitivity_falls_with_width(hw):
     from fbagen.fixed.summary import coefficient_sensitivity
     _, _, fd, _, truth = hw
     rows = coefficient_sensitivity(fd, truth, widths=(10, 22))
-    by = {(r["coef_bits"], r["form"]): r for r in rows}
+    by = {(r.coef_bits, r.form): r for r in rows}
     for form in ("delta", "direct"):
-        assert by[(22, form)]["pole_shift_pct"] < by[(10, form)]["pole_shift_pct"] / 10
-        assert by[(22, form)]["pole_shift_pct"] < 100 * fd.spec.pole_tol
+        assert by[(22, form)].pole_shift_pct < by[(10, form)].pole_shift_pct / 10
+        assert by[(22, form)].pole_shift_pct < 100 * fd.spec.pole_tol
 
 
 def test_noise_floor_matches_the_analytic_model(hw, compared):
     """Zero input, one shared ADC noise record: the measured in-band floor of U is the
     analytic ADC floor (plus rounding), for the float and the bit-true controllers."""
     s, _ = compared
-    nf = s["noise_floor_ug_rthz"]
-    m = nf["measured"]
-    assert m["fixed"] == pytest.approx(nf["analytic_adc_and_rounding"], rel=0.12)
-    assert m["float, quantised ADC"] == pytest.approx(nf["analytic_adc"], rel=0.12)
-    assert nf["analytic_rounding"] < 0.1 * nf["analytic_adc"]        # -20 dB in band
+    nf = s.noise_floor_ug_rthz
+    m = nf.measured
+    assert m["fixed"] == pytest.approx(nf.analytic_adc_and_rounding, rel=0.12)
+    assert m["float, quantised ADC"] == pytest.approx(nf.analytic_adc, rel=0.12)
+    assert nf.analytic_rounding < 0.1 * nf.analytic_adc        # -20 dB in band
 
 
 def test_rounding_noise_model_is_verified_by_simulation(hw):
     """With every fraction at 0 bits the datapath's rounding dominates the in-band floor;
     the bit-true loop's measured floor must then follow the analytic rounding model."""
-    from fbagen.fixed.summary import noise_floor_check
+    from fbagen.fixed.comparison import noise_floor_check
     cfg, design, *_ = hw
     coarse = _with(cfg, frac_bits={"xhat": 0, "vhat": 0, "muhat": 0, "u": 0},
                    rms_error_budget_lsb=10.0)
     fd, _ = fixed_design(coarse, design)
     nf = noise_floor_check(coarse, fd)
-    assert nf["analytic_rounding"] > 2 * nf["analytic_adc"]          # rounding dominates
-    assert nf["measured"]["fixed"] == pytest.approx(nf["analytic_adc_and_rounding"], rel=0.19)
-    assert nf["measured"]["fixed"] > 1.5 * nf["measured"]["float, quantised ADC"]
+    assert nf.analytic_rounding > 2 * nf.analytic_adc          # rounding dominates
+    assert nf.measured["fixed"] == pytest.approx(nf.analytic_adc_and_rounding, rel=0.19)
+    assert nf.measured["fixed"] > 1.5 * nf.measured["float, quantised ADC"]
 
 
 def test_every_spectrum_has_its_own_frequency_axis(hw):

@@ -83,8 +83,8 @@ def counts():
 
 def test_the_build_ran_every_stage(counts):
     summary = counts[-1]
-    assert summary["refused"] == []
-    assert summary["verdict"]["bit_exact"] is True
+    assert summary.refused == ()
+    assert summary.verdict.bit_exact is True
 
 
 def test_the_truth_plant_is_made_at_most_twice(counts):

@@ -21,7 +21,7 @@ from fbagen.cli import cached, fixed_commands  # noqa: E402
 from fbagen.config import Scenario, load_config  # noqa: E402
 from fbagen.design.synthesis import design_controller  # noqa: E402
 from fbagen.fixed import pipeline  # noqa: E402
-from fbagen.fixed import summary as fixed_summary  # noqa: E402
+from fbagen.fixed import comparison as fixed_summary  # noqa: E402
 from fbagen.fixed.compare import one_step_error, one_step_terms  # noqa: E402
 from fbagen.fixed.linear import LinearLoop, LoopInput  # noqa: E402
 from fbagen.report import names  # noqa: E402
@@ -152,7 +152,7 @@ def test_spectra_are_welch_averages(hardware):
 
 def test_error_figure_axes_are_labelled_log_log(hardware):
     cfg, *_, s, data = hardware
-    fig = error_figure(data, "g", cfg.analysis.noise_band_hz, s["measurement_error_rms"])
+    fig = error_figure(data, "g", cfg.analysis.noise_band_hz, s.measurement_error_rms)
     try:
         t_ax, asd_ax, spec_ax = fig.axes
         for ax in (asd_ax, spec_ax):
@@ -213,10 +213,10 @@ def test_one_step_error_is_the_innovation_pair_and_its_rounding_is_below_the_flo
     ana = fixed_summary._output_asd(lq, f[1:], cfg, [(lq.input_index(LoopInput.OP, "u_next"),
                                                       4.0 ** -f_u / 12)]) * to_ug
     r = band_rms(f, closed, band)
-    assert r < 0.25 * s["adc_floor_ug_rthz_in_band"]
+    assert r < 0.25 * s.adc_floor_ug_rthz_in_band
     assert 0.5 < r / band_rms(f[1:], ana, band) < 2.0
     # The coefficient part is what lies above the floor at the harmonics (the symptom).
-    assert band_rms(f, data.one_step_closed_ug, band) > s["adc_floor_ug_rthz_in_band"]
+    assert band_rms(f, data.one_step_closed_ug, band) > s.adc_floor_ug_rthz_in_band
 
 
 def test_one_step_through_loop_is_the_loop_response(hardware):
@@ -268,11 +268,11 @@ def test_compare_prints_a_table_with_units(hardware, capsys, monkeypatch):
     cfg, fd, err, s, data = hardware
     # The computation is the fixture's (the same call); the CLI's printing is under test.
     monkeypatch.setattr(cached, "fixed_design", lambda *_: (fd, err))
-    monkeypatch.setattr(fixed_commands, "compare_summary", lambda *_, **__: (dict(s), data))
+    monkeypatch.setattr(fixed_commands, "compare_summary", lambda *_, **__: (s, data))
     assert cli.main(["compare", str(HARDWARE)]) == 0
     out = capsys.readouterr().out
     _no_raw_floats(out)
-    assert out == compare_text(s, "g", cfg.analysis.noise_band_hz, -10.0,
+    assert out == compare_text(s.as_json(), "g", cfg.analysis.noise_band_hz, -10.0,
                                pipeline.budget_scenario(cfg)) + "\n"
     assert out.startswith("fixed against float, scenario budget: 2.5 g square at 100 Hz, 30 ms")
     for pattern in (r"^one-step error of U, RMS +0\.2\d+  DAC LSB$",

@@ -68,7 +68,7 @@ def paper_page():
     from fbagen.flow import BuildOptions, build_files
     from fbagen.config import load_config
     files, summary = build_files(load_config(PAPER), BuildOptions())
-    return files["report.html"].decode(), summary
+    return files["report.html"].decode(), summary.as_json()     # what the report renders
 
 
 def test_every_section_and_heading(paper_page):
