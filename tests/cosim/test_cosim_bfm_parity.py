@@ -19,7 +19,7 @@ import pytest
 
 from fbagen.cosim.bfm import Ad4003Model, Ad5791Model, ProtocolError
 from fbagen.resources import render
-from fbagen.cosim.backends.verilator_top import BFM_HEADER, _adc_part, _dac_part, bfm_header
+from fbagen.cosim.backends.verilator_top_source import BFM_HEADER, _adc_part, _dac_part, bfm_header
 from fbagen.hdl.checks import FORMAT_CHECKS, TIMING_CHECKS, template_context, timing_check
 
 from bfm_scripts import ADC, CLOCK, DAC, SCRIPTS, script_text

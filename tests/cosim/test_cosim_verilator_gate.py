@@ -15,6 +15,7 @@ from pathlib import Path
 import pytest
 
 from fbagen.cosim.backends import verilator_top as vt
+from fbagen.cosim.backends import verilator_top_source as vs
 from fbagen.cosim.backends.verilator_gate import gate
 from fbagen.cosim.backends.verilator_harness import (build_harness, run_harness,
                                                      write_controls_file)
@@ -30,11 +31,11 @@ needs_verilator = pytest.mark.skipif(not os.environ.get("CI") and verilator_comm
 
 
 def _build(top, clock_hz, gated):
-    text = vt._verilog(top)
-    return build_harness(vt.sim_verilog(top, gated=gated), vt.MODULE,
-                         vt.harness_source(top, clock_hz, gated=gated), headers=vt.HEADERS,
+    text = vs.dut_verilog(top)
+    return build_harness(vs.sim_verilog(top, gated=gated), vs.MODULE,
+                         vs.harness_source(top, clock_hz, gated=gated), headers=vs.HEADERS,
                          waivers=waiver_config(verilog=text),
-                         generated={vt.BFM_HEADER: vt.bfm_header()})
+                         generated={vs.BFM_HEADER: vs.bfm_header()})
 
 
 def _run_both(top, cfg, fd, tmp_path, samples, *, controls=None, bus=None):
@@ -73,7 +74,7 @@ def _run_both(top, cfg, fd, tmp_path, samples, *, controls=None, bus=None):
 def test_the_gated_constant_top_is_the_whole_top_through_faults(hardware, tmp_path):
     cfg, fd = hardware
     top = build_hardware(cfg, fd).top
-    assert vt.gating(top) is not None
+    assert vs.gating(top) is not None
     n = 300
     override = [0] * n
     code = [0] * n
