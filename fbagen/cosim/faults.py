@@ -117,7 +117,8 @@ import numpy as np
 from ..design.analysis import step_metrics
 from ..design.synthesis import make_loop
 # The fault description is the bit-true analyses' too (fbagen.fixed.faults); re-exported here.
-from ..fixed.faults import INPUT_KINDS, Fault, FaultKind, apply_shocks, check_faults
+from ..fixed.faults import (INPUT_KINDS, Fault, FaultKind, adc_overrides, apply_shocks,
+                            check_faults)
 
 __all__ = ["FaultKind", "Fault", "Control", "NO_CONTROL", "FaultyEnvironment", "check_faults",
            "apply_shocks", "with_faults", "controls_of", "expected_cycles", "Recovery",
@@ -169,16 +170,12 @@ class FaultyEnvironment:
         self.faults = check_faults(faults, inner.samples, adc_bits)
         self.adc_bits = adc_bits
         n = inner.samples
-        self._override = np.zeros(n, dtype=bool)
-        self._code = np.zeros(n, dtype=np.int64)
+        # The ADC rewrites are the bit-true analyses' (one definition: fbagen.fixed.faults).
+        self._override, self._code = adc_overrides(self.faults, n, adc_bits)
         self._valid = np.ones(n, dtype=bool)
         self._reset = np.zeros(n, dtype=np.int64)
         for f in self.faults:
-            code = f.adc_code(adc_bits)
-            if code is not None:
-                self._override[f.k0:f.end] = True
-                self._code[f.k0:f.end] = code
-            elif f.kind is FaultKind.DROP:
+            if f.kind is FaultKind.DROP:
                 self._valid[f.k0:f.end] = False
             elif f.kind is FaultKind.RESET:
                 self._reset[f.k0] = f.cycles

@@ -238,32 +238,12 @@ def cosimulate_top(cfg: DesignConfig, fixed_design, scenario: Scenario, *,
     """
     runner = get_backend(backend)
     _check_wave(backend, wave)
-    if not hasattr(runner, "run_top"):
-        raise DesignError(f"backend {backend.value!r} runs the core only, not the top level "
-                          f"(leave out --top, or use "
-                          f"{' or '.join(repr(b.value) for b in _top_backends())})")
-    if hardware is not None and hardware.top is not None:
-        top, budget = hardware.top, hardware.budget
-    elif top is None:
-        hw = build_hardware(cfg, fixed_design)
-        top, budget = hw.top, hw.budget
-    else:
-        budget = check_delay(cfg, top.core.schedule)
+    _check_runs_top(runner, backend)
+    top, budget = _top_and_budget(cfg, fixed_design, hardware, top)
     f0, f1, v = scenario_inputs(cfg, scenario, samples)
     faults = check_faults(faults, f0.shape[0], cfg.adc.bits)
-    script = None
-    if retune is not None:
-        if faults:
-            top.discard()
-            raise DesignError("--retune runs without --fault (a board reset would restore the "
-                              "design's own set)")
-        if backend is Backend.ICARUS and retune.bus is not RetuneBus.UART:
-            top.discard()
-            raise DesignError("the icarus backend drives a retune through the UART only "
-                              "(--retune-bus uart), not AXI4-Lite: use --backend verilator "
-                              "or amaranth for it")
-        script = plan_bus(top, retune.values, retune.set_id, retune.at, retune.bus,
-                          f0.shape[0])
+    script = None if retune is None else _retune_script(top, backend, retune, faults,
+                                                         f0.shape[0])
     runner.bus = script
     f0, f1 = apply_shocks(faults, f0, f1)
     env = with_faults(ClosedLoop.for_hardware(cfg, budget.total_delay_s, f0, f1, v,
@@ -282,6 +262,40 @@ def cosimulate_top(cfg: DesignConfig, fixed_design, scenario: Scenario, *,
         path = _finish(raw, wave, TOP_MARKER, comp, len(expected))
     return CosimResult(backend, trace, expected, comp, top.latency, top.period, env.x,
                        level="top", clock_hz=cfg.hdl.clock_hz, faults=faults, wave=path)
+
+
+def _check_runs_top(runner, backend: Backend) -> None:
+    """Refuse (one line) a backend whose runner runs the core only."""
+    if not hasattr(runner, "run_top"):
+        raise DesignError(f"backend {backend.value!r} runs the core only, not the top level "
+                          f"(leave out --top, or use "
+                          f"{' or '.join(repr(b.value) for b in _top_backends())})")
+
+
+def _top_and_budget(cfg: DesignConfig, fixed_design, hardware: Hardware | None, top):
+    """``(top, budget)``: ``hardware``'s, or ``top`` checked against the delay budget, or
+    (neither given) the design's hardware built here."""
+    if hardware is not None and hardware.top is not None:
+        return hardware.top, hardware.budget
+    if top is None:
+        hw = build_hardware(cfg, fixed_design)
+        return hw.top, hw.budget
+    return top, check_delay(cfg, top.core.schedule)
+
+
+def _retune_script(top, backend: Backend, retune: RetuneRequest, faults: tuple, samples: int):
+    """The bus script of ``retune`` (:func:`~fbagen.cosim.retune.plan_bus`); a retune with
+    faults, or over AXI4-Lite on Icarus, is refused (one line, the top discarded)."""
+    if faults:
+        top.discard()
+        raise DesignError("--retune runs without --fault (a board reset would restore the "
+                          "design's own set)")
+    if backend is Backend.ICARUS and retune.bus is not RetuneBus.UART:
+        top.discard()
+        raise DesignError("the icarus backend drives a retune through the UART only "
+                          "(--retune-bus uart), not AXI4-Lite: use --backend verilator "
+                          "or amaranth for it")
+    return plan_bus(top, retune.values, retune.set_id, retune.at, retune.bus, samples)
 
 
 def _check_pin_resets(top, faults, controls) -> None:

@@ -20,8 +20,9 @@ from ..config import DesignConfig
 from ..fixed import overload as analysis
 from ..fixed.design import FixedDesign
 from ..fixed.loop import FixedRun
+from ..fixed.lock import LockCriterion
 from ..fixed.loops import Engine
-from ..fixed.overload import LockCriterion, OverloadCase, OverloadTable
+from ..fixed.overload import OverloadCase, OverloadTable
 from ..hdl.hardware import build_core
 from ..progress import Progress, steps
 from .front import Backend, cosimulate

@@ -10,24 +10,10 @@ word for word on the same run).
 
 Locked
 ------
-There is one definition of *locked*, :func:`lock_recovery`, used everywhere
-(table, tests, the build's spec sheet, the sweep). The tracking error is
-
-    e(k) = F(k) - U(k - l)
-
-(input units: the acceleration at sample ``k`` minus the DAC's feedback
-``l`` samples earlier, ``l`` the loop delay in whole samples). Its sliding
-rms over a window of ``W`` samples starting at sample ``s`` is
-``r(s) = rms(e[s : s + W])``. The pre-fault level is ``P = r(k0 - W)``, the
-window just before the overload starts at ``k0``; the threshold is
-``T = max(factor * P, floor)``. The loop is *re-locked at* ``s*``, the first
-sample at or after the overload's end such that every window starting from
-``s*`` to the end of the run has ``r(s) <= T``; the recovery time is
-``s* - end`` samples. The loop has *re-locked* if ``s*`` exists and the
-criterion held for at least ``hold`` samples of window starts before the run
-ends; else the row reads "not re-locked" (within the run). Defaults
-(:func:`default_criterion`): ``W`` = 5 ms (one period of the 200 Hz sine),
-``factor`` = 2 (+6 dB), ``hold`` = 10 ms, ``floor`` = 2 DAC LSB.
+There is one definition of *locked*, :func:`~fbagen.fixed.lock.lock_recovery`
+(:mod:`fbagen.fixed.lock`), used everywhere (table, tests, the build's spec sheet,
+the sweep): every row is judged by it, with :func:`~fbagen.fixed.lock.default_criterion`
+unless the table is given another criterion.
 
 *Clipping flagged* is the fraction of the overload's samples in which the
 status word counted a saturation event (``hits``: the events of the sample,
@@ -48,9 +34,8 @@ interpreter. The engines give the same runs word for word, so the same table.
 from __future__ import annotations
 
 import enum
-import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Sequence
 
 import numpy as np
@@ -58,14 +43,14 @@ import numpy as np
 from ..config import DesignConfig, Scenario
 from ..config.schema import ScenarioKind
 from ..errors import DesignError
-from ..model.truth import TruthPlant, truth_plant
+from ..model.truth import LoopSetup, TruthPlant, truth_plant
 from .design import FixedDesign
 from .faults import Fault, FaultKind, adc_overrides, apply_shocks, check_faults
+from .lock import LockCriterion, default_criterion, lock_recovery, tracking_error
 from .loop import FixedRun
 from .loops import BatchRun, Engine, LoopInputs, run_loops, scenario_inputs
 
-__all__ = ["LockCriterion", "Relock", "default_criterion", "tracking_error", "lock_recovery",
-           "Background", "OverloadCase", "CaseInput", "OverloadRow", "OverloadTable",
+__all__ = ["Background", "OverloadCase", "CaseInput", "OverloadRow", "OverloadTable",
            "default_grid", "case_input", "stacked_inputs", "length_groups", "run_cases",
            "row_of", "overload_table", "SINE_HZ", "SINE_G", "MIN_BATCH", "PAD_RATIO"]
 
@@ -73,102 +58,6 @@ __all__ = ["LockCriterion", "Relock", "default_criterion", "tracking_error", "lo
 SINE_HZ, SINE_G = 200.0, 1.0
 PRE_S = 20e-3            # the loop runs this long before an overload (settled)
 POST_S = 60e-3           # and this long after it ends
-
-
-# ------------------------------------------------------------------ the one definition of locked
-
-@dataclass(frozen=True)
-class LockCriterion:
-    """When the loop counts as locked (see the module's text).
-
-    Attributes
-    ----------
-    window : int
-        ``W``, samples of the sliding rms of the tracking error.
-    factor : float
-        The rms allowed, relative to the pre-fault rms.
-    hold : int
-        Samples of window starts the criterion must hold for before the run ends.
-    floor : float
-        The least threshold, input units (a noiseless loop at rest has ``P = 0``).
-    """
-
-    window: int
-    factor: float
-    hold: int
-    floor: float
-
-    def __post_init__(self):
-        for name in ("window", "hold"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
-                raise DesignError(f"lock criterion {name} must be a positive integer, not {v!r}")
-        for name in ("factor", "floor"):
-            v = getattr(self, name)
-            if not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0 \
-                    or (name == "factor" and v < 1):
-                raise DesignError(f"lock criterion {name} must be a finite number "
-                                  f"{'of at least 1' if name == 'factor' else '>= 0'}, not {v!r}")
-
-
-def default_criterion(cfg: DesignConfig) -> LockCriterion:
-    """``W`` = 5 ms, factor 2, hold 10 ms, floor 2 DAC LSB (samples of ``cfg``'s rate)."""
-    return LockCriterion(window=max(1, round(5e-3 / cfg.t0)), factor=2.0,
-                         hold=max(1, round(10e-3 / cfg.t0)), floor=2.0 * cfg.dac.lsb)
-
-
-@dataclass(frozen=True)
-class Relock:
-    """The verdict of :func:`lock_recovery` on one run."""
-
-    pre_rms: float               #: ``P``, input units
-    threshold: float             #: ``T``
-    peak_rms: float              #: the largest ``r(s)`` from the overload's start on
-    samples: int | None          #: ``s* - end`` (None: not re-locked)
-
-    @property
-    def relocked(self) -> bool:
-        return self.samples is not None
-
-
-def tracking_error(f: np.ndarray, dac: np.ndarray, dac_lsb: float, ell: int) -> np.ndarray:
-    """``e(k) = F(k) - U(k - l)``, ``U(k) = dac(k) * dac_lsb`` (``U = 0`` before the run)."""
-    f = np.asarray(f, dtype=float).reshape(-1)
-    u = np.asarray(dac, dtype=float).reshape(-1) * dac_lsb
-    if ell < 0 or f.shape != u.shape:
-        raise ValueError(f"need ell >= 0 and F, U of one length, not {ell}, {f.shape}, {u.shape}")
-    lagged = np.concatenate([np.zeros(ell), u[:len(u) - ell]]) if ell else u
-    return f - lagged
-
-
-def _window_rms(e: np.ndarray, w: int) -> np.ndarray:
-    """``r(s)`` for ``s = 0 .. len(e) - w`` (exact: cumulative sums of squares)."""
-    c = np.concatenate([[0.0], np.cumsum(np.square(e, dtype=float))])
-    return np.sqrt(np.maximum(c[w:] - c[:-w], 0.0) / w)
-
-
-def lock_recovery(e: np.ndarray, k0: int, end: int, crit: LockCriterion) -> Relock:
-    """The re-lock of the tracking error ``e`` after an overload over ``k0 .. end - 1``.
-
-    Raises
-    ------
-    ValueError
-        If there is not one window before ``k0``, or ``k0 .. end`` does not fit the run.
-    """
-    e = np.asarray(e, dtype=float).reshape(-1)
-    w = crit.window
-    if not (w <= k0 <= end <= len(e) - w):
-        raise ValueError(f"need window {w} <= k0 {k0} <= end {end} <= {len(e) - w} "
-                         f"(one window before the overload and one after it)")
-    r = _window_rms(e, w)
-    pre = float(r[k0 - w])
-    thr = max(crit.factor * pre, crit.floor)
-    after = r[end:]
-    bad = np.flatnonzero(after > thr)
-    start = 0 if bad.size == 0 else int(bad[-1]) + 1       # s* - end
-    held = after.size - start                               # window starts that hold
-    samples = start if held >= crit.hold else None
-    return Relock(pre, thr, float(r[k0:].max()), samples)
 
 
 # ------------------------------------------------------------------ the cases
@@ -346,14 +235,15 @@ def run_cases(cfg: DesignConfig, fd: FixedDesign, cases: Sequence[OverloadCase],
     cases' :func:`case_input` if already built; ``progress(i, n)`` is called after each
     group with the cases run so far.
     """
-    return _run_cases(cfg, fd, cases, _truth(cfg, fd), engine=engine, progress=progress,
+    return _run_cases(cfg, fd, cases, _setup(cfg, fd).truth, engine=engine, progress=progress,
                       inputs=inputs)[0]
 
 
-def _truth(cfg: DesignConfig, fd: FixedDesign) -> TruthPlant:
-    """The plant the cases run against: ``cfg``'s, not ``fd``'s own (a sweep judges the
-    nominal design ``fd`` against each case's true plant, in ``cfg``); made once a table."""
-    return truth_plant(cfg.plant, cfg.delay_s, cfg.t0)
+def _setup(cfg: DesignConfig, fd: FixedDesign) -> LoopSetup:
+    """The loop the cases run in: ``cfg``'s plant, not ``fd``'s own (a sweep judges the
+    nominal design ``fd`` against each case's true plant, in ``cfg``), with ``fd``'s
+    converters; made once a table."""
+    return replace(fd.setup, truth=truth_plant(cfg.plant, cfg.delay_s, cfg.t0))
 
 
 def _run_cases(cfg, fd, cases, truth: TruthPlant, *, engine, progress, inputs
@@ -464,16 +354,17 @@ class OverloadTable:
                 "spot_checks": [s.as_dict() for s in self.spot_checks]}
 
 
-def row_of(cfg: DesignConfig, case: OverloadCase, li: CaseInput, run: FixedRun,
-           crit: LockCriterion, ell: int) -> OverloadRow:
-    """The verdict on one case's run (:func:`lock_recovery` on its tracking error)."""
-    e = tracking_error(li.f0[:, 0], run.dac, cfg.dac.lsb, ell)
+def row_of(setup: LoopSetup, case: OverloadCase, li: CaseInput, run: FixedRun,
+           crit: LockCriterion) -> OverloadRow:
+    """The verdict on one case's run in ``setup`` (the table's loop: its truth plant's delay,
+    the design's DAC; :func:`~fbagen.fixed.lock.lock_recovery` on its tracking error)."""
+    e = tracking_error(li.f0[:, 0], run.dac, setup.dac_lsb, setup.delay_samples)
     k0, end = case.k0, case.end
     rel = lock_recovery(e, k0, end, crit)
     hits = run.hits if run.hits is not None else np.zeros(len(run.dac))
     flagged = float(np.mean(np.asarray(hits[k0:end]) > 0))
     return OverloadRow(case.group, case.name, case.background.value, case.phase_deg, k0, end,
-                       rel.relocked, None if rel.samples is None else rel.samples * cfg.t0 * 1e3,
+                       rel.relocked, None if rel.samples is None else rel.samples * setup.t0 * 1e3,
                        rel.pre_rms, rel.peak_rms, float(np.abs(run.x[k0:]).max()), flagged,
                        int(np.sum(hits)))
 
@@ -482,7 +373,8 @@ def overload_table(cfg: DesignConfig, fd: FixedDesign,
                    cases: Sequence[OverloadCase] | None = None, *,
                    criterion: LockCriterion | None = None, engine: Engine = Engine.AUTO,
                    progress=None) -> tuple[OverloadTable, list[FixedRun]]:
-    """Run ``cases`` (default :func:`default_grid`) and judge each with :func:`lock_recovery`.
+    """Run ``cases`` (default :func:`default_grid`) and judge each with
+    :func:`~fbagen.fixed.lock.lock_recovery`.
 
     ``engine``: see :func:`run_cases`. Returns the table (without spot checks:
     :func:`fbagen.cosim.overload.overload_table` adds them) and the runs (in
@@ -490,12 +382,11 @@ def overload_table(cfg: DesignConfig, fd: FixedDesign,
     """
     cases = default_grid(cfg) if cases is None else list(cases)
     crit = default_criterion(cfg) if criterion is None else criterion
-    truth = _truth(cfg, fd)
-    ell = truth.delay.samples
+    setup = _setup(cfg, fd)
     t = time.perf_counter()
     inputs = [case_input(cfg, c) for c in cases]
-    runs, used = _run_cases(cfg, fd, cases, truth, engine=engine, progress=progress,
+    runs, used = _run_cases(cfg, fd, cases, setup.truth, engine=engine, progress=progress,
                             inputs=inputs)
     wall = time.perf_counter() - t
-    rows = tuple(row_of(cfg, c, li, r, crit, ell) for c, li, r in zip(cases, inputs, runs))
+    rows = tuple(row_of(setup, c, li, r, crit) for c, li, r in zip(cases, inputs, runs))
     return OverloadTable(rows, crit, sum(c.samples for c in cases), wall, (), used), runs

@@ -16,7 +16,7 @@ uncertainty varies no design key) is built once:
    With ``recovery``, each case also runs :func:`recovery_cases`, a small
    subset of ``fbagen overload``'s grid, against its true plant in one more
    call, judged by the one definition of locked
-   (:func:`~fbagen.fixed.overload.lock_recovery`).
+   (:func:`~fbagen.fixed.lock.lock_recovery`).
 
 A design the pipeline refuses, or a true plant that cannot exist, is a result
 with its reason (:attr:`CaseStatus.REFUSED`), never an exception.
@@ -41,10 +41,10 @@ from ..design.synthesis import design_controller, make_loop
 from ..errors import FbagenError
 from ..fixed.design import FixedDesign
 from ..fixed.faults import Fault
+from ..fixed.lock import default_criterion, lock_recovery, tracking_error
 from ..fixed.loop import FixedRun, run_fixed_loop
 from ..fixed.loops import Engine, LoopInputs, run_loops
-from ..fixed.overload import (Background, OverloadCase, case_input, default_criterion,
-                              lock_recovery, stacked_inputs, tracking_error)
+from ..fixed.overload import Background, OverloadCase, case_input, stacked_inputs
 from ..fixed.pipeline import fixed_design
 from ..model import Plant
 from ..model.truth import TruthPlant, truth_plant
@@ -206,10 +206,11 @@ def delay_margin(cfg: DesignConfig, design: ControllerDesign, max_offset: int) -
     return margin
 
 
-def bit_true_run(fd: FixedDesign, truth: TruthPlant, cfg: DesignConfig, f0: np.ndarray,
-                 f1: np.ndarray, noise: np.ndarray) -> FixedRun:
-    """The bit-true controller ``fd`` in closed loop with ``truth``, through the interpreter."""
-    return run_fixed_loop(fd.datapath, truth, cfg.adc.lsb, cfg.adc.bits, cfg.dac.lsb, f0, f1,
+def bit_true_run(fd: FixedDesign, truth: TruthPlant, f0: np.ndarray, f1: np.ndarray,
+                 noise: np.ndarray) -> FixedRun:
+    """The bit-true controller ``fd`` (with its converters) in closed loop with ``truth``,
+    through the interpreter."""
+    return run_fixed_loop(fd.datapath, truth, fd.adc_lsb, fd.adc_bits, fd.dac_lsb, f0, f1,
                           noise, record_states=False)
 
 
@@ -222,11 +223,12 @@ class BitTrueFigures:
     saturation_events: int
 
 
-def bit_true_figures(fd: FixedDesign, truths: list[TruthPlant], cfg: DesignConfig,
-                     f0: np.ndarray, f1: np.ndarray, noise: np.ndarray, *,
+def bit_true_figures(fd: FixedDesign, truths: list[TruthPlant], f0: np.ndarray,
+                     f1: np.ndarray, noise: np.ndarray, *,
                      engine: BitTrueEngine = BitTrueEngine.BATCH
                      ) -> tuple[list[BitTrueFigures], BitTrueEngine]:
-    """The bit-true runs of ``fd`` against each of ``truths``, and the engine that ran them.
+    """The bit-true runs of ``fd`` (with its converters) against each of ``truths``, and the
+    engine that ran them.
 
     ``f0``, ``f1`` and ``noise`` are ``(runs, samples)``, row ``b`` for ``truths[b]``.
     All runs are the rows of one :func:`~fbagen.fixed.loops.run_loops` call: with
@@ -239,7 +241,7 @@ def bit_true_figures(fd: FixedDesign, truths: list[TruthPlant], cfg: DesignConfi
     br = run_loops(fd, LoopInputs(tuple(truths), f0, f1, noise),
                    Engine.AUTO if engine is BitTrueEngine.BATCH else Engine.INTERPRETER)
     return [BitTrueFigures(float(np.max(np.abs(br.x[b]))),
-                           float(np.max(np.abs(br.dac[b]))) * cfg.dac.lsb,
+                           float(np.max(np.abs(br.dac[b]))) * fd.dac_lsb,
                            int(sum(br.events_of(b).values())))
             for b in range(br.batch)], BitTrueEngine(br.engine.value)
 
@@ -295,7 +297,7 @@ def recovery_figures(fd: FixedDesign, truths: list[TruthPlant], cfg: DesignConfi
         times = []
         for j, (c, li) in enumerate(zip(cases, inputs)):
             dac = dacs[i * len(cases) + j][:c.samples]
-            e = tracking_error(li.f0[:, 0], dac, cfg.dac.lsb, t.delay.samples)
+            e = tracking_error(li.f0[:, 0], dac, fd.dac_lsb, t.delay.samples)
             r = lock_recovery(e, c.k0, c.end, crit)
             times.append(r.samples * cfg.t0 * 1e3 if r.relocked else None)
         ok = all(v is not None for v in times)
@@ -382,7 +384,7 @@ def evaluate_cases(product: DesignProduct, cases: list[Case], *, duration_s: flo
     pending = [p for p in prepared if isinstance(p, _Pending)]
     if not pending:
         return list(prepared)
-    figures, _ = bit_true_figures(product.fixed, [p.truth for p in pending], product.cfg,
+    figures, _ = bit_true_figures(product.fixed, [p.truth for p in pending],
                                   np.stack([p.f0 for p in pending]),
                                   np.stack([p.f1 for p in pending]),
                                   np.stack([p.noise for p in pending]), engine=engine)

@@ -5,7 +5,7 @@ the same controls: every DAC code, acceleration word, status word (flags,
 counter, lock state, loss counter) and valid cycle (``-1`` for a dropped
 sample). Two measures of the loop after a fault, which are not the same:
 
-* *locked* has one definition, ``fbagen.cosim.overload.lock_recovery`` (the
+* *locked* has one definition, ``fbagen.fixed.lock.lock_recovery`` (the
   tracking error's windowed rms back at its pre-fault level; README,
   "Overload recovery"). The lock tests (``relock``: the supervisor's re-lock
   after a 25 g shock on the sine and at rest) use it, with the definition's
@@ -44,7 +44,7 @@ from fbagen.cosim.faults import (NO_CONTROL, Control, Fault, FaultKind, FaultyEn
                                  apply_shocks, check_faults, controls_of, expected_cycles,
                                  pin_resets, recovery, settling_samples, telemetry_schedule)
 from fbagen.cosim.front import Backend, cosimulate, cosimulate_top, scenario_inputs
-from fbagen.fixed.overload import default_criterion, lock_recovery, tracking_error
+from fbagen.fixed.lock import default_criterion, lock_recovery, tracking_error
 from fbagen.errors import DesignError
 from fbagen.export.lint import verilator_command
 from fbagen.fixed.bittrue import BitTrue

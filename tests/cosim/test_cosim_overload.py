@@ -9,7 +9,8 @@ from fbagen.cosim.faults import FaultyEnvironment
 from fbagen.cosim.front import Backend
 from fbagen.cosim.overload import overload_table, spot_cases, spot_check
 from fbagen.fixed.faults import Fault, adc_overrides
-from fbagen.fixed.overload import Background, LockCriterion, OverloadCase, run_cases
+from fbagen.fixed.lock import LockCriterion
+from fbagen.fixed.overload import Background, OverloadCase, run_cases
 
 
 def _short(cfg, faults, samples, bg=Background.SINE):

@@ -1,4 +1,4 @@
-"""The overload recovery table (fbagen.fixed.overload): the lock definition and the machinery.
+"""The overload recovery table (fbagen.fixed.overload) and the lock definition (fbagen.fixed.lock).
 
 The definition of "locked" is checked on figures (synthetic tracking errors
 whose recovery is known in closed form); the table on short runs of the real
@@ -20,10 +20,9 @@ from fbagen.fixed.bittrue import COUNTER_BITS
 from fbagen.fixed.faults import Fault, FaultKind, apply_shocks
 from fbagen.fixed.loop import run_fixed_loop
 from fbagen.fixed.loops import Engine, run_loops
-from fbagen.fixed.overload import (Background, LockCriterion, OverloadCase, case_input,
-                                   default_criterion, default_grid, length_groups,
-                                   lock_recovery, overload_table, run_cases, stacked_inputs,
-                                   tracking_error)
+from fbagen.fixed.lock import LockCriterion, default_criterion, lock_recovery, tracking_error
+from fbagen.fixed.overload import (Background, OverloadCase, case_input, default_grid,
+                                   length_groups, overload_table, run_cases, stacked_inputs)
 from fbagen.model.truth import truth_plant
 
 

@@ -72,19 +72,19 @@ def _steps(product, cases):
 def test_the_batch_engine_runs_them_and_a_refused_datapath_falls_back(product, cases):
     truths, f0, f1, noise = _steps(product, cases)
     assert sorted({t.delay.samples for t in truths}) == [9, 10, 11, 12]    # one ring per run
-    fd, cfg = product.fixed, product.cfg
-    figs, engine = bit_true_figures(fd, truths, cfg, f0, f1, noise)
+    fd = product.fixed
+    figs, engine = bit_true_figures(fd, truths, f0, f1, noise)
     assert engine is BitTrueEngine.BATCH
-    assert bit_true_figures(fd, truths, cfg, f0, f1, noise,
+    assert bit_true_figures(fd, truths, f0, f1, noise,
                             engine=BitTrueEngine.INTERPRETER) == (figs, BitTrueEngine.INTERPRETER)
     # a 75-bit accel intermediate: the batch engine refuses, the interpreter runs it
     dp = fd.datapath
     ops = tuple(dataclasses.replace(op, coef_fracs=tuple(cf - 40 for cf in op.coef_fracs))
                 if op.dst == "accel" else op for op in dp.ops)
     wide = dataclasses.replace(fd, datapath=dataclasses.replace(dp, ops=ops))
-    wide_figs, engine = bit_true_figures(wide, truths, cfg, f0, f1, noise)
+    wide_figs, engine = bit_true_figures(wide, truths, f0, f1, noise)
     assert engine is BitTrueEngine.INTERPRETER
-    assert wide_figs == bit_true_figures(wide, truths, cfg, f0, f1, noise,
+    assert wide_figs == bit_true_figures(wide, truths, f0, f1, noise,
                                          engine=BitTrueEngine.INTERPRETER)[0]
 
 
