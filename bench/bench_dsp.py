@@ -68,7 +68,7 @@ for name, arch, lanes in (("parallel", Architecture.PARALLEL, 1),
     if cost is not None:
         m = cost.parallel_cost(fd.datapath) if lanes == 1 and arch is Architecture.PARALLEL \
             else cost.serial_cost(fd.datapath, lanes)
-        row["model"] = m.as_dict()
+        row["model"] = m.as_json()
     out["cores"][name] = row
 print("JSON" + json.dumps(out))
 """

@@ -54,7 +54,7 @@ def main() -> None:
     print(overload_text(tables["batch"], unit=cfg.plant.input_unit,
                         x_unit=cfg.plant.displacement_unit, ell=ell))
     if a.json:
-        Path(a.json).write_text(json.dumps(tables["batch"].summary(), indent=1, default=str))
+        Path(a.json).write_text(json.dumps(tables["batch"].as_json(), indent=1, default=str))
 
 
 if __name__ == "__main__":

@@ -57,7 +57,7 @@ def main() -> None:
         t = time.perf_counter()
         res = cosimulate_top(cfg, fd, sc, samples=args.samples, backend=Backend(backend),
                              retune=RetuneRequest(rt.values, rt.set_id, args.at, RetuneBus(bus)))
-        s = res.summary()
+        s = res.as_json()
         rows.append({"backend": backend, "bus": bus, "samples": s["samples"],
                      "bit_exact": s["bit_exact"], "commit_sample": s["commit_sample"],
                      "bus_errors": s["bus_errors"], "uart_mismatches": s["uart_mismatches"],

@@ -111,11 +111,11 @@ def measure(row: dict, ecp5: bool, seed: int) -> dict:
     res = synth_estimate(text, MODULE)
     est = xc7_estimate(text, MODULE, clock_hz=row["clock_hz"])
     out = {**row, "DSP48E1": res.dsp48e1, "LUT": res.lut, "FF": res.ff, "CARRY4": res.carry4,
-           "xc7": est.as_dict()}
+           "xc7": est.as_json()}
     if ecp5:
         ecp5_text = Path(row.get("verilog_ecp5", row["verilog"])).read_text()
         out["ecp5"] = ecp5_timing(ecp5_text, MODULE, clock_hz=row["clock_hz"],
-                                  seed=seed).as_dict()
+                                  seed=seed).as_json()
     return out
 
 

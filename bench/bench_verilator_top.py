@@ -126,7 +126,7 @@ def after_rows(config: Path, samples: int, repeat: int) -> dict:
     res = cosimulate_top(cfg, fd, sc, backend=Backend.VERILATOR, top=top)
     t_cosim = time.perf_counter() - t
     assert res.comparison.mismatches == 0, str(res.comparison.first)
-    s = res.summary()
+    s = res.as_json()
     assert s.get("uart_mismatches", 0) == 0
     return {"run_top": t_run, "cosim": t_cosim, "cycles": backend.last.cycles}
 

@@ -24,7 +24,17 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["Record", "jsonable", "not_in_json", "omitted_if_none"]
+__all__ = ["Record", "Document", "TemplateContext", "jsonable", "not_in_json",
+           "omitted_if_none"]
+
+#: A JSON document's top-level object, as a file of the output holds it (``fbagen_top.json``,
+#: ``regmap.json``, ``results.json``): what :mod:`fbagen.export` writes and a later stage
+#: (``monitor``, ``tune``) reads back. Results in memory are typed; a document is their
+#: serialised form.
+Document = dict[str, Any]
+
+#: The variables a Jinja template renders from (``hdl_templates/``, with StrictUndefined).
+TemplateContext = dict[str, Any]
 
 
 _IF_SET = "only with a value"

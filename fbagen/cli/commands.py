@@ -188,7 +188,7 @@ def cmd_cosim(args) -> int:
         else:
             res = cosimulate(cfg, fd, sc, samples=samples, backend=backend, hardware=hw,
                              period_cycles=args.period_cycles, wave=wave)
-    s = {**res.summary(), "scenario": sc.name, "architecture": cfg.hdl.architecture.value,
+    s = {**res.as_json(), "scenario": sc.name, "architecture": cfg.hdl.architecture.value,
          "lanes": cfg.hdl.lanes}
     if args.uart_capture is not None:
         s["uart_capture"] = write_uart_capture(args.uart_capture, res, cfg, hw)

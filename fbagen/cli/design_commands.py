@@ -25,7 +25,7 @@ from ..report.text import design_margin_text, simulate_text
 from . import common
 from .cached import stage_cache as _cache
 from .common import plot_path
-from .printing import emit
+from .printing import document, emit
 
 __all__ = ["cmd_design", "cmd_simulate", "cmd_figures", "cmd_noise"]
 
@@ -80,7 +80,7 @@ def cmd_design(args) -> int:
     rob = ", ".join(f"{r.offset_samples:+g}:{'ok' if r.stable else 'UNSTABLE'}"
                     for r in s.delay_robustness)
     print(f"delay mismatch (samples): {rob}")
-    print(design_margin_text(s.as_json()))
+    print(design_margin_text(document(s)))
     return 0
     bw = s["bandwidth_hz"]
     fmt = lambda v: "unstable" if v is None else f"{v:.1f} Hz"  # noqa: E731
@@ -124,7 +124,7 @@ def cmd_simulate(args) -> int:
     design = common.design_of(cfg, p, _cache(args))
     with stage(p, f"scenario {sc.name!r}"):
         run = run_scenario(cfg, design, sc, quantized=not args.ideal)
-    summary = scenario_summary(cfg, run).as_json()
+    summary = document(scenario_summary(cfg, run))
     if args.plot:
         r = run.result
         scenario_plot(r.t, r.f[:, 0], aligned_reading(r.u[:, 0], r.delay_samples), r.x[:, 0],
@@ -200,8 +200,8 @@ def cmd_noise(args) -> int:
         with stage(p, f"plot {args.plot}"):
             tradeoff_plot(sw, plot, chosen, adc_margin=rule.adc_margin, title="")
     if args.json:
-        emit({"sweep": sw.as_dict(), "chosen": None if chosen is None else chosen.as_dict(),
-               "design": {**own.as_dict(), "measured_bandwidth_hz": meas_bw,
+        emit({"sweep": sw.as_json(), "chosen": None if chosen is None else chosen.as_json(),
+               "design": {**own.as_json(), "measured_bandwidth_hz": meas_bw,
                           "measured_bandwidth_f_hat_hz": meas_bwf,
                           "adc_bits": cfg.adc.bits, "adc_quantize": cfg.adc.quantize,
                           "observer_mode": design.mode.value},

@@ -16,7 +16,7 @@ from ..report.text import compare_text
 from . import common
 from .cached import stage_cache as _cache
 from .common import plot_path
-from .printing import emit, print_architectures, print_resources
+from .printing import document, emit, print_architectures, print_resources
 
 __all__ = ["cmd_quantize", "cmd_compare"]
 
@@ -25,12 +25,12 @@ def cmd_quantize(args) -> int:
     p = ProgressPrinter("quantize")
     cfg, design = common.load_designed(args.config, p, _cache(args))
     fd, err = common.quantise_of(cfg, design, p, _cache(args))
-    q = quantize_summary(cfg, fd, err, progress=p).as_json()    # the output's document
+    q = document(quantize_summary(cfg, fd, err, progress=p))
     synth = _core_synth(cfg, fd, p) if getattr(args, "synth", False) else None
     with stage(p, "architectures (cost model)"):
         q["architectures"] = _architectures(fd, cfg.hdl.clock_hz)
     for core, res in (synth or {}).items():
-        q["resource_model"][core]["yosys"] = {k: v for k, v in res.as_dict().items()
+        q["resource_model"][core]["yosys"] = {k: v for k, v in res.as_json().items()
                                               if k != "cells"}
     if args.json:
         emit(q)
@@ -88,7 +88,7 @@ def cmd_compare(args) -> int:
     p = ProgressPrinter("compare")
     fd = common.fixed_of(cfg, p, _cache(args))
     result, data = compare_summary(cfg, fd, sc, progress=p)
-    summary = result.as_json()                # the output's document
+    summary = document(result)
     if args.plot:
         with stage(p, f"plot {args.plot}"):
             compare_plot(data, plot, cfg.plant.input_unit, cfg.analysis.noise_band_hz,

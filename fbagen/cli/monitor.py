@@ -54,7 +54,7 @@ def write_uart_capture(path: str, res, cfg, hardware) -> str:
     fmt = hardware_format(cfg, hardware)
     _write_atomic(p, res.trace.uart)
     _write_atomic(capture_format_path(p),
-                  (json.dumps(fmt.as_dict(), indent=2, sort_keys=True) + "\n").encode())
+                  (json.dumps(fmt.as_json(), indent=2, sort_keys=True) + "\n").encode())
     return str(p)
 
 
@@ -166,7 +166,7 @@ def cmd_monitor(args) -> int:
     warnings = [w for w in (fmt.aliasing_warning(),) if w]
     for w in warnings:
         print(f"fbagen: warning: {w}", file=sys.stderr)
-    s = {"source": what, **an.summary(), "plots": plots, "warnings": warnings}
+    s = {"source": what, **an.as_json(), "plots": plots, "warnings": warnings}
     if args.json:
         emit(s)
     else:

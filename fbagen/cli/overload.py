@@ -36,7 +36,7 @@ def cmd_overload(args) -> int:
     p(grid, 0, len(cases))
     table, _ = overload_table(cfg, fd, cases, progress=lambda i, n: p(grid, i, n), spot=spot,
                               spot_progress=p)
-    out = table.summary()
+    out = table.as_json()
     if args.plot:
         with stage(p, f"plot {args.plot}"):
             overload_plot(table, Path(args.plot),

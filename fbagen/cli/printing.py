@@ -3,11 +3,18 @@
 from __future__ import annotations
 
 import json
+from typing import Any
 
 from ..fixed.cost import XC7_LOGIC_SHARE
 from ..records import jsonable
 
-__all__ = ["emit", "print_core", "print_top", "print_resources", "print_architectures"]
+__all__ = ["document", "emit", "print_core", "print_top", "print_resources", "print_architectures"]
+
+
+def document(result) -> dict[str, Any]:
+    """A typed result as the JSON object the command prints and its text lines read
+    (:func:`fbagen.records.jsonable`, non-finite floats kept: a margin may be infinite)."""
+    return jsonable(result, finite=False)
 
 
 def emit(obj) -> None:
@@ -17,7 +24,7 @@ def emit(obj) -> None:
 
 
 def _delay(b: dict) -> str:
-    """The delay budget's split in words (``DelayBudget.as_dict``)."""
+    """The delay budget's split in words (``DelayBudget.as_json``)."""
     how = "derived: plant.delay_s - digital" if b.get("analog_derived") else "hdl.analog_delay_s"
     return (f"analog {b['analog_delay_s']:.9g} s ({how}) + digital "
             f"{b['digital_delay_s'] * 1e9:.6g} ns = {b['total_delay_s']:.9g} s")

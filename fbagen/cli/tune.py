@@ -31,7 +31,7 @@ def _telemetry(build: Path) -> dict | None:
     """The build's telemetry frame format, or None for a core-only build."""
     if not (build / "fbagen_top.json").is_file():
         return None
-    return load_format(build).as_dict()
+    return load_format(build).as_json()
 
 
 def cmd_tune(args) -> int:
@@ -100,7 +100,7 @@ def cmd_send(args) -> int:
     with open_link(args.port, int(baud)) as link:
         res = send_image(link, image, commands, timeout=timeout, fmt=fmt)
     if args.json:
-        emit({"port": args.port, "baud": int(baud), **res.as_dict()})
+        emit({"port": args.port, "baud": int(baud), **res.as_json()})
         return 0
     print(f"set 0x{res.set_id:08X} loaded and committed over {args.port} ({res.frames} frames, "
           f"{res.seconds:.2f} s): ACTIVE and ACTIVE_ID read back equal, COMMITS {res.commits}, "

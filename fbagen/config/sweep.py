@@ -40,7 +40,7 @@ from typing import Any
 from ..errors import ConfigError
 from .loader import parse_config
 from .schema import DesignConfig
-from .table import Table, is_finite, read_toml, show
+from .table import Table, TomlTable, is_finite, read_toml, show
 
 __all__ = ["ParamOp", "Uncertainty", "Distribution", "RandomSpec", "ParameterAxis",
            "UncertaintyAxis", "EvaluateSpec", "SweepSpec", "parse_sweep", "load_sweep",
@@ -183,7 +183,7 @@ def _scaled(v: Any, s: float) -> Any:
     return v * s
 
 
-def override(doc: dict, key: str, op: ParamOp, value: Any) -> dict:
+def override(doc: TomlTable, key: str, op: ParamOp, value: Any) -> TomlTable:
     """A copy of the design document ``doc`` with ``key`` set to or scaled by ``value``."""
     out = copy.deepcopy(doc)
     where = _lookup(out, key)

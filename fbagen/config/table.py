@@ -23,8 +23,12 @@ except ImportError:  # Python 3.10
 
 from ..errors import ConfigError
 
-__all__ = ["Table", "printable", "quote", "key_name", "show", "is_finite", "finite",
+__all__ = ["TomlTable", "Table", "printable", "quote", "key_name", "show", "is_finite", "finite",
            "count_phrase", "read_toml"]
+
+#: A TOML table as :mod:`tomllib` reads it: the config loader's input, before validation
+#: turns it into typed settings (:mod:`.schema`).
+TomlTable = dict[str, Any]
 
 
 def printable(s: str) -> str:
@@ -235,7 +239,7 @@ class Table:
         return np.array(v, dtype=float)
 
 
-def read_toml(path: Path, what: str) -> dict:
+def read_toml(path: Path, what: str) -> TomlTable:
     """The TOML document of the file ``path``; ``what`` names it in errors (``design file 'x.toml'``).
 
     Raises

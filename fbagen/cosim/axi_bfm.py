@@ -80,7 +80,7 @@ class AxiLiteMaster:
         """No transaction in flight and none queued."""
         return self._cur is None and not self._queue
 
-    def step(self, cycle: int, pins: dict) -> dict:
+    def step(self, cycle: int, pins: dict[str, int]) -> dict[str, int]:
         """One cycle: ``pins`` holds :data:`SLAVE_OUTPUTS`; return :data:`MASTER_OUTPUTS`."""
         out = dict.fromkeys(MASTER_OUTPUTS, 0)
         out["s_axi_bready"] = out["s_axi_rready"] = 1

@@ -20,6 +20,7 @@ import contextlib
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -62,7 +63,7 @@ class CosimResult:
         """True when every word of every sample matches."""
         return self.comparison.bit_exact
 
-    def summary(self) -> dict:
+    def as_json(self) -> dict[str, Any]:
         """The JSON-able summary (``fbagen cosim --json``)."""
         c, tr = self.comparison, self.trace
         first = None if c.first is None else {"sample": c.first.sample, "node": c.first.node,

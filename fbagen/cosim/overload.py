@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, replace
-from typing import Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -64,7 +64,7 @@ class SpotCheck:
     loop_equal: bool             #: its DAC codes equal the table's bit-true run's
     wall_s: float
 
-    def as_dict(self) -> dict:
+    def as_json(self) -> dict[str, Any]:
         return dict(self.__dict__)
 
 

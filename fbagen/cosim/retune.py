@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import enum
 from dataclasses import dataclass
+from typing import Any
 
 from ..errors import DesignError
 from ..export.image import command_frames
@@ -166,7 +167,7 @@ def plan_bus(top, values, set_id: int, at: int, bus: RetuneBus, samples: int) ->
     return BusScript(bus, at, values, set_id, axi=tuple(txns), until=read_at + 100)
 
 
-def line_check(top, data, starts, controls, accel, status_words) -> dict:
+def line_check(top, data, starts, controls, accel, status_words) -> dict[str, Any]:
     """The telemetry line of a runtime top: every telemetry frame against its sample's words.
 
     ``data``/``starts`` are the received bytes and their start cycles,
@@ -206,7 +207,7 @@ def line_check(top, data, starts, controls, accel, status_words) -> dict:
             "uart_acks": [[a.result.name, a.addr, a.data] for _, a in acks]}
 
 
-def bus_summary(script: BusScript, *, acks=(), responses=()) -> dict:
+def bus_summary(script: BusScript, *, acks=(), responses=()) -> dict[str, Any]:
     """The retune's JSON keys: the bus, the requested sample and the commit sample read back.
 
     ``acks`` are :func:`line_check`'s ``uart_acks`` (UART), ``responses`` the

@@ -31,6 +31,7 @@ import time
 from dataclasses import dataclass, replace
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
+from typing import Any
 
 from amaranth._toolchain import tool_env_var
 from amaranth.vendor import LatticePlatform
@@ -162,20 +163,20 @@ class Ecp5Build:
     seed: int
     wall_s: float
 
-    def timing(self, report: str) -> dict:
+    def timing(self, report: str) -> dict[str, Any]:
         """The JSON form for the description: per clock, and the verdict."""
         return {"clocks": [c.as_json() for c in self.clocks], "tool": self.tool,
                 "seed": self.seed, "report": report,
                 "met": all(c.met for c in self.clocks) if self.clocks else None}
 
-    def resources(self) -> dict:
+    def resources(self) -> dict[str, Any]:
         """The placed design's cells (used, of available) for the description."""
         used = {k: v["used"] for k, v in sorted(self.utilization.items()) if v["used"]}
         return {"cells": used, "LUT4": used.get("TRELLIS_COMB", 0),
                 "FF": used.get("TRELLIS_FF", 0), "MULT18X18D": used.get("MULT18X18D", 0),
                 "DP16KD": used.get("DP16KD", 0), "tool": f"{self.tool}: post-route utilisation"}
 
-    def fit(self, device: str) -> dict:
+    def fit(self, device: str) -> dict[str, Any]:
         """Every bel type within the device (nextpnr would not have placed it otherwise)."""
         over = [f"{v['used']} {k} (the {device} has {v['available']})"
                 for k, v in sorted(self.utilization.items()) if v["used"] > v["available"]]

@@ -16,6 +16,7 @@ from ..fixed.coefbank import (COMMIT_BIT, Register, Slot, coefficient_slots, set
                               shadow_address)
 from ..fixed.retune import Retune
 from ..hdl.protocol import write_frame
+from ..records import Document
 from .regmap import map_header
 
 __all__ = ["IMAGE_JSON", "IMAGE_HEADER", "COMMANDS_BIN", "IMAGE_FORMAT", "register_writes",
@@ -47,7 +48,7 @@ def command_bytes(values, set_id: int) -> bytes:
     return b"".join(command_frames(values, set_id))
 
 
-def register_image(slots: tuple[Slot, ...], values, set_id: int) -> dict:
+def register_image(slots: tuple[Slot, ...], values, set_id: int) -> Document:
     """The set as JSON-serialisable data: one row per slot, and the identifier."""
     values = tuple(int(v) for v in values)
     if len(values) != len(slots):
@@ -65,7 +66,7 @@ def tune_files(r: Retune, rmap: dict, telemetry: dict | None = None) -> dict[str
     """``fbagen tune``'s files: ``register_image.json``, ``register_image.h``, ``commands.bin``.
 
     ``rmap`` is the build's register map (:func:`fbagen.export.regmap.register_map`);
-    ``telemetry`` the build's telemetry frame format (``FrameFormat.as_dict``), which
+    ``telemetry`` the build's telemetry frame format (``FrameFormat.as_json``), which
     ``fbagen send`` needs to find the acknowledgements between the frames (None for a
     build without the top level).
     """

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import ToolMissing
+from ..records import Document
 
 __all__ = ["Waiver", "WAIVERS", "LineWaiver", "line_waivers", "LintResult",
            "verilator_command", "lint_verilog", "lint_sources", "lint_summary",
@@ -146,7 +147,7 @@ class LintResult:
     command: tuple[str, ...]
 
 
-def lint_summary(lint: LintResult | None) -> dict | None:
+def lint_summary(lint: LintResult | None) -> Document | None:
     """The JSON form of a lint run: the tool, the verdict, every waiver with its reason."""
     if lint is None:
         return None

@@ -24,6 +24,7 @@ from ..fixed.coefbank import (ACTIVE_BASE, ADDRESS_BITS, COMMIT_BIT, DATA_BITS, 
 from ..fixed.datapath import Datapath
 from ..fixed.retune import FixedFormats, hardware_values
 from ..model.discretise import split_delay
+from ..records import Document
 from ..resources import render
 from .atomic import MANIFEST
 
@@ -61,7 +62,7 @@ def _slot_row(s: Slot, code: int, dp: Datapath) -> dict:
                        f"{dst.unit_name or 'code'} per {src.unit_name or 'code'})"}
 
 
-def register_map(cfg: DesignConfig, dp: Datapath) -> dict:
+def register_map(cfg: DesignConfig, dp: Datapath) -> Document:
     """The register map of the runtime core of ``dp`` (JSON-serialisable)."""
     slots = coefficient_slots(dp)
     reset = coefficients(dp)

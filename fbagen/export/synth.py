@@ -21,6 +21,7 @@ import tempfile
 from dataclasses import dataclass, field
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
+from typing import Any
 
 from ..errors import ToolMissing
 from ..fixed.cost import PART_CAPACITY
@@ -60,7 +61,7 @@ class Resources:
     tool: str = ""
     lutram: int = 0     #: of ``lut``: the LUTs used as distributed RAM or shift registers
 
-    def as_dict(self) -> dict:
+    def as_json(self) -> dict[str, Any]:
         """The JSON form (``{"DSP48E1": ..., "LUT": ..., "FF": ..., "CARRY4": ...}``)."""
         return {"DSP48E1": self.dsp48e1, "LUT": self.lut, "LUTRAM": self.lutram, "FF": self.ff,
                 "CARRY4": self.carry4, "cells": dict(sorted(self.cells.items())),

@@ -29,6 +29,7 @@ from dataclasses import asdict, dataclass
 from enum import Enum
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
+from typing import Any
 
 from ..errors import ToolMissing
 from ..records import Record
@@ -123,7 +124,7 @@ class ClockTiming(Record):
         """:data:`XC7_ESTIMATE_NOTE` for an estimate, else ``""``."""
         return XC7_ESTIMATE_NOTE if self.estimate else ""
 
-    def as_json(self) -> dict:
+    def as_json(self) -> dict[str, Any]:
         """The JSON form: the fields, ``slack_ns``, ``met`` and ``note``."""
         return {**asdict(self), "slack_ns": self.slack_ns, "met": self.met, "note": self.note}
 

@@ -26,6 +26,7 @@ from ..fixed.coefbank import ADDRESS_BITS, DATA_BITS
 from ..hdl.hardware import Hardware
 from ..hdl.pipeline import DelayBudget
 from ..hdl.top import TOP_MODULE, Top
+from ..records import Document
 from .board import DESIGN_NAME, board_files, board_plan
 from .ecp5_build import NOT_BUILT, Ecp5Build, report_name, run_plan
 from .lint import LintResult, lint_summary, lint_verilog
@@ -47,7 +48,7 @@ def _ns(cycles: int, clock_hz: float) -> float:
 
 def top_description(cfg: DesignConfig, top: Top, budget: DelayBudget,
                     resources: Resources | None = None, lint: LintResult | None = None,
-                    module: str = TOP_MODULE) -> dict:
+                    module: str = TOP_MODULE) -> Document:
     """The JSON description of the pipeline: timing, telemetry frame, budget, checks."""
     clk = cfg.hdl.clock_hz
     tlm = top.telemetry
@@ -69,22 +70,22 @@ def top_description(cfg: DesignConfig, top: Top, budget: DelayBudget,
         "latency": {"from": "adc_cnv rising edge (the ADC samples)",
                     "to": "dac_ldac_n falling edge (the DAC output updates)",
                     "cycles": top.latency, "ns": _ns(top.latency, clk), "parts": parts},
-        "delay": budget.as_dict(),
+        "delay": budget.as_json(),
         "telemetry": {"baud": clk / tlm.divisor, "frame_bytes": tlm.frame_bytes,
-                      "layout": tlm.layout.as_dict(),
+                      "layout": tlm.layout.as_json(),
                       "decimation": tlm.decimation,
                       "tvalid_cycles_after_cnv": top.telemetry_latency,
                       "frame": "0xA5, sequence byte, accel (little-endian), status "
                                "(little-endian), 8N1",
                       "status_fields": status_fields(top.core)},
         "lint": lint_summary(lint),
-        "resources": None if resources is None else resources.as_dict(),
+        "resources": None if resources is None else resources.as_json(),
         "coefficients": cfg.hdl.coefficients.value,
         **({"buses": bus_description(top, clk)} if top.runtime else {}),
     }
 
 
-def bus_description(top: Top, clock_hz: float) -> dict:
+def bus_description(top: Top, clock_hz: float) -> Document:
     """The runtime top's buses for its JSON: the AXI4-Lite slave's and the UART command
     channel's ports, and where the register map and the protocol are described."""
     members = top.signature.members

@@ -26,6 +26,7 @@ from ..hdl.core import ControllerCore
 from ..hdl.hardware import Hardware
 from ..hdl.pipeline import DelayBudget
 from ..hdl.schedule import dot_terms
+from ..records import Document
 from .lint import LintResult, lint_summary, lint_verilog
 from .regmap import regmap_files
 from .synth import Resources, skipped_estimate, synth_estimate
@@ -87,7 +88,7 @@ def status_fields(core: ControllerCore) -> list[dict]:
 
 def core_description(cfg: DesignConfig, core: ControllerCore, budget: DelayBudget,
                      module: str, resources: Resources | None = None,
-                     lint: LintResult | None = None) -> dict:
+                     lint: LintResult | None = None) -> Document:
     """The JSON description of an emitted core: ports, scaling, timing, lint, resources."""
     sig = core.signature.members
     pn = core.port_nodes
@@ -135,13 +136,13 @@ def core_description(cfg: DesignConfig, core: ControllerCore, budget: DelayBudge
         "pipeline_latency_cycles": budget.latency_cycles,
         "accel_latency_cycles": core.accel_latency,
         "interval_cycles": core.interval,
-        "delay": budget.as_dict(),
+        "delay": budget.as_json(),
         "scaling": {"adc_lsb": cfg.adc.lsb, "adc_unit": disp,
                     "dac_lsb": cfg.dac.lsb, "dac_unit": inp,
                     "accel": _word(core, pn["accel"], cfg.dac.lsb, inp)},
         "ports": ports,
         "lint": lint_summary(lint),
-        "resources": None if resources is None else resources.as_dict(),
+        "resources": None if resources is None else resources.as_json(),
         "resource_model": _model(core).as_json(),
     }
 

@@ -219,7 +219,7 @@ class BitTrue:
         self.events: dict[str, int] = {name: 0 for name in self._flag_names}
 
     @property
-    def state(self) -> dict:
+    def state(self) -> dict[str, int]:
         """The state registers, ``{name: code}``."""
         return {self._names[i]: self._env[i] for i in self._state_slots}
 
@@ -234,7 +234,7 @@ class BitTrue:
             self._env[self._slot[name]] = int(code)
 
     @property
-    def env(self) -> dict:
+    def env(self) -> dict[str, int]:
         """Every node's code: combinational ones from the last sample, states already updated."""
         return dict(zip(self._names, self._env))
 

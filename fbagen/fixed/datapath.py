@@ -284,7 +284,7 @@ class Datapath:
     outputs: tuple[tuple[str, str], ...]
     differences: tuple[tuple[str, str, str], ...] = ()
 
-    def consistent(self, state: dict) -> dict:
+    def consistent(self, state: dict[str, int]) -> dict[str, int]:
         """``state`` (codes) with every difference state set from its two states."""
         out = dict(state)
         for d, a, b in self.differences:

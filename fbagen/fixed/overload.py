@@ -36,7 +36,7 @@ from __future__ import annotations
 import enum
 import time
 from dataclasses import dataclass, field, replace
-from typing import Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -294,7 +294,7 @@ class OverloadRow:
     flagged: float               #: fraction of the overload's samples with a saturation event
     events: int                  #: saturation events over the run
 
-    def as_dict(self) -> dict:
+    def as_json(self) -> dict[str, Any]:
         return dict(self.__dict__)
 
 
@@ -339,7 +339,7 @@ class OverloadTable:
             g["peak_x"] = max(g["peak_x"], r.peak_x)
         return list(out.values())
 
-    def summary(self) -> dict:
+    def as_json(self) -> dict[str, Any]:
         """The JSON-able table (``fbagen overload --json``)."""
         c = self.criterion
         return {"criterion": {"definition": "e(k) = F(k) - U(k-l); locked from s* when every "
@@ -350,8 +350,8 @@ class OverloadTable:
                 "worst_recovery_ms": self.worst_recovery_ms,
                 "samples": self.samples, "wall_s": self.wall_s, "engine": self.engine,
                 "samples_per_s": self.samples_per_s,
-                "groups": self.groups(), "rows": [r.as_dict() for r in self.rows],
-                "spot_checks": [s.as_dict() for s in self.spot_checks]}
+                "groups": self.groups(), "rows": [r.as_json() for r in self.rows],
+                "spot_checks": [s.as_json() for s in self.spot_checks]}
 
 
 def row_of(setup: LoopSetup, case: OverloadCase, li: CaseInput, run: FixedRun,

@@ -21,7 +21,7 @@ from .realise import Realisation
 
 __all__ = ["WordLengths", "GROUPS", "group_of", "build_datapath", "quantize_coef",
            "quantize_coef_at", "PROVISIONAL_INT_BITS", "MEASUREMENT", "LOSS_BITS",
-           "supervisor_limits"]
+           "SupervisorLimits", "supervisor_limits"]
 
 #: Fraction groups: every node takes the fraction bits of its group (the schema's list).
 GROUPS = FRAC_GROUPS
@@ -81,7 +81,18 @@ MEASUREMENT = "y_meas"
 LOSS_BITS = 8
 
 
-def supervisor_limits(real: Realisation, adc_bits: int, spec: SupervisorSpec) -> dict:
+@dataclass(frozen=True)
+class SupervisorLimits:
+    """The lock supervisor's thresholds, in samples and ADC codes."""
+
+    detect: int
+    hold_min: int
+    engage: int
+    ema_shift: int
+
+
+def supervisor_limits(real: Realisation, adc_bits: int, spec: SupervisorSpec
+                      ) -> SupervisorLimits:
     """The supervisor's thresholds: the design file's, or the defaults derived from the design.
 
     ``detect``: the loop delay in samples; ``hold_min``: the loop delay + 3;
@@ -89,10 +100,9 @@ def supervisor_limits(real: Realisation, adc_bits: int, spec: SupervisorSpec) ->
     least 30 plant time constants.
     """
     tau = max(real.plant_tau_samples, 1.0)
-    return {"detect": spec.detect_samples or real.ell,
-            "hold_min": spec.hold_samples or real.ell + 3,
-            "engage": spec.engage_codes or ((1 << (adc_bits - 1)) - 1) // 10,
-            "ema_shift": spec.ema_shift or max(1, math.ceil(math.log2(30 * tau)))}
+    return SupervisorLimits(spec.detect_samples or real.ell, spec.hold_samples or real.ell + 3,
+                            spec.engage_codes or ((1 << (adc_bits - 1)) - 1) // 10,
+                            spec.ema_shift or max(1, math.ceil(math.log2(30 * tau))))
 
 
 def build_datapath(real: Realisation, wl: WordLengths, adc_bits: int, dac_bits: int,
@@ -177,7 +187,7 @@ def _supervisor_ops(real, wl, adc_bits, spec, nodes, ops, upd, add, y, u) -> Non
     def reg(name, kind, fmt, role=None, unit=(1.0, "")):
         nodes[name] = Node(name, fmt, kind, unit[0], unit[1], role)
 
-    count_fmt = QFormat(max(lim["detect"], lim["hold_min"]).bit_length(), 0, signed=False)
+    count_fmt = QFormat(max(lim.detect, lim.hold_min).bit_length(), 0, signed=False)
     for suffix, kind in (("", NodeKind.STATE), ("_next", NodeKind.COMB)):
         reg(f"lock{suffix}", kind, QFormat(1, 0, signed=False),
             NodeRole.LOCK_STATE if not suffix else None)
@@ -197,8 +207,8 @@ def _supervisor_ops(real, wl, adc_bits, spec, nodes, ops, upd, add, y, u) -> Non
         ops.append(_dot(real, f"{mu}_init", None, nodes, wl, rename={y: MEASUREMENT}))
     ops.append(Supervise(y, "u_next", u, "lock", "lock_count", "lock_losses", "u_hold",
                          "lock_next", "lock_count_next", "lock_losses_next", "u_hold_next",
-                         "lock_hold", spec.rail_margin_codes, lim["detect"], lim["hold_min"],
-                         lim["engage"], lim["ema_shift"]))
+                         "lock_hold", spec.rail_margin_codes, lim.detect, lim.hold_min,
+                         lim.engage, lim.ema_shift))
     for a in real.deltas:
         init = f"{a}_init" if f"{a}_init" in nodes else 0
         add(f"{a}_upd", NodeKind.COMB, nodes[a].fmt.frac_bits, nodes[a].fmt.int_bits)

@@ -14,6 +14,7 @@ from __future__ import annotations
 import dataclasses
 import enum
 
+from ..records import Document
 from .datapath import (Datapath, Dot, Gate, Integrate, Node, NodeKind, NodeRole, Requant,
                        Select, Supervise)
 from .qformat import Overflow, QFormat, Rounding
@@ -49,7 +50,7 @@ def _op(op) -> dict:
     return out
 
 
-def datapath_record(dp: Datapath) -> dict:
+def datapath_record(dp: Datapath) -> Document:
     """``dp`` as plain data (JSON-serialisable)."""
     return {"version": RECORD_VERSION, "nodes": [_node(n) for n in dp.nodes],
             "ops": [_op(op) for op in dp.ops],

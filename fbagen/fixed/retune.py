@@ -29,12 +29,15 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+from typing import Any
 
 from ..config import Architecture, DesignConfig
+from ..config.table import TomlTable
 from ..design.controller import ControllerDesign
 from ..design.synthesis import design_controller
 from ..errors import DesignError
 from ..model.truth import LoopSetup, truth_plant
+from ..records import Document
 from .analysis import bandwidth_of
 from .coefbank import (coefficient_slots, coefficients, set_id, structural_dots,
                        with_coefficients)
@@ -56,7 +59,7 @@ __all__ = ["FixedFormats", "formats_of", "word_lengths_of", "Retune", "retune",
            "hardware_values"]
 
 
-def hardware_values(cfg: DesignConfig) -> dict:
+def hardware_values(cfg: DesignConfig) -> TomlTable:
     """The design-file values a bitstream fixes, ``{TOML key: value}`` (JSON-serialisable).
 
     The converters, the sample rate and the loop delay (the delay buffer's
@@ -106,7 +109,7 @@ class FixedFormats:
         The converters' LSBs (the units of the realisation).
     t0 : float
     delay_samples : int
-    hardware : dict or None
+    hardware : TomlTable or None
         :func:`hardware_values` of the design file the hardware was built from.
     """
 
@@ -115,7 +118,7 @@ class FixedFormats:
     dac_lsb: float
     t0: float
     delay_samples: int
-    hardware: dict | None = None
+    hardware: TomlTable | None = None
 
     @property
     def adc_bits(self) -> int:
@@ -132,7 +135,7 @@ class FixedFormats:
         """The word lengths that rebuild :attr:`datapath` (:func:`word_lengths_of`)."""
         return word_lengths_of(self.datapath)
 
-    def to_record(self) -> dict:
+    def to_record(self) -> Document:
         """JSON-serialisable data (:meth:`from_record` inverts it)."""
         return {"datapath": datapath_record(self.datapath), "adc_lsb": self.adc_lsb,
                 "dac_lsb": self.dac_lsb, "t0": self.t0, "delay_samples": self.delay_samples,
@@ -166,7 +169,7 @@ def word_lengths_of(dp: Datapath) -> WordLengths:
                                        for s in op.srcs})
 
 
-def formats_of(fd: FixedDesign, hardware: dict | None = None) -> FixedFormats:
+def formats_of(fd: FixedDesign, hardware: TomlTable | None = None) -> FixedFormats:
     """The :class:`FixedFormats` of a fixed design (``hardware``: :func:`hardware_values`)."""
     return FixedFormats(fd.datapath, fd.adc_lsb, fd.dac_lsb, fd.design.t0,
                         fd.design.delay_samples, hardware)
@@ -224,7 +227,7 @@ class Retune:
     min_margin: float
     min_margin_node: str
 
-    def criteria(self) -> dict:
+    def criteria(self) -> dict[str, Any]:
         """The re-checked figures, as a JSON-serialisable dict."""
         return {"changed_slots": self.changed, "one_step_rms_lsb": self.one_step_rms_lsb,
                 "one_step_max_lsb": self.one_step_max_lsb,
@@ -408,7 +411,7 @@ def retune(cfg_new: DesignConfig, fd: FixedDesign | FixedFormats, *,
         The new design file.
     fd : FixedDesign or FixedFormats
         The hardware's fixed design (its formats are kept; only codes change).
-    hardware : dict, optional
+    hardware : TomlTable, optional
         :func:`hardware_values` of the hardware's design file (for a
         :class:`FixedDesign`; a :class:`FixedFormats` carries its own): every key
         must be the same in ``cfg_new``. Without it, the values ``fd`` records

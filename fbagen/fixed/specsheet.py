@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import scipy.signal
@@ -155,7 +156,7 @@ class SpecSheet:
     recovery: dict | None = None
 
     @property
-    def dynamic_range_db(self) -> dict:
+    def dynamic_range_db(self) -> dict[str, float]:
         c = self.clip.sine_rms
         return {"in_band": 20 * math.log10(c / self.noise_rms_in_band),
                 "full_band": 20 * math.log10(c / self.noise_rms_full)}
@@ -165,7 +166,7 @@ class SpecSheet:
         i = int(np.argmin(self.allan_dev))
         return float(self.allan_tau_s[i]), float(self.allan_dev[i])
 
-    def summary(self) -> dict:
+    def as_json(self) -> dict[str, Any]:
         """JSON-able (``summary.json``'s ``spec_sheet``)."""
         tau, dev = self.allan_min
         at_end = tau == float(self.allan_tau_s[-1])

@@ -15,6 +15,7 @@ from ..export.atomic import MANIFEST, check_output_dir, write_tree
 from ..export.ecp5_build import ECP5_BUILDING, timing_line
 from ..export.synth import skipped_estimate
 from ..progress import done_line, start_line
+from ..records import jsonable
 from ..report import build_plots as bp
 from ..report.html import render_report
 from ..report.spec import spec_png
@@ -144,13 +145,15 @@ def _stages(cfg: DesignConfig, opts: BuildOptions, board, synth: bool, off: Offl
     runs = runs.result()
     summary = summary_of(cfg, opts, fs, runs, fixed, compare, gen, archs, cosim,
                          tuple(refused), spec=spec, board=board)
-    doc = summary.as_json()                   # summary.json, and what the report renders
+    # The report renders the document with its non-finite values (an infinite margin);
+    # summary.json holds them as null.
+    doc = jsonable(summary, finite=False)
     plots = _cached("plots", _all_plots, cfg, fs, runs, compare, spec, key=(cfg,), **io)
     html = _timed("report", lambda: render_report(doc, plots), log, times)
     files = dict(gen.files) if gen is not None else {}
     if cosim is not None:
         files.update(cosim.wave_files)        # the waveforms of failing co-simulations
-    files["summary.json"] = to_json(doc).encode()
+    files["summary.json"] = to_json(summary).encode()
     files["report.html"] = html.encode()
     return files, summary
 

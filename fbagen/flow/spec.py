@@ -43,6 +43,6 @@ def spec_stage(cfg: DesignConfig, fd: FixedDesign, f_hat_bandwidth_hz: float | N
                      "recovery_ms": r.recovery_ms, "flagged": r.flagged} for r in table.rows],
            "relocked": table.relocked, "cases": len(table.rows),
            "worst_recovery_ms": table.worst_recovery_ms,
-           "definition": table.summary()["criterion"]["definition"],
+           "definition": table.as_json()["criterion"]["definition"],
            "full_grid": "fbagen overload CONFIG"}
     return replace(sheet, recovery=rec)

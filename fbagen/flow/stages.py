@@ -13,6 +13,7 @@ import time
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -46,7 +47,7 @@ from ..hdl.hardware import Hardware, build_hardware
 from ..hdl.pipeline import Interfaces, matched_hdl
 from ..hdl.schedule import schedule
 from ..model.truth import TruthPlant
-from ..records import Record, jsonable, not_in_json, omitted_if_none
+from ..records import Document, Record, jsonable, not_in_json, omitted_if_none
 from ..report.names import F_HAT_RATIO
 from .options import DEFAULT_SAMPLES, Log
 from .coefficient_cost import coefficient_jobs
@@ -223,7 +224,7 @@ def hardware_stage(cfg: DesignConfig, fd: FixedDesign, board: Board) -> Hardware
 @dataclass(frozen=True, eq=False)
 class GenerateStage:
     files: dict[str, bytes]           # exactly what ``fbagen generate --board`` writes
-    description: dict                 # fbagen_top.json
+    description: Document             # fbagen_top.json
     synth: bool
 
 
@@ -379,7 +380,7 @@ class CosimRun(Record):
     """One co-simulation run of the build, judged: where it ran, how long, and whether it
     passed (bit-exact, and no UART mismatch at the pins).
 
-    ``figures`` are the run's own (:meth:`fbagen.cosim.front.CosimResult.summary`) less
+    ``figures`` are the run's own (:meth:`fbagen.cosim.front.CosimResult.as_json`) less
     wall times, which would break byte-identical builds; the document holds them beside
     the named fields. ``wave``: the waveform file of a failing run.
     """
@@ -392,10 +393,10 @@ class CosimRun(Record):
     scenario: str
     architecture: str
     lanes: int
-    figures: dict
+    figures: dict[str, Any]
     wave: str | None = None
 
-    def as_json(self) -> dict:
+    def as_json(self) -> dict[str, Any]:
         """The run as one object: its figures and the named fields."""
         named = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
                  if f.name != "figures" and not (f.name == "wave" and self.wave is None)}
@@ -414,7 +415,7 @@ class CosimStage(Record):
 
 def _judged(cfg: DesignConfig, res) -> CosimRun:
     """A run's result without wall times, judged."""
-    figures = {k: v for k, v in res.summary().items()
+    figures = {k: v for k, v in res.as_json().items()
                if k not in _TIMING_KEYS and not k.endswith("_s")}
     return CosimRun(level=figures["level"], backend=figures["backend"],
                     samples=figures["samples"], bit_exact=bool(res.bit_exact),

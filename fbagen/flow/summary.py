@@ -12,10 +12,11 @@ from ..config import Architecture, CoefficientMode, DesignConfig, ObserverMode
 from ..design.summary import DesignSummary
 from ..export.synth import Resources, capacity, overflows
 from ..fixed.cost import XC7_LOGIC_SHARE, parallel_cost, serial_cost
+from ..fixed.specsheet import SpecSheet
 from ..fixed.comparison import CompareSummary
 from ..fixed.summary import QuantizeSummary
 from ..hdl.choose import resolve_architecture
-from ..records import Record, jsonable
+from ..records import Document, Record, jsonable
 from .options import BuildOptions
 from .stages import (PAPER_CLAIMS, ArchitectureTable, CosimRun, CosimStage, FloatStage,
                      GenerateStage, PaperRun, PaperStats)
@@ -148,7 +149,7 @@ class TimingSection(Record):
     period_ns: float
     met: bool | None
     basis: str
-    board: dict | None
+    board: Document | None
     cores_xc7_estimate: tuple[CoreTiming, ...]
     note: str | None
 
@@ -276,7 +277,7 @@ class GeneratedSummary(Record):
     """The generated files' names, and the top level's description (``fbagen_top.json``)."""
 
     files: tuple[str, ...]
-    top: dict
+    top: Document
 
 
 @dataclass(frozen=True, eq=False)
@@ -299,7 +300,7 @@ class BuildSummary(Record):
     architectures: ArchitectureTable | None
     timing: TimingSection
     cosim: CosimStage | None
-    spec_sheet: dict | None
+    spec_sheet: SpecSheet | None
 
 
 def summary_of(cfg: DesignConfig, opts: BuildOptions, fs: FloatStage, runs, fixed, compare,
@@ -338,7 +339,7 @@ def summary_of(cfg: DesignConfig, opts: BuildOptions, fs: FloatStage, runs, fixe
         generate=None if gen is None else GeneratedSummary(tuple(sorted(gen.files)),
                                                            gen.description),
         architectures=archs, timing=timing, cosim=cosim,
-        spec_sheet=None if spec is None else spec.summary())
+        spec_sheet=spec)
 
 
 def to_json(obj) -> str:

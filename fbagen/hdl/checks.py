@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import re
 
+from ..records import TemplateContext
 from .check_table import (_A, _D, EVENTS, FORMAT_CHECKS, TIMING_CHECKS, FormatCheck, TimingCheck,
                           _g, checks_at, format_check, format_message, timing_check)
 from .parts import AD4003, AD5791, cycles
@@ -24,7 +25,7 @@ def _parts(adc: AD4003 | None, dac: AD5791 | None) -> dict:
 
 
 def template_context(clock_hz: float, adc: AD4003 | None = None,
-                     dac: AD5791 | None = None) -> dict:
+                     dac: AD5791 | None = None) -> TemplateContext:
     """What the C++ and Verilog templates render the checks from.
 
     ``checks``: per timing check ``key, part, symbol, since, at, what, limit``

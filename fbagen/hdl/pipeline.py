@@ -26,6 +26,7 @@ middle of that pipeline.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import Any
 
 from ..config import Architecture, CoefficientMode, DesignConfig, HdlConfig
 from ..errors import DesignError
@@ -151,7 +152,7 @@ class DelayBudget:
         """``(total - plant.delay_s) * clock_hz``."""
         return (self.total_delay_s - self.plant_delay_s) * self.clock_hz
 
-    def as_dict(self) -> dict:
+    def as_json(self) -> dict[str, Any]:
         """The JSON form (the ``delay`` entry of the core's and the top's descriptions)."""
         return {"plant_delay_s": self.plant_delay_s, "analog_delay_s": self.analog_delay_s,
                 "analog_derived": self.derived, "digital_delay_s": self.digital_delay_s,

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 from amaranth.hdl import Cat, Const, Module, Mux, Signal, signed, unsigned
 from amaranth.lib import wiring
@@ -55,7 +56,7 @@ def _int_at_least(name: str, value, least: int) -> int:
 
 @dataclass(frozen=True)
 class FrameLayout:
-    """The UART frame's byte layout, the one description a decoder reads (as :meth:`as_dict`).
+    """The UART frame's byte layout, the one description a decoder reads (as :meth:`as_json`).
 
     ``sync`` | sequence (``sequence_bits``, one byte) | accel (``accel_bytes``,
     little-endian two's complement, ``accel_bits`` sign-extended) | status
@@ -84,7 +85,7 @@ class FrameLayout:
         """Byte offset of the status field in a frame."""
         return 2 + self.accel_bytes
 
-    def as_dict(self) -> dict:
+    def as_json(self) -> dict[str, Any]:
         """The JSON form (``fbagen_top.json["telemetry"]["layout"]``)."""
         return {"sync": self.sync, "sequence_bits": self.sequence_bits,
                 "accel_bits": self.accel_bits, "accel_bytes": self.accel_bytes,

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import scipy.signal
@@ -59,7 +60,7 @@ class RunningStats:
         """Root mean square (about zero)."""
         return math.sqrt(self.mean ** 2 + self.m2 / self.n) if self.n else 0.0
 
-    def as_dict(self) -> dict:
+    def as_json(self) -> dict[str, Any]:
         """JSON form (None for an empty record)."""
         if not self.n:
             return {"n": 0, "mean": None, "rms": None, "std": None, "min": None, "max": None}
@@ -98,7 +99,7 @@ class Analysis:
         i = int(np.argmin(self.allan_dev))
         return float(self.allan_tau_s[i]), float(self.allan_dev[i])
 
-    def summary(self) -> dict:
+    def as_json(self) -> dict[str, Any]:
         """The JSON-able figures (``fbagen monitor --json``)."""
         fr, fmt = self.frames, self.frames.format
         u = fmt.accel_unit
@@ -117,7 +118,7 @@ class Analysis:
                 "missing": int(fr.gaps[gap_at[0]])},
             "frame_rate_hz": fmt.frame_rate_hz, "frame_bytes": fmt.frame_bytes,
             "duration_s": (int(fr.index[-1]) + 1) / fmt.frame_rate_hz if len(fr) else 0.0,
-            "unit": u, "accel": self.stats.as_dict(),
+            "unit": u, "accel": self.stats.as_json(),
             "status": {f.name: int(fr.fields[f.name][-1]) for f in fmt.status_fields}
             if len(fr) else {},
             "flags_set": fr.flags_set(),

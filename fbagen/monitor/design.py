@@ -9,7 +9,7 @@ Three sources, one reading:
   ``fields`` and the acceleration word's scale);
 * the same two descriptions made in memory from a built :class:`~fbagen.hdl.hardware.Hardware`
   (:func:`hardware_format`, for a co-simulation capture);
-* the ``.json`` written beside a capture (:meth:`FrameFormat.as_dict`).
+* the ``.json`` written beside a capture (:meth:`FrameFormat.as_json`).
 """
 
 from __future__ import annotations

@@ -28,6 +28,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
+from typing import Any
 
 import numpy as np
 
@@ -133,7 +134,7 @@ class FrameFormat:
         """The status field ``name``, or None."""
         return next((f for f in self.status_fields if f.name == name), None)
 
-    def as_dict(self) -> dict:
+    def as_json(self) -> dict[str, Any]:
         """The JSON form (the ``.json`` written beside a capture); :meth:`from_dict` reads it."""
         return {"format": "fbagen-telemetry-format/1", "sync": self.sync,
                 "sequence_bits": self.sequence_bits, "accel_bits": self.accel_bits,
@@ -150,7 +151,7 @@ class FrameFormat:
     def from_layout(cls, layout: dict, *, status_fields: tuple[StatusField, ...],
                     accel_lsb: float, accel_unit: str, frame_rate_hz: float,
                     baud: float, decimation: int | None = None) -> "FrameFormat":
-        """The format of a :meth:`FrameLayout.as_dict <fbagen.hdl.telemetry.FrameLayout.as_dict>`
+        """The format of a :meth:`FrameLayout.as_json <fbagen.hdl.telemetry.FrameLayout.as_json>`
         (``fbagen_top.json["telemetry"]["layout"]``) and the design's scale and rates.
 
         The layout must be little-endian with a signed acceleration (KeyError or
@@ -167,7 +168,7 @@ class FrameFormat:
 
     @classmethod
     def from_dict(cls, d: dict) -> "FrameFormat":
-        """The inverse of :meth:`as_dict` (KeyError, TypeError or ValueError if malformed)."""
+        """The inverse of :meth:`as_json` (KeyError, TypeError or ValueError if malformed)."""
         return cls.from_layout(d, status_fields=status_fields_of(d["status_fields"]),
                                accel_lsb=d["accel_lsb"], accel_unit=d["accel_unit"],
                                frame_rate_hz=d["frame_rate_hz"], baud=d["baud"],

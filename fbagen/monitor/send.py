@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Any, Protocol
 
 from ..errors import FbagenError
 from ..fixed.coefbank import (MAGIC, MAP_VERSION, Register, active_address, set_words)
@@ -50,7 +50,7 @@ class SendResult:
     commit_sample: int        #: COMMIT_SAMPLE: the first sample computed with the set
     seconds: float
 
-    def as_dict(self) -> dict:
+    def as_json(self) -> dict[str, Any]:
         """The JSON form."""
         return {"frames": self.frames, "set_id": self.set_id, "commits": self.commits,
                 "commit_sample": self.commit_sample, "seconds": self.seconds,

@@ -25,7 +25,7 @@ def spec_png(sheet: SpecSheet) -> bytes:
         a1.set_title("zero-input noise of U (bit-true loop)")
         a1.legend()
         a2.loglog(sheet.allan_tau_s, sheet.allan_dev, "o-", ms=3, label="bit-true loop")
-        a2.axhline(sheet.summary()["allan"]["paper_output_stability"], color="C3", ls="--",
+        a2.axhline(sheet.as_json()["allan"]["paper_output_stability"], color="C3", ls="--",
                    label="paper: output stability")
         a2.set_xlabel("averaging time tau (s)")
         a2.set_ylabel(f"Allan deviation of U ({u})")

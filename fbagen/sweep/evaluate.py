@@ -28,6 +28,7 @@ import dataclasses
 import enum
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -167,7 +168,7 @@ class CaseResult:
     proof_margin: float | None = None
     passed: bool = False
 
-    def as_dict(self) -> dict:
+    def as_json(self) -> dict[str, Any]:
         """JSON-serialisable form (``status`` as its string)."""
         d = dataclasses.asdict(self)
         d["status"] = self.status.value
@@ -175,7 +176,7 @@ class CaseResult:
 
     @classmethod
     def from_dict(cls, d: dict) -> "CaseResult":
-        """The inverse of :meth:`as_dict` (the cache)."""
+        """The inverse of :meth:`as_json` (the cache)."""
         return cls(**{**d, "status": CaseStatus(d["status"])})
 
 

@@ -26,6 +26,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from ..config.sweep import SweepSpec, Uncertainty  # noqa: E402
+from ..records import Document
 from ..report.names import f_hat_bandwidth_name  # noqa: E402
 from .evaluate import CaseResult  # noqa: E402
 
@@ -42,10 +43,10 @@ _FIGURES = ("spectral_radius_nominal", "spectral_radius", "stable", "bandwidth_u
             "relocked", "recovery_ms", "overflow_proved", "proof_margin")
 
 
-def results_document(results: tuple[CaseResult, ...]) -> dict:
+def results_document(results: tuple[CaseResult, ...]) -> Document:
     """``{"cases": N, "results": [...]}``, sorted by case id (what ``--json`` prints)."""
     rows = sorted(results, key=lambda r: r.case_id)
-    return {"cases": len(rows), "results": [r.as_dict() for r in rows]}
+    return {"cases": len(rows), "results": [r.as_json() for r in rows]}
 
 
 def results_csv(results: tuple[CaseResult, ...], spec: SweepSpec) -> str:
@@ -59,7 +60,7 @@ def results_csv(results: tuple[CaseResult, ...], spec: SweepSpec) -> str:
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(head)
     for r in rows:
-        d = r.as_dict()
+        d = r.as_json()
         w.writerow([r.case_id, r.draw, d["status"], r.passed,
                     *(_cell(r.parameters.get(p)) for p in params),
                     *(r.uncertainty.get(u, 0.0) for u in uncs),

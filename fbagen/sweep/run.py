@@ -68,7 +68,7 @@ def _read_cache(path: Path) -> CaseResult | None:
 
 def _write_cache(path: Path, r: CaseResult) -> None:
     tmp = path.with_suffix(f".tmp{os.getpid()}")
-    tmp.write_text(json.dumps(r.as_dict(), sort_keys=True), encoding="utf-8")
+    tmp.write_text(json.dumps(r.as_json(), sort_keys=True), encoding="utf-8")
     os.replace(tmp, path)
 
 

@@ -87,8 +87,8 @@ def test_summary_has_the_amaranth_keys_and_files_are_kept(parallel, support, tmp
     ica = replay(core, expected, backend=Backend.ICARUS)
     ama = replay(core, expected, backend=Backend.AMARANTH)
     assert ica.bit_exact and ama.bit_exact
-    assert ica.summary().keys() == ama.summary().keys()
-    assert ica.summary()["backend"] == "icarus"
+    assert ica.as_json().keys() == ama.as_json().keys()
+    assert ica.as_json()["backend"] == "icarus"
     kept = sorted(p.name for p in (tmp_path / "sim").iterdir())
     assert kept == sorted([f"{TB_MODULE}.v", "fbagen_core.v", VECTORS_FILE, RESULTS_FILE,
                            "sim.vvp"])

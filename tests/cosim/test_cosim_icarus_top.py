@@ -86,7 +86,7 @@ def test_closed_loop_square_at_the_pins_is_bit_exact_in_icarus(hardware, support
     # The replayed codes are the bit-true model's own closed loop.
     run = support.hardware_run("square_2g5", n)
     np.testing.assert_array_equal(got.adc, run.adc)
-    s = res.summary()
+    s = res.as_json()
     assert s["uart_frames"] == -(-n // 3) and s["uart_mismatches"] == 0
     print(f"\nicarus top: {res.trace.samples_per_s:.1f} samples/s "
           f"({res.trace.samples_per_s * res.period_cycles:.0f} cycles/s), {n} samples in "
@@ -111,7 +111,7 @@ def test_icarus_and_amaranth_agree_word_for_word(hardware, tmp_path, monkeypatch
     assert a.extra == b.extra                      # the UART frames, decoded alike
     assert a.uart == b.uart and a.uart and len(a.uart) % 3 == 0   # the raw bytes, 3 frames
     assert a.extra["uart_frames"] == 3 and a.extra["uart_mismatches"] == 0
-    si, sa = ica.summary(), ama.summary()
+    si, sa = ica.as_json(), ama.as_json()
     assert si.keys() == sa.keys() and si["backend"] == "icarus"
     kept = sorted(p.name for p in (tmp_path / "sim").iterdir())
     assert kept == sorted([f"{TOP_TB_MODULE}.v", "fbagen_top.v", VECTORS_FILE, RESULTS_FILE,

@@ -48,7 +48,7 @@ def capture(hardware, tmp_path_factory):
     hw = build_hardware(cfg, fd)
     res = cosimulate_top(cfg, fd, cfg.scenario("square_2g5"), samples=SAMPLES,
                          backend=Backend.VERILATOR, hardware=hw)
-    assert res.bit_exact and res.summary()["uart_mismatches"] == 0
+    assert res.bit_exact and res.as_json()["uart_mismatches"] == 0
     path = tmp_path_factory.mktemp("uart") / "capture.bin"
     write_uart_capture(str(path), res, cfg, hw)
     return cfg, hw, res, path
@@ -65,7 +65,7 @@ def test_every_frame_of_the_verilator_top_decodes_to_the_bit_true_words(capture)
     assert fmt == hardware_format(cfg, hw)
     dec = hw.top.telemetry.decimation
     fr = decode_frames(path.read_bytes(), fmt)
-    assert len(fr) == -(-SAMPLES // dec) == res.summary()["uart_frames"]
+    assert len(fr) == -(-SAMPLES // dec) == res.as_json()["uart_frames"]
     assert (fr.bad_frames, fr.partial_frames, fr.skipped_bytes, fr.missing_frames) == (0, 0, 0, 0)
     np.testing.assert_array_equal(fr.sequence, np.arange(len(fr)) % 256)
     np.testing.assert_array_equal(fr.accel_code, res.expected.accel[::dec])

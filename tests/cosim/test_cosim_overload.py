@@ -42,7 +42,7 @@ def test_the_table_with_spot_checks_is_the_analysis_table_plus_them(hardware):
     assert plain.spot_checks == () and table.rows == plain.rows
     (chk,) = table.spot_checks
     assert chk.bit_exact and chk.loop_equal and chk.backend == "amaranth"
-    assert table.summary()["spot_checks"] == [chk.as_dict()]
+    assert table.as_json()["spot_checks"] == [chk.as_json()]
 
 
 def test_the_adc_rewrites_are_the_faulty_environments(hardware):

@@ -51,7 +51,7 @@ def _request(rt, at, bus):
 
 
 def _check(res, at, bus):
-    s = res.summary()
+    s = res.as_json()
     assert res.bit_exact, s["first_mismatch"]
     assert (s["commit_sample"], s["retune_at"], s["retune_bus"]) == (at, at, bus.value)
     assert s["retune_committed"] and s["bus_errors"] == 0

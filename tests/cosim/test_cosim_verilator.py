@@ -67,7 +67,7 @@ def test_the_summary_has_the_amaranth_backends_keys(hardware, support):
     sc = cfg.scenario("square_2g5")
     vlt = cosimulate(cfg, fd, sc, samples=300, backend=VLT)
     ama = cosimulate(cfg, fd, sc, samples=300, backend=Backend.AMARANTH)
-    a, b = vlt.summary(), ama.summary()
+    a, b = vlt.as_json(), ama.as_json()
     assert a.keys() == b.keys() and a["backend"] == "verilator"
     for k in ("samples", "mismatches", "bit_exact", "first_mismatch", "mismatches_per_word",
               "latency_cycles", "period_cycles", "saturation_events"):

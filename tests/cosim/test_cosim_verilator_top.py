@@ -54,7 +54,7 @@ def test_one_second_of_the_square_wave_is_bit_exact(hardware, support):
     np.testing.assert_array_equal(got.flags, want.flags)
     np.testing.assert_array_equal(got.count, want.count)
     np.testing.assert_array_equal(res.trace.dac_cycle, np.full(100_000, res.latency_cycles))
-    s = res.summary()
+    s = res.as_json()
     assert s["uart_mismatches"] == 0 and s["uart_first_mismatch"] is None
     assert s["uart_frames"] == -(-100_000 // s["uart_decimation"])
     assert s["analog_delay_cycles"] == 9784 and abs(s["analog_delay_rounding_ns"]) < 1e-6
@@ -73,7 +73,7 @@ def test_the_serial_core_at_the_pins(hardware, support):
     assert res.bit_exact, str(res.comparison.first)
     np.testing.assert_array_equal(res.trace.vectors.dac, res.expected.dac)
     np.testing.assert_array_equal(res.trace.dac_cycle, res.latency_cycles)
-    assert res.summary()["uart_mismatches"] == 0
+    assert res.as_json()["uart_mismatches"] == 0
 
 
 def test_verilator_and_amaranth_agree_at_the_pins(hardware):

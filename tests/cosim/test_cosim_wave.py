@@ -103,7 +103,7 @@ def test_amaranth_writes_the_window_around_the_first_mismatch(hardware, tmp_path
     res = cosimulate(cfg, fd, sc, samples=N, core=core, wave=WaveRequest(tmp_path / "w.vcd", 6))
     assert res.wave == tmp_path / "w.vcd" and "dac_data" in _names(res.wave)
     assert _marker_rises(res.wave) == rises[m - 3:m + 3]
-    assert res.summary()["wave"] == str(tmp_path / "w.vcd")
+    assert res.as_json()["wave"] == str(tmp_path / "w.vcd")
 
 
 def test_amaranth_refuses_fst_in_one_line(hardware, tmp_path):

@@ -257,7 +257,7 @@ def test_sweep_shape_and_physics(small_sweep):
         noise = [by[(mu, fs)].rms_u_total_ug for mu in (1e-2, 3e-2, 1e-1)]
         assert bws == sorted(bws) and noise == sorted(noise)   # the trade-off
     assert sw.full_state_bandwidth_hz > max(r.bandwidth_hz for r in sw.rows)
-    json.dumps(sw.as_dict())
+    json.dumps(sw.as_json())
 
 
 def test_hardware_example_is_the_chosen_point(hw_cfg, hw_design, small_sweep):

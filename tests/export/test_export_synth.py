@@ -31,14 +31,14 @@ def test_count_cells_sums_the_primitives():
     r = count_cells({"LUT2": 3, "LUT6": 4, "FDRE": 5, "FDSE": 1, "CARRY4": 2, "DSP48E1": 1,
                      "BUFG": 1})
     assert (r.dsp48e1, r.lut, r.ff, r.carry4) == (1, 7, 6, 2)
-    assert r.as_dict()["LUT"] == 7
+    assert r.as_json()["LUT"] == 7
 
 
 def test_count_cells_counts_distributed_ram_as_luts():
     """LUT as memory is slice LUTs, as Vivado counts them: a RAM32M is four."""
     r = count_cells({"LUT3": 10, "RAM32M": 5, "SRLC32E": 2, "FDRE": 3})
     assert (r.lut, r.lutram, r.ff) == (32, 22, 3)
-    assert r.as_dict()["LUTRAM"] == 22
+    assert r.as_json()["LUTRAM"] == 22
 
 
 @needs_yosys

@@ -159,7 +159,7 @@ def test_an_overload_the_loop_cannot_leave_in_the_run_is_not_relocked(hardware):
     assert not row.relocked and row.recovery_ms is None
     assert row.flagged > 0.5 and row.events > 0     # from when U reaches the DAC rail
     assert row.peak_rms > 10 * row.pre_rms
-    s = table.summary()
+    s = table.as_json()
     assert s["relocked"] == 0 and s["worst_recovery_ms"] is None
     assert s["groups"][0]["cases"] == 1 and s["rows"][0]["relocked"] is False
 
@@ -239,7 +239,7 @@ def test_the_interpreter_runs_the_grid_when_the_batch_engine_refuses(hardware, m
     case = _short(cfg, (Fault.rail(300, 2),), 500)
     table, _ = overload_table(cfg, fd, [case] * overload.MIN_BATCH,
                               criterion=LockCriterion(100, 2.0, 50, 1e-3))
-    assert table.engine == "interpreter" and table.summary()["engine"] == "interpreter"
+    assert table.engine == "interpreter" and table.as_json()["engine"] == "interpreter"
     with pytest.raises(BatchRefused):
         run_loops(fd, stacked_inputs(truth_plant(cfg.plant, cfg.delay_s, cfg.t0),
                                      [case_input(cfg, case)] * overload.MIN_BATCH),

@@ -21,7 +21,7 @@ from fbagen.fixed.bittrue import supervise
 from fbagen.fixed.datapath import LockState, NodeRole, Supervise
 from fbagen.fixed.loop import run_fixed_loop
 from fbagen.fixed.qformat import QFormat
-from fbagen.fixed.quantize import build_datapath, supervisor_limits
+from fbagen.fixed.quantize import SupervisorLimits, build_datapath, supervisor_limits
 
 K0, TAIL = 1000, 2500
 RELOCK = 2000                      # 20 ms at 100 kHz: the acceptance
@@ -93,11 +93,11 @@ def test_the_thresholds_derive_from_the_design(hw):
     cfg, _, fd, _, _ = hw
     lim = supervisor_limits(fd.realisation, cfg.adc.bits, SupervisorSpec())
     # the loop delay; the delay + 3; a tenth of the ADC range; 2**12 samples >= 30 x 117
-    assert lim == {"detect": 10, "hold_min": 13, "engage": 13107, "ema_shift": 12}
+    assert lim == SupervisorLimits(detect=10, hold_min=13, engage=13107, ema_shift=12)
     assert 110 < fd.realisation.plant_tau_samples < 125      # 1 / (zeta omega_n) = 1.17 ms
     given = SupervisorSpec(detect_samples=3, hold_samples=40, engage_codes=99, ema_shift=5)
     assert supervisor_limits(fd.realisation, cfg.adc.bits, given) == \
-        {"detect": 3, "hold_min": 40, "engage": 99, "ema_shift": 5}
+        SupervisorLimits(detect=3, hold_min=40, engage=99, ema_shift=5)
     sup, = [op for op in fd.datapath.ops if isinstance(op, Supervise)]
     # examples/hardware.toml sets detect_samples = 1 (its rail limit cycle passes through 0)
     assert cfg.supervisor.detect_samples == 1

@@ -54,7 +54,7 @@ def test_closed_loop_at_the_pins_is_bit_exact(hardware, support, arch):
     np.testing.assert_array_equal(res.trace.vectors.accel, res.expected.accel)
     # The DAC model saw every update exactly `latency` cycles after the CNV edge.
     np.testing.assert_array_equal(res.trace.dac_cycle, np.full(12, res.latency_cycles))
-    s = res.summary()
+    s = res.as_json()
     assert s["level"] == "top" and s["latency_ns"] == pytest.approx(res.latency_cycles * 10)
     assert s["uart_frames"] == 4 and s["uart_mismatches"] == 0
     # The ADC codes are the plant's: the same as the bit-true model's own closed loop.

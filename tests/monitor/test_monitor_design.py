@@ -51,7 +51,7 @@ def test_a_missing_description_is_named(tmp_path):
 def test_without_pyserial_the_port_is_one_line(tmp_path, monkeypatch, capsys):
     # pyserial is imported only for --port: without it, one line saying how to get it.
     design = tmp_path / "capture.bin.json"
-    design.write_text(json.dumps(FMT.as_dict()))
+    design.write_text(json.dumps(FMT.as_json()))
     monkeypatch.setitem(sys.modules, "serial", None)        # `import serial` fails
     assert main(["monitor", "--port", "/dev/ttyUSB1", "--design", str(design)]) == 2
     out, err = capsys.readouterr()
@@ -66,7 +66,7 @@ def _capture(tmp_path, fmt: FrameFormat, frames: int = 64):
                     + (0).to_bytes(fmt.status_bytes, "little") for k in range(frames))
     cap = tmp_path / "capture.bin"
     cap.write_bytes(data)
-    (tmp_path / "capture.bin.json").write_text(json.dumps(fmt.as_dict()))
+    (tmp_path / "capture.bin.json").write_text(json.dumps(fmt.as_json()))
     return cap
 
 
@@ -110,4 +110,4 @@ def test_the_decimation_is_read_from_the_hardware_description():
                "frame_bytes": 7}, "status_fields": [{"name": "count", "bits": [0, 11]}]}}
     core = {"scaling": {"accel": {"lsb": 2.0 ** -10, "unit": "g"}}}
     fmt = format_from_descriptions(top, core)
-    assert fmt.decimation == 35 and FrameFormat.from_dict(fmt.as_dict()).decimation == 35
+    assert fmt.decimation == 35 and FrameFormat.from_dict(fmt.as_json()).decimation == 35

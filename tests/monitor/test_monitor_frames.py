@@ -15,7 +15,7 @@ FIELDS = (StatusField("flag a", 0, 1), StatusField("flag b", 1, 1), StatusField(
 
 
 def fmt_of(tlm: Telemetry, fields=FIELDS, rate=1000.0) -> FrameFormat:
-    return FrameFormat.from_layout(tlm.layout.as_dict(), status_fields=fields, accel_lsb=0.5,
+    return FrameFormat.from_layout(tlm.layout.as_json(), status_fields=fields, accel_lsb=0.5,
                                    accel_unit="g", frame_rate_hz=rate, baud=1e6)
 
 
@@ -64,7 +64,7 @@ def test_the_frames_the_hardware_sends_decode_with_its_own_layout():
 
 def test_the_layout_is_the_components_frame():
     tlm = Telemetry(accel_width=26, status_width=36, divisor=25, period=1000)
-    lay = tlm.layout.as_dict()
+    lay = tlm.layout.as_json()
     assert lay == {"sync": SYNC_BYTE, "sequence_bits": 8, "accel_bits": 26, "accel_bytes": 4,
                    "accel_offset": 2, "status_bits": 36, "status_bytes": 5, "status_offset": 6,
                    "frame_bytes": 11, "byte_order": "little", "accel_signed": True}
@@ -119,9 +119,9 @@ def test_the_lock_state_and_loss_counter_fields_when_the_status_word_has_them():
     fr = decode_frames(encode(fmt, range(4), [0] * 4, st), fmt)
     np.testing.assert_array_equal(fr.lock, [0, 1, 0, 0])
     np.testing.assert_array_equal(fr.fields["lock_losses"], [0, 1, 1, 2])
-    s = analyse(fr).summary()
+    s = analyse(fr).as_json()
     assert s["lock"] == {"locked_at_end": True, "frames_unlocked": 1, "losses": 2}
-    assert FrameFormat.from_dict(fmt.as_dict()) == fmt
+    assert FrameFormat.from_dict(fmt.as_json()) == fmt
 
 
 def test_a_field_outside_the_status_word_is_refused():

@@ -171,7 +171,7 @@ def with_telemetry(tuned_out, tmp_path):
     out = tmp_path / "tele"
     files = {p.name: p.read_bytes() for p in tuned_out.iterdir() if p.name != "manifest.json"}
     img = json.loads(files["register_image.json"])
-    img["telemetry"] = FMT.as_dict()
+    img["telemetry"] = FMT.as_json()
     files["register_image.json"] = json.dumps(img).encode()
     write_tree(out, files)
     return out

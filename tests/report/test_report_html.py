@@ -67,8 +67,9 @@ def check_in_chromium(html_path: Path, tmp_path: Path, n_images: int) -> None:
 def paper_page():
     from fbagen.flow import BuildOptions, build_files
     from fbagen.config import load_config
+    from fbagen.records import jsonable
     files, summary = build_files(load_config(PAPER), BuildOptions())
-    return files["report.html"].decode(), summary.as_json()     # what the report renders
+    return files["report.html"].decode(), jsonable(summary, finite=False)   # as the build renders
 
 
 def test_every_section_and_heading(paper_page):

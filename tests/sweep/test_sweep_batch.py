@@ -53,8 +53,8 @@ def cases():
 def test_batch_and_interpreter_give_the_same_results_rows(product, cases):
     batch = evaluate_cases(product, cases, **EVALUATE)
     interp = evaluate_cases(product, cases, engine=BitTrueEngine.INTERPRETER, **EVALUATE)
-    assert [r.as_dict() for r in batch] == [r.as_dict() for r in interp]
-    assert [r.as_dict() for r in batch] == [evaluate_case(product, c, **EVALUATE).as_dict()
+    assert [r.as_json() for r in batch] == [r.as_json() for r in interp]
+    assert [r.as_json() for r in batch] == [evaluate_case(product, c, **EVALUATE).as_json()
                                             for c in cases]
     ok = [r for r in batch if r.status is CaseStatus.OK]
     # the rows differ: delays of both signs, saturating and clean runs, one refusal

@@ -187,4 +187,4 @@ def test_a_refused_design_is_a_result_with_its_reason():
                       delay_margin_samples=0)
     assert (r.status, r.reason, r.passed, r.stable) == (CaseStatus.REFUSED, product.refusal,
                                                         False, None)
-    assert r.as_dict()["status"] == "refused"
+    assert r.as_json()["status"] == "refused"

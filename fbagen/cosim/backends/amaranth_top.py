@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import contextlib
 import time
+from typing import Any
 
 import numpy as np
 
@@ -124,7 +125,7 @@ class TopRecorder:
             self.word_cycles.append(cycle - self.cnv[k] if k < len(self.cnv) else -1)
         return sdo
 
-    def columns(self) -> dict:
+    def columns(self) -> dict[str, Any]:
         """Per-sample columns for :class:`~fbagen.cosim.trace.CoreTrace`."""
         n, aw = self.n, self._aw
         accel = [_signed(w & ((1 << aw) - 1), aw) for w in self.words[:n]]
@@ -135,7 +136,7 @@ class TopRecorder:
                 "dac_cycle": np.asarray(self.dac_cycles[:n], dtype=np.int64),
                 "accel_cycle": np.asarray(self.word_cycles[:n], dtype=np.int64)}
 
-    def telemetry_check(self) -> dict:
+    def telemetry_check(self) -> dict[str, Any]:
         """Every complete UART frame against the AXI4-Stream word of its sample."""
         tlm = self.top.telemetry
         if self.top.runtime:

@@ -42,6 +42,7 @@ import subprocess
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import Any
 
 from amaranth.hdl import Shape
 from amaranth.lib import wiring
@@ -110,7 +111,7 @@ def top_layout(top) -> Layout:
 
 
 def timing_limits(clock_hz: float, adc: AD4003 | None = None,
-                  dac: AD5791 | None = None) -> dict:
+                  dac: AD5791 | None = None) -> dict[str, Any]:
     """The testbench's view of the table of checks (:func:`fbagen.hdl.checks.template_context`).
 
     ``limits`` (``{part: [{field, param, cycles, ns}]}``), ``checks`` and
@@ -328,7 +329,7 @@ def controller_run(top, run: TopRun) -> TopRun:
     return replace(run, got={**run.got, "dac": dac})
 
 
-def telemetry_check(top, run: TopRun, controls=None) -> dict:
+def telemetry_check(top, run: TopRun, controls=None) -> dict[str, Any]:
     """Every complete UART frame against the AXI4-Stream word of its sample.
 
     ``controls`` as :func:`make_top_bench`'s (a reset restarts the frames). A

@@ -20,6 +20,7 @@ from __future__ import annotations
 import weakref
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from ...errors import DesignError
 from ...export.verilog import core_verilog
@@ -86,7 +87,7 @@ def harness_source(core, period_cycles: int, *, wave: str | None = None,
                            **wave_vars(wave, clock_hz))
 
 
-def wave_vars(wave: str | None, clock_hz: float) -> dict:
+def wave_vars(wave: str | None, clock_hz: float) -> dict[str, Any]:
     """The template variables of a harness that dumps its run (none without a wave)."""
     if wave is None:
         return {}

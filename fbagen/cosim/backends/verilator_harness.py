@@ -47,6 +47,7 @@ import time
 from dataclasses import dataclass
 from importlib.metadata import version
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -102,7 +103,7 @@ def traced_build(build):
                           "liblz4-dev); or write a VCD: --wave FILE.vcd") from None
 
 
-def wave_env(wave) -> dict | None:
+def wave_env(wave) -> dict[str, str] | None:
     """The environment of a harness run that dumps ``wave`` to its path (None: ours)."""
     return None if wave is None else {**os.environ, "FBAGEN_WAVE": str(wave[0])}
 
@@ -367,7 +368,7 @@ def read_trace(path: Path) -> Trace:
     return Trace(cols, n, int(totals["cycles"]), float(totals["sim_s"]))
 
 
-def trace_columns(trace: "Trace", env) -> dict:
+def trace_columns(trace: "Trace", env) -> dict[str, Any]:
     """The per-sample columns of a harness trace; a closed loop's ADC codes and X filled in.
 
     Raises

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -95,7 +96,7 @@ class NoisePoint:
         h = self.dac_headroom
         return None if h is None else h <= 1
 
-    def as_dict(self) -> dict:
+    def as_json(self) -> dict[str, Any]:
         """JSON-serialisable fields and derived figures."""
         d = dataclasses.asdict(self)
         d.update(stable=self.stable, adc_headroom=self.adc_headroom,
@@ -185,10 +186,10 @@ class NoiseSweep:
     step_amplitude: float
     full_state_bandwidth_hz: float | None
 
-    def as_dict(self) -> dict:
+    def as_json(self) -> dict[str, Any]:
         """JSON-serialisable form."""
         d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name != "rows"}
-        d["rows"] = [r.as_dict() for r in self.rows]
+        d["rows"] = [r.as_json() for r in self.rows]
         return d
 
 
