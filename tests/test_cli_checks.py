@@ -159,14 +159,20 @@ def test_design_prints_the_observer_gain(capsys):
 
 def test_the_verdict_says_what_bit_exact_rests_on():
     from fbagen.flow import BuildOptions
+    from fbagen.flow.stages import CosimRun
     from fbagen.flow.summary import bit_exact_basis
     from fbagen.config import load_config
     cfg = load_config(HARDWARE)
-    runs = [{"level": "core", "backend": "amaranth", "samples": 2000},
-            {"level": "top", "backend": "amaranth", "samples": 20}]
+
+    def run(level, backend, samples):
+        return CosimRun(level=level, backend=backend, samples=samples, bit_exact=True,
+                        passed=True, scenario="budget", architecture="parallel", lanes=1,
+                        figures={})
+
+    runs = [run("core", "amaranth", 2000), run("top", "amaranth", 20)]
     assert bit_exact_basis(cfg, BuildOptions(), runs) == \
         "core 2000 samples, pins 20 samples = 0.2 ms"
-    runs.append({"level": "top", "backend": "verilator", "samples": 20000})
+    runs.append(run("top", "verilator", 20000))
     assert bit_exact_basis(cfg, BuildOptions(verilator_pins=20000), runs) == \
         "core 2000 samples, pins 20 samples = 0.2 ms, pins in verilator 20000 samples = 200 ms"
     assert bit_exact_basis(cfg, BuildOptions(), None) is None

@@ -154,3 +154,34 @@ def test_a_result_with_its_own_json_form_is_serialised_by_it():
 @pytest.mark.parametrize("value", [complex(1, -2), Path("a/b")])
 def test_jsonable_writes_complex_and_paths(value):
     assert jsonable(value) in ([1.0, -2.0], "a/b")
+
+
+# -------------------------------------------------------------------- sizes
+
+#: Issue 27: files of a few hundred lines, short functions.
+MAX_FILE_LINES, MAX_FUNCTION_LINES = 500, 80
+
+
+def oversized(pkg: Path = PKG) -> list[str]:
+    """Every module over :data:`MAX_FILE_LINES` and def over :data:`MAX_FUNCTION_LINES`."""
+    out = []
+    for m, path in sorted(_modules(pkg).items()):
+        text = path.read_text(encoding="utf-8")
+        if text.count("\n") > MAX_FILE_LINES:
+            out.append(f"{m}: {text.count(chr(10))} lines")
+        for node in ast.walk(ast.parse(text)):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                n = node.end_lineno - node.lineno + 1
+                if n > MAX_FUNCTION_LINES:
+                    out.append(f"{m}.{node.name}: {n} lines")
+    return out
+
+
+def test_files_and_functions_are_short():
+    assert oversized() == []
+
+
+def test_the_size_check_sees_a_long_function(tmp_path):
+    body = "\n".join(f"    x{i} = {i}" for i in range(MAX_FUNCTION_LINES))
+    root = _planted(tmp_path, "fbagen.design.run", f"def planted():\n{body}")
+    assert oversized(root) == [f"fbagen.design.run.planted: {MAX_FUNCTION_LINES + 1} lines"]

@@ -135,11 +135,11 @@ def test_a_failing_build_level_writes_its_waveform(hardware):
     hw = build_hardware(cfg, fd)
     wrong = dataclasses.replace(hw, core=_wrong_core(fd))
     out = cosim_stage(cfg, fd, wrong, Backend.AMARANTH, N, 1)
-    core, top = out["runs"]
-    assert not core["passed"] and core["wave"] == "cosim_core.vcd"
-    assert top["passed"] and "wave" not in top
-    assert list(out["wave_files"]) == ["cosim_core.vcd"]
-    lines = out["wave_files"]["cosim_core.vcd"].decode().splitlines()
+    core, top = out.runs
+    assert not core.passed and core.wave == "cosim_core.vcd"
+    assert top.passed and top.wave is None and "wave" not in top.as_json()
+    assert list(out.wave_files) == ["cosim_core.vcd"] and "wave_files" not in out.as_json()
+    lines = out.wave_files["cosim_core.vcd"].decode().splitlines()
     assert "dac_data" in vcd_signals(lines)[1]
 
 
