@@ -213,3 +213,20 @@ def test_the_stage_check_sees_an_upward_import():
     graph = {"fbagen.config.loader": {"fbagen.cli.app", "fbagen.model.plant"},
              "fbagen.design.noise.sweep": {"fbagen.design.summary"}}
     assert upward_imports(graph) == ["fbagen.config.loader (config) imports fbagen.cli.app (CLI)"]
+
+
+def cosim_users(graph: dict[str, set[str]]) -> list[str]:
+    """Imports of the co-simulation package by the bit-true analysis's users (issue 27: the
+    sweep, the report and the spec sheet run the bit-true model, not the HDL)."""
+    users = ("fbagen.sweep", "fbagen.report", "fbagen.flow.spec", "fbagen.fixed.specsheet")
+    return [f"{m} imports {t}" for m, targets in sorted(graph.items()) for t in sorted(targets)
+            if m.startswith(users) and t.startswith("fbagen.cosim")]
+
+
+def test_the_analyses_do_not_import_the_cosimulation():
+    assert cosim_users(import_graph()) == []
+
+
+def test_the_cosim_check_sees_an_import():
+    graph = {"fbagen.report.html": {"fbagen.cosim.overload", "fbagen.fixed.overload"}}
+    assert cosim_users(graph) == ["fbagen.report.html imports fbagen.cosim.overload"]
