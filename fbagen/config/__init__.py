@@ -7,11 +7,12 @@ a design file lives there, and it imports nothing above the plant model.
 from .loader import load_config, parse_config
 from .schema import (AdcConfig, AnalysisConfig, Architecture, CoefficientMode, DacConfig,
                      DesignConfig, FixedSpec,
-                     GainMethod, HdlConfig, MpcConfig, ObserverConfig, ObserverMode, Rounding,
-                     Scenario, ScenarioKind, SupervisorSpec)
+                     GainMethod, HdlConfig, MpcConfig, ObserverConfig, ObserverMode, OutputSpec,
+                     Phase, Rounding, Scenario, ScenarioKind, SupervisorSpec)
 
 __all__ = ["DesignConfig", "MpcConfig", "ObserverConfig", "AdcConfig", "DacConfig",
            "Scenario", "ScenarioKind", "AnalysisConfig", "FixedSpec", "SupervisorSpec", "HdlConfig",
+           "OutputSpec", "Phase",
            "GainMethod", "ObserverMode", "Rounding", "Architecture", "CoefficientMode",
            "load_config",
            "parse_config"]

@@ -17,11 +17,11 @@ import numpy as np
 from ..errors import ConfigError
 from ..model import Hold, Plant, plant_from_tf, split_delay
 from .schema import (BATCH_BUDGET_BYTES, DISPLACEMENT_UNITS, FRAC_GROUPS, INPUT_UNITS,
-                     MAX_DELAY_SAMPLES, MAX_HORIZON, MAX_LANES, MAX_SCENARIO_SAMPLES,
-                     AdcConfig, AnalysisConfig, Architecture, CoefficientMode, DacConfig,
+                     MAX_ATTENUATION_DB, MAX_DELAY_SAMPLES, MAX_HORIZON, MAX_LANES,
+                     MAX_SCENARIO_SAMPLES, AdcConfig, AnalysisConfig, Architecture, CoefficientMode, DacConfig,
                      DesignConfig,
                      FixedSpec, GainMethod, HdlConfig, MpcConfig, ObserverConfig, ObserverMode,
-                     Rounding, Scenario, ScenarioKind, SupervisorSpec)
+                     OutputSpec, Phase, Rounding, Scenario, ScenarioKind, SupervisorSpec)
 from .table import Table, is_finite, key_name, read_toml, show
 
 __all__ = ["parse_config", "load_config"]
@@ -359,6 +359,54 @@ def _analysis(t: Table) -> AnalysisConfig:
     return a
 
 
+def _rates(t: Table, rate_hz: float) -> tuple[int, ...]:
+    """``output.rates_hz``: distinct integer rates, highest first, each dividing the one above."""
+    raw = t.get("rates_hz", [])
+    what = f"a list of sample rates that divide {rate_hz:g} Hz"
+    items = raw if isinstance(raw, list) else None
+    if items is None or not all(is_finite(r) and r > 0 and float(r).is_integer() for r in items):
+        raise ConfigError(f"output.rates_hz must be {what}, not {show(raw)}")
+    rates = [int(r) for r in items]
+    if any(abs(rate_hz / r - round(rate_hz / r)) > 1e-9 * rate_hz / r for r in rates):
+        raise ConfigError(f"output.rates_hz must be {what}, not {show(raw)}")
+    if any(r >= rate_hz for r in rates):
+        raise ConfigError(f"output.rates_hz must be a list of sample rates below "
+                          f"sampling.rate_hz ({rate_hz:g} Hz), not {show(raw)}")
+    if len(set(rates)) != len(rates):
+        raise ConfigError(f"output.rates_hz must list every rate once, not {show(raw)}")
+    rates.sort(reverse=True)
+    if any(hi % lo for hi, lo in zip(rates, rates[1:])):
+        raise ConfigError(f"output.rates_hz must be rates each dividing the next higher one "
+                          f"(the lower rates share its filter stages), not {show(raw)}")
+    return tuple(rates)
+
+
+def _output(t: Table, rate_hz: float) -> OutputSpec:
+    d = OutputSpec()
+    rates = _rates(t, rate_hz)
+    phase = Phase(t.string("phase", d.phase.value, choices=[p.value for p in Phase]))
+    passband = t.number("passband_edge", d.passband_edge, positive=True)
+    stopband = t.number("stopband_edge", d.stopband_edge, positive=True)
+    if not passband < 0.5:
+        raise ConfigError(f"output.passband_edge must be below 0.5 (a fraction of the output "
+                          f"rate, under its Nyquist frequency), not {show(passband)}")
+    if not passband < stopband <= 1 - passband:
+        raise ConfigError(f"output.stopband_edge must be above output.passband_edge "
+                          f"({passband:g}) and at most 1 - output.passband_edge "
+                          f"({1 - passband:g}: the aliases then miss the passband), "
+                          f"not {show(stopband)}")
+    ripple = t.number("passband_ripple_db", d.passband_ripple_db, positive=True)
+    if not ripple <= 1.0:
+        raise ConfigError(f"output.passband_ripple_db must be a positive number of at most "
+                          f"1 dB, not {show(ripple)}")
+    atten = t.number("stopband_attenuation_db", d.stopband_attenuation_db, positive=True)
+    if not 20.0 <= atten <= MAX_ATTENUATION_DB:
+        raise ConfigError(f"output.stopband_attenuation_db must be from 20 to "
+                          f"{MAX_ATTENUATION_DB:g} dB, not {show(atten)}")
+    t.finish()
+    return OutputSpec(rates, phase, passband, ripple, stopband, atten)
+
+
 # --------------------------------------------------------------------- entry points
 
 def parse_config(data: dict, base_dir: Path = Path("."), name: str = "design") -> DesignConfig:
@@ -395,9 +443,10 @@ def parse_config(data: dict, base_dir: Path = Path("."), name: str = "design") -
     fixed = _fixed(top.table("fixed", required=False))
     hdl = _hdl(top.table("hdl", required=False), rate)
     supervisor = _supervisor(top.table("supervisor", required=False))
+    output = _output(top.table("output", required=False), rate)
     top.finish()
     return DesignConfig(name, plant, rate, delay, hold, mpc, observer, adc, dac,
-                        tuple(scenarios), analysis, fixed, base_dir, hdl, supervisor)
+                        tuple(scenarios), analysis, fixed, base_dir, hdl, supervisor, output)
 
 
 def load_config(path: str | Path) -> DesignConfig:

@@ -18,12 +18,12 @@ from ..model import Hold, Plant
 from .table import show
 
 __all__ = ["GainMethod", "ObserverMode", "Rounding", "Architecture", "CoefficientMode",
-           "ScenarioKind",
+           "ScenarioKind", "Phase",
            "MpcConfig", "ObserverConfig", "AdcConfig", "DacConfig", "Scenario",
-           "AnalysisConfig", "FixedSpec", "SupervisorSpec", "HdlConfig", "DesignConfig",
+           "AnalysisConfig", "FixedSpec", "SupervisorSpec", "HdlConfig", "OutputSpec", "DesignConfig",
            "FRAC_GROUPS",
            "INPUT_UNITS", "DISPLACEMENT_UNITS", "MAX_DELAY_SAMPLES", "MAX_HORIZON",
-           "BATCH_BUDGET_BYTES", "MAX_SCENARIO_SAMPLES", "MAX_LANES"]
+           "BATCH_BUDGET_BYTES", "MAX_SCENARIO_SAMPLES", "MAX_LANES", "MAX_ATTENUATION_DB"]
 
 INPUT_UNITS = ("g", "m/s^2")
 DISPLACEMENT_UNITS = ("um", "nm", "mm", "m")
@@ -269,6 +269,47 @@ class HdlConfig:
     coefficients: CoefficientMode = CoefficientMode.CONSTANT
 
 
+class Phase(enum.Enum):
+    """The phase response of the output decimation chain's FIR stages."""
+
+    LINEAR = "linear"    #: symmetric taps: a constant group delay, the same at every frequency
+    MINIMUM = "minimum"  #: the same magnitude, minimum phase: a far shorter delay at low frequency
+
+
+@dataclass(frozen=True)
+class OutputSpec:
+    """The reported sample rates and their anti-alias filters (the ``[output]`` table).
+
+    The decimation chain (:mod:`fbagen.fixed.decimate`) filters the ``accel`` words
+    (F_hat) from the loop rate down to every rate of ``rates_hz``; the lower rates
+    share the stages of the higher ones. Every edge is a fraction of the output
+    rate it serves.
+
+    Attributes
+    ----------
+    rates_hz : tuple of int
+        The output rates, highest first, each dividing the next higher one (the
+        highest dividing ``sampling.rate_hz``); empty: no chain (the default).
+    phase : Phase
+        Linear-phase (the default) or minimum-phase FIR stages.
+    passband_edge : float
+        The passband ends at this fraction of the output rate (0.4).
+    passband_ripple_db : float
+        Peak-to-peak gain ripple allowed over the passband, dB (0.05).
+    stopband_edge : float
+        The stopband starts at this fraction of the output rate (0.5: nothing aliases).
+    stopband_attenuation_db : float
+        Least attenuation from the stopband edge up to the loop's Nyquist frequency, dB (120).
+    """
+
+    rates_hz: tuple[int, ...] = ()
+    phase: Phase = Phase.LINEAR
+    passband_edge: float = 0.4
+    passband_ripple_db: float = 0.05
+    stopband_edge: float = 0.5
+    stopband_attenuation_db: float = 120.0
+
+
 @dataclass(frozen=True, eq=False)
 class DesignConfig:
     """A validated design file."""
@@ -288,6 +329,7 @@ class DesignConfig:
     base_dir: Path = Path(".")
     hdl: HdlConfig = HdlConfig()
     supervisor: SupervisorSpec = SupervisorSpec()
+    output: OutputSpec = OutputSpec()
 
     @property
     def t0(self) -> float:
@@ -315,3 +357,6 @@ BATCH_BUDGET_BYTES = 2 ** 29
 MAX_SCENARIO_SAMPLES = 10_000_000
 #: Most MAC lanes of the serial architecture.
 MAX_LANES = 256
+#: The most stopband attenuation of the output chain that its FIR design (Remez in
+#: double precision) reaches reliably, dB.
+MAX_ATTENUATION_DB = 140.0
