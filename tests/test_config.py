@@ -7,6 +7,7 @@ changes one thing, and pins the whole message.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import errno
 import os
 import re
@@ -20,7 +21,7 @@ try:
 except ImportError:  # Python 3.10
     import tomli as tomllib  # type: ignore[no-redef]
 
-from fbagen.config import CoefficientMode, load_config, parse_config
+from fbagen.config import CoefficientMode, OutputSpec, Phase, load_config, parse_config
 from fbagen.design.synthesis import design_controller
 from fbagen.errors import ConfigError, DesignError, FbagenError
 
@@ -612,3 +613,86 @@ def test_unknown_scenario_name_without_scenarios():
             'scenario "noise" is not in the design file: the name must be a [[scenario]] '
             "name, but the file has none")):
         cfg.scenario("noise")
+
+
+# ----------------------------------------------------------------- the [output] table
+
+OUTPUT = [
+    pytest.param({"rates_hz": [300]},
+                 "output.rates_hz must be a list of sample rates that divide 100000 Hz, "
+                 "not [300]", id="rate-not-a-divisor"),
+    pytest.param({"rates_hz": 1000},
+                 "output.rates_hz must be a list of sample rates that divide 100000 Hz, "
+                 "not 1000", id="not-a-list"),
+    pytest.param({"rates_hz": [1000, 2.5]},
+                 "output.rates_hz must be a list of sample rates that divide 100000 Hz, "
+                 "not [1000, 2.5]", id="not-an-integer"),
+    pytest.param({"rates_hz": [0]},
+                 "output.rates_hz must be a list of sample rates that divide 100000 Hz, "
+                 "not [0]", id="zero"),
+    pytest.param({"rates_hz": [100000]},
+                 "output.rates_hz must be a list of sample rates below sampling.rate_hz "
+                 "(100000 Hz), not [100000]", id="the-loop-rate"),
+    pytest.param({"rates_hz": [100, 100]},
+                 "output.rates_hz must list every rate once, not [100, 100]", id="repeated"),
+    pytest.param({"rates_hz": [1000, 400]},
+                 "output.rates_hz must be rates each dividing the next higher one (the lower "
+                 "rates share its filter stages), not [1000, 400]", id="not-a-chain"),
+    pytest.param({"rates_hz": [1000], "phase": "zero"},
+                 'output.phase must be "linear" or "minimum", not "zero"', id="phase"),
+    pytest.param({"passband_edge": 0.5},
+                 "output.passband_edge must be below 0.5 (a fraction of the output rate, "
+                 "under its Nyquist frequency), not 0.5", id="passband-edge"),
+    pytest.param({"stopband_edge": 0.3},
+                 "output.stopband_edge must be above output.passband_edge (0.4) and at most "
+                 "1 - output.passband_edge (0.6: the aliases then miss the passband), not 0.3",
+                 id="stopband-below-passband"),
+    pytest.param({"stopband_edge": 0.7},
+                 "output.stopband_edge must be above output.passband_edge (0.4) and at most "
+                 "1 - output.passband_edge (0.6: the aliases then miss the passband), not 0.7",
+                 id="stopband-aliases-into-passband"),
+    pytest.param({"passband_ripple_db": 0.0},
+                 "output.passband_ripple_db must be a positive number, not 0.0", id="ripple-0"),
+    pytest.param({"passband_ripple_db": 3.0},
+                 "output.passband_ripple_db must be a positive number of at most 1 dB, "
+                 "not 3.0", id="ripple-3"),
+    pytest.param({"stopband_attenuation_db": 200.0},
+                 "output.stopband_attenuation_db must be from 20 to 140 dB, not 200.0",
+                 id="attenuation"),
+    pytest.param({"rate_hz": [1000]},
+                 "output.rate_hz is not a known key (allowed here: passband_edge, "
+                 "passband_ripple_db, phase, rates_hz, stopband_attenuation_db, stopband_edge)",
+                 id="unknown-key"),
+]
+
+
+@pytest.mark.parametrize("table, message", OUTPUT)
+def test_bad_output(table, message):
+    with pytest.raises(ConfigError, match=exact(message)):
+        parse_config(mutate(("output", table)))
+
+
+def _same(a, b) -> bool:
+    """Structural equality of configs (dataclasses, arrays, tuples, enums, numbers)."""
+    if dataclasses.is_dataclass(a) and not isinstance(a, type):
+        return type(a) is type(b) and all(_same(getattr(a, f.name), getattr(b, f.name))
+                                          for f in dataclasses.fields(a))
+    if isinstance(a, np.ndarray):
+        return isinstance(b, np.ndarray) and a.shape == b.shape and np.array_equal(a, b)
+    if isinstance(a, (tuple, list)):
+        return type(a) is type(b) and len(a) == len(b) and all(map(_same, a, b))
+    return type(a) is type(b) and a == b
+
+
+def test_output_table_defaults_and_no_change_without_it():
+    """No [output]: the default OutputSpec (no rates: no chain), and every other field is what
+    the same file with an [output] table gives, so the table changes nothing else."""
+    plain = parse_config(copy.deepcopy(BASE))
+    assert plain.output == OutputSpec() and plain.output.rates_hz == ()
+    assert plain.output.phase is Phase.LINEAR
+    with_output = parse_config(mutate(("output", {"rates_hz": [100, 1000.0],
+                                                  "phase": "minimum"})))
+    assert with_output.output == OutputSpec(rates_hz=(1000, 100), phase=Phase.MINIMUM)
+    others = [f.name for f in dataclasses.fields(plain) if f.name != "output"]
+    assert all(_same(getattr(plain, k), getattr(with_output, k)) for k in others)
+    assert parse_config(mutate(("output", {}))).output == OutputSpec()

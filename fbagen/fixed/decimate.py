@@ -31,16 +31,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..config import DesignConfig
 from ..config.schema import OutputSpec
 from ..errors import DesignError
 from ..records import Record
 from .decimate_fir import QuantisedTaps, design_taps, quantise_taps, stage_error
+from .design import FixedDesign
 from .decimate_plan import (RIPPLE_MARGIN, STOP_MARGIN_DB, StagePlan, plan_stages, stage_ripple,
                             stage_stop_gain)
 from .qformat import QFormat, Rounding
 from .ranges import format_magnitude
 
-__all__ = ["FirStage", "ChainOutput", "DecimationChain", "design_chain", "chain_response",
+__all__ = ["FirStage", "ChainOutput", "DecimationChain", "design_chain", "output_chain",
+           "chain_response",
            "ChainFigures", "chain_figures"]
 
 
@@ -203,6 +206,14 @@ def _stage_gain(taps: np.ndarray, rate_hz: float, f: np.ndarray) -> np.ndarray:
     i = np.floor(pos).astype(np.int64)
     t = pos - i
     return grid[i % n] * (1 - t) + grid[(i + 1) % n] * t
+
+
+def output_chain(cfg: DesignConfig, fd: FixedDesign) -> DecimationChain | None:
+    """The chain of ``cfg``'s ``[output]`` table over ``fd``'s ``accel`` words (F_hat)."""
+    dp = fd.datapath
+    return design_chain(cfg.output, input_rate_hz=cfg.rate_hz,
+                        input_fmt=dp.fmt(dp.output("accel")), unit=fd.dac_lsb,
+                        rounding=fd.spec.rounding)
 
 
 def chain_response(chain: DecimationChain, rate_hz: int, f: np.ndarray,

@@ -73,7 +73,9 @@ def _halfband(k: int, plan: StagePlan) -> np.ndarray:
     Nguyen): every other tap zero, the centre tap exactly 1/2, the same
     ripple (half ``g``'s) in both bands.
     """
-    edge = 2 * (plan.output_rate_hz - plan.stopband_hz) / plan.input_rate_hz
+    # g runs at half the rate (z^2): its band edge, as a fraction of its Nyquist frequency,
+    # is twice the passband's fraction of the stage's (fs_in / 2).
+    edge = 2 * (plan.output_rate_hz - plan.stopband_hz) / (plan.input_rate_hz / 2)
     g = scipy.signal.remez(2 * k, [0, edge], [1], fs=2.0, maxiter=100)
     h = np.zeros(4 * k - 1)
     h[0::2] = g / 2
