@@ -12,7 +12,7 @@ import pytest
 
 from fbagen.config import OutputSpec, Phase, Rounding
 from fbagen.fixed.decimate import chain_response, design_chain, output_chain
-from fbagen.fixed.decimate_noise import decimated_noise
+from fbagen.fixed.decimate_measure import decimated_noise, sine_gain
 from fbagen.fixed.decimate_plan import plan_stages
 from fbagen.fixed.decimate_run import run_chain, run_stage, stage_reference
 from fbagen.fixed.pipeline import run_fixed_scenario
@@ -36,29 +36,8 @@ def chain(rates: tuple[int, ...], phase: Phase):
                         input_fmt=ACCEL, unit=DAC_LSB_G, rounding=Rounding.CONVERGENT)
 
 
-def _settle_inputs(ch, rate: int) -> int:
-    """Input samples until the cascade to ``rate`` has filled."""
-    span, d = 0, 1
-    for s in ch.stages[:ch.output(rate).last_stage + 1]:
-        span += (len(s.coefs.codes) - 1) * d
-        d *= s.factor
-    return span
-
-
 def _gain(ch, rate: int, f: float, fit_outputs: int = 200) -> float:
-    """The bit-true chain's gain for a sine of ``f`` Hz: the fitted amplitude of its alias."""
-    d = round(FS / rate)
-    first = -(-_settle_inputs(ch, rate) // d) + 1
-    n = (first + fit_outputs) * d
-    x = np.round(AMPLITUDE * np.sin(2 * np.pi * f / FS * np.arange(n) + 0.3)).astype(np.int64)
-    run = run_chain(ch, x)
-    assert all(s == 0 for s in run.saturations)
-    fmt = ch.stages[ch.output(rate).last_stage].output_fmt
-    y = fmt.to_float(run.at(rate)[first:]) * 2.0 ** ACCEL.frac_bits
-    t = np.arange(first, first + len(y)) / rate
-    a = np.column_stack([np.sin(2 * np.pi * f * t), np.cos(2 * np.pi * f * t), np.ones_like(t)])
-    c = np.linalg.lstsq(a, y, rcond=None)[0]
-    return float(np.hypot(c[0], c[1]) / AMPLITUDE)
+    return sine_gain(ch, rate, f, amplitude=AMPLITUDE, fit_outputs=fit_outputs)
 
 
 def _stopband_frequencies(ch, rate: int, count: int = 6) -> list[float]:
