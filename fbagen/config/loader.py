@@ -339,8 +339,13 @@ def _hdl(t: Table, rate_hz: float) -> HdlConfig:
         raise ConfigError(f"hdl.telemetry_baud must be at most hdl.clock_hz / 4 "
                           f"({clock / 4:g}) with hdl.coefficients = \"runtime\" (the UART "
                           f"command channel samples mid-bit), not {show(baud)}")
+    probation = t.integer("probation_samples", d.probation_samples, lo=1)
+    if probation >= 1 << 32:
+        raise ConfigError(f"hdl.probation_samples must be at most {(1 << 32) - 1} (the "
+                          f"PROBATION register's 32 bits), not {probation}")
     t.finish()
-    return HdlConfig(arch, lanes, clock, analog, module, sck, sclk, baud, coefficients)
+    return HdlConfig(arch, lanes, clock, analog, module, sck, sclk, baud, coefficients,
+                     probation)
 
 
 def _analysis(t: Table) -> AnalysisConfig:

@@ -256,6 +256,12 @@ class HdlConfig:
         UART baud rate of the telemetry; ``clock_hz / telemetry_baud`` must be an integer.
     coefficients : CoefficientMode
         Constant coefficients, or runtime ones in a register bank.
+    probation_samples : int
+        Runtime coefficients: the probation window of a commit after reset (the
+        bank's PROBATION register), in samples. A loss of lock inside it rolls
+        the set back to the last known-good one. The default, 5000, is 50 ms at
+        100 kHz: a set that cannot hold lock loses it well inside (a negated MPC
+        gain: in under 1 ms), and a supervisor re-lock takes 2-20 ms.
     """
 
     architecture: Architecture = Architecture.PARALLEL
@@ -267,6 +273,7 @@ class HdlConfig:
     dac_sclk_hz: float = 25e6
     telemetry_baud: float = 4e6
     coefficients: CoefficientMode = CoefficientMode.CONSTANT
+    probation_samples: int = 5000
 
 
 @dataclass(frozen=True, eq=False)

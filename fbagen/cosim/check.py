@@ -102,7 +102,8 @@ class Comparison:
         return self.mismatches == 0
 
 
-def bittrue_vectors(dp: Datapath, adc, controls=None, schedule=()) -> Vectors:
+def bittrue_vectors(dp: Datapath, adc, controls=None, schedule=(), *,
+                    probation: int = 0) -> Vectors:
     """The bit-true model run from reset on the given ADC codes.
 
     ``controls``, one ``(valid, reset_cycles)`` per sample (see
@@ -115,9 +116,11 @@ def bittrue_vectors(dp: Datapath, adc, controls=None, schedule=()) -> Vectors:
 
     ``schedule`` is a coefficient-set schedule (runtime coefficients,
     :func:`fbagen.fixed.bittrue.run_schedule`): ``(k, values)`` loads the set
-    before sample ``k``; a reset returns to the datapath's own set.
+    before sample ``k``; a reset returns to the datapath's own set. ``probation``
+    is the bank's PROBATION (:class:`~fbagen.fixed.bittrue.BitTrue`): a loss of
+    lock inside a commit's window rolls it back, as the runtime core does.
     """
-    bt = BitTrue(dp)
+    bt = BitTrue(dp, probation=probation)
     sets = dict(check_schedule(dp, schedule))
     if controls is None:
         out = []

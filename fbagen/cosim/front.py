@@ -274,8 +274,10 @@ def cosimulate_top(cfg: DesignConfig, fixed_design, scenario: Scenario, *,
     with _raw_wave(wave) as raw:
         runner.wave = raw
         trace = runner.run_top(top, env, cfg.hdl.clock_hz)
+        bank = top.core.bank
         expected = bittrue_vectors(fixed_design.datapath, trace.vectors.adc, controls,
-                                   () if script is None else script.schedule)
+                                   () if script is None else script.schedule,
+                                   probation=0 if bank is None else bank.probation_reset)
         comp = compare(top.core.datapath, expected, trace.vectors, dac_cycle=trace.dac_cycle,
                        accel_cycle=trace.accel_cycle, latency=top.latency,
                        accel_latency=top.telemetry_latency)

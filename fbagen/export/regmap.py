@@ -19,8 +19,8 @@ from pathlib import Path
 from ..config import DesignConfig
 from ..errors import FbagenError
 from ..fixed.coefbank import (ACTIVE_BASE, ADDRESS_BITS, COMMIT_BIT, DATA_BITS, MAGIC,
-                              MAP_VERSION, SHADOW_BASE, Register, Slot, coefficient_slots,
-                              coefficients, set_id)
+                              MAP_VERSION, SHADOW_BASE, Register, Slot, StatusBit,
+                              coefficient_slots, coefficients, set_id)
 from ..fixed.datapath import Datapath
 from ..fixed.retune import FixedFormats, hardware_values
 from ..model.discretise import split_delay
@@ -40,7 +40,10 @@ CONTROL_REGISTERS = {
     Register.VERSION: ("RO", "bits 15:0 the map version, bits 31:16 the number of slots"),
     Register.CONTROL: ("WO", f"bit {COMMIT_BIT} COMMIT: the shadow set becomes active at the "
                              "next sample"),
-    Register.STATUS: ("RO", "bit 0: a commit is pending"),
+    Register.STATUS: ("RO", f"bit {StatusBit.PENDING} PENDING: a commit is pending; bit "
+                            f"{StatusBit.PROBATION} PROBATION: the active set is on probation; "
+                            f"bit {StatusBit.ROLLED_BACK} ROLLED_BACK: the last commit was "
+                            "rolled back (cleared by the next commit)"),
     Register.COMMITS: ("RO", "commits done since reset"),
     Register.REJECTS: ("RO", "rejected writes and command frames since reset"),
     Register.ACTIVE_ID: ("RO", "identifier of the active set"),
@@ -48,6 +51,14 @@ CONTROL_REGISTERS = {
     Register.COMMIT_SAMPLE: ("RO", "the sample (from 0 at reset) the last commit took "
                                    "effect at"),
     Register.SAMPLE: ("RO", "samples since reset"),
+    Register.PROBATION: ("RW", "the probation window of a commit, in samples (0: none): a "
+                               "loss of lock inside it restores the known-good set at the "
+                               "next sample"),
+    Register.ROLLBACKS: ("RO", "rollbacks since reset"),
+    Register.GOOD_ID: ("RO", "identifier of the known-good set (ACTIVE_ID when not on "
+                             "probation)"),
+    Register.ROLLBACK_SAMPLE: ("RO", "the sample (from 0 at reset) the last rollback took "
+                                     "effect at"),
 }
 
 
@@ -67,7 +78,8 @@ def register_map(cfg: DesignConfig, dp: Datapath) -> dict:
     reset = coefficients(dp)
     sid = set_id(reset)
     resets = {Register.MAGIC: MAGIC, Register.VERSION: MAP_VERSION | len(slots) << 16,
-              Register.ACTIVE_ID: sid, Register.SHADOW_ID: sid}
+              Register.ACTIVE_ID: sid, Register.SHADOW_ID: sid, Register.GOOD_ID: sid,
+              Register.PROBATION: cfg.hdl.probation_samples}
     regs = [{"name": r.name, "offset": int(r), "access": acc, "width": DATA_BITS,
              "reset": resets.get(r, 0), "description": text}
             for r, (acc, text) in CONTROL_REGISTERS.items()]
@@ -77,6 +89,7 @@ def register_map(cfg: DesignConfig, dp: Datapath) -> dict:
             "address_bits": ADDRESS_BITS, "data_bits": DATA_BITS, "n_slots": len(slots),
             "shadow_base": SHADOW_BASE, "active_base": ACTIVE_BASE, "commit_bit": COMMIT_BIT,
             "reset_set_id": sid, "registers": regs,
+            "status_bits": {b.name: int(b) for b in StatusBit},
             "slots": [_slot_row(s, c, dp) for s, c in zip(slots, reset)],
             "hardware": formats.to_record()}
 

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .coefbank import with_coefficients
+from .coefbank import BankEvent, Probation, check_probation, coefficients, with_coefficients
 from .datapath import Datapath, Dot, Gate, Integrate, LockState, Select, Supervise
 
 from .qformat import Overflow, overflow, shift_round
@@ -140,12 +140,29 @@ class BitTrue:
     :func:`~fbagen.fixed.qformat.shift_round` and
     :func:`~fbagen.fixed.qformat.overflow`.
 
+    With runtime coefficients it is also the coefficient bank's commit with
+    automatic rollback (:class:`~fbagen.fixed.coefbank.Probation`): the sample
+    boundary is the start of :meth:`step`, where a set given to :meth:`load`
+    is committed (on probation for :attr:`window` samples) unless a loss of
+    lock on probation rolls back to the known-good set first; :attr:`bank` is
+    the rule's state (ROLLBACKS, STATUS), :attr:`events` of a boundary its
+    :class:`~fbagen.fixed.coefbank.BankEvent`.
+
     Parameters
     ----------
     datapath : Datapath
+    probation : int
+        The bank's PROBATION after reset, in samples (0, the default: a commit
+        is good at once, as in a bank whose window is 0).
+
+    Raises
+    ------
+    TypeError, ValueError
+        If ``probation`` is not an integer from 0 to 2**32 - 1.
     """
 
-    def __init__(self, datapath: Datapath):
+    def __init__(self, datapath: Datapath, *, probation: int = 0):
+        self._window_reset = check_probation(probation)
         self.dp = self._design = datapath
         self._flag_names = datapath.saturating_ops()
         self._flag_bit = {k: i for i, k in enumerate(datapath.flag_ops())}
@@ -192,12 +209,14 @@ class BitTrue:
                 op.rounding, dst, op.overflow)
 
     def load(self, values) -> None:
-        """Compute with the coefficient set ``values`` from the next :meth:`step` on.
+        """Commit the coefficient set ``values``: it computes from the next :meth:`step` on.
 
         ``values`` are the codes in slot order
         (:func:`~fbagen.fixed.coefbank.coefficient_slots`); every format is
         kept, and so is every state, the flags and the counter: the runtime
-        core's commit at a sample boundary. :meth:`reset` returns to the
+        core's commit at a sample boundary. The one exception is the bank's: a
+        loss of lock on probation rolls back first, and the commit waits for
+        the boundary after (it stays pending). :meth:`reset` returns to the
         datapath's own set, as the core's reset does to its coefficient bank.
 
         Raises
@@ -205,11 +224,27 @@ class BitTrue:
         ValueError
             If ``values`` has the wrong length or a code does not fit its slot.
         """
-        self.dp = with_coefficients(self.dp, values)
-        self._prog = [self._compile(op) for op in self.dp.ops]
+        values = tuple(int(v) for v in values)
+        self._pending = (values, with_coefficients(self._design, values))
+
+    @property
+    def pending(self) -> bool:
+        """STATUS.PENDING: a set given to :meth:`load` is not yet active."""
+        return self._pending is not None
+
+    @property
+    def values(self) -> tuple[int, ...]:
+        """The active coefficient set (slot order)."""
+        return self._values
+
+    @property
+    def good(self) -> tuple[int, ...]:
+        """The known-good set: the active one when not on probation."""
+        return self._good if self.bank.on_probation else self._values
 
     def reset(self) -> None:
-        """All states to zero, status cleared (and the datapath's own coefficient set)."""
+        """All states to zero, status cleared (and the datapath's own coefficient set, the
+        bank's rule state cleared, PROBATION as constructed)."""
         if self.dp is not self._design:
             self.dp = self._design
             self._prog = [self._compile(op) for op in self.dp.ops]
@@ -217,6 +252,33 @@ class BitTrue:
         self.flags = 0
         self.count = 0
         self.events: dict[str, int] = {name: 0 for name in self._flag_names}
+        self._values = self._good = coefficients(self._design)
+        self._pending = None
+        #: The bank's rule state (:class:`~fbagen.fixed.coefbank.Probation`).
+        self.bank = Probation()
+        #: PROBATION: the window of the next commit, in samples (a register write).
+        self.window = self._window_reset
+        #: What the last sample boundary did.
+        self.event = BankEvent.NONE
+        #: The supervisor lost lock in the last sample (LOCKED to ACQUIRE).
+        self.lost = False
+
+    def _boundary(self) -> None:
+        """The sample boundary of the bank (:meth:`Probation.boundary`)."""
+        pending = self._pending
+        self.event, self.bank = self.bank.boundary(pending is not None, self.window)
+        if self.event is BankEvent.ROLLBACK:
+            self._activate(self._good, with_coefficients(self._design, self._good))
+        elif self.event is not BankEvent.NONE:
+            if self.event is BankEvent.COMMIT:
+                self._good = self._values
+            self._activate(*pending)
+            self._pending = None
+
+    def _activate(self, values: tuple[int, ...], dp: Datapath) -> None:
+        self._values = values
+        self.dp = dp
+        self._prog = [self._compile(op) for op in dp.ops]
 
     @property
     def state(self) -> dict:
@@ -240,6 +302,12 @@ class BitTrue:
 
     def step(self, adc_code: int | tuple[int, ...]) -> SampleOut:
         """Run one sample; ``adc_code`` is one code per axis (an int for one axis)."""
+        bank = self.bank
+        if self._pending is not None or bank.left:
+            self._boundary()
+        else:
+            self.event = BankEvent.NONE
+        lost = False
         env = self._env
         codes = (adc_code,) if isinstance(adc_code, (int, np.integer)) else tuple(adc_code)
         for i, code in zip(self._inputs, codes):
@@ -275,7 +343,7 @@ class BitTrue:
                 for i, v in zip(dsts, supervise(op, [env[i] for i in srcs], adc_fmt, dac_fmt,
                                                 top)):
                     env[i] = v
-                hit = env[dsts[0]] and not was          # lock lost this sample
+                hit = lost = bool(env[dsts[0]] and not was)     # lock lost this sample
             elif kind is _GATE:
                 _, d, src, alt, shift, rnd, fmt, lo, hi = prog
                 v = env[src]
@@ -290,6 +358,9 @@ class BitTrue:
         new = [env[src] for _, src in self._updates]
         for (s, _), v in zip(self._updates, new):
             env[s] = v
+        self.lost = lost
+        if lost and self.bank.left:
+            self.bank = self.bank.after(True)
         return SampleOut(env[self._dac], env[self._accel], self.status)
 
     @property
@@ -328,17 +399,19 @@ def check_schedule(dp: Datapath, schedule) -> tuple[tuple[int, tuple[int, ...]],
     return tuple(out)
 
 
-def run_schedule(dp: Datapath, codes, schedule) -> tuple[SampleOut, ...]:
+def run_schedule(dp: Datapath, codes, schedule, *, probation: int = 0
+                 ) -> tuple[SampleOut, ...]:
     """The bit-true model from reset on ADC ``codes``, with a coefficient-set schedule.
 
     ``schedule`` is a tuple of ``(k, values)``: the set ``values`` (slot order)
-    computes from sample ``k`` on (:meth:`BitTrue.load` before step ``k``),
-    as the runtime core does with a commit that took effect at sample ``k``
-    (its COMMIT_SAMPLE). Returns each sample's :class:`SampleOut`, as
-    ``[BitTrue(dp).step(c) for c in codes]``.
+    is committed at sample ``k``'s boundary (:meth:`BitTrue.load` before step
+    ``k``), as the runtime core does with a commit that took effect at sample
+    ``k`` (its COMMIT_SAMPLE), on probation for ``probation`` samples (a loss
+    of lock inside rolls it back). Returns each sample's :class:`SampleOut`,
+    as ``[BitTrue(dp).step(c) for c in codes]``.
     """
     entries = dict(check_schedule(dp, schedule))
-    bt = BitTrue(dp)
+    bt = BitTrue(dp, probation=probation)
     out = []
     for k, code in enumerate(codes):
         if k in entries:

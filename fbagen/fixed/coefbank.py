@@ -16,21 +16,34 @@ AXI4-Lite and on the UART command channel)::
     0x000  MAGIC          RO  0x46424147 ("FBAG")
     0x004  VERSION        RO  MAP_VERSION | n_slots << 16
     0x008  CONTROL        WO  bit 0: COMMIT (the shadow set becomes active at the next sample)
-    0x00C  STATUS         RO  bit 0: a commit is pending
+    0x00C  STATUS         RO  bit 0 PENDING: a commit is pending; bit 1 PROBATION: the
+                              active set is on probation; bit 2 ROLLED_BACK: the last
+                              commit was rolled back
     0x010  COMMITS        RO  commits done since reset
     0x014  REJECTS        RO  rejected writes and command frames since reset
     0x018  ACTIVE_ID      RO  the identifier of the active set
     0x01C  SHADOW_ID      RW  the identifier of the shadow set (committed with it)
     0x020  COMMIT_SAMPLE  RO  the sample (counted from 0 at reset) the last commit took effect at
     0x024  SAMPLE         RO  samples since reset
+    0x028  PROBATION      RW  the probation window of the next commit, in samples (0: none)
+    0x02C  ROLLBACKS      RO  rollbacks since reset
+    0x030  GOOD_ID        RO  the identifier of the known-good set
+    0x034  ROLLBACK_SAMPLE RO the sample the last rollback took effect at
     0x400 + 4 i  SHADOW[i]  RW  slot i of the shadow set (sign-extended on read)
     0x800 + 4 i  ACTIVE[i]  RO  slot i of the active set (sign-extended on read)
 
 A write to a read-only register, an address that is not in the map, or a
-write of SHADOW, SHADOW_ID or CONTROL while a commit is pending is rejected:
+write of SHADOW, SHADOW_ID, CONTROL or PROBATION while a commit is pending is rejected:
 it changes nothing and REJECTS counts it. The set identifier is chosen by the
 host (:func:`set_id` is the convention: the CRC-32 of the set's words); the
 readback of the ACTIVE words is what verifies a set.
+
+Commit with automatic rollback (:class:`Probation`, the one description the
+bank and the bit-true model follow): a commit is provisional for PROBATION
+samples. A loss of lock (the supervisor's LOCKED to ACQUIRE) in a sample on
+probation makes the bank restore the known-good set at the next sample
+boundary, by itself; ROLLBACKS counts it and STATUS.ROLLED_BACK shows it
+until the next commit. A set that lasts its window is the known-good one.
 """
 
 from __future__ import annotations
@@ -40,16 +53,19 @@ import enum
 import zlib
 from dataclasses import dataclass
 
+from ..config.schema import HdlConfig
 from .datapath import Datapath, Dot
 
-__all__ = ["Slot", "Register", "MAGIC", "MAP_VERSION", "SHADOW_BASE", "ACTIVE_BASE",
-           "MAX_SLOTS", "ADDRESS_BITS", "WRITABLE", "COMMIT_BIT", "DATA_BITS", "coefficient_slots", "structural_dots", "coefficients",
-           "with_coefficients", "set_words", "set_id", "shadow_address", "active_address"]
+__all__ = ["Slot", "Register", "StatusBit", "BankEvent", "Probation", "MAGIC", "MAP_VERSION",
+           "SHADOW_BASE", "ACTIVE_BASE", "MAX_SLOTS", "ADDRESS_BITS", "WRITABLE", "COMMIT_BIT",
+           "DATA_BITS", "DEFAULT_PROBATION", "coefficient_slots", "structural_dots",
+           "coefficients", "with_coefficients", "set_words", "set_id", "shadow_address",
+           "active_address", "check_probation"]
 
 #: The MAGIC register's value.
 MAGIC = 0x46424147
 #: Version of this register map (the low half of VERSION).
-MAP_VERSION = 1
+MAP_VERSION = 2
 #: Byte address of SHADOW[0] and of ACTIVE[0].
 SHADOW_BASE = 0x400
 ACTIVE_BASE = 0x800
@@ -73,12 +89,26 @@ class Register(enum.IntEnum):
     SHADOW_ID = 0x01C
     COMMIT_SAMPLE = 0x020
     SAMPLE = 0x024
+    PROBATION = 0x028
+    ROLLBACKS = 0x02C
+    GOOD_ID = 0x030
+    ROLLBACK_SAMPLE = 0x034
+
+
+class StatusBit(enum.IntEnum):
+    """The bits of STATUS."""
+
+    PENDING = 0        #: a commit is pending
+    PROBATION = 1      #: the active set is on probation
+    ROLLED_BACK = 2    #: the last commit was rolled back (cleared by the next commit)
 
 
 #: The registers a bus may write (every other control register is read-only).
-WRITABLE = frozenset({Register.CONTROL, Register.SHADOW_ID})
+WRITABLE = frozenset({Register.CONTROL, Register.SHADOW_ID, Register.PROBATION})
 #: CONTROL's commit bit.
 COMMIT_BIT = 0
+#: PROBATION after reset unless ``hdl.probation_samples`` says otherwise: 50 ms at 100 kHz.
+DEFAULT_PROBATION = HdlConfig.probation_samples
 
 
 @dataclass(frozen=True)
@@ -178,3 +208,92 @@ def shadow_address(index: int) -> int:
 def active_address(index: int) -> int:
     """Byte address of ACTIVE[index]."""
     return ACTIVE_BASE + 4 * index
+
+
+def check_probation(probation, name: str = "probation") -> int:
+    """``probation`` as a PROBATION register value (samples, 0 to 2**32 - 1).
+
+    Raises
+    ------
+    TypeError
+        If it is not an integer.
+    ValueError
+        If it does not fit the 32-bit register.
+    """
+    if isinstance(probation, bool) or not isinstance(probation, int):
+        raise TypeError(f"{name} must be an integer, not {type(probation).__name__}")
+    if not 0 <= probation < 1 << DATA_BITS:
+        raise ValueError(f"{name} must be a number of samples from 0 to {(1 << DATA_BITS) - 1}, "
+                         f"not {probation}")
+    return probation
+
+
+class BankEvent(enum.Enum):
+    """What a sample boundary does to the active set (:meth:`Probation.boundary`)."""
+
+    NONE = "none"            #: the active set stays
+    COMMIT = "commit"        #: the active set (good) is copied aside, the shadow set is active
+    RECOMMIT = "recommit"    #: the shadow set replaces a set still on probation (copy kept)
+    ROLLBACK = "rollback"    #: the known-good copy becomes active again
+
+
+@dataclass(frozen=True)
+class Probation:
+    """The bank's commit-with-rollback state between two sample boundaries.
+
+    The one description of the rule: the bank (:mod:`fbagen.hdl.bank`)
+    realises it in registers, the bit-true model
+    (:class:`~fbagen.fixed.bittrue.BitTrue`) runs it on these values. Per
+    sample, :meth:`boundary` at the sample boundary (the cycle the core
+    accepts the sample), then :meth:`after` once the sample's supervisor step
+    is known.
+
+    Attributes
+    ----------
+    left : int
+        Samples of probation left, the current one included (0: not on probation).
+    doomed : bool
+        Lock was lost in a sample on probation: the next boundary rolls back.
+    rollbacks : int
+        ROLLBACKS (32-bit, wraps).
+    rolled_back : bool
+        STATUS.ROLLED_BACK: the last commit was rolled back.
+
+    Notes
+    -----
+    The known-good set is the active set whenever the bank is not on
+    probation; the bank copies it aside at a commit that finds its window over
+    (:attr:`BankEvent.COMMIT`: ``left`` at most 1 before the boundary). A
+    commit over a set still on probation keeps the copy
+    (:attr:`BankEvent.RECOMMIT`: that set never became good). A rollback
+    restores the copy and ends the probation; it comes before a pending
+    commit, which then takes effect at the boundary after. A commit with
+    PROBATION 0 is good at once.
+    """
+
+    left: int = 0
+    doomed: bool = False
+    rollbacks: int = 0
+    rolled_back: bool = False
+
+    @property
+    def on_probation(self) -> bool:
+        """STATUS.PROBATION: the active set is on probation."""
+        return self.left != 0
+
+    def boundary(self, pending: bool, window: int) -> tuple[BankEvent, "Probation"]:
+        """The sample boundary: a rollback, else a pending commit (on probation for
+        ``window`` samples, this one the first), else one sample less of probation."""
+        if self.doomed:
+            return BankEvent.ROLLBACK, Probation(0, False, (self.rollbacks + 1) % (1 << DATA_BITS),
+                                                 True)
+        if pending:
+            event = BankEvent.COMMIT if self.left <= 1 else BankEvent.RECOMMIT
+            return event, Probation(window, False, self.rollbacks, False)
+        if self.left:
+            return BankEvent.NONE, dataclasses.replace(self, left=self.left - 1)
+        return BankEvent.NONE, self
+
+    def after(self, lost: bool) -> "Probation":
+        """The sample's supervisor step: ``lost`` (LOCKED to ACQUIRE) on probation dooms it."""
+        return dataclasses.replace(self, doomed=True) if lost and self.left else self

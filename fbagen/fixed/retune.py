@@ -82,7 +82,7 @@ def hardware_values(cfg: DesignConfig) -> dict:
         "hdl.clock_hz": h.clock_hz, "hdl.analog_delay_s": h.analog_delay_s,
         "hdl.module": h.module, "hdl.adc_sck_hz": h.adc_sck_hz,
         "hdl.dac_sclk_hz": h.dac_sclk_hz, "hdl.telemetry_baud": h.telemetry_baud,
-        "hdl.coefficients": h.coefficients.value,
+        "hdl.coefficients": h.coefficients.value, "hdl.probation_samples": h.probation_samples,
         "supervisor.enable": s.enable, "supervisor.rail_margin_codes": s.rail_margin_codes,
         "supervisor.detect_samples": s.detect_samples,
         "supervisor.hold_samples": s.hold_samples,

@@ -58,7 +58,7 @@ def coefficient_jobs(cfg: DesignConfig, fd: FixedDesign, synth: bool,
             futs.append(None)
         else:
             core = ControllerCore(datapath=fd.datapath, architecture=a, lanes=lanes,
-                                  coefficients=mode)
+                                  coefficients=mode, probation=cfg.hdl.probation_samples)
             futs.append(executor.submit(synth_estimate, core_verilog(core, cfg.hdl.module),
                                         cfg.hdl.module))
     return tuple(rows), tuple(futs)

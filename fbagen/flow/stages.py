@@ -270,7 +270,8 @@ def architecture_stage(cfg: DesignConfig, fd: FixedDesign, io: Interfaces, devic
                      "fits_device": None})
         if synth and executor is not None:
             core = ControllerCore(datapath=fd.datapath, architecture=a, lanes=lanes,
-                                  coefficients=cfg.hdl.coefficients)
+                                  coefficients=cfg.hdl.coefficients,
+                                  probation=cfg.hdl.probation_samples)
             text = core_verilog(core, cfg.hdl.module)
             futs.append(executor.submit(synth_estimate, text, cfg.hdl.module))
             tfuts.append(executor.submit(xc7_estimate, text, cfg.hdl.module,

@@ -10,6 +10,17 @@ counts it, COMMIT_SAMPLE takes the index of that sample (the first one
 computed with the new set) and the commit is no longer pending. SAMPLE counts
 the ``sample`` strobes from 0 at reset.
 
+Commit with automatic rollback, as :class:`~fbagen.fixed.coefbank.Probation`
+describes it: the commit loads a probation counter from PROBATION and, when
+the set it replaces is out of its window, copies that set and ACTIVE_ID into
+the known-good set and GOOD_ID in the same edge. A ``lost`` strobe while the
+counter is non-zero dooms the set; at the next sample boundary the known-good
+set and its identifier become active in one clock edge (before a pending
+commit, which waits for the boundary after), ROLLBACKS counts it,
+ROLLBACK_SAMPLE takes the sample's index and STATUS.ROLLED_BACK is set (until
+the next commit). Otherwise each boundary counts the window down; at zero the
+active set is the known-good one (GOOD_ID reads ACTIVE_ID).
+
 Port timing: a request (``we`` or ``re`` high for one cycle) is answered in
 the next cycle, ``ack`` high for one cycle with ``result`` (a
 :class:`~fbagen.hdl.protocol.Result` code) and, for an accepted read, the
@@ -20,26 +31,29 @@ register in ``rdata`` (0 for a write or a rejected read). Results:
   signed width (a 32-bit word that is not the sign extension of its low
   ``bits`` bits);
 * ``READ_ONLY``: a write to MAGIC, VERSION, STATUS, COMMITS, REJECTS,
-  ACTIVE_ID, COMMIT_SAMPLE, SAMPLE or an ACTIVE slot;
-* ``BUSY``: a write of SHADOW, SHADOW_ID or CONTROL while a commit is pending;
+  ACTIVE_ID, COMMIT_SAMPLE, SAMPLE, ROLLBACKS, GOOD_ID, ROLLBACK_SAMPLE or an
+  ACTIVE slot;
+* ``BUSY``: a write of SHADOW, SHADOW_ID, CONTROL or PROBATION while a commit
+  is pending;
 * ``OK`` otherwise (a read of the write-only CONTROL reads 0).
 
 A rejected access changes nothing but REJECTS, which also counts the
 ``reject`` strobe (a front end's rejected frame, for example a CRC error).
-REJECTS, COMMITS, SAMPLE and COMMIT_SAMPLE are 32-bit and wrap. SHADOW and
-ACTIVE slots read back sign-extended to 32 bits. Both sets reset to the
-datapath's own coefficients, both identifiers to their
-:func:`~fbagen.fixed.coefbank.set_id`.
+REJECTS, COMMITS, SAMPLE, COMMIT_SAMPLE, ROLLBACKS and ROLLBACK_SAMPLE are
+32-bit and wrap. SHADOW and ACTIVE slots read back sign-extended to 32 bits.
+The three sets reset to the datapath's own coefficients, the identifiers to
+their :func:`~fbagen.fixed.coefbank.set_id`, PROBATION to ``probation``.
 """
 
 from __future__ import annotations
 
-from amaranth.hdl import Const, Module, Mux, Signal, signed, unsigned
+from amaranth.hdl import Cat, Const, Module, Mux, Signal, signed, unsigned
 from amaranth.lib import wiring
 from amaranth.lib.wiring import In, Out
 
-from ..fixed.coefbank import (ACTIVE_BASE, COMMIT_BIT, DATA_BITS, MAGIC, MAP_VERSION, SHADOW_BASE,
-                              WRITABLE, Register, Slot, coefficient_slots, coefficients, set_id)
+from ..fixed.coefbank import (ACTIVE_BASE, COMMIT_BIT, DATA_BITS, DEFAULT_PROBATION, MAGIC,
+                              MAP_VERSION, SHADOW_BASE, WRITABLE, Register, Slot, check_probation,
+                              coefficient_slots, coefficients, set_id)
 from ..fixed.datapath import Datapath
 from .protocol import Result
 from .regbus import RegisterSignature
@@ -55,6 +69,9 @@ class CoefficientBank(wiring.Component):
     datapath : Datapath
         Gives the slots (:func:`~fbagen.fixed.coefbank.coefficient_slots`) and
         the reset set (its own coefficients).
+    probation : int
+        PROBATION after reset: the probation window of a commit, in samples
+        (0: a commit is good at once; never rolled back).
 
     Attributes
     ----------
@@ -64,26 +81,35 @@ class CoefficientBank(wiring.Component):
         One-cycle strobe: a front end rejected a frame; REJECTS counts it.
     sample : In(1)
         The sample boundary (the core accepts a sample in this cycle).
+    lost : In(1)
+        One-cycle strobe, after the boundary of the sample it belongs to and
+        before the next: the supervisor lost lock in that sample (LOCKED to
+        ACQUIRE). Ignored in a boundary cycle.
     pending : Out(1)
         A commit is pending (STATUS bit 0).
+    probation : Out(1)
+        The active set is on probation (STATUS bit 1).
     active_<i> : Out(signed(slot i's bits))
         The active code of slot ``i``: constant within a sample.
 
     Raises
     ------
     TypeError
-        If ``datapath`` is not a :class:`~fbagen.fixed.datapath.Datapath`.
+        If ``datapath`` is not a :class:`~fbagen.fixed.datapath.Datapath`, or
+        ``probation`` not an integer.
     ValueError
-        If it has no coefficient, or more than the map has room for.
+        If it has no coefficient, or more than the map has room for, or
+        ``probation`` does not fit 32 bits.
     """
 
-    def __init__(self, *, datapath: Datapath):
+    def __init__(self, *, datapath: Datapath, probation: int = DEFAULT_PROBATION):
         if not isinstance(datapath, Datapath):
             self._MustUse__silence = True
             raise TypeError(f"datapath must be a Datapath, not {type(datapath).__name__}")
         try:
+            self._probation = check_probation(probation)
             slots = coefficient_slots(datapath)
-        except ValueError:
+        except (TypeError, ValueError):
             self._MustUse__silence = True
             raise
         if not slots:
@@ -92,7 +118,7 @@ class CoefficientBank(wiring.Component):
         self._slots = slots
         self._reset = coefficients(datapath)
         members = {"reg": In(RegisterSignature()), "reject": In(1), "sample": In(1),
-                   "pending": Out(1)}
+                   "lost": In(1), "pending": Out(1), "probation": Out(1)}
         for s, code in zip(slots, self._reset):
             members[f"active_{s.index}"] = Out(signed(s.bits), init=code)
         super().__init__(members)
@@ -101,6 +127,11 @@ class CoefficientBank(wiring.Component):
     def slots(self) -> tuple[Slot, ...]:
         """The coefficient slots, in register order."""
         return self._slots
+
+    @property
+    def probation_reset(self) -> int:
+        """PROBATION after reset, in samples."""
+        return self._probation
 
     @property
     def reset_values(self) -> tuple[int, ...]:
@@ -119,22 +150,27 @@ class CoefficientBank(wiring.Component):
         shadow = [Signal(signed(s.bits), init=c, name=f"shadow_{s.index}")
                   for s, c in zip(slots, self._reset)]
         active = self.active
-        shadow_id = Signal(DATA_BITS, init=rid, name="shadow_id")
-        active_id = Signal(DATA_BITS, init=rid, name="active_id")
-        commits = Signal(DATA_BITS, name="commits")
-        rejects = Signal(DATA_BITS, name="rejects")
-        sample = Signal(DATA_BITS, name="sample_count")
-        commit_sample = Signal(DATA_BITS, name="commit_sample")
-        pending = self.pending
+        r = {n: Signal(DATA_BITS, init=v, name=n) for n, v in (
+            ("shadow_id", rid), ("active_id", rid), ("good_id", rid), ("commits", 0),
+            ("rejects", 0), ("sample_count", 0), ("commit_sample", 0),
+            ("probation_window", self._probation), ("probation_left", 0), ("rollbacks", 0),
+            ("rollback_sample", 0))}
+        pending, on_probation = self.pending, self.probation
+        rolled_back = Signal(name="rolled_back")
+        left = r["probation_left"]
+        m.d.comb += on_probation.eq(left != 0)
 
         index, is_shadow, is_ctrl, result = self._decode(m)
         values = {Register.MAGIC: Const(MAGIC, DATA_BITS),
                   Register.VERSION: Const(MAP_VERSION | len(slots) << 16, DATA_BITS),
                   Register.CONTROL: Const(0, DATA_BITS),
-                  Register.STATUS: pending,
-                  Register.COMMITS: commits, Register.REJECTS: rejects,
-                  Register.ACTIVE_ID: active_id, Register.SHADOW_ID: shadow_id,
-                  Register.COMMIT_SAMPLE: commit_sample, Register.SAMPLE: sample}
+                  Register.STATUS: Cat(pending, on_probation, rolled_back),
+                  Register.COMMITS: r["commits"], Register.REJECTS: r["rejects"],
+                  Register.ACTIVE_ID: r["active_id"], Register.SHADOW_ID: r["shadow_id"],
+                  Register.COMMIT_SAMPLE: r["commit_sample"], Register.SAMPLE: r["sample_count"],
+                  Register.PROBATION: r["probation_window"], Register.ROLLBACKS: r["rollbacks"],
+                  Register.GOOD_ID: Mux(on_probation, r["good_id"], r["active_id"]),
+                  Register.ROLLBACK_SAMPLE: r["rollback_sample"]}
         rdata = self._read_mux(m, values, shadow)
 
         # ---- the answer, one cycle after the request
@@ -148,21 +184,43 @@ class CoefficientBank(wiring.Component):
         for s, sh in zip(slots, shadow):     # one enable per slot (no incomplete case)
             with m.If(write & is_shadow & (index == s.index)):
                 m.d.sync += sh.eq(reg.wdata[:s.bits].as_signed())
-        with m.If(write & is_ctrl[Register.SHADOW_ID]):
-            m.d.sync += shadow_id.eq(reg.wdata)
+        for name, which in (("shadow_id", Register.SHADOW_ID),
+                            ("probation_window", Register.PROBATION)):
+            with m.If(write & is_ctrl[which]):
+                m.d.sync += r[name].eq(reg.wdata)
         with m.If(write & is_ctrl[Register.CONTROL] & reg.wdata[COMMIT_BIT]):
             m.d.sync += pending.eq(1)
 
-        # ---- the sample boundary: a pending commit takes effect
-        with m.If(self.sample):
-            m.d.sync += sample.eq(sample + 1)
-            with m.If(pending):
-                m.d.sync += [a.eq(sh) for a, sh in zip(active, shadow)]
-                m.d.sync += [active_id.eq(shadow_id), commits.eq(commits + 1),
-                             commit_sample.eq(sample), pending.eq(0)]
-
-        m.d.sync += rejects.eq(rejects + (request & ~ok) + self.reject)
+        self._boundary(m, r, shadow, rolled_back)
+        m.d.sync += r["rejects"].eq(r["rejects"] + (request & ~ok) + self.reject)
         return m
+
+    def _boundary(self, m: Module, r: dict, shadow: list, rolled_back: Signal) -> None:
+        """The sample boundary (:meth:`Probation.boundary`) and the loss of lock
+        (:meth:`Probation.after`), in registers."""
+        active, pending, left = self.active, self.pending, r["probation_left"]
+        good = [Signal(a.shape(), init=c, name=f"good_{s.index}")
+                for s, a, c in zip(self._slots, active, self._reset)]
+        doomed = Signal(name="doomed")
+        with m.If(self.sample):
+            m.d.sync += r["sample_count"].eq(r["sample_count"] + 1)
+            with m.If(doomed):                          # BankEvent.ROLLBACK
+                m.d.sync += [a.eq(g) for a, g in zip(active, good)]
+                m.d.sync += [r["active_id"].eq(r["good_id"]), r["rollbacks"].eq(r["rollbacks"] + 1),
+                             r["rollback_sample"].eq(r["sample_count"]), rolled_back.eq(1),
+                             left.eq(0), doomed.eq(0)]
+            with m.Elif(pending):                       # BankEvent.COMMIT or RECOMMIT
+                with m.If(left[1:] == 0):               # the active set's window is over
+                    m.d.sync += [g.eq(a) for g, a in zip(good, active)]
+                    m.d.sync += r["good_id"].eq(r["active_id"])
+                m.d.sync += [a.eq(sh) for a, sh in zip(active, shadow)]
+                m.d.sync += [r["active_id"].eq(r["shadow_id"]), r["commits"].eq(r["commits"] + 1),
+                             r["commit_sample"].eq(r["sample_count"]), pending.eq(0),
+                             left.eq(r["probation_window"]), rolled_back.eq(0)]
+            with m.Elif(left != 0):
+                m.d.sync += left.eq(left - 1)
+        with m.Elif(self.lost & (left != 0)):
+            m.d.sync += doomed.eq(1)
 
     def _decode(self, m: Module):
         """The request's decode, combinational in its cycle: the slot index, whether it is a

@@ -24,7 +24,7 @@ active register, at the slot's width: every slot is a real multiplier
 every register is sized for any code of every slot. The accept cycle is the
 bank's sample boundary; no coefficient is read in it (the first Dot starts in
 cycle 1), so the sample accepted with a pending commit is computed with the
-new set.
+new set. The bank's ``lost`` is the supervisor's loss flag in the commit cycle.
 """
 
 from __future__ import annotations
@@ -35,6 +35,7 @@ from amaranth.lib.wiring import In, Out
 
 from ..config import Architecture, CoefficientMode
 from ..fixed.bittrue import COUNTER_BITS, lock_nodes, status_layout
+from ..fixed.coefbank import DEFAULT_PROBATION
 from ..fixed.cost import Multiplier
 from ..fixed.datapath import (Datapath, Dot, Gate, Integrate, Requant, Select, Supervise,
                                node_readers)
@@ -69,6 +70,8 @@ class ControllerCore(wiring.Component):
         The hard multiplier the products are split for (the DSP48E1 of the
         Xilinx boards, or the ECP5's MULT18X18D). It changes which register
         holds which part of a product, never a value or the schedule.
+    probation : int
+        Runtime coefficients only: the bank's PROBATION after reset, in samples.
 
     Attributes
     ----------
@@ -100,16 +103,17 @@ class ControllerCore(wiring.Component):
 
     def __init__(self, *, datapath: Datapath, architecture: Architecture = Architecture.PARALLEL,
                  lanes: int = 1, coefficients: CoefficientMode = CoefficientMode.CONSTANT,
-                 multiplier: Multiplier = Multiplier.DSP48E1):
+                 multiplier: Multiplier = Multiplier.DSP48E1,
+                 probation: int = DEFAULT_PROBATION):
         try:
-            self._build(datapath, architecture, lanes, coefficients, multiplier)
+            self._build(datapath, architecture, lanes, coefficients, multiplier, probation)
         except BaseException:
             # A core that failed its checks never escapes: do not let Amaranth warn,
             # at garbage collection, that it was "created but never used".
             self._MustUse__silence = True
             raise
 
-    def _build(self, datapath, architecture, lanes, coefficients, multiplier) -> None:
+    def _build(self, datapath, architecture, lanes, coefficients, multiplier, probation):
         if not isinstance(datapath, Datapath):
             raise TypeError(f"datapath must be a Datapath, not {type(datapath).__name__}")
         concrete = (Architecture.PARALLEL, Architecture.SERIAL)   # "auto" is resolved before
@@ -139,16 +143,13 @@ class ControllerCore(wiring.Component):
                             "accel": roles["accel"]}
         shapes = {p: self._port_shape(n) for p, n in self._port_nodes.items()}
         bus = {"reg": In(RegisterSignature()), "reject": In(1)} if runtime else {}
-        self._bank = CoefficientBank(datapath=datapath) if runtime else None
+        self._bank = CoefficientBank(datapath=datapath, probation=probation) if runtime else None
         if self._bank is not None:      # elaborated by the core: the core is what must be used
             self._bank._MustUse__silence = True
         super().__init__({
-            "adc_data": In(shapes["adc_data"]),
-            "adc_valid": In(1),
-            "dac_data": Out(shapes["dac_data"]),
-            "dac_valid": Out(1),
-            "accel": Out(shapes["accel"]),
-            "accel_valid": Out(1),
+            "adc_data": In(shapes["adc_data"]), "adc_valid": In(1),
+            "dac_data": Out(shapes["dac_data"]), "dac_valid": Out(1),
+            "accel": Out(shapes["accel"]), "accel_valid": Out(1),
             "status": Out(unsigned(sum(f.width for f in status_layout(datapath)))),
             **bus,
         })
@@ -156,10 +157,11 @@ class ControllerCore(wiring.Component):
     @classmethod
     def from_design(cls, fixed_design, *, architecture: Architecture = Architecture.PARALLEL,
                     lanes: int = 1, coefficients: CoefficientMode = CoefficientMode.CONSTANT,
-                    multiplier: Multiplier = Multiplier.DSP48E1) -> "ControllerCore":
+                    multiplier: Multiplier = Multiplier.DSP48E1,
+                    probation: int = DEFAULT_PROBATION) -> "ControllerCore":
         """The core of a :class:`~fbagen.fixed.design.FixedDesign`."""
         return cls(datapath=fixed_design.datapath, architecture=architecture, lanes=lanes,
-                   coefficients=coefficients, multiplier=multiplier)
+                   coefficients=coefficients, multiplier=multiplier, probation=probation)
 
     def _port_shape(self, node: str):
         fmt = self._dp.fmt(node)
@@ -229,7 +231,6 @@ class ControllerCore(wiring.Component):
 
     # ------------------------------------------------------------ elaboration
     def elaborate(self, platform) -> Module:
-
         m = Module()
         dp, sch = self._dp, self._schedule
         busy = Signal(name="busy")
@@ -281,6 +282,8 @@ class ControllerCore(wiring.Component):
                 _select(ctx, k, op)
             elif isinstance(op, Supervise):
                 _supervise(ctx, k, op)
+                if self._bank is not None:      # the sample's loss of lock, in its commit cycle
+                    m.d.comb += self._bank.lost.eq(busy & (t == sch.commit_cycle) & hits[k])
 
         # Commit: every state takes its update; flags and counter, as BitTrue._flag.
         flag_hits = [hits[k] for k in dp.flag_ops()]

@@ -81,7 +81,8 @@ def build_hardware(cfg: DesignConfig, fixed_design, *, top: bool = True,
     io = interfaces(cfg)
     # The core schedules itself once; its schedule is the one the budget is checked on.
     core = ControllerCore.from_design(fixed_design, architecture=arch, lanes=lanes,
-                                      coefficients=cfg.hdl.coefficients, multiplier=multiplier)
+                                      coefficients=cfg.hdl.coefficients, multiplier=multiplier,
+                                      probation=cfg.hdl.probation_samples)
     try:
         budget = check_delay(cfg, core.schedule, io)
     except DesignError:

@@ -36,8 +36,13 @@ def test_generate_writes_the_register_map_of_a_runtime_core(generated, runtime_c
         ("MAGIC", 0x000, "RO"), ("VERSION", 0x004, "RO"), ("CONTROL", 0x008, "WO"),
         ("STATUS", 0x00C, "RO")]
     regs = {r["name"]: r for r in m["registers"]}
-    assert regs["MAGIC"]["reset"] == MAGIC and regs["VERSION"]["reset"] == 1 | 29 << 16
+    assert regs["MAGIC"]["reset"] == MAGIC and regs["VERSION"]["reset"] == 2 | 29 << 16
     assert regs["ACTIVE_ID"]["reset"] == regs["SHADOW_ID"]["reset"] == set_id(reset)
+    assert regs["GOOD_ID"]["reset"] == set_id(reset)
+    assert (regs["PROBATION"]["reset"], regs["PROBATION"]["access"]) == (5000, "RW")
+    assert [(regs[n]["offset"], regs[n]["access"]) for n in ("ROLLBACKS", "ROLLBACK_SAMPLE")] \
+        == [(0x02C, "RO"), (0x034, "RO")]
+    assert m["status_bits"] == {"PENDING": 0, "PROBATION": 1, "ROLLED_BACK": 2}
     assert {r["offset"] for r in m["registers"]} == {int(r) for r in Register}
     row = m["slots"][11]
     assert (row["shadow_offset"], row["active_offset"], row["width"], row["dst"], row["src"],
@@ -47,7 +52,9 @@ def test_generate_writes_the_register_map_of_a_runtime_core(generated, runtime_c
     assert f"| 11 | 0x42C | 0x82C | {slots[11].bits} | s{slots[11].bits} x 2^-" \
            f"{slots[11].coef_frac} | {reset[11]} | du | y_meas |" in md
     h = generated[REGMAP_HEADER].decode()
-    assert "#define FBAGEN_REG_SHADOW_ID      0x01Cu" in h
+    assert "#define FBAGEN_REG_SHADOW_ID       0x01Cu" in h
+    assert "#define FBAGEN_REG_ROLLBACK_SAMPLE 0x034u" in h
+    assert "#define FBAGEN_STATUS_ROLLED_BACK (1u << 2)" in h
     assert "#define FBAGEN_N_SLOTS          29u" in h
 
 
@@ -58,7 +65,7 @@ def test_the_header_compiles(generated, tmp_path):
     (tmp_path / "t.c").write_text(f'#include "{REGMAP_HEADER}"\n'
                                   "int main(void) { return (int)(FBAGEN_SHADOW(2) - 0x408u) + "
                                   "fbagen_reset_set[0] * 0 + fbagen_slot_bits[0] * 0 + "
-                                  "fbagen_slot_frac[0] * 0; }\n")
+                                  "fbagen_slot_frac[0] * 0 + (int)(FBAGEN_STATUS_ROLLED_BACK - 4u); }\n")
     r = subprocess.run(["gcc", "-Wall", "-Werror", "-std=c99", "-o", str(tmp_path / "t"),
                         str(tmp_path / "t.c")], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr

@@ -2,11 +2,13 @@
 
 import inspect
 
+import numpy as np
 import pytest
 from amaranth.sim import Simulator
 
-from fbagen.fixed.coefbank import (MAGIC, MAP_VERSION, Register, active_address, coefficients,
-                                   set_id, shadow_address)
+from fbagen.fixed.coefbank import (DEFAULT_PROBATION, MAGIC, MAP_VERSION, BankEvent, Probation,
+                                   Register, StatusBit, active_address, coefficients, set_id,
+                                   shadow_address)
 from fbagen.hdl.bank import CoefficientBank
 from fbagen_tests_hdl_support import register_access
 from fbagen.hdl.protocol import Result
@@ -48,8 +50,17 @@ def dp(hardware):
 def test_constructor_messages(dp):
     with pytest.raises(TypeError, match=r"^datapath must be a Datapath, not str$"):
         CoefficientBank(datapath="dp")
+    with pytest.raises(TypeError, match=r"^probation must be an integer, not float$"):
+        CoefficientBank(datapath=dp, probation=5.0)
+    with pytest.raises(ValueError, match=r"^probation must be a number of samples from 0 to "
+                                         r"4294967295, not -3$"):
+        CoefficientBank(datapath=dp, probation=-3)
     params = list(inspect.signature(CoefficientBank.__init__).parameters.values())[1:]
-    assert [(p.name, p.kind) for p in params] == [("datapath", inspect.Parameter.KEYWORD_ONLY)]
+    assert [(p.name, p.kind) for p in params] == [("datapath", inspect.Parameter.KEYWORD_ONLY),
+                                                  ("probation", inspect.Parameter.KEYWORD_ONLY)]
+    bank = CoefficientBank(datapath=dp)
+    bank._MustUse__silence = True
+    assert bank.probation_reset == DEFAULT_PROBATION == 5000
 
 
 def test_reads_after_reset(dp):
@@ -73,6 +84,10 @@ def test_reads_after_reset(dp):
         assert await read(ctx, bank, Register.SAMPLE) == 3
         assert await read(ctx, bank, Register.COMMITS) == 0
         assert await read(ctx, bank, Register.REJECTS) == 0
+        assert await read(ctx, bank, Register.PROBATION) == DEFAULT_PROBATION
+        assert await read(ctx, bank, Register.ROLLBACKS) == 0
+        assert await read(ctx, bank, Register.ROLLBACK_SAMPLE) == 0
+        assert await read(ctx, bank, Register.GOOD_ID) == set_id(codes)
 
     simulate(bank, tb)
 
@@ -86,7 +101,9 @@ def test_rejected_accesses_change_nothing_and_are_counted(dp):
         rejected = [
             (Register.MAGIC, 1, Result.READ_ONLY), (Register.SAMPLE, 5, Result.READ_ONLY),
             (Register.ACTIVE_ID, 5, Result.READ_ONLY), (active_address(0), 7, Result.READ_ONLY),
-            (0x028, 1, Result.RANGE), (0x028, None, Result.RANGE),
+            (Register.ROLLBACKS, 1, Result.READ_ONLY), (Register.GOOD_ID, 1, Result.READ_ONLY),
+            (Register.ROLLBACK_SAMPLE, 1, Result.READ_ONLY),
+            (0x038, 1, Result.RANGE), (0x038, None, Result.RANGE),
             (shadow_address(n), 1, Result.RANGE), (active_address(n), None, Result.RANGE),
             (shadow_address(0) + 1, 1, Result.RANGE), (0xC00, None, Result.RANGE),
             (shadow_address(0), 1 << (bits - 1), Result.RANGE),           # does not fit
@@ -112,7 +129,7 @@ def test_rejected_accesses_change_nothing_and_are_counted(dp):
 
 
 def test_commit_takes_effect_at_the_sample_boundary(dp):
-    bank = CoefficientBank(datapath=dp)
+    bank = CoefficientBank(datapath=dp, probation=0)      # good at once: no probation bit
     codes = coefficients(dp)
     new = list(codes)
     new[0], new[-1] = -new[0] or 1, new[-1] // 2 + 3
@@ -157,5 +174,123 @@ def test_commit_takes_effect_at_the_sample_boundary(dp):
         assert [ctx.get(a) for a in bank.active] == new
         assert await read(ctx, bank, Register.COMMITS) == 1
         assert await read(ctx, bank, Register.COMMIT_SAMPLE) == 4
+
+    simulate(bank, tb)
+
+
+async def lose_lock(ctx, bank):
+    """The core's ``lost`` strobe, one cycle (between two boundaries)."""
+    ctx.set(bank.lost, 1)
+    await ctx.tick()
+    ctx.set(bank.lost, 0)
+
+
+def _plan(rng, n):
+    """Per sample: commit before the boundary (a set id, or 0), lose lock after it, and a
+    PROBATION write before it (or None)."""
+    commit = np.where(rng.random(n) < 0.12, rng.integers(1, 1 << 31, n), 0)
+    lost = rng.random(n) < 0.15
+    window = [int(w) if rng.random() < 0.05 else None for w in rng.integers(0, 6, n)]
+    return commit, lost, window
+
+
+def _rule(codes, commit, lost, window, start):
+    """The registers after each sample by :class:`Probation` (the one description)."""
+    st, win, sets = Probation(), start, {"active": (set_id(codes), codes[0])}
+    sets["good"] = sets["active"]
+    rows, commits, commit_at, rb_at, pending = [], 0, 0, 0, None
+    for k in range(len(commit)):
+        if window[k] is not None and pending is None:
+            win = window[k]
+        if commit[k] and pending is None:
+            pending = (int(commit[k]), int(commit[k]) % 1000 - 500)
+        event, st = st.boundary(pending is not None, win)
+        if event is BankEvent.ROLLBACK:
+            sets["active"], rb_at = sets["good"], k
+        elif event is not BankEvent.NONE:
+            if event is BankEvent.COMMIT:
+                sets["good"] = sets["active"]
+            sets["active"], pending, commits, commit_at = pending, None, commits + 1, k
+        st = st.after(bool(lost[k]))
+        good = sets["good"] if st.on_probation else sets["active"]
+        status = (pending is not None) << StatusBit.PENDING | st.on_probation \
+            << StatusBit.PROBATION | st.rolled_back << StatusBit.ROLLED_BACK
+        rows.append([status, st.rollbacks, rb_at, commits, commit_at, sets["active"][0],
+                     good[0], sets["active"][1], win])
+    return np.array(rows, dtype=np.int64)
+
+
+READBACK = (Register.STATUS, Register.ROLLBACKS, Register.ROLLBACK_SAMPLE, Register.COMMITS,
+            Register.COMMIT_SAMPLE, Register.ACTIVE_ID, Register.GOOD_ID)
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_commit_probation_and_rollback_follow_the_rule(dp, seed):
+    """Random commits, losses of lock and PROBATION writes: every register after every sample
+    equals :class:`Probation`'s, bit for bit (a commit while one is pending is BUSY and
+    skipped by both)."""
+    rng = np.random.default_rng(seed)
+    n = 120
+    commit, lost, window = _plan(rng, n)
+    bank = CoefficientBank(datapath=dp, probation=3)
+    codes = coefficients(dp)
+    want = _rule(codes, commit, lost, window, 3)
+    got = []
+
+    async def tb(ctx):
+        for k in range(n):
+            if window[k] is not None:
+                await access(ctx, bank, Register.PROBATION, window[k])
+            if commit[k]:
+                sid = int(commit[k])
+                for addr, v in ((shadow_address(0), sid % 1000 - 500), (Register.SHADOW_ID, sid),
+                                (Register.CONTROL, 1)):
+                    await access(ctx, bank, addr, v)
+            await sample(ctx, bank)
+            if lost[k]:
+                await lose_lock(ctx, bank)
+            row = [await read(ctx, bank, r) for r in READBACK]
+            row.append(signed32(await read(ctx, bank, active_address(0))))
+            got.append(row + [await read(ctx, bank, Register.PROBATION)])
+
+    simulate(bank, tb)
+    got = np.array(got, dtype=np.int64)
+    # The test must see every path: rollbacks, commits over a set on probation, windows out.
+    assert want[-1, 1] >= 2 and (want[:, 0] >> StatusBit.PROBATION & 1).any()
+    assert not (want[:, 0] >> StatusBit.PROBATION & 1).all()
+    np.testing.assert_array_equal(got, want)
+
+
+def test_rollback_restores_the_known_good_set_in_one_edge(dp):
+    bank = CoefficientBank(datapath=dp, probation=4)
+    codes = coefficients(dp)
+    new = [-c for c in codes]
+    sid = set_id(new)
+
+    async def tb(ctx):
+        await sample(ctx, bank)
+        for i, v in enumerate(new):
+            assert await access(ctx, bank, shadow_address(i), v) == (Result.OK, 0)
+        await access(ctx, bank, Register.SHADOW_ID, sid)
+        await access(ctx, bank, Register.CONTROL, 1)
+        await sample(ctx, bank)                                    # sample 1: on probation
+        assert [ctx.get(a) for a in bank.active] == new and ctx.get(bank.probation)
+        assert await read(ctx, bank, Register.STATUS) == 1 << StatusBit.PROBATION
+        assert await read(ctx, bank, Register.GOOD_ID) == set_id(codes)
+        await lose_lock(ctx, bank)
+        assert [ctx.get(a) for a in bank.active] == new            # not before the boundary
+        ctx.set(bank.sample, 1)
+        await ctx.tick()
+        ctx.set(bank.sample, 0)
+        assert [ctx.get(a) for a in bank.active] == list(codes)    # sample 2: the whole set
+        assert await read(ctx, bank, Register.STATUS) == 1 << StatusBit.ROLLED_BACK
+        assert await read(ctx, bank, Register.ROLLBACKS) == 1
+        assert await read(ctx, bank, Register.ROLLBACK_SAMPLE) == 2
+        assert await read(ctx, bank, Register.ACTIVE_ID) == set_id(codes)
+        assert await read(ctx, bank, Register.COMMITS) == 1
+        assert signed32(await read(ctx, bank, shadow_address(0))) == new[0]   # shadow kept
+        await lose_lock(ctx, bank)                                 # not on probation: nothing
+        await sample(ctx, bank)
+        assert await read(ctx, bank, Register.ROLLBACKS) == 1
 
     simulate(bank, tb)

@@ -8,8 +8,8 @@ from amaranth.sim import Simulator
 from fbagen.config import Architecture, CoefficientMode
 from fbagen.cosim.check import bittrue_vectors
 from fbagen.fixed.bittrue import BitTrue, pack_status, run_schedule, status_layout
-from fbagen.fixed.coefbank import (Register, active_address, coefficient_slots, coefficients,
-                                   set_id, shadow_address)
+from fbagen.fixed.coefbank import (BankEvent, Register, StatusBit, active_address,
+                                   coefficient_slots, coefficients, set_id, shadow_address)
 from fbagen.hdl.core import ControllerCore
 from fbagen.hdl.protocol import Result
 from fbagen.hdl.schedule import schedule
@@ -92,26 +92,14 @@ def test_runtime_core_has_the_register_port(hardware):
 @pytest.mark.parametrize("arch, lanes", ARCHS, ids=IDS)
 def test_retune_over_reg_is_bit_exact_with_run_schedule(hardware, arch, lanes):
     dp = hardware[1].datapath
-    core = ControllerCore(datapath=dp, architecture=arch, lanes=lanes, coefficients=RUNTIME)
-    new = set_b(dp)
-    changed = [i for i, (a, b) in enumerate(zip(coefficients(dp), new)) if a != b]
+    # PROBATION 0: these random codes lose lock at once, which would roll the set back
+    core = ControllerCore(datapath=dp, architecture=arch, lanes=lanes, coefficients=RUNTIME,
+                          probation=0)
     adc = adc_codes(24)
     seen = {}
-
-    async def bus(ctx):
-        await ctx.tick().repeat(5 * core.interval + 3)          # mid-run, between samples
-        for i in changed:
-            assert await register_access(ctx, core.reg, shadow_address(i), new[i]) == (Result.OK, 0)
-        assert await register_access(ctx, core.reg, Register.SHADOW_ID, set_id(new)) \
-            == (Result.OK, 0)
-        assert await register_access(ctx, core.reg, Register.CONTROL, 1) == (Result.OK, 0)
-        seen["sample_at_commit"] = (await register_access(ctx, core.reg, Register.SAMPLE))[1]
-        await ctx.tick().repeat(2 * core.interval)
-        for r in (Register.COMMIT_SAMPLE, Register.COMMITS, Register.ACTIVE_ID, Register.STATUS):
-            seen[r] = (await register_access(ctx, core.reg, r))[1]
-        seen["active"] = (await register_access(ctx, core.reg, active_address(changed[0])))[1]
-
-    got = run_core(core, adc, bus)
+    got = run_core(core, adc, _commit_set_b(core, dp, seen))
+    new = set_b(dp)
+    changed = [i for i, (a, b) in enumerate(zip(coefficients(dp), new)) if a != b]
     k = seen[Register.COMMIT_SAMPLE]
     # SAMPLE, read just after the commit, is k, or k + 1 if sample k was accepted between.
     assert seen["sample_at_commit"] - 1 <= k <= seen["sample_at_commit"] and 5 < k < len(adc) - 5
@@ -124,6 +112,57 @@ def test_retune_over_reg_is_bit_exact_with_run_schedule(hardware, arch, lanes):
     old = expected(dp, run_schedule(dp, adc, ()))
     np.testing.assert_array_equal(want[:k], old[:k])
     assert (want[k:, :2] != old[k:, :2]).any()
+
+
+@pytest.mark.parametrize("arch, lanes", ARCHS, ids=IDS)
+def test_a_loss_of_lock_on_probation_rolls_back_bit_exact_with_the_model(hardware, arch, lanes):
+    """The set committed mid-run loses lock within its 6-sample window (these codes rail the
+    DAC): the core restores the reset set at the next boundary, as BitTrue does."""
+    dp = hardware[1].datapath
+    core = ControllerCore(datapath=dp, architecture=arch, lanes=lanes, coefficients=RUNTIME,
+                          probation=6)
+    adc = adc_codes(24)
+    seen = {}
+    got = run_core(core, adc, _commit_set_b(core, dp, seen,
+                                            (Register.ROLLBACKS, Register.ROLLBACK_SAMPLE)))
+    k = seen[Register.COMMIT_SAMPLE]
+    bt = BitTrue(dp, probation=6)
+    outs, events = [], []
+    for j, code in enumerate(adc):
+        if j == k:
+            bt.load(set_b(dp))
+        outs.append(bt.step(code))
+        events.append(bt.event)
+    back = events.index(BankEvent.ROLLBACK)
+    assert events[k] is BankEvent.COMMIT and k < back <= k + 6
+    np.testing.assert_array_equal(got, expected(dp, outs))
+    assert (seen[Register.COMMITS], seen[Register.ROLLBACKS], seen[Register.ROLLBACK_SAMPLE],
+            seen[Register.ACTIVE_ID], seen[Register.STATUS]) == \
+        (1, 1, back, set_id(coefficients(dp)), 1 << StatusBit.ROLLED_BACK)
+    assert seen["active"] == coefficients(dp)[0] & 0xFFFF_FFFF
+
+
+def _commit_set_b(core, dp, seen, more=()):
+    """A testbench that commits :func:`set_b` mid-run and reads the registers back into
+    ``seen`` two sample intervals later."""
+    new = set_b(dp)
+    changed = [i for i, (a, b) in enumerate(zip(coefficients(dp), new)) if a != b]
+
+    async def bus(ctx):
+        await ctx.tick().repeat(5 * core.interval + 3)          # mid-run, between samples
+        for i in changed:
+            assert await register_access(ctx, core.reg, shadow_address(i), new[i]) == (Result.OK, 0)
+        assert await register_access(ctx, core.reg, Register.SHADOW_ID, set_id(new)) \
+            == (Result.OK, 0)
+        assert await register_access(ctx, core.reg, Register.CONTROL, 1) == (Result.OK, 0)
+        seen["sample_at_commit"] = (await register_access(ctx, core.reg, Register.SAMPLE))[1]
+        await ctx.tick().repeat(8 * core.interval)
+        for r in (Register.COMMIT_SAMPLE, Register.COMMITS, Register.ACTIVE_ID, Register.STATUS,
+                  *more):
+            seen[r] = (await register_access(ctx, core.reg, r))[1]
+        seen["active"] = (await register_access(ctx, core.reg, active_address(changed[0])))[1]
+
+    return bus
 
 
 @pytest.mark.parametrize("arch, lanes", ARCHS, ids=IDS)
@@ -147,8 +186,9 @@ def test_bittrue_load_keeps_the_states(hardware):
         a.step(c)
     state = a.state_tuple()
     a.load(new)
-    assert a.state_tuple() == state and coefficients(a.dp) == new
+    assert a.state_tuple() == state and a.pending and a.values == coefficients(dp)
     got = [a.step(c) for c in adc[20:]]
+    assert coefficients(a.dp) == a.values == new and not a.pending
     assert got == list(run_schedule(dp, adc, ((20, new),))[20:])
     assert got != list(run_schedule(dp, adc, ())[20:])
 
@@ -224,7 +264,7 @@ def test_reset_returns_the_bank_to_the_design_set(hardware):
     sim.add_testbench(tb)
     sim.run()
     assert seen["id"] == set_id(coefficients(dp))
-    bt = BitTrue(dp)
+    bt = BitTrue(dp, probation=core.bank.probation_reset)      # these codes roll it back
     bt.load(new)
     outs = [bt.step(c) for c in adc[:9]]
     bt.reset()

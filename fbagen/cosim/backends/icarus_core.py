@@ -320,7 +320,7 @@ def bittrue_loop(core, env, schedule=()) -> Vectors:
     (the DAC code and the acceleration word held, the status unchanged) and
     the plant settles on the held DAC code.
     """
-    bt = BitTrue(core.datapath)
+    bt = BitTrue(core.datapath, probation=0 if core.bank is None else core.bank.probation_reset)
     n = env.samples
     controls = controls_of(env)
     adc, dac, accel, flags, count, lock, losses = ([0] * n for _ in range(7))
