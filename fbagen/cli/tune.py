@@ -104,5 +104,6 @@ def cmd_send(args) -> int:
         return 0
     print(f"set 0x{res.set_id:08X} loaded and committed over {args.port} ({res.frames} frames, "
           f"{res.seconds:.2f} s): ACTIVE and ACTIVE_ID read back equal, COMMITS {res.commits}, "
-          f"first sample with the set {res.commit_sample}")
+          f"first sample with the set {res.commit_sample}, held lock through its probation "
+          f"({res.probation} samples)")
     return 0

@@ -2,11 +2,14 @@
 
 The protocol is :mod:`fbagen.hdl.protocol`; the registers are
 :mod:`fbagen.fixed.coefbank`'s. :func:`send_image` first reads MAGIC and
-VERSION (the board must have this map and as many slots as the image) and
-COMMITS, then writes the frames of ``commands.bin`` (every SHADOW[i],
-SHADOW_ID, the commit), each only after the previous one's acknowledgement,
-waits until STATUS shows no commit pending, and reads back every ACTIVE[i],
-ACTIVE_ID and COMMITS. The acknowledgements come on the telemetry line,
+VERSION (the board must have this map and as many slots as the image),
+COMMITS and ROLLBACKS, then writes the frames of ``commands.bin`` (every
+SHADOW[i], SHADOW_ID, the commit), each only after the previous one's
+acknowledgement, waits until STATUS shows no commit pending and the set off
+probation (the window of PROBATION samples, while SAMPLE advances), and reads
+back every ACTIVE[i], ACTIVE_ID and COMMITS. A set the board rolled back (it
+lost lock on probation: STATUS.ROLLED_BACK, ROLLBACKS moved) is a failed load
+(:class:`RolledBack`, with the sample and the set the board went back to). The acknowledgements come on the telemetry line,
 between the telemetry frames (:func:`~fbagen.monitor.frames.find_acks`); one
 answers a command when it echoes its address (and, for a write, its data),
 or reports a CRC error or a truncation (which echo nothing). Any rejection,
@@ -20,11 +23,12 @@ from dataclasses import dataclass
 from typing import Protocol
 
 from ..errors import FbagenError
-from ..fixed.coefbank import (MAGIC, MAP_VERSION, Register, active_address, set_words)
+from ..fixed.coefbank import (DATA_BITS, MAGIC, MAP_VERSION, Register, StatusBit,
+                              active_address, set_words)
 from ..hdl.protocol import FRAME_BYTES, Ack, Op, Result, crc8, read_frame
 from .frames import FrameFormat, find_acks
 
-__all__ = ["Link", "SendResult", "send_image", "register_name"]
+__all__ = ["Link", "SendResult", "RolledBack", "send_image", "register_name"]
 
 #: Bytes kept of a buffer in which no acknowledgement was found (a partial one, or a frame).
 _KEEP = 64
@@ -49,12 +53,17 @@ class SendResult:
     commits: int              #: COMMITS after the commit
     commit_sample: int        #: COMMIT_SAMPLE: the first sample computed with the set
     seconds: float
+    probation: int = 0        #: PROBATION: the samples the set was on probation (it held lock)
 
     def as_dict(self) -> dict:
         """The JSON form."""
         return {"frames": self.frames, "set_id": self.set_id, "commits": self.commits,
                 "commit_sample": self.commit_sample, "seconds": self.seconds,
-                "verified": True}
+                "probation_samples": self.probation, "verified": True}
+
+
+class RolledBack(FbagenError):
+    """The board committed the set, lost lock on probation and went back to its known-good set."""
 
 
 def register_name(addr: int) -> str:
@@ -143,13 +152,21 @@ def send_image(link: Link, image: dict, commands: bytes, *, timeout: float = 1.0
                           f"{version >> 16} slots, the image is for version {MAP_VERSION} "
                           f"with {len(values)}: it was built from another design")
     commits = acks.read(Register.COMMITS)
+    rollbacks = acks.read(Register.ROLLBACKS)
     for f in frames:
         acks.command(f)
     deadline = time.monotonic() + timeout
-    while acks.read(Register.STATUS) & 1:
+    while acks.read(Register.STATUS) >> StatusBit.PENDING & 1:
         if time.monotonic() > deadline:
             raise FbagenError(f"send: the commit is still pending after {timeout:g} s (is the "
                               f"core running samples?)")
+    status = _after_probation(acks, timeout)
+    if status >> StatusBit.ROLLED_BACK & 1 or acks.read(Register.ROLLBACKS) != rollbacks:
+        at, start = acks.read(Register.ROLLBACK_SAMPLE), acks.read(Register.COMMIT_SAMPLE)
+        good = acks.read(Register.ACTIVE_ID)
+        raise RolledBack(f"send: set 0x{sid:08X} was rolled back: the board lost lock inside "
+                         f"its probation window and went back to set 0x{good:08X} at sample "
+                         f"{at}, {(at - start) % (1 << DATA_BITS)} samples after the commit")
     for i, want in enumerate(set_words(values)):
         got = acks.read(active_address(i))
         if got != want:
@@ -161,4 +178,19 @@ def send_image(link: Link, image: dict, commands: bytes, *, timeout: float = 1.0
     if after != commits + 1:
         raise FbagenError(f"send: COMMITS went from {commits} to {after}, not {commits + 1}")
     sample = acks.read(Register.COMMIT_SAMPLE)
-    return SendResult(acks.sent, sid, after, sample, time.monotonic() - t0)
+    window = acks.read(Register.PROBATION)
+    return SendResult(acks.sent, sid, after, sample, time.monotonic() - t0, window)
+
+
+def _after_probation(acks: _Acks, timeout: float) -> int:
+    """STATUS once the set is off probation; waits as long as SAMPLE advances within
+    ``timeout`` seconds."""
+    sample, deadline = acks.read(Register.SAMPLE), time.monotonic() + timeout
+    while (status := acks.read(Register.STATUS)) >> StatusBit.PROBATION & 1:
+        if time.monotonic() > deadline:
+            now = acks.read(Register.SAMPLE)
+            if now == sample:
+                raise FbagenError(f"send: the set is still on probation and SAMPLE has not "
+                                  f"moved for {timeout:g} s (is the core running samples?)")
+            sample, deadline = now, time.monotonic() + timeout
+    return status

@@ -2,8 +2,10 @@
 
 The model answers command frames as :mod:`fbagen.hdl.protocol` and
 :mod:`fbagen.fixed.coefbank` specify (a commit takes effect at the next sample,
-writes while one is pending are BUSY) and sends telemetry frames between its
-acknowledgements, as the board does. ``send`` is the thing under test.
+writes while one is pending are BUSY, a commit is on probation and a loss of lock
+inside rolls it back by :class:`~fbagen.fixed.coefbank.Probation`) and sends
+telemetry frames between its acknowledgements, as the board does. ``send`` is
+the thing under test.
 """
 
 from __future__ import annotations
@@ -21,7 +23,8 @@ import pytest
 from fbagen.cli.app import main
 from fbagen.export.atomic import write_tree
 from fbagen.fixed.coefbank import (ACTIVE_BASE, COMMIT_BIT, MAGIC, MAP_VERSION, SHADOW_BASE,
-                                   WRITABLE, Register, coefficient_slots, coefficients, set_id)
+                                   WRITABLE, BankEvent, Probation, Register, StatusBit,
+                                   coefficient_slots, coefficients, set_id)
 from fbagen.hdl.protocol import (COMMAND_SYNC, FRAME_BYTES, Op, Result, crc8, encode_ack)
 from fbagen.monitor import FrameFormat, StatusField
 
@@ -36,11 +39,14 @@ FMT = FrameFormat(sync=0xA5, sequence_bits=8, accel_bits=20, accel_bytes=3, acce
 class Board:
     """The register map and the command channel of a runtime core, answered in Python."""
 
-    def __init__(self, reset, widths, *, busy_at=None, silent_after=None, corrupt_active=None):
-        self.shadow, self.active = list(reset), list(reset)
+    def __init__(self, reset, widths, *, busy_at=None, silent_after=None, corrupt_active=None,
+                 probation=3, lose_lock_after=None):
+        self.shadow, self.active, self.good = list(reset), list(reset), list(reset)
         self.widths = list(widths)
-        self.shadow_id = self.active_id = set_id(reset)
+        self.shadow_id = self.active_id = self.good_id = set_id(reset)
         self.commits = self.rejects = self.sample = self.commit_sample = 0
+        self.rollback_sample = 0
+        self.window, self.rule, self.lose_lock_after = probation, Probation(), lose_lock_after
         self.pending = False
         self.busy_at, self.silent_after, self.corrupt = busy_at, silent_after, corrupt_active
         self.received: list[tuple[int, int, int]] = []
@@ -53,11 +59,17 @@ class Board:
 
     def read(self, addr):
         n = len(self.shadow)
+        rule = self.rule
+        status = (self.pending << StatusBit.PENDING | rule.on_probation << StatusBit.PROBATION
+                  | rule.rolled_back << StatusBit.ROLLED_BACK)
         regs = {Register.MAGIC: MAGIC, Register.VERSION: MAP_VERSION | n << 16,
-                Register.CONTROL: 0, Register.STATUS: int(self.pending),
+                Register.CONTROL: 0, Register.STATUS: status,
                 Register.COMMITS: self.commits, Register.REJECTS: self.rejects,
                 Register.ACTIVE_ID: self.active_id, Register.SHADOW_ID: self.shadow_id,
-                Register.COMMIT_SAMPLE: self.commit_sample, Register.SAMPLE: self.sample}
+                Register.COMMIT_SAMPLE: self.commit_sample, Register.SAMPLE: self.sample,
+                Register.PROBATION: self.window, Register.ROLLBACKS: rule.rollbacks,
+                Register.GOOD_ID: self.good_id if rule.on_probation else self.active_id,
+                Register.ROLLBACK_SAMPLE: self.rollback_sample}
         if addr in regs:
             return Result.OK, regs[addr]
         for base, bank in ((SHADOW_BASE, self.shadow), (ACTIVE_BASE, self.active)):
@@ -81,6 +93,8 @@ class Board:
             self.shadow[i] = data - (1 << 32) if data >> 31 else data
         elif addr == Register.SHADOW_ID:
             self.shadow_id = data
+        elif addr == Register.PROBATION:
+            self.window = data
         elif data >> COMMIT_BIT & 1:
             self.pending = True
         return Result.OK
@@ -105,12 +119,21 @@ class Board:
         return encode_ack(res, addr, data)
 
     def tick(self) -> bytes:
-        """One sample: a pending commit takes effect; a telemetry frame."""
-        if self.pending:
+        """One sample: a rollback or a pending commit takes effect; a telemetry frame."""
+        event, self.rule = self.rule.boundary(self.pending, self.window)
+        if event is BankEvent.ROLLBACK:
+            self.active, self.active_id = list(self.good), self.good_id
+            self.rollback_sample = self.sample
+        elif event is not BankEvent.NONE:
+            if event is BankEvent.COMMIT:
+                self.good, self.good_id = list(self.active), self.active_id
             self.active, self.active_id = list(self.shadow), self.shadow_id
             self.commits += 1
             self.commit_sample = self.sample
             self.pending = False
+        lose = self.lose_lock_after
+        self.rule = self.rule.after(lose is not None and self.commits > 0
+                                    and self.sample == self.commit_sample + lose)
         self.sample += 1
         self.seq = (self.seq + 1) % 256
         return bytes([0xA5, self.seq, 0x5C, 0xA5, 0x5C, 0x5C, 0x00])
@@ -195,7 +218,8 @@ def test_send_loads_commits_and_verifies(link, with_telemetry, runtime_retune, r
     assert writes == ([(SHADOW_BASE + 4 * i, v & 0xFFFF_FFFF) for i, v in enumerate(r.values)]
                       + [(Register.SHADOW_ID, r.set_id), (Register.CONTROL, 1)])
     reads = [a for op, a, _ in board.received if op == Op.READ]
-    assert reads[:3] == [Register.MAGIC, Register.VERSION, Register.COMMITS]
+    assert reads[:4] == [Register.MAGIC, Register.VERSION, Register.COMMITS, Register.ROLLBACKS]
+    assert Register.PROBATION in reads and d["probation_samples"] == 3
     assert [a for a in reads if a >= ACTIVE_BASE] == [ACTIVE_BASE + 4 * i for i in range(29)]
     assert d["commit_sample"] == board.commit_sample > 0
 
@@ -218,7 +242,7 @@ def test_a_rejected_frame_stops_send(link, with_telemetry, runtime_fd, capsys):
 
 
 def test_a_missing_acknowledgement_times_out(link, with_telemetry, runtime_fd, capsys):
-    board = _board(runtime_fd, silent_after=4)     # MAGIC, VERSION, COMMITS, SHADOW[0]; then
+    board = _board(runtime_fd, silent_after=5)   # MAGIC, VERSION, COMMITS, ROLLBACKS, SHADOW[0]
     t = time.monotonic()
     assert link(board, with_telemetry, "--timeout", "0.3") == 2
     assert time.monotonic() - t < 5
@@ -241,3 +265,27 @@ def test_send_refuses_a_directory_without_an_image(tmp_path, capsys):
     assert capsys.readouterr().err == (
         f"fbagen: error: send: {str(tmp_path)!r} has no register_image.json and commands.bin "
         f"(pass the directory `fbagen tune -o` wrote)\n")
+
+
+def test_a_set_rolled_back_on_probation_is_a_failed_load(link, with_telemetry, runtime_fd,
+                                                         runtime_retune, capsys):
+    """The board loses lock 2 samples after the commit, inside its 3-sample window: it goes
+    back to its known-good set by itself and send says so, exit code 2, one line."""
+    board = _board(runtime_fd, lose_lock_after=2)
+    reset_id = set_id(coefficients(runtime_fd.datapath))
+    assert link(board, with_telemetry) == 2
+    err = capsys.readouterr().err
+    k = board.commit_sample
+    assert err == (f"fbagen: error: send: set 0x{runtime_retune.set_id:08X} was rolled back: the "
+                   f"board lost lock inside its probation window and went back to set "
+                   f"0x{reset_id:08X} at sample {k + 3}, 3 samples after the commit\n")
+    assert board.rule.rollbacks == 1 and board.active_id == reset_id
+    assert tuple(board.active) == coefficients(runtime_fd.datapath)
+
+
+def test_a_loss_of_lock_after_the_window_is_not_a_rollback(link, with_telemetry, runtime_fd,
+                                                           runtime_retune, capsys):
+    board = _board(runtime_fd, lose_lock_after=3)
+    assert link(board, with_telemetry, "--json") == 0
+    assert json.loads(capsys.readouterr().out)["verified"]
+    assert board.rule.rollbacks == 0 and board.active_id == runtime_retune.set_id
