@@ -183,6 +183,18 @@ def runtime_fd(runtime_cfg):
 
 
 @pytest.fixture(scope="session")
+def negated_gain(runtime_fd) -> tuple[int, ...]:
+    """The runtime example's set with the MPC gain (the increment's row) negated: a raw set
+    that is unstable for the true plant (issue 26's rollback tests)."""
+    from fbagen.fixed.coefbank import coefficient_slots, coefficients
+    from fbagen.fixed.datapath import NodeRole
+    dp = runtime_fd.datapath
+    roles = {n.name: n.role for n in dp.nodes}
+    return tuple(-c if roles[s.dst] is NodeRole.INCREMENT else c
+                 for s, c in zip(coefficient_slots(dp), coefficients(dp)))
+
+
+@pytest.fixture(scope="session")
 def tuned_toml(tmp_path_factory) -> Path:
     """``examples/runtime.toml`` with observer.mu_step_std = 0.01 (only that line differs)."""
     return runtime_variant(tmp_path_factory.mktemp("tune"), "tuned", RUNTIME_MU_LINE,

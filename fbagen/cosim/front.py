@@ -263,7 +263,7 @@ def cosimulate_top(cfg: DesignConfig, fixed_design, scenario: Scenario, *,
                               "(--retune-bus uart), not AXI4-Lite: use --backend verilator "
                               "or amaranth for it")
         script = plan_bus(top, retune.values, retune.set_id, retune.at, retune.bus,
-                          f0.shape[0])
+                          f0.shape[0], retune.readback_at)
     runner.bus = script
     f0, f1 = apply_shocks(faults, f0, f1)
     env = with_faults(ClosedLoop.for_hardware(cfg, budget.total_delay_s, f0, f1, v,

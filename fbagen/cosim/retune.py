@@ -18,7 +18,9 @@ first one computed with the new set (its COMMIT_SAMPLE).
 The backends drive the script cycle for cycle (the Python models in the
 Amaranth top, their C++ and Verilog twins in the Verilator harness and the
 Icarus testbench); the run goes on to :attr:`BusScript.until` so every
-acknowledgement is out. :func:`line_check` checks the telemetry line of a
+acknowledgement is out. With ``readback_at`` the host also reads
+:data:`READBACK` (the rollback's registers) after that sample's boundary, over
+the same bus; :func:`bus_summary` lists every read (``bus_reads``). :func:`line_check` checks the telemetry line of a
 runtime top (telemetry frames and acknowledgements interleaved) and
 :func:`bus_summary` gives the JSON keys of the retune, with the commit
 sample read back from the hardware.
@@ -39,13 +41,16 @@ from .faults import telemetry_schedule
 from .uart_bfm import line_cycles, split_line
 
 __all__ = ["RetuneBus", "RetuneRequest", "BusScript", "plan_bus", "line_check", "bus_summary",
-           "AXI_WRITE_CYCLES", "sample_boundary"]
+           "AXI_WRITE_CYCLES", "READBACK", "sample_boundary"]
 
 #: The byte a UART retune sends to wait (not a sync byte: the command channel skips it).
 IDLE_FILL = 0xFF
 #: Cycles allowed per AXI4-Lite write when placing the writes before the commit (one
 #: takes 7 through the slave, the arbiter and the bank).
 AXI_WRITE_CYCLES = 16
+#: What ``readback_at`` reads: the bank's view of a commit's probation.
+READBACK = (Register.STATUS, Register.ROLLBACKS, Register.ROLLBACK_SAMPLE, Register.ACTIVE_ID,
+            Register.GOOD_ID, Register.COMMITS)
 
 
 class RetuneBus(enum.Enum):
@@ -106,8 +111,11 @@ def sample_boundary(top, k: int) -> int:
     return k * top.period + top.adc.latency
 
 
-def plan_bus(top, values, set_id: int, at: int, bus: RetuneBus, samples: int) -> BusScript:
+def plan_bus(top, values, set_id: int, at: int, bus: RetuneBus, samples: int,
+             readback_at: int | None = None) -> BusScript:
     """The bus traffic that commits ``values`` so that sample ``at`` is the first computed with it.
+
+    ``readback_at`` (a sample after ``at``): then read :data:`READBACK`.
 
     Raises
     ------
@@ -124,6 +132,10 @@ def plan_bus(top, values, set_id: int, at: int, bus: RetuneBus, samples: int) ->
         top.discard()
         raise DesignError(f"--retune-at must be a sample from 1 to {samples - 1} (the run has "
                           f"{samples} samples), not {at!r}")
+    if readback_at is not None and not at < readback_at < samples:
+        top.discard()
+        raise DesignError(f"readback_at must be a sample from {at + 1} to {samples - 1}, not "
+                          f"{readback_at!r}")
     values = tuple(int(v) for v in values)
     target = sample_boundary(top, at) - top.period // 2
     tlm = top.telemetry
@@ -139,6 +151,12 @@ def plan_bus(top, values, set_id: int, at: int, bus: RetuneBus, samples: int) ->
         fill = max(0, -(-late // line_cycles(1, tlm.divisor)))
         data = load + bytes([IDLE_FILL]) * fill + read_frame(Register.COMMIT_SAMPLE)
         start = target - commit_end
+        if readback_at is not None:           # idle fill, then the reads, after that boundary
+            late = sample_boundary(top, readback_at) + 20 - start - line_cycles(len(data),
+                                                                             tlm.divisor)
+            data += bytes([IDLE_FILL]) * max(0, -(-late // line_cycles(1, tlm.divisor)))
+            data += b"".join(read_frame(r) for r in READBACK)
+            frames += len(READBACK)
         if start < 0:
             need = -(-(commit_end + top.period // 2 - top.adc.latency) // top.period)
             top.discard()
@@ -146,6 +164,8 @@ def plan_bus(top, values, set_id: int, at: int, bus: RetuneBus, samples: int) ->
                               f"frames take {commit_end} cycles before the commit, not {at}")
         end = start + line_cycles(len(data), tlm.divisor)
         until = end + 2 * ack_cycles + tlm.frame_cycles
+        if readback_at is not None:
+            until += len(READBACK) * (ack_cycles + tlm.frame_cycles)
         return BusScript(bus, at, values, set_id, uart_start=start, uart_bytes=data,
                          until=until, uart_frames=frames)
     words = set_words(values)
@@ -163,7 +183,10 @@ def plan_bus(top, values, set_id: int, at: int, bus: RetuneBus, samples: int) ->
     txns.append(AxiWrite(int(Register.CONTROL), 1 << COMMIT_BIT, at=target))
     read_at = sample_boundary(top, at) + 10
     txns.append(AxiRead(int(Register.COMMIT_SAMPLE), at=read_at))
-    return BusScript(bus, at, values, set_id, axi=tuple(txns), until=read_at + 100)
+    if readback_at is not None:
+        read_at = sample_boundary(top, readback_at) + 10
+        txns += [AxiRead(int(r), at=read_at if i == 0 else 0) for i, r in enumerate(READBACK)]
+    return BusScript(bus, at, values, set_id, axi=tuple(txns), until=read_at + 200)
 
 
 def line_check(top, data, starts, controls, accel, status_words) -> dict:
@@ -212,16 +235,21 @@ def bus_summary(script: BusScript, *, acks=(), responses=()) -> dict:
     ``acks`` are :func:`line_check`'s ``uart_acks`` (UART), ``responses`` the
     :class:`~fbagen.cosim.axi_bfm.AxiResponse` list (AXI). ``commit_sample`` is
     the COMMIT_SAMPLE register as read after the commit (None if the read did
-    not come back); ``bus_errors`` counts accesses not answered OK.
+    not come back); ``bus_errors`` counts accesses not answered OK;
+    ``bus_reads`` is every read answered OK, ``[register name, data]``.
     """
-    commit, errors, done = None, 0, 0
+    commit, errors, done, reads = None, 0, 0, []
     if script.bus is RetuneBus.UART:
         for name, addr, data in acks:
             done += 1
             if name != Result.OK.name:
                 errors += 1
-            elif addr == Register.COMMIT_SAMPLE:
+                continue
+            if addr == Register.COMMIT_SAMPLE and commit is None:
                 commit = data
+            if addr in Register._value2member_map_ and (addr != Register.CONTROL
+                                                        and addr != Register.SHADOW_ID):
+                reads.append([Register(addr).name, data])
         sent = script.frames
     else:
         for r in responses:
@@ -229,12 +257,15 @@ def bus_summary(script: BusScript, *, acks=(), responses=()) -> dict:
             done += 1
             if r.resp != Resp.OKAY:
                 errors += 1
-            elif not r.write and r.addr == Register.COMMIT_SAMPLE:
-                commit = r.data
+            elif not r.write:
+                if r.addr == Register.COMMIT_SAMPLE and commit is None:
+                    commit = r.data
+                reads.append([Register(r.addr).name, r.data])
         sent = len(script.axi)
     return {"retune_bus": script.bus.value, "retune_at": script.at,
             "retune_set_id": script.set_id, "commit_sample": commit,
             "bus_accesses": sent, "bus_answered": done, "bus_errors": errors,
+            "bus_reads": reads,
             "retune_committed": commit == script.at and errors == 0 and done == sent}
 
 
@@ -246,3 +277,4 @@ class RetuneRequest:
     set_id: int
     at: int
     bus: RetuneBus = RetuneBus.UART
+    readback_at: int | None = None

@@ -19,7 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..model.truth import TruthPlant, drive_terms, plant_step_terms
-from .bittrue import COUNTER_BITS, BitTrue
+from .bittrue import COUNTER_BITS, BitTrue, check_schedule
+from .coefbank import BankEvent
 from .datapath import Datapath
 from .design import FixedDesign
 from .loops import BatchRun, Engine, LoopInputs, register_engine
@@ -53,6 +54,7 @@ class FixedRun:
     lock_losses: np.ndarray | None = None  # and its loss-of-lock counter
     final_states: tuple | None = None      # the state registers after the last sample
     node_hits: np.ndarray | None = None    # record_hits: (samples, nodes) bool, as BatchRun's
+    rollbacks: tuple = ()                  # the samples a rollback took effect at (the bank's)
 
 
 def run_fixed_loop(dp: Datapath, truth: TruthPlant, adc_lsb: float, adc_bits: int,
@@ -60,7 +62,7 @@ def run_fixed_loop(dp: Datapath, truth: TruthPlant, adc_lsb: float, adc_bits: in
                    noise: np.ndarray | None = None, record_states: bool = True,
                    x0: np.ndarray | None = None, progress=None,
                    adc_override: tuple[np.ndarray, np.ndarray] | None = None,
-                   record_hits: bool = False) -> FixedRun:
+                   record_hits: bool = False, schedule=(), probation: int = 0) -> FixedRun:
     """Run the bit-true controller against the truth plant (one axis).
 
     Parameters
@@ -79,6 +81,8 @@ def run_fixed_loop(dp: Datapath, truth: TruthPlant, adc_lsb: float, adc_bits: in
         :func:`fbagen.fixed.faults.adc_overrides`).
     record_hits : bool
         Keep which saturating node hit in each sample (:attr:`FixedRun.node_hits`).
+    schedule, probation
+        Commits ``(k, values)`` (:func:`~fbagen.fixed.bittrue.run_schedule`) and PROBATION.
     """
     n_samp = f0.shape[0]
     # The plant in a fixed order of float operations (not BLAS), as the batch loop does.
@@ -86,7 +90,8 @@ def run_fixed_loop(dp: Datapath, truth: TruthPlant, adc_lsb: float, adc_bits: in
     coefs = truth.phi.tolist(), truth.gam_old.tolist(), truth.gam_new.tolist()
     lt = truth.delay.samples
     v = np.zeros(n_samp) if noise is None else noise[:, 0]
-    bt = BitTrue(dp)
+    bt = BitTrue(dp, probation=probation)
+    sets, rolled = dict(check_schedule(dp, schedule)), []
     hist = [[0.0]] * (lt + 1)     # U(k-1), U(k-2), ...
     x = [0.0, 0.0] if x0 is None else [float(c) for c in x0]
     cols = {k: [0] * n_samp for k in ("adc", "dac", "accel", "flags", "count", "hits", "lock",
@@ -94,9 +99,7 @@ def run_fixed_loop(dp: Datapath, truth: TruthPlant, adc_lsb: float, adc_bits: in
     names = list(bt.events)
     seen = [] if record_hits else None
     mask, forced = (None, None) if adc_override is None else adc_override
-    total = 0
-    xs = np.zeros(n_samp)
-    states = []
+    total, xs, states = 0, np.zeros(n_samp), []
     state_names = [s.name for s in dp.states()]
     for k in range(n_samp):
         code = adc_code(x[0] + v[k], adc_lsb, adc_bits)
@@ -104,7 +107,11 @@ def run_fixed_loop(dp: Datapath, truth: TruthPlant, adc_lsb: float, adc_bits: in
             code = int(forced[k])
         if record_states:
             states.append(bt.state_tuple())
+        if k in sets:
+            bt.load(sets[k])
         o = bt.step(code)
+        if bt.event is BankEvent.ROLLBACK:
+            rolled.append(k)
         u = [o.dac * dac_lsb]
         xs[k] = x[0]
         x = plant_step_terms(*coefs, x, hist[lt - 1], hist[lt - 2] if lt >= 2 else u, wx[k])
@@ -125,7 +132,7 @@ def run_fixed_loop(dp: Datapath, truth: TruthPlant, adc_lsb: float, adc_bits: in
                 prepend=np.zeros((1, len(names)), dtype=np.int64)) > 0
     return FixedRun(arr["adc"], arr["dac"], arr["accel"], arr["flags"], arr["count"], xs,
                     state_names, states, dict(bt.events), arr["hits"], arr["lock"],
-                    arr["lock_losses"], bt.state_tuple(), node_hits)
+                    arr["lock_losses"], bt.state_tuple(), node_hits, tuple(rolled))
 
 
 def _codes(values: list) -> np.ndarray:
