@@ -260,8 +260,9 @@ class HdlConfig:
         Runtime coefficients: the probation window of a commit after reset (the
         bank's PROBATION register), in samples. A loss of lock inside it rolls
         the set back to the last known-good one. The default, 5000, is 50 ms at
-        100 kHz: a set that cannot hold lock loses it well inside (a negated MPC
-        gain: in under 1 ms), and a supervisor re-lock takes 2-20 ms.
+        100 kHz: 100 times the 0.5 ms a negated MPC gain takes to lose lock, and
+        longer than the supervisor's re-lock (2.4 ms at rest, 19.3 ms in a 1 g
+        25 Hz sine): a loss after a first re-lock is still inside the window.
     """
 
     architecture: Architecture = Architecture.PARALLEL

@@ -38,7 +38,7 @@ def test_constructor_messages(hardware, kwargs, exc, message):
 def test_constructor_is_keyword_only():
     params = list(inspect.signature(ControllerCore.__init__).parameters.values())[1:]
     assert [p.name for p in params] == ["datapath", "architecture", "lanes", "coefficients",
-                                       "multiplier"]
+                                       "multiplier", "probation"]
     assert all(p.kind is inspect.Parameter.KEYWORD_ONLY for p in params)
 
 
