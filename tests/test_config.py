@@ -84,6 +84,19 @@ def test_hdl_coefficients():
         parse_config(mutate(("hdl", {"coefficients": "registers"})))
 
 
+def test_hdl_probation_samples():
+    assert parse_config(copy.deepcopy(BASE)).hdl.probation_samples == 5000
+    assert parse_config(mutate(("hdl", {"probation_samples": 1}))).hdl.probation_samples == 1
+    for bad, text in ((-3, "-3"), (0, "0"), (2.5, "2.5"), (True, "true")):
+        with pytest.raises(ConfigError, match=exact(
+                f"hdl.probation_samples must be a positive integer, not {text}")):
+            parse_config(mutate(("hdl", {"probation_samples": bad})))
+    with pytest.raises(ConfigError, match=exact(
+            "hdl.probation_samples must be at most 4294967295 (the PROBATION register's 32 "
+            "bits), not 4294967296")):
+        parse_config(mutate(("hdl", {"probation_samples": 1 << 32})))
+
+
 def test_mutate_does_not_touch_the_base():
     mutate(("mpc.horizon", -3), ("sampling", DELETE))
     assert BASE["mpc"]["horizon"] == 500 and "sampling" in BASE
