@@ -253,11 +253,12 @@ class ControllerCore(wiring.Component):
         if self._bank is not None:
             bank = m.submodules.bank = self._bank
             wiring.connect(m, wiring.flipped(self.reg), bank.reg)
-            m.d.comb += [bank.reject.eq(self.reject), bank.sample.eq(accept)]
+            sup = [k for k, op in enumerate(dp.ops) if isinstance(op, Supervise)]
+            lost = busy & (t == sch.commit_cycle) & hits[sup[0]] if sup else 0   # loss of lock
+            m.d.comb += [bank.reject.eq(self.reject), bank.sample.eq(accept), bank.lost.eq(lost)]
             ctx.slots = runtime_slots(dp)
             ctx.coefs = [Bounded(a, s.min_code, s.max_code)
                          for s, a in zip(bank.slots, bank.active)]
-
         y = env[dp.inputs[0]]
         with m.If(accept):
             m.d.sync += [y.value.eq(self.adc_data), busy.eq(1), t.eq(1)]
@@ -282,8 +283,6 @@ class ControllerCore(wiring.Component):
                 _select(ctx, k, op)
             elif isinstance(op, Supervise):
                 _supervise(ctx, k, op)
-                if self._bank is not None:      # the sample's loss of lock, in its commit cycle
-                    m.d.comb += self._bank.lost.eq(busy & (t == sch.commit_cycle) & hits[k])
 
         # Commit: every state takes its update; flags and counter, as BitTrue._flag.
         flag_hits = [hits[k] for k in dp.flag_ops()]
