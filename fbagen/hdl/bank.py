@@ -157,8 +157,6 @@ class CoefficientBank(wiring.Component):
             ("rollback_sample", 0))}
         pending, on_probation = self.pending, self.probation
         rolled_back = Signal(name="rolled_back")
-        left = r["probation_left"]
-        m.d.comb += on_probation.eq(left != 0)
 
         index, is_shadow, is_ctrl, result = self._decode(m)
         values = {Register.MAGIC: Const(MAGIC, DATA_BITS),
@@ -199,6 +197,9 @@ class CoefficientBank(wiring.Component):
         """The sample boundary (:meth:`Probation.boundary`) and the loss of lock
         (:meth:`Probation.after`), in registers."""
         active, pending, left = self.active, self.pending, r["probation_left"]
+        # left != 0 and left <= 1 as flip-flops, loaded in left's edges (off the read path)
+        on_probation, window_over = self.probation, Signal(name="window_over", init=1)
+        window = r["probation_window"]
         good = [Signal(a.shape(), init=c, name=f"good_{s.index}")
                 for s, a, c in zip(self._slots, active, self._reset)]
         doomed = Signal(name="doomed")
@@ -208,18 +209,20 @@ class CoefficientBank(wiring.Component):
                 m.d.sync += [a.eq(g) for a, g in zip(active, good)]
                 m.d.sync += [r["active_id"].eq(r["good_id"]), r["rollbacks"].eq(r["rollbacks"] + 1),
                              r["rollback_sample"].eq(r["sample_count"]), rolled_back.eq(1),
-                             left.eq(0), doomed.eq(0)]
+                             left.eq(0), on_probation.eq(0), window_over.eq(1), doomed.eq(0)]
             with m.Elif(pending):                       # BankEvent.COMMIT or RECOMMIT
-                with m.If(left[1:] == 0):               # the active set's window is over
+                with m.If(window_over):                 # the active set's window is over
                     m.d.sync += [g.eq(a) for g, a in zip(good, active)]
                     m.d.sync += r["good_id"].eq(r["active_id"])
                 m.d.sync += [a.eq(sh) for a, sh in zip(active, shadow)]
                 m.d.sync += [r["active_id"].eq(r["shadow_id"]), r["commits"].eq(r["commits"] + 1),
                              r["commit_sample"].eq(r["sample_count"]), pending.eq(0),
-                             left.eq(r["probation_window"]), rolled_back.eq(0)]
-            with m.Elif(left != 0):
-                m.d.sync += left.eq(left - 1)
-        with m.Elif(self.lost & (left != 0)):
+                             left.eq(window), on_probation.eq(window != 0),
+                             window_over.eq(window[1:] == 0), rolled_back.eq(0)]
+            with m.Elif(on_probation):
+                m.d.sync += [left.eq(left - 1), on_probation.eq(left[1:] != 0),
+                             window_over.eq((left[2:] == 0) & ~(left[1] & left[0]))]
+        with m.Elif(self.lost & on_probation):
             m.d.sync += doomed.eq(1)
 
     def _decode(self, m: Module):
