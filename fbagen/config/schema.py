@@ -256,6 +256,13 @@ class HdlConfig:
         UART baud rate of the telemetry; ``clock_hz / telemetry_baud`` must be an integer.
     coefficients : CoefficientMode
         Constant coefficients, or runtime ones in a register bank.
+    probation_samples : int
+        Runtime coefficients: the probation window of a commit after reset (the
+        bank's PROBATION register), in samples. A loss of lock inside it rolls
+        the set back to the last known-good one. The default, 5000, is 50 ms at
+        100 kHz: 100 times the 0.5 ms a negated MPC gain takes to lose lock, and
+        longer than the supervisor's re-lock (2.4 ms at rest, 19.3 ms in a 1 g
+        25 Hz sine): a loss after a first re-lock is still inside the window.
     """
 
     architecture: Architecture = Architecture.PARALLEL
@@ -267,6 +274,7 @@ class HdlConfig:
     dac_sclk_hz: float = 25e6
     telemetry_baud: float = 4e6
     coefficients: CoefficientMode = CoefficientMode.CONSTANT
+    probation_samples: int = 5000
 
 
 class Phase(enum.Enum):
