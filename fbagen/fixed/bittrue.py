@@ -145,8 +145,9 @@ class BitTrue:
     boundary is the start of :meth:`step`, where a set given to :meth:`load`
     is committed (on probation for :attr:`window` samples) unless a loss of
     lock on probation rolls back to the known-good set first; :attr:`bank` is
-    the rule's state (ROLLBACKS, STATUS), :attr:`events` of a boundary its
-    :class:`~fbagen.fixed.coefbank.BankEvent`.
+    the rule's state (ROLLBACKS, STATUS), :attr:`event` what the last boundary
+    did (a :class:`~fbagen.fixed.coefbank.BankEvent`), :attr:`lost` whether the
+    last sample lost lock.
 
     Parameters
     ----------
