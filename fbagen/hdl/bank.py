@@ -149,7 +149,6 @@ class CoefficientBank(wiring.Component):
         rid = set_id(self._reset)
         shadow = [Signal(signed(s.bits), init=c, name=f"shadow_{s.index}")
                   for s, c in zip(slots, self._reset)]
-        active = self.active
         r = {n: Signal(DATA_BITS, init=v, name=n) for n, v in (
             ("shadow_id", rid), ("active_id", rid), ("good_id", rid), ("commits", 0),
             ("rejects", 0), ("sample_count", 0), ("commit_sample", 0),
