@@ -146,7 +146,8 @@ def runs(request, tmp_path_factory):
     longest).
     """
     selected = {item.callspec.params["command"] for item in request.session.items
-                if getattr(item, "callspec", None) and "command" in item.callspec.params}
+                if item.module is request.module and getattr(item, "callspec", None)
+                and "command" in item.callspec.params}     # another file's "command" is not
     if os.environ.get("PYTEST_XDIST_WORKER") is None and len(selected) > 1:
         from concurrent.futures import ThreadPoolExecutor
         order = sorted(selected, key=lambda c: not c.startswith("fbagen build"))
