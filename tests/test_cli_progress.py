@@ -3,6 +3,7 @@ stays their output (one JSON object with ``--json``)."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -70,6 +71,7 @@ def test_quantize_end_to_end_prints_its_stages_and_one_json_object(capsys):
 def test_compare_passes_the_printer_to_its_runs(capsys, monkeypatch, fast):
     summary = {"scenario": "budget", "samples": 3}
 
+    @dataclasses.dataclass(frozen=True)
     class Summary(Record):                  # the JSON form is what the command prints
         def as_json(self):
             return summary

@@ -132,7 +132,7 @@ def test_generate_delay_mismatch_is_one_line_and_writes_nothing(tmp_path):
      'digit), not "2core"'),
     ('module = "fbagen_core"', 'modul = "x"',
      "hdl.modul is not a known key (allowed here: adc_sck_hz, analog_delay_s, architecture, "
-     "clock_hz, coefficients, dac_sclk_hz, lanes, module, telemetry_baud)"),
+     "clock_hz, coefficients, dac_sclk_hz, lanes, module, probation_samples, telemetry_baud)"),
     ("adc_sck_hz = 25.0e6", "adc_sck_hz = 60e6",
      "hdl.adc_sck_hz must be at most hdl.clock_hz / 2 (5e+07), not 60000000.0"),
     ("dac_sclk_hz = 25.0e6", "dac_sclk_hz = -5",
@@ -227,14 +227,14 @@ def test_the_build_architecture_table_prices_the_supervisor(hardware):
     """The configured core with the supervisor on and off: the same DAC codes in the envelope."""
     cfg, fd = hardware
     sup = filled_architectures(architecture_stage(cfg, fd, interfaces(cfg), "xc7a35t", False,
-                                                None))["supervisor"]
-    assert [(r["architecture"], r["supervisor"]) for r in sup] == [("parallel", True),
+                                                None)).supervisor
+    assert [(r.architecture, r.supervisor) for r in sup] == [("parallel", True),
                                                                    ("parallel", False)]
     off = unsupervised_datapath(fd)
     assert not any(isinstance(op, Supervise) for op in off.ops)
-    assert sup[1]["interval_cycles"] == schedule(off, cfg.hdl.architecture, 1).interval
-    assert sup[0]["interval_cycles"] == schedule(fd.datapath, cfg.hdl.architecture, 1).interval
-    assert all(r["LUT"] is None for r in sup)          # no synthesis asked
+    assert sup[1].interval_cycles == schedule(off, cfg.hdl.architecture, 1).interval
+    assert sup[0].interval_cycles == schedule(fd.datapath, cfg.hdl.architecture, 1).interval
+    assert all(r.LUT is None for r in sup)          # no synthesis asked
     adc = (3000 * np.sin(np.arange(400) * 0.05)).astype(int)
     on_bt, off_bt = BitTrue(fd.datapath), BitTrue(off)
     np.testing.assert_array_equal([on_bt.step(int(c)).dac for c in adc],

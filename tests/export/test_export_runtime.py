@@ -60,14 +60,14 @@ def test_the_build_table_prices_the_runtime_coefficients(hardware, mode):
     cfg, fd = hardware
     cfg = dataclasses.replace(cfg, hdl=dataclasses.replace(cfg.hdl, coefficients=mode))
     rows = filled_architectures(architecture_stage(cfg, fd, interfaces(cfg), "xc7a35t", False,
-                                                 None))["coefficients"]
-    assert [(r["coefficients"], r["configured"]) for r in rows] == [
+                                                 None)).coefficients
+    assert [(r.coefficients, r.configured) for r in rows] == [
         ("constant", mode is CoefficientMode.CONSTANT), ("runtime", mode is RUNTIME)]
     for r, rt in zip(rows, (False, True)):
         sch = schedule(fd.datapath, cfg.hdl.architecture, 1, runtime=rt)
-        assert (r["latency_cycles"], r["interval_cycles"]) == (sch.latency, sch.interval)
-        assert r["LUT"] is None
-    assert rows[1]["multipliers"] == len(coefficient_slots(fd.datapath))
+        assert (r.latency_cycles, r.interval_cycles) == (sch.latency, sch.interval)
+        assert r.LUT is None
+    assert rows[1].multipliers == len(coefficient_slots(fd.datapath))
 
 
 def test_the_report_shows_the_runtime_cost_for_a_runtime_design():

@@ -75,9 +75,9 @@ def test_the_build_lists_every_core_auto_chooses_from(hardware, arch, lanes):
                                                            lanes=lanes))
     quantize = [(r.architecture.value, r.lanes) for r in architecture_table(fd.datapath)]
     jobs = architecture_stage(cfg, fd, interfaces(cfg), "xc7a35t", False, None)
-    build = [(r["architecture"], r["lanes"]) for r in jobs.rows]
+    build = [(r.architecture, r.lanes) for r in jobs.rows]
     assert build == quantize == list(ARCHITECTURES) == [(a.value, n) for a, n in CANDIDATES]
     assert ("serial", 8) in build
     want = resolve_architecture(cfg.hdl, fd.datapath)
-    assert [(r["architecture"], r["lanes"]) for r in jobs.rows if r["configured"]] == \
+    assert [(r.architecture, r.lanes) for r in jobs.rows if r.configured] == \
         [(want[0].value, want[1])]
