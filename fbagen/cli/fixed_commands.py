@@ -16,7 +16,7 @@ from ..report.text import compare_text
 from . import common
 from .cached import stage_cache as _cache
 from .common import plot_path
-from .printing import document, emit, print_architectures, print_resources
+from .printing import document, emit, print_architectures, print_decimation, print_resources
 
 __all__ = ["cmd_quantize", "cmd_compare"]
 
@@ -58,6 +58,8 @@ def cmd_quantize(args) -> int:
         print(f"{c['node']:12s} {c['source']:10s} {c['float']:14.6g} {c['integer']:9d} "
               f"{c['frac_bits']:4d} {c['rel_error']:9.2e} {c['coef_bits']:4d} "
               f"{t['data_bits']:4d} {t['tiles']:5d}")
+    if q.get("decimation"):
+        print_decimation(q["decimation"])
     return 0
 
 

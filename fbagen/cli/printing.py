@@ -8,7 +8,7 @@ from typing import Any
 from ..fixed.cost import XC7_LOGIC_SHARE
 from ..records import jsonable
 
-__all__ = ["document", "emit", "print_core", "print_top", "print_resources", "print_architectures"]
+__all__ = ["document", "emit", "print_decimation", "print_core", "print_top", "print_resources", "print_architectures"]
 
 
 def document(result) -> dict[str, Any]:
@@ -91,3 +91,19 @@ def print_architectures(rows: list[dict], part: str, margin: float, clock_hz: fl
         print(f"{mark} {name:16s} {r['latency']:7d} {r['interval']:8d} {r['DSP48E1']:7d} "
               f"{r['LUT']:6d} {r['FF']:6d} {r['stage_ns']:7.2f}  "
               f"{'yes' if r['fits'] else 'no (timing)' if not r['meets_timing'] else 'no'}")
+
+
+def print_decimation(d: dict) -> None:
+    """The ``[output]`` table's decimation chain (``QuantizeSummary.decimation``'s JSON)."""
+    print(f"decimation chain ({d['phase']} phase, {d['multiplies_per_input_sample']:.2f} "
+          f"multiplies per loop sample):")
+    for i, s in enumerate(d["stages"], 1):
+        half = ", half-band" if s["halfband"] else ""
+        print(f"  stage {i}: /{s['factor']} at {s['input_rate_hz']:g} Hz, {s['taps']} taps of "
+              f"{s['coef_bits']} bits{half}; {s['input_format']} -> {s['accumulator_format']} -> "
+              f"{s['output_format']}")
+    for o in d["outputs"]:
+        print(f"  {o['rate_hz']} samples/s ({o['output_format']}): group delay "
+              f"{o['group_delay_s'] * 1e3:.1f} ms, passband ripple {o['passband_ripple_db']:.4f} "
+              f"dB p-p, stopband attenuation {o['stopband_attenuation_db']:.1f} dB (least at "
+              f"{o['worst_stopband_hz']:.1f} Hz)")

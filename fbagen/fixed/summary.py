@@ -9,11 +9,12 @@ import dataclasses
 
 from ..config import DesignConfig
 from ..progress import Progress, steps
-from ..records import Record
+from ..records import Record, omitted_if_none
 from . import cost
 from .analysis import bandwidth_of
 from .compare import OneStepError
 from .datapath import Dot
+from .decimate_summary import DecimationSummary, decimation_summary
 from .design import DSP_ACC_BITS, FixedDesign, ProofRow, pole_shift
 from .linear import LinearLoop, coefficient_values
 from .quantize import build_datapath
@@ -202,6 +203,8 @@ class QuantizeSummary(Record):
     spectral_radius: float
     one_step_error_budget_run: ErrorSize
     coefficient_sensitivity: tuple[SensitivityRow, ...]
+    #: The ``[output]`` table's decimation chain (none without the table).
+    decimation: DecimationSummary | None = omitted_if_none()
 
 
 def quantize_summary(cfg: DesignConfig, fd: FixedDesign, err: OneStepError,
@@ -230,4 +233,5 @@ def quantize_summary(cfg: DesignConfig, fd: FixedDesign, err: OneStepError,
         pole_shift=fd.pole_shift,
         spectral_radius=fd.spectral_radius,
         one_step_error_budget_run=ErrorSize(err.rms_lsb, err.max_lsb),
-        coefficient_sensitivity=coefficient_sensitivity(fd, progress=progress))
+        coefficient_sensitivity=coefficient_sensitivity(fd, progress=progress),
+        decimation=decimation_summary(cfg, fd))

@@ -15,6 +15,7 @@ from fbagen.fixed.decimate import chain_response, design_chain, output_chain
 from fbagen.fixed.decimate_measure import decimated_noise, sine_gain
 from fbagen.fixed.decimate_plan import plan_stages
 from fbagen.fixed.decimate_run import run_chain, run_stage, stage_reference
+from fbagen.fixed.decimate_summary import decimation_summary
 from fbagen.fixed.pipeline import run_fixed_scenario
 from fbagen.fixed.qformat import QFormat
 
@@ -147,3 +148,22 @@ def test_no_aliasing_of_f_hat_noise(hw):
                         band_hz=cfg.analysis.noise_band_hz, to_ug=1e6)
     assert 50 < n.full_rate_ug < 200
     assert abs(n.ratio - 1) < 0.10, n
+
+
+def test_quantize_reports_the_chain(hw):
+    """``fbagen quantize``'s figures hold the chain of an [output] table (stages, delays, the
+    quantised response) and nothing without one (the hardware example's JSON is unchanged)."""
+    cfg, _, fd, _, _ = hw
+    assert decimation_summary(cfg, fd) is None
+    out = dataclasses.replace(cfg, output=OutputSpec(rates_hz=(1000, 100)))
+    s = decimation_summary(out, fd)
+    ch = chain((1000, 100), Phase.LINEAR)
+    assert [st.factor for st in s.stages] == [st.factor for st in ch.stages] == [10, 5, 2, 5, 2]
+    assert [st.taps for st in s.stages] == [len(st.coefs.codes) for st in ch.stages]
+    assert s.multiplies_per_input_sample == pytest.approx(ch.macs_per_input_sample)
+    assert [o.rate_hz for o in s.outputs] == [1000, 100]
+    for o in s.outputs:
+        assert o.group_delay_s == ch.output(o.rate_hz).group_delay_s
+        assert o.passband_ripple_db <= 0.05 and o.stopband_attenuation_db >= 120
+    doc = s.as_json()
+    assert doc["phase"] == "linear" and doc["stages"][0]["input_format"] == "sQ21.8"
