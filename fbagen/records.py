@@ -95,7 +95,12 @@ def jsonable(v: Any, *, finite: bool = True) -> Any:
 
 
 class Record:
-    """A typed result's JSON form (mix into a frozen dataclass)."""
+    """A typed result's JSON form (mix into a frozen dataclass).
+
+    A subclass whose document names its figures otherwise overrides :meth:`as_json` and
+    returns the mapping; :func:`jsonable` turns its values into JSON's, so that
+    ``finite`` is honoured all the way down.
+    """
 
     def as_json(self) -> dict[str, Any]:
         """The result as a JSON object (:func:`jsonable`)."""

@@ -47,7 +47,7 @@ from ..hdl.hardware import Hardware, build_hardware
 from ..hdl.pipeline import Interfaces, matched_hdl
 from ..hdl.schedule import schedule
 from ..model.truth import TruthPlant
-from ..records import Document, Record, jsonable, not_in_json, omitted_if_none
+from ..records import Document, Record, not_in_json, omitted_if_none
 from ..report.names import F_HAT_RATIO
 from .options import DEFAULT_SAMPLES, Log
 from .coefficient_cost import coefficient_jobs
@@ -398,10 +398,11 @@ class CosimRun(Record):
     wave: str | None = None
 
     def as_json(self) -> dict[str, Any]:
-        """The run as one object: its figures and the named fields."""
+        """The run as one object: its figures and the named fields
+        (:func:`~fbagen.records.jsonable` turns the values into JSON's)."""
         named = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
                  if f.name != "figures" and not (f.name == "wave" and self.wave is None)}
-        return jsonable({**self.figures, **named})
+        return {**self.figures, **named}
 
 
 @dataclass(frozen=True)
