@@ -213,6 +213,7 @@ def _fixed_rows(s: dict) -> list[tuple[str, str]]:
              f"{q['noise_ratio_db']:.1f} dB whole band, {q['noise_ratio_in_band_db']:.1f} dB "
              f"in band"),
             ("dominant pole shift", _f(q["pole_shift"] * 100, ".3f", "%"))]
+    rows += _decimation_rows(q.get("decimation"))
     if c is not None:
         nf = c["noise_floor_ug_rthz"]
         meas = ", ".join(f"{k} {v:.4g}" for k, v in nf["measured"].items())
@@ -238,6 +239,23 @@ def _fixed_rows(s: dict) -> list[tuple[str, str]]:
                   f"{c['shock']['duration_s'] * 1e3:g} ms",
                   f"{c['shock']['saturation_events']} saturation events, recovers in "
                   f"{_f(None if c['shock']['recovery_time_s'] is None else c['shock']['recovery_time_s'] * 1e3, '.1f', 'ms')}")]
+    return rows
+
+
+def _decimation_rows(d: dict | None) -> list[tuple[str, str]]:
+    """The ``[output]`` table's decimation chain: its stages, then each output's figures."""
+    if not d:
+        return []
+    stages = ", ".join(f"/{st['factor']} ({st['taps']} taps, {st['coef_bits']}-bit)"
+                       for st in d["stages"])
+    rows = [("output decimation chain",
+             f"{d['phase']} phase: {stages}; {d['multiplies_per_input_sample']:.2f} multiplies "
+             f"per loop sample")]
+    rows += [(f"output at {o['rate_hz']} samples/s",
+              f"group delay {o['group_delay_s'] * 1e3:.1f} ms, passband ripple "
+              f"{o['passband_ripple_db']:.4f} dB p-p, stopband attenuation "
+              f"{o['stopband_attenuation_db']:.1f} dB, words {o['output_format']}")
+             for o in d["outputs"]]
     return rows
 
 
