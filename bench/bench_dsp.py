@@ -68,7 +68,8 @@ for name, arch, lanes in (("parallel", Architecture.PARALLEL, 1),
     if cost is not None:
         m = cost.parallel_cost(fd.datapath) if lanes == 1 and arch is Architecture.PARALLEL \
             else cost.serial_cost(fd.datapath, lanes)
-        row["model"] = m.as_json()
+        # as_json since issue 27, as_dict before: the probe runs in either side's tree
+        row["model"] = (m.as_json if hasattr(m, "as_json") else m.as_dict)()
     out["cores"][name] = row
 print("JSON" + json.dumps(out))
 """

@@ -168,14 +168,3 @@ def test_quantize_reports_the_chain(hw):
     doc = s.as_json()
     assert doc["phase"] == "linear" and doc["stages"][0]["input_format"] == "sQ21.8"
 
-
-def test_the_report_lists_the_chain(hw):
-    """The build report's fixed-point rows name the chain and each output's figures."""
-    from fbagen.report.html import _decimation_rows
-    cfg, _, fd, _, _ = hw
-    s = decimation_summary(dataclasses.replace(cfg, output=OutputSpec(rates_hz=(1000, 100))),
-                           fd)
-    rows = dict(_decimation_rows(s.as_json()))
-    assert rows["output decimation chain"].startswith("linear phase: /10 (63 taps, 22-bit), ")
-    assert rows["output at 100 samples/s"].startswith("group delay 339.7 ms, passband ripple ")
-    assert _decimation_rows(None) == []

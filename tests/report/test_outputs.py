@@ -307,3 +307,18 @@ def test_readme_intro_describes_the_whole_tool():
     for what in ("fixed point", "overflow proof", "Verilog", "bit-exact", "Verilator",
                  "Icarus", "fbagen build", "µg/√Hz"):
         assert what in intro, what
+
+
+def test_the_report_lists_the_decimation_chain(hardware):
+    """The build report's fixed-point rows name the [output] chain and each output's figures."""
+    import dataclasses
+    from fbagen.config import OutputSpec
+    from fbagen.fixed.decimate_summary import decimation_summary
+    from fbagen.report.html import _decimation_rows
+    cfg, fd, *_ = hardware
+    s = decimation_summary(dataclasses.replace(cfg, output=OutputSpec(rates_hz=(1000, 100))),
+                           fd)
+    rows = dict(_decimation_rows(s.as_json()))
+    assert rows["output decimation chain"].startswith("linear phase: /10 (63 taps, 22-bit), ")
+    assert rows["output at 100 samples/s"].startswith("group delay 339.7 ms, passband ripple ")
+    assert _decimation_rows(None) == []
